@@ -1,0 +1,27 @@
+//! # vi_core
+//!
+//! The numerical core of craneopt: real-time trajectory generation and receding-horizon
+//! control for mechanical systems built on discrete mechanics.
+//!
+//! * [`mechanics`]: continuous mechanical systems (Lagrangian, forcing, holonomic
+//!   constraints) split into dynamic and kinematic configurations; the planar crane is the
+//!   first implementation.
+//! * [`vi`]: the midpoint variational integrator, a causal one-step map
+//!   `(q_k, p_k) -> (q_{k+1}, p_{k+1})` solved by Newton's method, with exact first- and
+//!   second-order linearizations (implicit-function theorem at the converged root).
+//! * [`system`]: the [`system::DiscreteSystem`] trait `x_{k+1} = f(x_k, u_k)` that LQR,
+//!   the projection and the optimizer see.
+//! * [`lqr`]: time-varying Riccati recursions and the infinite-horizon DARE.
+//!
+//! The scalar is fixed to `f64`; dimensions are const generics, so the hot loop works on
+//! stack-allocated `nalgebra` matrices and allocates nothing.
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod lqr;
+pub mod mechanics;
+pub mod system;
+pub mod vi;
+
+pub use error::StepError;
+pub use system::DiscreteSystem;

@@ -1,0 +1,1 @@
+//! Discrete LQR: time-varying Riccati recursions, the LQ subproblem and the DARE.

@@ -1,0 +1,1 @@
+//! Continuous mechanical systems for the variational integrator.
