@@ -1,0 +1,236 @@
+"""Animation of a closed-loop crane run: trolley on its rail, string, mass, reference, path.
+
+:func:`animate_crane` builds a matplotlib ``FuncAnimation`` from a run (anything shaped like
+:class:`craneopt.plotting.RunResult`); :func:`save_animation` writes it as GIF (Pillow, which
+comes with matplotlib) or MP4 (when ffmpeg is installed; otherwise it falls back to GIF).
+:class:`CraneDrawing` holds the artists and is shared with the interactive window.
+"""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .plotting import XM, XR, YM, infer_robot_height
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+__all__ = ["CraneDrawing", "animate_crane", "save_animation", "ffmpeg_available", "auto_stride"]
+
+
+def ffmpeg_available() -> bool:
+    """True when an ``ffmpeg`` executable is on PATH (needed for MP4)."""
+    return shutil.which("ffmpeg") is not None
+
+
+def auto_stride(n_frames: int, max_frames: int = 120) -> int:
+    """The smallest stride that keeps an animation of ``n_frames`` states under ``max_frames``."""
+    if max_frames < 1:
+        raise ValueError(f"max_frames must be >= 1, got {max_frames!r}")
+    return max(1, -(-int(n_frames) // int(max_frames)))
+
+
+class CraneDrawing:
+    """The crane's artists on one axes: rail, trolley, string, mass, reference point, trail.
+
+    Parameters
+    ----------
+    ax:
+        The axes to draw on (its limits are set by :meth:`set_limits`).
+    robot_height:
+        Height of the rail.
+    trolley_width:
+        Width of the trolley rectangle in metres.
+    """
+
+    def __init__(self, ax: Axes, robot_height: float, *, trolley_width: float = 0.12) -> None:
+        from matplotlib.patches import Rectangle
+
+        self.ax = ax
+        self.robot_height = float(robot_height)
+        self.trolley_width = float(trolley_width)
+        self.trolley_height = 0.5 * self.trolley_width
+        self.rail = ax.axhline(self.robot_height, color="0.25", linewidth=2.0, zorder=1)
+        self.trolley = Rectangle(
+            (-0.5 * self.trolley_width, self.robot_height - 0.5 * self.trolley_height),
+            self.trolley_width, self.trolley_height, facecolor="tab:gray", edgecolor="k", zorder=4,
+        )
+        ax.add_patch(self.trolley)
+        (self.ref_line,) = ax.plot([], [], ":", color="k", linewidth=1.0, zorder=2,
+                                   label="reference")
+        (self.trail,) = ax.plot([], [], "-", color="tab:blue", linewidth=1.2, zorder=2,
+                                label="mass path")
+        (self.string,) = ax.plot([], [], "-", color="k", linewidth=1.0, zorder=3)
+        (self.mass,) = ax.plot([], [], "o", color="tab:red", markersize=10, zorder=5,
+                               label="mass")
+        (self.target,) = ax.plot([], [], "x", color="tab:green", markersize=9, mew=2, zorder=6,
+                                 label="reference point")
+        self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.grid(True, alpha=0.3)
+
+    def set_limits(self, xs: ArrayLike, ys: ArrayLike, margin: float = 0.15) -> None:
+        """Fit the view to the points ``xs, ys`` plus the rail, with ``margin`` metres."""
+        xa = np.asarray(xs, dtype=float)
+        ya = np.asarray(ys, dtype=float)
+        x0 = float(np.nanmin(xa)) - margin - self.trolley_width
+        x1 = float(np.nanmax(xa)) + margin + self.trolley_width
+        y0 = float(np.nanmin(ya)) - margin
+        y1 = max(float(np.nanmax(ya)), self.robot_height + self.trolley_height) + margin
+        self.ax.set_xlim(x0, x1)
+        self.ax.set_ylim(y0, y1)
+
+    def set_reference_curve(self, xs: ArrayLike, ys: ArrayLike) -> None:
+        """Draw the whole reference curve (dotted)."""
+        self.ref_line.set_data(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
+
+    def update(
+        self,
+        state: ArrayLike,
+        *,
+        target: ArrayLike | None = None,
+        trail_xy: tuple[ArrayLike, ArrayLike] | None = None,
+        label: str = "",
+    ) -> list[Artist]:
+        """Move the artists to ``state`` = [xm, ym, xr, r, ...]; return the changed artists."""
+        s = np.asarray(state, dtype=float)
+        xm, ym, xr = float(s[XM]), float(s[YM]), float(s[XR])
+        self.trolley.set_x(xr - 0.5 * self.trolley_width)
+        self.string.set_data([xr, xm], [self.robot_height, ym])
+        self.mass.set_data([xm], [ym])
+        if target is not None:
+            tg = np.asarray(target, dtype=float)
+            self.target.set_data([float(tg[0])], [float(tg[1])])
+        if trail_xy is not None:
+            self.trail.set_data(np.asarray(trail_xy[0]), np.asarray(trail_xy[1]))
+        self.text.set_text(label)
+        return [self.trolley, self.string, self.mass, self.target, self.trail, self.text]
+
+
+def animate_crane(
+    result: Any,
+    path: str | Path | None = None,
+    *,
+    stride: int | None = None,
+    max_frames: int = 120,
+    fps: float | None = None,
+    robot_height: float | None = None,
+    figsize: tuple[float, float] = (6.0, 4.5),
+    dpi: int = 72,
+    title: str | None = None,
+) -> FuncAnimation:
+    """Animate a closed-loop run and optionally save it.
+
+    Parameters
+    ----------
+    result:
+        A run with ``t`` (L+1,), ``X`` (L+1, 8) and ``X_ref`` (L+1, 8).
+    path:
+        Save to this file (``.gif`` or ``.mp4``; see :func:`save_animation`).
+    stride:
+        Draw every ``stride``-th state (default: :func:`auto_stride` with ``max_frames``).
+    fps:
+        Frames per second of the saved file; default real time, ``1 / (stride · dt)``.
+    robot_height:
+        Rail height; by default inferred from the states.
+
+    Returns
+    -------
+    The ``FuncAnimation`` (its figure is ``anim._fig``; it is not registered with pyplot).
+    The saved path, if any, is in ``anim.saved_path`` (it may end in ``.gif`` when MP4 was
+    asked for and ffmpeg is missing).
+    """
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.figure import Figure
+
+    t = np.asarray(result.t, dtype=float)
+    X = np.asarray(result.X, dtype=float)
+    Xr = np.asarray(result.X_ref, dtype=float)
+    if X.ndim != 2 or X.shape[1] < 4 or len(X) != len(t):
+        raise ValueError(f"result.X must have shape (len(t), 8), got {X.shape} with len(t)={len(t)}")
+    if stride is None:
+        stride = auto_stride(len(t), max_frames)
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride!r}")
+    frames = list(range(0, len(t), stride))
+    if frames[-1] != len(t) - 1:
+        frames.append(len(t) - 1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.1
+    if fps is None:
+        fps = 1.0 / (stride * dt) if dt > 0 else 10.0
+    h0 = robot_height if robot_height is not None else infer_robot_height(X)
+
+    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    drawing = CraneDrawing(ax, h0)
+    drawing.set_reference_curve(Xr[:, XM], Xr[:, YM])
+    drawing.set_limits(np.concatenate([X[:, XM], X[:, XR], Xr[:, XM]]),
+                       np.concatenate([X[:, YM], Xr[:, YM]]))
+    ax.legend(loc="lower right", fontsize="x-small")
+    freq = getattr(result, "freq", None)
+    ax.set_title(title or ("Planar crane" + (f", {float(freq):g} Hz RHC" if freq else "")))
+
+    def draw(k: int) -> list[Artist]:
+        return drawing.update(
+            X[k], target=(Xr[k, XM], Xr[k, YM]),
+            trail_xy=(X[: k + 1, XM], X[: k + 1, YM]), label=f"t = {t[k]:5.2f} s",
+        )
+
+    def init() -> list[Artist]:
+        return draw(0)
+
+    anim = FuncAnimation(fig, draw, frames=frames, init_func=init, interval=1000.0 / fps,
+                         blit=False, repeat=False)
+    anim.fps = fps  # type: ignore[attr-defined]
+    anim.saved_path = None  # type: ignore[attr-defined]
+    if path is not None:
+        anim.saved_path = save_animation(anim, path, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
+    return anim
+
+
+def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None = None,
+                   dpi: int = 72) -> Path:
+    """Save ``anim`` as GIF (Pillow) or MP4 (ffmpeg); returns the path actually written.
+
+    A ``.mp4`` path without ffmpeg on PATH is written as GIF next to it (same stem, with a
+    warning). Any other suffix than ``.gif``/``.mp4`` raises ``ValueError``.
+    """
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"animation path must end in .gif or .mp4, got {str(path)!r}")
+    if fps is None:
+        fps = float(getattr(anim, "fps", 10.0))
+    p.parent.mkdir(parents=True, exist_ok=True)
+    writer: Any
+    if suffix == ".mp4":
+        if ffmpeg_available():
+            writer = FFMpegWriter(fps=fps)
+        else:
+            warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
+                          RuntimeWarning, stacklevel=2)
+            p = p.with_suffix(".gif")
+            writer = PillowWriter(fps=fps)
+    else:
+        writer = PillowWriter(fps=fps)
+    anim.save(str(p), writer=writer, dpi=dpi)
+    return p
+
+
+def figure_of(anim: FuncAnimation) -> Figure:
+    """The figure an animation draws on."""
+    fig: Figure = anim._fig  # type: ignore[attr-defined]
+    return fig

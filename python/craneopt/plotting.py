@@ -1,0 +1,499 @@
+"""Figures for craneopt runs: the paper's Fig. 2 and Fig. 5, optimizer convergence, mass paths.
+
+Every function returns the matplotlib :class:`~matplotlib.figure.Figure` it drew and, when
+``path`` is given, also saves it there (the format follows the suffix: ``.png``, ``.pdf``,
+``.svg``...). matplotlib is imported inside the functions, so ``import craneopt`` stays light.
+
+The functions are duck-typed on their inputs: a closed-loop run is anything with the
+attributes of :class:`RunResult` (``craneopt.simulate_rhc`` returns one), a sweep row is a
+:class:`craneopt.sweep.SweepRow` or a mapping with the same keys, and an optimizer solution is
+anything with a ``history`` of per-iteration records (``craneopt.optimize`` returns one).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "RunResult",
+    "SolutionLike",
+    "HistoryRecord",
+    "plot_cost_and_time_vs_horizon",
+    "plot_tracking",
+    "plot_convergence",
+    "plot_path",
+    "history_records",
+    "infer_robot_height",
+    "save_figure",
+]
+
+#: State column indices, x = [xm, ym, xr, r, pxm, pym, vxr, vr].
+XM, YM, XR, R = 0, 1, 2, 3
+
+#: One colour per control frequency, stable across figures (10 Hz blue, 30 Hz orange, ...).
+_FREQ_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+
+
+@runtime_checkable
+class RunResult(Protocol):
+    """What the plotting and animation functions read from a closed-loop run.
+
+    ``craneopt.simulate_rhc`` returns an object of this shape (``SimulationResult``).
+    ``X_est`` may be absent or ``None``; ``freq``, ``horizon_steps`` and ``J_norm`` are only
+    used for labels.
+    """
+
+    t: NDArray[np.float64]  # (L+1,)
+    X: NDArray[np.float64]  # (L+1, 8) plant states at t_k
+    U: NDArray[np.float64]  # (L, 2)
+    X_ref: NDArray[np.float64]  # (L+1, 8)
+    J_norm: float
+    rms_error_m: float
+    solve_times_s: NDArray[np.float64]  # (L,)
+    freq: float
+    dt: float
+    horizon_steps: int
+
+
+class HistoryRecord(Protocol):
+    """One optimizer iteration: the cost and directional derivative at the iterate."""
+
+    cost: float
+    dcost: float
+
+
+class SolutionLike(Protocol):
+    """An optimizer solution with a per-iteration ``history``."""
+
+    @property
+    def history(self) -> Sequence[Any]: ...
+
+
+# --------------------------------------------------------------------------------------------
+# small helpers
+
+
+def save_figure(fig: Figure, path: str | Path | None, *, dpi: int = 120) -> Path | None:
+    """Save ``fig`` to ``path`` (creating parent folders) and return the path; None: no-op."""
+    if path is None:
+        return None
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=dpi, bbox_inches="tight")
+    return p
+
+
+def _new_figure(nrows: int, ncols: int, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    """A fresh figure not registered with pyplot (no global state, no window, no leak)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return fig, axes
+
+
+def _get(obj: Any, name: str, default: Any = None) -> Any:
+    """Read ``name`` from a mapping or an attribute of an object."""
+    if isinstance(obj, Mapping):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def _as_list(results: Any) -> list[Any]:
+    """A single run or a sequence of runs, as a list of runs."""
+    if isinstance(results, (list, tuple)):
+        return list(results)
+    return [results]
+
+
+def _freq_label(freq: float) -> str:
+    return f"{freq:g} Hz"
+
+
+def _run_label(run: Any) -> str:
+    parts = []
+    freq = _get(run, "freq")
+    if freq is not None:
+        parts.append(_freq_label(float(freq)))
+    n = _get(run, "horizon_steps")
+    if n is not None:
+        parts.append(f"N={int(n)}")
+    return " ".join(parts) if parts else "closed loop"
+
+
+def infer_robot_height(X: NDArray[np.float64]) -> float:
+    """Robot rail height from states on the constraint manifold (mass below the robot).
+
+    ``(xm - xr)^2 + (ym - h0)^2 = r^2`` with ``ym < h0`` gives
+    ``h0 = ym + sqrt(r^2 - (xm - xr)^2)``; the median over the rows is returned.
+    """
+    X = np.asarray(X, dtype=float)
+    dx = X[:, XM] - X[:, XR]
+    h = X[:, YM] + np.sqrt(np.maximum(X[:, R] ** 2 - dx**2, 0.0))
+    return float(np.median(h))
+
+
+# --------------------------------------------------------------------------------------------
+# Fig. 2: cost and compute time vs horizon
+
+
+def _row_value(row: Any, *names: str) -> float:
+    for name in names:
+        v = _get(row, name)
+        if v is not None:
+            return float(v)
+    raise KeyError(f"sweep row has none of the fields {names!r}: {row!r}")
+
+
+def plot_cost_and_time_vs_horizon(
+    sweep_rows: Iterable[Any],
+    *,
+    path: str | Path | None = None,
+    time_unit: str = "ms",
+    title: str | None = None,
+    log_cost: bool = True,
+    reference_rows: Iterable[Any] | None = None,
+    figsize: tuple[float, float] = (10.0, 4.0),
+) -> Figure:
+    """The paper's Fig. 2: normalized cost and compute time per RHC step vs horizon length.
+
+    Parameters
+    ----------
+    sweep_rows:
+        Rows of a horizon sweep (:func:`craneopt.sweep.run_sweep`), objects or mappings with
+        ``freq``, ``horizon_s``, ``J_norm``, ``time_mean_s`` and ``time_std_s``.
+    path:
+        Where to save the figure (optional).
+    time_unit:
+        ``"ms"`` or ``"s"`` for the time axis.
+    log_cost:
+        Log scale for the cost axis (the paper's choice).
+    reference_rows:
+        Optional second set of rows (for example the trep reference,
+        :func:`craneopt.sweep.rows_from_reference_runs`) drawn thin and grey for comparison.
+
+    Returns
+    -------
+    The figure, with two axes: ``[cost, time]``. The time axis has, per frequency, a line
+    with markers (mean time), a shaded band (mean ± std), a dashed horizontal line at the
+    control period 1/f and a lightly shaded feasible region (time < period).
+    """
+    if time_unit not in ("ms", "s"):
+        raise ValueError(f"time_unit must be 'ms' or 's', got {time_unit!r}")
+    scale = 1e3 if time_unit == "ms" else 1.0
+    rows = list(sweep_rows)
+    if not rows:
+        raise ValueError("sweep_rows must contain at least one row, got an empty sequence")
+
+    fig, axs = _new_figure(1, 2, figsize)
+    ax_cost: Axes = axs[0, 0]
+    ax_time: Axes = axs[0, 1]
+
+    by_freq: dict[float, list[Any]] = {}
+    for row in rows:
+        by_freq.setdefault(_row_value(row, "freq"), []).append(row)
+
+    h_max = max(_row_value(r, "horizon_s") for r in rows)
+    for i, (freq, frows) in enumerate(sorted(by_freq.items())):
+        color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
+        frows.sort(key=lambda r: _row_value(r, "horizon_s"))
+        h = np.array([_row_value(r, "horizon_s") for r in frows])
+        cost = np.array([_row_value(r, "J_norm") for r in frows])
+        mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
+        std = np.array([_row_value(r, "time_std_s") for r in frows]) * scale
+        period = scale / freq
+        label = _freq_label(freq)
+
+        ax_cost.plot(h, cost, "o-", color=color, label=label)
+        ax_time.plot(h, mean, "o-", color=color, label=f"{label} mean")
+        ax_time.fill_between(
+            h, np.maximum(mean - std, 0.0), mean + std, color=color, alpha=0.25, linewidth=0,
+            label=f"{label} ± std",
+        )
+        ax_time.axhline(period, color=color, linestyle="--", linewidth=1.2,
+                        label=f"{label} period 1/f = {period:g} {time_unit}")
+        ax_time.axhspan(0.0, period, color=color, alpha=0.07, linewidth=0,
+                        label=f"{label} feasible (time < 1/f)")
+
+    if reference_rows is not None:
+        ref_by_freq: dict[float, list[Any]] = {}
+        for row in reference_rows:
+            ref_by_freq.setdefault(_row_value(row, "freq"), []).append(row)
+        for freq, frows in sorted(ref_by_freq.items()):
+            frows.sort(key=lambda r: _row_value(r, "horizon_s"))
+            h = np.array([_row_value(r, "horizon_s") for r in frows])
+            cost = np.array([_row_value(r, "J_norm") for r in frows])
+            mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
+            lbl = f"reference {_freq_label(freq)}"
+            ax_cost.plot(h, cost, "x:", color="0.5", linewidth=0.8, label=lbl)
+            ax_time.plot(h, mean, "x:", color="0.5", linewidth=0.8, label=lbl)
+
+    if log_cost:
+        ax_cost.set_yscale("log")
+    ax_cost.set_xlabel("horizon length [s]")
+    ax_cost.set_ylabel("normalized cost J_norm")
+    ax_cost.set_title("Tracking cost vs horizon")
+    ax_cost.grid(True, which="both", alpha=0.4)
+    ax_cost.legend(fontsize="small")
+
+    ax_time.set_xlabel("horizon length [s]")
+    ax_time.set_ylabel(f"compute time per RHC step [{time_unit}]")
+    ax_time.set_title("Compute time vs horizon")
+    ax_time.set_ylim(bottom=0.0)
+    ax_time.set_xlim(0.0, h_max * 1.05)
+    ax_time.grid(True, alpha=0.4)
+    ax_time.legend(fontsize="x-small", loc="upper left")
+    if title:
+        fig.suptitle(title)
+    save_figure(fig, path)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Fig. 5: tracking vs time
+
+
+def plot_tracking(
+    results: Any,
+    *,
+    path: str | Path | None = None,
+    show_estimate: bool = True,
+    show_robot: bool = False,
+    title: str | None = None,
+    figsize: tuple[float, float] = (8.0, 5.5),
+) -> Figure:
+    """The paper's Fig. 5: mass x and y vs time, reference (dashed) and closed loop (solid).
+
+    Parameters
+    ----------
+    results:
+        One run (:class:`RunResult`) or a sequence of runs (for example 10 Hz and 30 Hz);
+        the reference of each run is drawn dashed in the run's colour.
+    show_estimate:
+        Also draw the state estimate ``X_est`` (dotted) where the run has one that differs
+        from the plant state.
+    show_robot:
+        Also draw the robot position ``xr`` on the x panel (thin).
+
+    Returns
+    -------
+    The figure, with two axes sharing the time axis: ``[x_mass, y_mass]``.
+    """
+    runs = _as_list(results)
+    if not runs:
+        raise ValueError("results must contain at least one run, got an empty sequence")
+    fig, axs = _new_figure(2, 1, figsize, sharex=True)
+    ax_x: Axes = axs[0, 0]
+    ax_y: Axes = axs[1, 0]
+    for i, run in enumerate(runs):
+        color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
+        t = np.asarray(run.t, dtype=float)
+        X = np.asarray(run.X, dtype=float)
+        Xr = np.asarray(run.X_ref, dtype=float)
+        label = _run_label(run)
+        if len(runs) == 1:
+            j = _get(run, "J_norm")
+            if j is not None and math.isfinite(float(j)):
+                label += f" (J_norm = {float(j):.3g})"
+        for ax, col in ((ax_x, XM), (ax_y, YM)):
+            ax.plot(t, Xr[:, col], "--", color=color, alpha=0.8, label=f"reference {_run_label(run)}")
+            ax.plot(t, X[:, col], "-", color=color, linewidth=1.6, label=label)
+        X_est = _get(run, "X_est")
+        if show_estimate and X_est is not None:
+            Xe = np.asarray(X_est, dtype=float)
+            if Xe.shape == X.shape and not np.allclose(Xe[:, :2], X[:, :2], rtol=0, atol=1e-12):
+                for ax, col in ((ax_x, XM), (ax_y, YM)):
+                    ax.plot(t, Xe[:, col], ":", color=color, linewidth=1.2,
+                            label=f"estimate {_run_label(run)}")
+        if show_robot:
+            ax_x.plot(t, X[:, XR], "-", color=color, linewidth=0.7, alpha=0.5,
+                      label=f"robot xr {_run_label(run)}")
+    ax_x.set_ylabel("mass x [m]")
+    ax_y.set_ylabel("mass y [m]")
+    ax_y.set_xlabel("time [s]")
+    for ax in (ax_x, ax_y):
+        ax.grid(True, alpha=0.4)
+    ax_x.legend(fontsize="small", loc="best")
+    ax_x.set_title(title or "Mass tracking: reference (dashed) and closed loop")
+    save_figure(fig, path)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# optimizer convergence
+
+
+def history_records(solution: Any) -> list[dict[str, Any]]:
+    """Normalize ``solution.history`` (or a bare history sequence) to dicts.
+
+    Each entry may be an object with attributes, a mapping, or a tuple
+    ``(cost, dcost, method, armijo_exponent)``. Returns dicts with keys ``cost``, ``dcost``,
+    ``method`` and ``armijo`` (the last two may be None).
+    """
+    hist = getattr(solution, "history", solution)
+    out: list[dict[str, Any]] = []
+    for entry in hist:
+        if isinstance(entry, Mapping):
+            rec = {
+                "cost": entry.get("cost"),
+                "dcost": entry.get("dcost"),
+                "method": entry.get("method"),
+                "armijo": entry.get("armijo", entry.get("armijo_exponent", entry.get("armijo_m"))),
+            }
+        elif isinstance(entry, tuple) and not hasattr(entry, "cost"):
+            padded = tuple(entry) + (None,) * (4 - len(entry))
+            rec = {"cost": padded[0], "dcost": padded[1], "method": padded[2], "armijo": padded[3]}
+        else:
+            armijo = None
+            for name in ("armijo_exponent", "armijo", "armijo_m", "armijo_step"):
+                if hasattr(entry, name):
+                    armijo = getattr(entry, name)
+                    break
+            rec = {
+                "cost": getattr(entry, "cost"),
+                "dcost": getattr(entry, "dcost"),
+                "method": getattr(entry, "method", None),
+                "armijo": armijo,
+            }
+        if rec["cost"] is None or rec["dcost"] is None:
+            raise ValueError(f"history entry without cost/dcost: {entry!r}")
+        rec["cost"] = float(rec["cost"])
+        rec["dcost"] = float(rec["dcost"])
+        if rec["method"] is not None:
+            m = rec["method"]
+            rec["method"] = str(getattr(m, "name", m)).lower()
+        out.append(rec)
+    return out
+
+
+def plot_convergence(
+    solution: Any,
+    *,
+    path: str | Path | None = None,
+    tolerance: float | None = None,
+    title: str | None = None,
+    figsize: tuple[float, float] = (8.0, 3.6),
+) -> Figure:
+    """Cost and |dcost| per iteration of one optimization (log scale).
+
+    Parameters
+    ----------
+    solution:
+        A ``craneopt.optimize`` result, or anything with ``history`` (see
+        :func:`history_records`), or the history itself.
+    tolerance:
+        If given, the descent tolerance is drawn as a dashed line on the |dcost| panel.
+
+    Returns
+    -------
+    The figure, with two axes: ``[cost, |dcost|]``. Iterations with the steepest-descent
+    direction are marked with squares, Newton iterations with circles.
+    """
+    recs = history_records(solution)
+    if not recs:
+        raise ValueError("solution.history is empty: nothing to plot")
+    fig, axs = _new_figure(1, 2, figsize)
+    ax_c: Axes = axs[0, 0]
+    ax_d: Axes = axs[0, 1]
+    it = np.arange(len(recs))
+    cost = np.array([r["cost"] for r in recs])
+    dcost = np.abs(np.array([r["dcost"] for r in recs]))
+    # Zero derivatives cannot be shown on a log axis; clip to a tiny positive value.
+    tiny = np.finfo(float).tiny
+    ax_c.plot(it, np.maximum(cost, tiny), "-", color="tab:blue")
+    ax_d.plot(it, np.maximum(dcost, tiny), "-", color="tab:red")
+    methods = [r["method"] or "" for r in recs]
+    for meth, marker in (("steepest", "s"), ("newton", "o"), ("quasi", "^")):
+        idx = [i for i, m in enumerate(methods) if m == meth]
+        if idx:
+            ax_c.plot(it[idx], np.maximum(cost[idx], tiny), marker, color="tab:blue",
+                      linestyle="none", label=meth)
+            ax_d.plot(it[idx], np.maximum(dcost[idx], tiny), marker, color="tab:red",
+                      linestyle="none", label=meth)
+    if tolerance is not None:
+        ax_d.axhline(tolerance, color="k", linestyle="--", linewidth=1.0,
+                     label=f"tolerance {tolerance:g}")
+    ax_c.set_yscale("log")
+    ax_d.set_yscale("log")
+    ax_c.set_xlabel("iteration")
+    ax_d.set_xlabel("iteration")
+    ax_c.set_ylabel("cost J")
+    ax_d.set_ylabel("|DJ · direction|")
+    ax_c.set_title("Cost")
+    ax_d.set_title("Directional derivative")
+    for ax in (ax_c, ax_d):
+        ax.grid(True, which="both", alpha=0.4)
+        ax.xaxis.get_major_locator().set_params(integer=True)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    save_figure(fig, path)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# path in the plane
+
+
+def plot_path(
+    results: Any,
+    *,
+    path: str | Path | None = None,
+    show_robot: bool = True,
+    robot_height: float | None = None,
+    title: str | None = None,
+    figsize: tuple[float, float] = (7.0, 5.0),
+) -> Figure:
+    """The mass path in the (x, y) plane vs the reference curve, and the robot's track.
+
+    Parameters
+    ----------
+    results:
+        One run or a sequence of runs.
+    show_robot:
+        Draw the robot's track (xr at the rail height) and the rail.
+    robot_height:
+        Rail height; by default inferred from the states (:func:`infer_robot_height`).
+
+    Returns
+    -------
+    The figure, with one axes (equal aspect).
+    """
+    runs = _as_list(results)
+    if not runs:
+        raise ValueError("results must contain at least one run, got an empty sequence")
+    fig, axs = _new_figure(1, 1, figsize)
+    ax: Axes = axs[0, 0]
+    first_ref = np.asarray(runs[0].X_ref, dtype=float)
+    ax.plot(first_ref[:, XM], first_ref[:, YM], ":", color="k", linewidth=1.5, label="reference")
+    for i, run in enumerate(runs):
+        color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
+        X = np.asarray(run.X, dtype=float)
+        ax.plot(X[:, XM], X[:, YM], "-", color=color, label=f"mass {_run_label(run)}")
+        ax.plot(X[0, XM], X[0, YM], "o", color=color, markersize=4)
+        if show_robot:
+            h0 = robot_height if robot_height is not None else infer_robot_height(X)
+            ax.plot(X[:, XR], np.full(len(X), h0), "-", color=color, linewidth=4, alpha=0.4,
+                    solid_capstyle="butt", label=f"robot track {_run_label(run)}")
+    if show_robot:
+        h0 = robot_height if robot_height is not None else infer_robot_height(np.asarray(runs[0].X))
+        ax.axhline(h0, color="0.3", linewidth=0.8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize="small", loc="best")
+    ax.set_title(title or "Mass path in the plane")
+    save_figure(fig, path)
+    return fig

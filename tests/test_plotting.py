@@ -1,0 +1,212 @@
+"""Content checks of the figures and the animation (Agg backend, synthetic and real runs)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _synthetic import fake_run, fake_simulate, fake_solution
+
+from craneopt import plotting
+from craneopt.animation import animate_crane, auto_stride, figure_of, save_animation
+from craneopt.sweep import (
+    SweepRow,
+    horizon_steps_for,
+    read_sweep_json,
+    resolve_budget,
+    rows_from_reference_runs,
+    run_sweep,
+    summarize_run,
+    write_sweep_csv,
+    write_sweep_json,
+)
+
+REF_RUNS = Path(__file__).parent / "data" / "rhc_runs.json"
+
+
+def _dashed(lines):
+    return [ln for ln in lines if ln.get_linestyle() in ("--", "dashed")]
+
+
+@pytest.fixture(scope="module")
+def sweep_rows() -> list[SweepRow]:
+    return run_sweep(None, None, freqs=(10, 30), horizons_s=(0.2, 0.5, 1.0), t_final=2.0,
+                     simulate=fake_simulate)
+
+
+def test_sweep_rows_shape(sweep_rows: list[SweepRow]) -> None:
+    assert [(r.freq, r.horizon_steps) for r in sweep_rows] == [
+        (10.0, 2), (10.0, 5), (10.0, 10), (30.0, 6), (30.0, 15), (30.0, 30)]
+    r = sweep_rows[0]
+    assert r.period_s == pytest.approx(0.1)
+    assert r.horizon_s == pytest.approx(0.2)
+    assert r.time_std_s >= 0 and r.time_max_s >= r.time_median_s
+    assert r.n_converged == r.n_steps == 21
+    assert r.feasible and r.feasible_max
+
+
+def test_sweep_helpers() -> None:
+    assert horizon_steps_for(0.2, 30) == 6
+    assert horizon_steps_for(0.01, 10) == 1
+    assert resolve_budget("realtime", 30) == pytest.approx(1 / 30)
+    assert resolve_budget("none", 10) is None
+    assert resolve_budget("0.05", 10) == 0.05
+    with pytest.raises(ValueError, match="budget"):
+        resolve_budget("fast", 10)
+    with pytest.raises(ValueError, match="horizon_s"):
+        horizon_steps_for(-1, 10)
+
+
+def test_sweep_io_roundtrip(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
+    csv_p = write_sweep_csv(sweep_rows, tmp_path / "s.csv")
+    lines = csv_p.read_text().strip().splitlines()
+    assert len(lines) == 1 + len(sweep_rows) and lines[0].startswith("freq,horizon_steps")
+    js = write_sweep_json(sweep_rows, tmp_path / "s.json", meta={"x": 1})
+    back = read_sweep_json(js)
+    assert [b.as_dict() for b in back] == [r.as_dict() for r in sweep_rows]
+
+
+def test_fig2_content(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
+    out = tmp_path / "fig2.png"
+    fig = plotting.plot_cost_and_time_vs_horizon(sweep_rows, path=out)
+    assert out.stat().st_size > 5000
+    ax_cost, ax_time = fig.axes
+    assert ax_cost.get_yscale() == "log"
+    assert "horizon" in ax_cost.get_xlabel() and "J_norm" in ax_cost.get_ylabel()
+    assert "time" in ax_time.get_ylabel()
+    assert len(ax_cost.get_lines()) == 2
+    # per frequency: one mean line + one dashed period line
+    dashed = _dashed(ax_time.get_lines())
+    assert sorted(ln.get_ydata()[0] for ln in dashed) == pytest.approx([1000 / 30, 100.0])
+    assert len(ax_time.get_lines()) == 4
+    # std bands (fill_between) and feasible regions (axhspan), two of each
+    assert len(ax_time.collections) == 2
+    assert len(ax_time.patches) == 2
+    labels = ax_time.get_legend_handles_labels()[1]
+    assert any("feasible" in s for s in labels)
+
+
+def test_fig2_pdf_and_reference_overlay(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
+    ref_rows = rows_from_reference_runs(REF_RUNS)
+    assert {r.freq for r in ref_rows} == {10.0, 30.0}
+    assert len(ref_rows) == 17
+    fig = plotting.plot_cost_and_time_vs_horizon(sweep_rows, reference_rows=ref_rows,
+                                                 path=tmp_path / "f.pdf", time_unit="s")
+    assert (tmp_path / "f.pdf").read_bytes()[:4] == b"%PDF"
+    assert len(fig.axes[0].get_lines()) == 4
+
+
+def test_fig2_from_reference_data(tmp_path: Path) -> None:
+    rows = rows_from_reference_runs(REF_RUNS, tolerance=0.1)
+    fig = plotting.plot_cost_and_time_vs_horizon(rows, path=tmp_path / "ref.png")
+    assert len(fig.axes[1].get_lines()) == 4
+    r10 = [r for r in rows if r.freq == 10 and r.horizon_steps == 19][0]
+    assert r10.J_norm == pytest.approx(0.04429085546384108)
+
+
+def test_fig2_rejects_empty() -> None:
+    with pytest.raises(ValueError, match="sweep_rows"):
+        plotting.plot_cost_and_time_vs_horizon([])
+
+
+def test_tracking_content(tmp_path: Path) -> None:
+    run = fake_run(noise=0.01)
+    fig = plotting.plot_tracking(run, path=tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 5000
+    ax_x, ax_y = fig.axes
+    assert "x" in ax_x.get_ylabel() and "y" in ax_y.get_ylabel() and "time" in ax_y.get_xlabel()
+    # reference dashed, closed loop solid, estimate dotted
+    assert len(ax_x.get_lines()) == 3
+    assert len(_dashed(ax_x.get_lines())) == 1
+    np.testing.assert_allclose(_dashed(ax_y.get_lines())[0].get_ydata(), run.X_ref[:, 1])
+
+
+def test_tracking_without_estimate_and_many_runs() -> None:
+    runs = [fake_run(10.0), fake_run(30.0, horizon_steps=30)]
+    fig = plotting.plot_tracking(runs, show_robot=True)
+    # 2 runs x (ref + loop) + robot line per run on the x panel; estimate == state: not drawn
+    assert len(fig.axes[0].get_lines()) == 6
+    assert len(fig.axes[1].get_lines()) == 4
+
+
+def test_convergence_content(tmp_path: Path) -> None:
+    sol = fake_solution(6)
+    fig = plotting.plot_convergence(sol, tolerance=1e-6, path=tmp_path / "c.png")
+    ax_c, ax_d = fig.axes
+    assert ax_c.get_yscale() == "log" and ax_d.get_yscale() == "log"
+    assert ax_c.get_xlabel() == "iteration"
+    np.testing.assert_allclose(ax_d.get_lines()[0].get_ydata(),
+                               [abs(r.dcost) for r in sol.history])
+    assert len(_dashed(ax_d.get_lines())) == 1
+    labels = ax_c.get_legend_handles_labels()[1]
+    assert labels == ["steepest", "newton"]
+
+
+def test_history_records_accepts_tuples_and_dicts() -> None:
+    recs = plotting.history_records([(3.0, -1.0, "steepest", 0), {"cost": 2.0, "dcost": -0.1,
+                                                                   "method": "newton"}])
+    assert recs[0] == {"cost": 3.0, "dcost": -1.0, "method": "steepest", "armijo": 0}
+    assert recs[1]["method"] == "newton" and recs[1]["armijo"] is None
+    with pytest.raises(ValueError, match="empty"):
+        plotting.plot_convergence([])
+
+
+def test_path_content(tmp_path: Path) -> None:
+    runs = [fake_run(10.0), fake_run(30.0)]
+    fig = plotting.plot_path(runs, path=tmp_path / "p.svg")
+    assert (tmp_path / "p.svg").stat().st_size > 1000
+    (ax,) = fig.axes
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels[0] == "reference"
+    assert sum("robot track" in s for s in labels) == 2
+    assert sum(s.startswith("mass") for s in labels) == 2
+
+
+def test_infer_robot_height() -> None:
+    run = fake_run(h0=1.7)
+    assert plotting.infer_robot_height(run.X) == pytest.approx(1.7)
+
+
+def test_animation_gif(tmp_path: Path) -> None:
+    run = fake_run(10.0, t_final=2.0)
+    anim = animate_crane(run, tmp_path / "a.gif", stride=2)
+    p = anim.saved_path
+    assert p == tmp_path / "a.gif"
+    data = p.read_bytes()
+    assert data[:6] in (b"GIF89a", b"GIF87a")
+    from PIL import Image
+
+    with Image.open(p) as im:
+        assert im.n_frames == 12  # 0, 2, ..., 20 and the last state 21
+    fig = figure_of(anim)
+    (ax,) = fig.axes
+    assert len(ax.patches) == 1  # trolley
+
+
+def test_animation_mp4_fallback_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import craneopt.animation as anim_mod
+
+    run = fake_run(10.0, t_final=0.5)
+    monkeypatch.setattr(anim_mod, "ffmpeg_available", lambda: False)
+    anim = animate_crane(run)
+    with pytest.warns(RuntimeWarning, match="ffmpeg"):
+        p = save_animation(anim, tmp_path / "a.mp4")
+    assert p.suffix == ".gif" and p.stat().st_size > 0
+    with pytest.raises(ValueError, match="gif or .mp4"):
+        save_animation(anim, tmp_path / "a.avi")
+    with pytest.raises(ValueError, match="stride"):
+        animate_crane(run, stride=0)
+    assert auto_stride(301, 120) == 3 and auto_stride(50, 120) == 1
+
+
+def test_summarize_run_counts_statuses() -> None:
+    run = fake_run(10.0, t_final=1.0)
+    object.__setattr__(run, "statuses", ["CONVERGED", "TIME_LIMIT"] + ["Status.CONVERGED"] * 9)
+    row = summarize_run(run, plant="vi")
+    assert row.n_converged == 10 and row.n_steps == 11
