@@ -1,0 +1,529 @@
+"""Reference trajectories for the planar crane.
+
+Two references are provided, both with the same interface (``window``, ``configuration``,
+``mass_position``):
+
+* :class:`Superellipse` -- the parametric reference of the paper (MODEL_SPEC §5), optionally
+  with the original code's exponential lead-in.
+* :class:`StreamingReference` -- timestamped target points for the mass that arrive while the
+  controller runs (mouse, file, code), interpolated linearly in time and served with a delay.
+
+State layout of a reference window row: ``[xm, ym, xr, r, pxm, pym, vxr, vr]`` with the
+momenta and kinematic velocities set to zero (``p_ref = v_ref = 0``). Input rows are
+``[xr, r]``; ``U_ref[i]`` is the kinematic configuration at ``times[i + 1]``. Units: seconds
+and metres.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import threading
+from typing import Protocol, Union, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "Reference",
+    "Superellipse",
+    "StreamingReference",
+    "ReferenceUnavailableError",
+]
+
+FloatArray = NDArray[np.float64]
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """What :func:`craneopt.simulate_rhc` needs from a reference."""
+
+    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """``times (N+1,)`` [s] -> ``X_ref (N+1, 8)``, ``U_ref (N, 2)``."""
+        ...
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """``t`` [s] (scalar or ``(K,)``) -> ``[xm, ym, xr, r]`` ``(4,)`` or ``(K, 4)`` [m]."""
+        ...
+
+
+class ReferenceUnavailableError(LookupError):
+    """A streaming reference was asked for a time it has no data for (and may not hold)."""
+
+
+# ---------------------------------------------------------------------------- helpers
+
+
+def _finite_float(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def _positive_float(name: str, value: object) -> float:
+    v = _finite_float(name, value)
+    if v <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {v!r}")
+    return v
+
+
+def _times_array(times: ArrayLike) -> FloatArray:
+    """Validate a window time vector: 1-D, at least 2 entries, finite, strictly increasing."""
+    t = np.asarray(times, dtype=np.float64)
+    if t.ndim != 1 or t.shape[0] < 2:
+        raise ValueError(f"times must have shape (N+1,) with N >= 1, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("times must be finite, got a NaN or infinite entry")
+    if np.any(np.diff(t) <= 0.0):
+        raise ValueError("times must be strictly increasing")
+    return t
+
+
+def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
+    arr = np.asarray(t, dtype=np.float64)
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or have shape (K,), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return np.atleast_1d(arr), arr.ndim == 0
+
+
+def _assemble_window(q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Configurations ``q (N+1, 4)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)``."""
+    n1 = q.shape[0]
+    X = np.zeros((n1, 8))
+    X[:, :4] = q
+    U = np.ascontiguousarray(q[1:, 2:4])
+    return X, U
+
+
+# ---------------------------------------------------------------------------- superellipse
+
+
+class Superellipse:
+    """The paper's superellipse reference for the mass (MODEL_SPEC §5).
+
+    With ``θ(t) = 2π t / period + π/2`` for ``0 <= t <= period`` (``θ = π/2`` for ``t < 0``,
+    and ``θ = 2π + π/2`` for ``t > period``: the reference holds at its start point after one
+    period)::
+
+        xm(t) = s(t) · rx · |cos θ|^(2/power) · sign(cos θ)
+        ym(t) = (h0 − r0) + s(t) · (ry · |sin θ|^(2/power) · sign(sin θ) − ry)
+        xr(t) = xm(t),   r(t) = h0 − ym(t)        (inverse kinematics: robot above the mass)
+
+    where ``h0 = robot_height``. The curve starts at the top point ``(0, h0 − r0)``, runs
+    counter-clockwise (top → left → bottom → right → top) and its bottom point is at
+    ``ym = h0 − r0 − 2 ry``. ``s(t) = 1`` without a lead-in.
+
+    Lead-in (the original code's optional exponential ramp, ``lead_in = τ`` [s]): the
+    amplitude of the excursion from the start point ramps as ``s(t) = 1 − exp(−t/τ)`` for
+    ``t >= 0`` (``s = 0`` before), so the reference starts with zero velocity instead of a
+    jump in velocity. ``lead_in=None`` or ``0`` means no lead-in (the paper's runs).
+
+    Parameters (metres, seconds): ``rx`` > 0 and ``ry`` > 0 the half-axes, ``power`` > 0 the
+    superellipse exponent n, ``period`` > 0, ``r0`` > 0 the string length at the start point,
+    ``robot_height`` finite (h0), ``lead_in`` None or >= 0.
+    """
+
+    def __init__(
+        self,
+        rx: float = 0.5,
+        ry: float = 0.125,
+        power: float = 2.5,
+        period: float = 10.0,
+        r0: float = 1.0,
+        robot_height: float = 1.0,
+        lead_in: float | None = None,
+    ) -> None:
+        self.rx: float = _positive_float("rx", rx)
+        self.ry: float = _positive_float("ry", ry)
+        self.power: float = _positive_float("power", power)
+        self.period: float = _positive_float("period", period)
+        self.r0: float = _positive_float("r0", r0)
+        self.robot_height: float = _finite_float("robot_height", robot_height)
+        if lead_in is None:
+            self.lead_in: float | None = None
+        else:
+            tau = _finite_float("lead_in", lead_in)
+            if tau < 0.0:
+                raise ValueError(f"lead_in must be None or >= 0 (seconds), got {tau!r}")
+            self.lead_in = tau if tau > 0.0 else None
+
+    def __repr__(self) -> str:
+        return (
+            f"Superellipse(rx={self.rx!r}, ry={self.ry!r}, power={self.power!r}, "
+            f"period={self.period!r}, r0={self.r0!r}, robot_height={self.robot_height!r}, "
+            f"lead_in={self.lead_in!r})"
+        )
+
+    def _theta(self, t: FloatArray) -> FloatArray:
+        theta = 2.0 * np.pi * t / self.period + np.pi / 2.0
+        theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
+        return np.where(t < 0.0, np.pi / 2.0, theta)
+
+    def _mass(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        theta = self._theta(t)
+        c = np.cos(theta)
+        s = np.sin(theta)
+        e = 2.0 / self.power
+        xm = self.rx * np.abs(c) ** e * np.sign(c)
+        dy = self.ry * np.abs(s) ** e * np.sign(s) - self.ry
+        if self.lead_in is not None:
+            ramp = np.where(t > 0.0, -np.expm1(-np.maximum(t, 0.0) / self.lead_in), 0.0)
+            xm = ramp * xm
+            dy = ramp * dy
+        ym = dy + (self.robot_height - self.r0)
+        return xm, ym
+
+    def mass_position(self, t: ArrayLike) -> FloatArray:
+        """Mass target ``(xm, ym)`` [m] at time(s) ``t`` [s]: ``(2,)`` or ``(K, 2)``."""
+        tt, scalar = _scalar_or_vector(t)
+        xm, ym = self._mass(tt)
+        out = np.stack([xm, ym], axis=1)
+        return out[0] if scalar else out
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """Configuration ``[xm, ym, xr, r]`` [m] at time(s) ``t``: ``(4,)`` or ``(K, 4)``."""
+        tt, scalar = _scalar_or_vector(t)
+        xm, ym = self._mass(tt)
+        out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
+        return out[0] if scalar else out
+
+    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Reference window on ``times (N+1,)`` [s], strictly increasing.
+
+        Returns ``X_ref (N+1, 8)`` (``[q_ref(t_i), 0, 0, 0, 0]``) and ``U_ref (N, 2)`` with
+        ``U_ref[i] = (xr, r)(times[i+1])``.
+        """
+        t = _times_array(times)
+        xm, ym = self._mass(t)
+        q = np.empty((t.shape[0], 4))
+        q[:, 0] = xm
+        q[:, 1] = ym
+        q[:, 2] = xm
+        q[:, 3] = self.robot_height - ym
+        return _assemble_window(q)
+
+
+# ---------------------------------------------------------------------------- streaming
+
+
+class StreamingReference:
+    """A reference built from timestamped mass targets ``(t, xm, ym)`` that arrive live.
+
+    Points are appended from any thread (a mouse handler, a file replay, code) with
+    :meth:`add_point` / :meth:`add_points`; the controller thread reads windows with
+    :meth:`window`. All access is serialised by a lock.
+
+    Serving. A window time τ [s] is served from the drawn path at ``τ − delay``: the paper's
+    delay ``w = N·dt`` (see :meth:`for_horizon`) makes the controller track the drawn path
+    ``w`` seconds late, so (almost) the whole window has been drawn when it is requested. The
+    path is interpolated linearly in time between points; the inverse kinematics put the
+    robot above the mass, ``xr = xm`` and ``r = max(robot_height − ym, min_string_length)``;
+    the mass target in ``X_ref`` is consistent with the clipped string,
+    ``ym = robot_height − r``.
+
+    Documented behaviours:
+
+    * **Order.** Timestamps must be non-decreasing. A point older than the last accepted one
+      raises ``ValueError`` and is not stored (a live stream must not rewrite the past that
+      windows may already have been served from; sort recorded data before loading -- :meth:`load`
+      and :meth:`from_points` sort for you).
+    * **Duplicate timestamps.** A point whose timestamp equals the last one *replaces* it
+      (the newest position wins), so the stored timestamps stay strictly increasing.
+    * **Non-finite points** (NaN or inf in t, xm or ym) raise ``ValueError``.
+    * **Before the first point**, the first point is held (the path starts there).
+    * **Past the last point**: with ``hold=True`` the last point is held -- an explicit,
+      intentional "stay where the pen stopped"; with ``hold=False``
+      :class:`ReferenceUnavailableError` is raised. :meth:`available_until` tells the latest
+      controller time that is covered by drawn data.
+    * **No data at all**: :class:`ReferenceUnavailableError`.
+
+    Parameters: ``delay`` >= 0 [s]; ``robot_height`` finite [m]; ``min_string_length`` > 0 [m];
+    ``hold`` bool.
+    """
+
+    _INITIAL_CAPACITY = 256
+
+    def __init__(
+        self,
+        delay: float = 0.0,
+        *,
+        robot_height: float = 1.0,
+        min_string_length: float = 0.05,
+        hold: bool = True,
+    ) -> None:
+        d = _finite_float("delay", delay)
+        if d < 0.0:
+            raise ValueError(f"delay must be >= 0 (seconds), got {d!r}")
+        self.delay: float = d
+        self.robot_height: float = _finite_float("robot_height", robot_height)
+        self.min_string_length: float = _positive_float("min_string_length", min_string_length)
+        if not isinstance(hold, (bool, np.bool_)):
+            raise TypeError(f"hold must be a bool, got {type(hold).__name__}")
+        self.hold: bool = bool(hold)
+        self._lock = threading.Lock()
+        self._buf = np.empty((self._INITIAL_CAPACITY, 3))
+        self._n = 0
+
+    @classmethod
+    def for_horizon(
+        cls,
+        horizon_steps: int,
+        dt: float,
+        *,
+        robot_height: float = 1.0,
+        min_string_length: float = 0.05,
+        hold: bool = True,
+    ) -> StreamingReference:
+        """A streaming reference with the paper's delay ``w = horizon_steps · dt`` [s]."""
+        if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
+            raise TypeError(f"horizon_steps must be an int, got {type(horizon_steps).__name__}")
+        if horizon_steps < 1:
+            raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps}")
+        step = _positive_float("dt", dt)
+        return cls(
+            int(horizon_steps) * step,
+            robot_height=robot_height,
+            min_string_length=min_string_length,
+            hold=hold,
+        )
+
+    # -------------------------------------------------------------- writing
+
+    def add_point(self, t: float, xm: float, ym: float) -> None:
+        """Append a target ``(t [s], xm [m], ym [m])``. See the class doc for the rules."""
+        tv = float(t)
+        xv = float(xm)
+        yv = float(ym)
+        for name, v in (("t", tv), ("xm", xv), ("ym", yv)):
+            if not math.isfinite(v):
+                raise ValueError(f"point {name} must be finite, got {v!r}")
+        with self._lock:
+            n = self._n
+            if n > 0:
+                t_last = float(self._buf[n - 1, 0])
+                if tv < t_last:
+                    raise ValueError(
+                        f"point t={tv!r} is older than the last point t={t_last!r}; "
+                        "timestamps must be non-decreasing"
+                    )
+                if tv == t_last:
+                    self._buf[n - 1, 1] = xv
+                    self._buf[n - 1, 2] = yv
+                    return
+            if n == self._buf.shape[0]:
+                grown = np.empty((2 * n, 3))
+                grown[:n] = self._buf[:n]
+                self._buf = grown
+            self._buf[n, 0] = tv
+            self._buf[n, 1] = xv
+            self._buf[n, 2] = yv
+            self._n = n + 1
+
+    def add_points(self, points: ArrayLike) -> None:
+        """Append ``points (K, 3)`` rows ``(t, xm, ym)`` in order (same rules as add_point).
+
+        The batch is validated first (finite, non-decreasing, not older than the stored
+        data); on error nothing is stored.
+        """
+        P = np.asarray(points, dtype=np.float64)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (K, 3), got shape {P.shape}")
+        if P.shape[0] == 0:
+            return
+        if not np.all(np.isfinite(P)):
+            raise ValueError("points must be finite, got a NaN or infinite entry")
+        if np.any(np.diff(P[:, 0]) < 0.0):
+            raise ValueError("points timestamps must be non-decreasing")
+        with self._lock:
+            if self._n > 0 and P[0, 0] < self._buf[self._n - 1, 0]:
+                raise ValueError(
+                    f"points start at t={P[0, 0]!r}, older than the last point "
+                    f"t={self._buf[self._n - 1, 0]!r}"
+                )
+        for row in P:
+            self.add_point(float(row[0]), float(row[1]), float(row[2]))
+
+    def clear(self) -> None:
+        """Remove all points."""
+        with self._lock:
+            self._n = 0
+
+    # -------------------------------------------------------------- reading
+
+    def __len__(self) -> int:
+        with self._lock:
+            return self._n
+
+    def points(self) -> FloatArray:
+        """A copy of the stored points ``(K, 3)``: ``(t, xm, ym)``, strictly increasing t."""
+        with self._lock:
+            return self._buf[: self._n].copy()
+
+    def available_until(self) -> float:
+        """Latest controller time [s] covered by drawn data: ``t_last + delay``.
+
+        Raises :class:`ReferenceUnavailableError` when there is no point yet.
+        """
+        with self._lock:
+            if self._n == 0:
+                raise ReferenceUnavailableError("the streaming reference has no points yet")
+            return float(self._buf[self._n - 1, 0]) + self.delay
+
+    def _mass(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Mass targets at controller times ``tau`` (delay applied, string clipped)."""
+        with self._lock:
+            n = self._n
+            if n == 0:
+                raise ReferenceUnavailableError("the streaming reference has no points yet")
+            ts = self._buf[:n, 0]
+            s = tau - self.delay
+            t_last = float(ts[n - 1])
+            if not self.hold and float(np.max(s)) > t_last:
+                raise ReferenceUnavailableError(
+                    f"reference requested at t={float(np.max(tau))!r} (path time "
+                    f"{float(np.max(s))!r}) but points end at t={t_last!r} "
+                    f"(available until {t_last + self.delay!r}); hold=False"
+                )
+            xm = np.interp(s, ts, self._buf[:n, 1])
+            ym = np.interp(s, ts, self._buf[:n, 2])
+        r = np.maximum(self.robot_height - ym, self.min_string_length)
+        return xm, self.robot_height - r
+
+    def mass_position(self, t: ArrayLike) -> FloatArray:
+        """Served mass target ``(xm, ym)`` [m] at controller time(s) ``t``: ``(2,)``/``(K, 2)``."""
+        tt, scalar = _scalar_or_vector(t)
+        xm, ym = self._mass(tt)
+        out = np.stack([xm, ym], axis=1)
+        return out[0] if scalar else out
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """Served configuration ``[xm, ym, xr, r]`` [m] at time(s) ``t``: ``(4,)``/``(K, 4)``."""
+        tt, scalar = _scalar_or_vector(t)
+        xm, ym = self._mass(tt)
+        out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
+        return out[0] if scalar else out
+
+    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Reference window on controller ``times (N+1,)`` [s]: ``X_ref (N+1, 8)``, ``U_ref (N, 2)``.
+
+        Same layout as :meth:`Superellipse.window`. Raises :class:`ReferenceUnavailableError`
+        if the window reaches past the drawn data and ``hold`` is False.
+        """
+        t = _times_array(times)
+        xm, ym = self._mass(t)
+        q = np.empty((t.shape[0], 4))
+        q[:, 0] = xm
+        q[:, 1] = ym
+        q[:, 2] = xm
+        q[:, 3] = self.robot_height - ym
+        return _assemble_window(q)
+
+    # -------------------------------------------------------------- persistence
+
+    def save(self, path: PathLike) -> None:
+        """Save the points to ``path``: CSV if it ends in ``.csv`` (header ``t,xm,ym``), else JSON.
+
+        The JSON form is ``{"format": "craneopt-stream-v1", "delay": ..., "robot_height": ...,
+        "min_string_length": ..., "hold": ..., "points": [[t, xm, ym], ...]}``. Floats are
+        written with ``repr`` so a round trip is exact.
+        """
+        pts = self.points()
+        p = os.fspath(path)
+        if p.lower().endswith(".csv"):
+            with open(p, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["t", "xm", "ym"])
+                for row in pts:
+                    w.writerow([repr(float(v)) for v in row])
+        else:
+            doc = {
+                "format": "craneopt-stream-v1",
+                "delay": self.delay,
+                "robot_height": self.robot_height,
+                "min_string_length": self.min_string_length,
+                "hold": self.hold,
+                "points": pts.tolist(),
+            }
+            with open(p, "w") as fh:
+                json.dump(doc, fh)
+
+    @staticmethod
+    def read_points(path: PathLike) -> FloatArray:
+        """Read recorded points ``(K, 3)`` from a file written by :meth:`save` (CSV or JSON)."""
+        p = os.fspath(path)
+        if p.lower().endswith(".csv"):
+            with open(p, newline="") as fh:
+                rows = list(csv.reader(fh))
+            if not rows or [c.strip() for c in rows[0]] != ["t", "xm", "ym"]:
+                raise ValueError(f"path {p!r}: expected a CSV header 't,xm,ym'")
+            data = [[float(c) for c in row] for row in rows[1:] if row]
+        else:
+            with open(p) as fh:
+                doc = json.load(fh)
+            if not isinstance(doc, dict) or "points" not in doc:
+                raise ValueError(f"path {p!r}: expected a JSON object with 'points'")
+            data = doc["points"]
+        arr = np.asarray(data, dtype=np.float64).reshape(-1, 3) if data else np.empty((0, 3))
+        return arr
+
+    @classmethod
+    def from_points(
+        cls,
+        points: ArrayLike,
+        delay: float = 0.0,
+        *,
+        robot_height: float = 1.0,
+        min_string_length: float = 0.05,
+        hold: bool = True,
+    ) -> StreamingReference:
+        """A reference pre-filled with ``points (K, 3)``; rows are sorted by time (stable)."""
+        P = np.asarray(points, dtype=np.float64)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (K, 3), got shape {P.shape}")
+        ref = cls(
+            delay, robot_height=robot_height, min_string_length=min_string_length, hold=hold
+        )
+        order = np.argsort(P[:, 0], kind="stable")
+        ref.add_points(P[order])
+        return ref
+
+    @classmethod
+    def load(
+        cls,
+        path: PathLike,
+        delay: float | None = None,
+        *,
+        robot_height: float | None = None,
+        min_string_length: float | None = None,
+        hold: bool | None = None,
+    ) -> StreamingReference:
+        """Load recorded points (for ``--replay``). Arguments left None come from the JSON
+        header if present, else the constructor defaults."""
+        p = os.fspath(path)
+        header: dict[str, object] = {}
+        if not p.lower().endswith(".csv"):
+            with open(p) as fh:
+                doc = json.load(fh)
+            if isinstance(doc, dict):
+                header = doc
+
+        def pick(name: str, given: object, default: object) -> object:
+            if given is not None:
+                return given
+            return header.get(name, default)
+
+        return cls.from_points(
+            cls.read_points(p),
+            float(pick("delay", delay, 0.0)),  # type: ignore[arg-type]
+            robot_height=float(pick("robot_height", robot_height, 1.0)),  # type: ignore[arg-type]
+            min_string_length=float(pick("min_string_length", min_string_length, 0.05)),  # type: ignore[arg-type]
+            hold=bool(pick("hold", hold, True)),
+        )
