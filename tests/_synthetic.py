@@ -89,3 +89,67 @@ def fake_solution(n: int = 6) -> FakeSolution:
                                method="steepest" if i == 0 else "newton",
                                armijo_exponent=None if i == n - 1 else i % 3))
     return FakeSolution(history=recs)
+
+
+# ------------------------------------------------------------------------------------------
+# a stand-in for the compiled core (used only while craneopt._core lacks the real classes)
+
+
+class FakeCrane:
+    def __init__(self, mass: float = 0.1244, gravity: float = 9.81, damping: float = 0.05,
+                 robot_height: float = 1.0) -> None:
+        self.mass, self.gravity, self.damping, self.robot_height = mass, gravity, damping, robot_height
+
+
+class FakeVI:
+    """The mass lags the robot by one step (enough to exercise the plumbing)."""
+
+    def __init__(self, crane: FakeCrane, dt: float = 0.1, **kw: Any) -> None:
+        self.crane, self.dt = crane, dt
+
+    def step(self, x: Any, u: Any) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        h0 = self.crane.robot_height
+        out = np.zeros(8)
+        out[0] = 0.5 * (x[0] + x[2])
+        out[2], out[3] = u
+        out[1] = h0 - np.sqrt(max(u[1] ** 2 - (out[0] - u[0]) ** 2, 1e-12))
+        return out
+
+
+class FakeController:
+    def __init__(self, vi: FakeVI, Q: Any, R: Any, horizon_steps: int = 10, budget_s: Any = None,
+                 tolerance: float = 0.1, max_iterations: int = 100, warm_start: bool = True) -> None:
+        self.vi, self.N = vi, horizon_steps
+        self.last_solution: Any = None
+
+    def step(self, x_est: Any, X_ref_window: Any, U_ref_window: Any, u_now: Any = None) -> np.ndarray:
+        assert np.shape(X_ref_window) == (self.N + 1, 8)
+        assert np.shape(U_ref_window) == (self.N, 2)
+        self.last_solution = type("S", (), {"iterations": 2, "status": "CONVERGED"})()
+        return np.asarray(U_ref_window[0], dtype=float).copy()
+
+
+def fake_optimize(vi: Any, x0: Any, X_ref: Any, U_ref: Any, Q: Any, R: Any, **kw: Any) -> Any:
+    sol = fake_solution(5)
+    return type("Sol", (), {"history": sol.history, "iterations": 4, "cost": 1.0,
+                            "status": "CONVERGED", "solve_time_s": 1e-3})()
+
+
+def has_real_core() -> bool:
+    try:
+        import craneopt
+    except ImportError:
+        return False
+    return all(hasattr(craneopt, n) for n in
+               ("PlanarCrane", "MidpointVI", "optimize", "RecedingHorizonController", "simulate_rhc"))
+
+
+def fake_backend() -> Any:
+    from types import SimpleNamespace
+
+    from craneopt.reference import Superellipse
+
+    return SimpleNamespace(PlanarCrane=FakeCrane, MidpointVI=FakeVI, optimize=fake_optimize,
+                           Superellipse=Superellipse, simulate_rhc=fake_simulate)

@@ -1,0 +1,139 @@
+"""The interactive loop without a display: streaming reference, replay determinism, handlers."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from _synthetic import FakeController, FakeCrane, FakeVI, has_real_core
+
+from craneopt import interactive as ia
+
+REAL = has_real_core()
+
+
+@pytest.fixture
+def core(monkeypatch: pytest.MonkeyPatch) -> SimpleNamespace:
+    """The real core when it is built, else stand-ins with the same call signatures."""
+    if REAL:
+        import craneopt
+
+        return SimpleNamespace(PlanarCrane=craneopt.PlanarCrane)
+    fake = SimpleNamespace(PlanarCrane=FakeCrane, MidpointVI=FakeVI,
+                           RecedingHorizonController=FakeController)
+    monkeypatch.setattr(ia, "_core_classes", lambda: fake)
+    return fake
+
+
+def circle_points(n: int = 30, t_end: float = 1.5, h0: float = 1.0) -> list[tuple[float, float, float]]:
+    ts = np.linspace(0.05, t_end, n)
+    return [(float(t), 0.2 * np.sin(2 * t), h0 - 1.0 - 0.1 * (1 - np.cos(2 * t))) for t in ts]
+
+
+def test_loop_shapes_and_delay(core: SimpleNamespace) -> None:
+    pts = circle_points()
+    run = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=5, settle_s=0.5)
+    n = int(np.ceil((1.5 + 0.5 + 0.5) * 10 - 1e-9))
+    assert run.X.shape == (n + 1, 8) and run.U.shape == (n, 2) and run.X_ref.shape == (n + 1, 8)
+    assert run.delay_s == pytest.approx(0.5)
+    assert run.t[-1] == pytest.approx(n * 0.1)
+    # the reference at t is the drawn path at t - w (linear interpolation of the points)
+    P = np.array(pts)
+    k = 15
+    expect_x = np.interp(run.t[k] - 0.5, np.r_[0.0, P[:, 0]], np.r_[0.0, P[:, 1]])
+    assert run.X_ref[k, 0] == pytest.approx(expect_x)
+    assert run.X_ref[k, 2] == run.X_ref[k, 0]  # robot above the mass
+    assert np.isfinite(run.J_norm) and run.rms_error_m >= 0
+    assert len(run.statuses) == n and len(run.solve_times_s) == n
+    assert run.X[0, 0] == 0.0 and run.X[0, 3] == pytest.approx(1.0)
+
+
+def test_points_become_visible_only_at_their_time(core: SimpleNamespace) -> None:
+    loop = ia.StreamingLoop(core.PlanarCrane(), freq=10.0, horizon_steps=2)
+    loop.push(0.25, 0.3, -0.1)
+    loop.advance()  # period 0 -> t1 = 0.1: nothing visible yet
+    assert loop.points == []
+    loop.advance()  # period 1 -> t2 = 0.2
+    assert loop.points == [] and loop.time == pytest.approx(0.2)
+    loop.advance()  # period 2 -> t3 = 0.3 >= 0.25
+    assert [p.t for p in loop.points] == [0.25]
+    with pytest.raises(ValueError, match="before the previous"):
+        loop.push(0.1, 0.0, 0.0)
+
+
+def test_replay_is_deterministic(core: SimpleNamespace) -> None:
+    pts = circle_points(20, 1.0)
+    a = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=4)
+    b = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=4)
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.U, b.U)
+    assert a.to_json_dict() == b.to_json_dict()
+
+
+def test_record_roundtrip(tmp_path: Path) -> None:
+    pts = circle_points(5)
+    p = ia.save_record(tmp_path / "r.json", pts, freq=30.0, horizon_steps=3, delay=0.1,
+                       robot_height=1.0, duration=2.0, start=[0.0, 0.0])
+    doc = ia.load_record(p)
+    assert doc["freq"] == 30.0 and doc["horizon_steps"] == 3
+    assert [(q.t, q.x, q.y) for q in doc["points"]] == pts
+    # the StreamingReference reader accepts the same file
+    from craneopt.reference import StreamingReference
+
+    ref = StreamingReference.load(p)
+    assert len(ref) == 5 and ref.delay == 0.1
+    # bare list and CSV forms
+    (tmp_path / "l.json").write_text(json.dumps([list(q) for q in pts]))
+    assert len(ia.load_record(tmp_path / "l.json")["points"]) == 5
+    ref.save(tmp_path / "r.csv")
+    assert len(ia.load_record(tmp_path / "r.csv")["points"]) == 5
+    with pytest.raises(FileNotFoundError):
+        ia.load_record(tmp_path / "missing.json")
+    (tmp_path / "bad.json").write_text("{\"format\": \"other\", \"points\": []}")
+    with pytest.raises(ValueError, match="format"):
+        ia.load_record(tmp_path / "bad.json")
+    (tmp_path / "bad2.json").write_text("[[0, 1]]")
+    with pytest.raises(ValueError):
+        ia.load_record(tmp_path / "bad2.json")
+
+
+def test_display_detection(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    ok, why = ia.display_available()
+    assert not ok and "display" in why.lower()
+    monkeypatch.setenv("DISPLAY", ":99")
+    ok, why = ia.display_available()  # MPLBACKEND=Agg in the tests
+    assert not ok and "not interactive" in why
+
+
+def test_app_handlers_on_agg_figure(core: SimpleNamespace) -> None:
+    from matplotlib.figure import Figure
+
+    clock = {"t": 0.0}
+    loop = ia.StreamingLoop(core.PlanarCrane(), freq=10.0, horizon_steps=3)
+    fig = Figure()
+    app = ia.InteractiveApp(loop, fig, clock=lambda: clock["t"], duration_s=0.5)
+    ax = app.ax
+    app.elapsed()  # start the session clock at 0
+    for i in range(8):
+        clock["t"] = 0.05 * (i + 1)
+        app.on_motion(SimpleNamespace(inaxes=ax, xdata=0.05 * i, ydata=5.0))  # y clamped
+        app.on_timer()
+    app.on_motion(SimpleNamespace(inaxes=None, xdata=None, ydata=None))  # outside: ignored
+    assert len(app.recorded) == 8
+    assert all(p.y <= loop.robot_height - loop.min_string for p in app.recorded)
+    assert loop.k == 4
+    clock["t"] = 2.0
+    n = app.on_timer(max_catch_up=3)
+    assert n == 1 and app.done  # duration 0.5 s reached
+    assert app.on_timer() == 0
+    fig.canvas.draw()
