@@ -95,6 +95,10 @@ class CraneDrawing:
         """Draw the whole reference curve (dotted)."""
         self.ref_line.set_data(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
 
+    def moving_artists(self) -> list[Artist]:
+        """The artists :meth:`update` changes (for blitting)."""
+        return [self.trolley, self.string, self.mass, self.target, self.trail, self.text]
+
     def update(
         self,
         state: ArrayLike,
@@ -115,7 +119,7 @@ class CraneDrawing:
         if trail_xy is not None:
             self.trail.set_data(np.asarray(trail_xy[0]), np.asarray(trail_xy[1]))
         self.text.set_text(label)
-        return [self.trolley, self.string, self.mass, self.target, self.trail, self.text]
+        return self.moving_artists()
 
 
 def animate_crane(
@@ -126,7 +130,7 @@ def animate_crane(
     max_frames: int = 120,
     fps: float | None = None,
     robot_height: float | None = None,
-    figsize: tuple[float, float] = (6.0, 4.5),
+    figsize: tuple[float, float] = (6.0, 4.8),
     dpi: int = 72,
     title: str | None = None,
 ) -> FuncAnimation:
@@ -177,7 +181,7 @@ def animate_crane(
     drawing.set_reference_curve(Xr[:, XM], Xr[:, YM])
     drawing.set_limits(np.concatenate([X[:, XM], X[:, XR], Xr[:, XM]]),
                        np.concatenate([X[:, YM], Xr[:, YM]]))
-    ax.legend(loc="lower right", fontsize="x-small")
+    fig.legend(loc="outside lower center", ncols=4, fontsize="x-small")
     freq = getattr(result, "freq", None)
     ax.set_title(title or ("Planar crane" + (f", {float(freq):g} Hz RHC" if freq else "")))
 
@@ -195,8 +199,58 @@ def animate_crane(
     anim.fps = fps  # type: ignore[attr-defined]
     anim.saved_path = None  # type: ignore[attr-defined]
     if path is not None:
-        anim.saved_path = save_animation(anim, path, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
+        p = Path(path)
+        if p.suffix.lower() == ".gif" or (p.suffix.lower() == ".mp4" and not ffmpeg_available()):
+            if p.suffix.lower() == ".mp4":
+                warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
+                              RuntimeWarning, stacklevel=2)
+                p = p.with_suffix(".gif")
+            # fast path: draw the static background once and blit the moving artists
+            _render_gif_blit(fig, drawing.moving_artists(), draw, frames, p, fps)
+            anim.saved_path = p  # type: ignore[attr-defined]
+        else:
+            anim.saved_path = save_animation(anim, p, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
     return anim
+
+
+def _render_gif_blit(fig: Figure, moving: list[Artist], draw: Any, frames: list[int],
+                     path: Path, fps: float) -> Path:
+    """Write a GIF by blitting: the static part is rendered once, the moving artists per frame.
+
+    Much faster than ``FuncAnimation.save`` (which redraws, and re-lays-out, the whole figure
+    for every frame); the frames are identical to a full redraw up to anti-aliasing.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = FigureCanvasAgg(fig)
+    draw(frames[0])
+    canvas.draw()  # lay out once (constrained layout), with the artists at frame 0
+    fig.set_layout_engine("none")
+    for a in moving:
+        a.set_animated(True)
+    try:
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        images = []
+        palette: Any = None
+        for k in frames:
+            canvas.restore_region(background)
+            for a in draw(k):
+                a.axes.draw_artist(a) if a.axes is not None else fig.draw_artist(a)
+            rgba = np.asarray(canvas.buffer_rgba())
+            rgb = Image.fromarray(rgba[..., :3].copy())
+            if palette is None:  # one shared palette: small frame-to-frame deltas in the GIF
+                palette = rgb.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+            images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+    finally:
+        for a in moving:
+            a.set_animated(False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    duration_ms = max(20, int(round(1000.0 / fps)))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=duration_ms, loop=0,
+                   optimize=False)
+    return path
 
 
 def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None = None,
