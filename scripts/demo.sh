@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Install craneopt (release build) into .venv and run the paper's crane RHC experiment in
+# simulation; figures and the animation go to ./out.
+set -euo pipefail
+. "$(dirname "$0")/env.sh"
+python -m pip install -q .
+craneopt demo --out out "$@"
