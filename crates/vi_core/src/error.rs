@@ -4,7 +4,9 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     /// Newton's method on the discrete Euler-Lagrange equations used up its iterations.
-    #[error("DEL Newton solve failed to converge after {iterations} iterations (residual {residual:e})")]
+    #[error(
+        "DEL Newton solve failed to converge after {iterations} iterations (residual {residual:e})"
+    )]
     NewtonDidNotConverge {
         /// Newton updates taken.
         iterations: usize,
@@ -19,5 +21,45 @@ pub enum StepError {
     },
     /// A state, input or intermediate value is NaN or infinite.
     #[error("non-finite value in {0}")]
+    NonFinite(&'static str),
+}
+
+/// Why a Riccati recursion (time-varying LQR, the LQ subproblem or the DARE) failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LqrError {
+    /// `Γ = R + BᵀPB` is not positive definite (Cholesky failed) at this stage.
+    #[error("LQR: R + B'PB is not positive definite at stage {stage}")]
+    NotPositiveDefinite {
+        /// Stage index `k` of the recursion (counted from 0).
+        stage: usize,
+    },
+    /// `Γ = R_k + BᵀPB` of the LQ subproblem is singular (LU failed) at this stage.
+    #[error("LQ subproblem: R + B'PB is singular at stage {stage}")]
+    Singular {
+        /// Stage index `k` of the recursion (counted from 0).
+        stage: usize,
+    },
+    /// The DARE iteration did not settle within its iteration cap.
+    #[error(
+        "DARE: Riccati iteration did not converge after {iterations} iterations (last change {residual:e})"
+    )]
+    DareNotConverged {
+        /// Iterations taken.
+        iterations: usize,
+        /// Max-norm of the last change of P relative to max(1, ‖P‖).
+        residual: f64,
+    },
+    /// Slices of inconsistent lengths were passed.
+    #[error("{what}: expected length {expected}, got {got}")]
+    Dimension {
+        /// Which argument.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A non-finite value was met.
+    #[error("LQR: non-finite value in {0}")]
     NonFinite(&'static str),
 }
