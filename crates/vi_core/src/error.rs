@@ -63,3 +63,32 @@ pub enum LqrError {
     #[error("LQR: non-finite value in {0}")]
     NonFinite(&'static str),
 }
+
+/// An argument or setting that is out of its documented range, of the wrong length, or not
+/// finite. Raised before any computation starts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InputError {
+    /// A value outside its documented range.
+    #[error("{name}: expected {expected}, got {got}")]
+    Invalid {
+        /// The argument or setting.
+        name: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: String,
+    },
+    /// A slice of the wrong length.
+    #[error("{name}: expected length {expected}, got {got}")]
+    Dimension {
+        /// The argument.
+        name: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A NaN or infinite entry.
+    #[error("{0}: expected finite values, got NaN or infinity")]
+    NonFinite(&'static str),
+}

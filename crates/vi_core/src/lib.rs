@@ -17,11 +17,12 @@
 //! stack-allocated `nalgebra` matrices and allocates nothing.
 #![deny(missing_docs)]
 
+pub mod cost;
 pub mod error;
 pub mod lqr;
 pub mod mechanics;
 pub mod system;
 pub mod vi;
 
-pub use error::StepError;
+pub use error::{InputError, LqrError, StepError};
 pub use system::DiscreteSystem;

@@ -1,0 +1,313 @@
+//! The quadratic tracking cost of MODEL_SPEC §4:
+//!
+//! `J(X, U) = Σ_{k<N} ½(x_k − x̄_k)ᵀQ(x_k − x̄_k) + ½(u_k − ū_k)ᵀR(u_k − ū_k)
+//! + ½(x_N − x̄_N)ᵀQ_f(x_N − x̄_N)`,
+//!
+//! with per-stage references `x̄_0..x̄_N` and `ū_0..ū_{N−1}`. Derivatives:
+//! `l_x = Q(x − x̄_k)`, `l_u = R(u − ū_k)`, `l_xx = Q`, `l_uu = R`, `l_xu = 0`,
+//! `m_x = Q_f(x_N − x̄_N)`, `m_xx = Q_f`.
+
+use nalgebra::{Cholesky, SMatrix, SVector};
+
+use crate::error::InputError;
+
+/// Relative tolerance of the symmetry check on the weights.
+pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
+
+/// Checks that `m` is finite and symmetric to [`SYMMETRY_TOLERANCE`] relative.
+pub(crate) fn check_symmetric<const N: usize>(
+    name: &'static str,
+    m: &SMatrix<f64, N, N>,
+) -> Result<(), InputError> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(InputError::NonFinite(name));
+    }
+    let asym = (m - m.transpose()).amax();
+    if asym > SYMMETRY_TOLERANCE * m.amax() {
+        return Err(InputError::Invalid {
+            name,
+            expected: "a symmetric matrix (to 1e-12 relative)",
+            got: format!("max |M - M'| = {asym:e}"),
+        });
+    }
+    Ok(())
+}
+
+/// Checks that `m` is symmetric positive semidefinite (to round-off).
+pub(crate) fn check_psd<const N: usize>(
+    name: &'static str,
+    m: &SMatrix<f64, N, N>,
+) -> Result<(), InputError> {
+    check_symmetric(name, m)?;
+    let shift = 1e-12 * m.amax().max(f64::MIN_POSITIVE);
+    let ms = 0.5 * (m + m.transpose()) + SMatrix::<f64, N, N>::identity() * shift;
+    if Cholesky::new(ms).is_none() {
+        return Err(InputError::Invalid {
+            name,
+            expected: "a positive semidefinite matrix",
+            got: "a matrix with a negative eigenvalue".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Checks that `m` is symmetric positive definite.
+pub(crate) fn check_pd<const N: usize>(
+    name: &'static str,
+    m: &SMatrix<f64, N, N>,
+) -> Result<(), InputError> {
+    check_symmetric(name, m)?;
+    let ok = Cholesky::new(0.5 * (m + m.transpose()))
+        .map(|c| (0..N).all(|i| c.l_dirty()[(i, i)] > 0.0))
+        .unwrap_or(false);
+    if !ok {
+        return Err(InputError::Invalid {
+            name,
+            expected: "a positive definite matrix",
+            got: "a matrix that is not positive definite".into(),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn check_len(name: &'static str, expected: usize, got: usize) -> Result<(), InputError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(InputError::Dimension {
+            name,
+            expected,
+            got,
+        })
+    }
+}
+
+pub(crate) fn check_finite<const R: usize>(
+    name: &'static str,
+    v: &[SVector<f64, R>],
+) -> Result<(), InputError> {
+    if v.iter().all(|x| x.iter().all(|e| e.is_finite())) {
+        Ok(())
+    } else {
+        Err(InputError::NonFinite(name))
+    }
+}
+
+/// Quadratic tracking cost over a horizon of `N` stages. The reference storage is allocated
+/// once by [`TrackingCost::new`]; [`TrackingCost::set_reference`] copies into it.
+#[derive(Debug, Clone)]
+pub struct TrackingCost<const NX: usize, const NU: usize> {
+    q: SMatrix<f64, NX, NX>,
+    r: SMatrix<f64, NU, NU>,
+    qf: SMatrix<f64, NX, NX>,
+    x_ref: Vec<SVector<f64, NX>>,
+    u_ref: Vec<SVector<f64, NU>>,
+}
+
+impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
+    /// A cost for horizon `n` with weights `Q`, `R`, `Q_f` and zero references.
+    ///
+    /// # Errors
+    /// [`InputError`] unless `Q`, `Q_f` are symmetric positive semidefinite, `R` is
+    /// symmetric positive definite (symmetry to 1e-12 relative), all finite, and `n ≥ 1`.
+    pub fn new(
+        q: SMatrix<f64, NX, NX>,
+        r: SMatrix<f64, NU, NU>,
+        qf: SMatrix<f64, NX, NX>,
+        n: usize,
+    ) -> Result<Self, InputError> {
+        check_psd("Q", &q)?;
+        check_pd("R", &r)?;
+        check_psd("Qf", &qf)?;
+        if n == 0 {
+            return Err(InputError::Invalid {
+                name: "horizon",
+                expected: "at least 1 stage",
+                got: "0".into(),
+            });
+        }
+        Ok(Self {
+            q,
+            r,
+            qf,
+            x_ref: vec![SVector::zeros(); n + 1],
+            u_ref: vec![SVector::zeros(); n],
+        })
+    }
+
+    /// Copies new references (`x_ref`: `N + 1` states, `u_ref`: `N` inputs). No allocation.
+    ///
+    /// # Errors
+    /// [`InputError::Dimension`] on wrong lengths, [`InputError::NonFinite`] on NaN/inf.
+    pub fn set_reference(
+        &mut self,
+        x_ref: &[SVector<f64, NX>],
+        u_ref: &[SVector<f64, NU>],
+    ) -> Result<(), InputError> {
+        check_len("X_ref", self.x_ref.len(), x_ref.len())?;
+        check_len("U_ref", self.u_ref.len(), u_ref.len())?;
+        check_finite("X_ref", x_ref)?;
+        check_finite("U_ref", u_ref)?;
+        self.x_ref.copy_from_slice(x_ref);
+        self.u_ref.copy_from_slice(u_ref);
+        Ok(())
+    }
+
+    /// Horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.u_ref.len()
+    }
+    /// Stage state weight `Q` (= `l_xx`).
+    pub fn q(&self) -> &SMatrix<f64, NX, NX> {
+        &self.q
+    }
+    /// Stage input weight `R` (= `l_uu`).
+    pub fn r(&self) -> &SMatrix<f64, NU, NU> {
+        &self.r
+    }
+    /// Terminal weight `Q_f` (= `m_xx`).
+    pub fn qf(&self) -> &SMatrix<f64, NX, NX> {
+        &self.qf
+    }
+    /// State references `x̄_0..x̄_N`.
+    pub fn x_ref(&self) -> &[SVector<f64, NX>] {
+        &self.x_ref
+    }
+    /// Input references `ū_0..ū_{N−1}`.
+    pub fn u_ref(&self) -> &[SVector<f64, NU>] {
+        &self.u_ref
+    }
+
+    /// Stage cost `l(x, u, k)`.
+    #[inline]
+    pub fn stage(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        let ex = x - self.x_ref[k];
+        let eu = u - self.u_ref[k];
+        0.5 * ex.dot(&(self.q * ex)) + 0.5 * eu.dot(&(self.r * eu))
+    }
+
+    /// Terminal cost `m(x_N)`.
+    #[inline]
+    pub fn terminal(&self, x: &SVector<f64, NX>) -> f64 {
+        let ex = x - self.x_ref[self.horizon()];
+        0.5 * ex.dot(&(self.qf * ex))
+    }
+
+    /// `J(X, U)` for `N + 1` states and `N` inputs.
+    ///
+    /// # Panics
+    /// When the lengths do not match the horizon.
+    pub fn value(&self, xs: &[SVector<f64, NX>], us: &[SVector<f64, NU>]) -> f64 {
+        let n = self.horizon();
+        assert!(
+            xs.len() == n + 1 && us.len() == n,
+            "TrackingCost::value: lengths"
+        );
+        let mut j = self.terminal(&xs[n]);
+        for k in 0..n {
+            j += self.stage(k, &xs[k], &us[k]);
+        }
+        j
+    }
+
+    /// Stage gradients `(l_x, l_u)` at `(x, u)`.
+    #[inline]
+    pub fn stage_gradient(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SVector<f64, NU>) {
+        (self.q * (x - self.x_ref[k]), self.r * (u - self.u_ref[k]))
+    }
+
+    /// Terminal gradient `m_x` at `x_N`.
+    #[inline]
+    pub fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX> {
+        self.qf * (x - self.x_ref[self.horizon()])
+    }
+
+    /// Directional derivative `DJ(X, U)·(dX, dU) = Σ_k [l_xᵀdX_k + l_uᵀdU_k] + m_xᵀdX_N`.
+    ///
+    /// # Panics
+    /// When the lengths do not match the horizon.
+    pub fn directional_derivative(
+        &self,
+        xs: &[SVector<f64, NX>],
+        us: &[SVector<f64, NU>],
+        dx: &[SVector<f64, NX>],
+        du: &[SVector<f64, NU>],
+    ) -> f64 {
+        let n = self.horizon();
+        assert!(
+            xs.len() == n + 1 && us.len() == n && dx.len() == n + 1 && du.len() == n,
+            "TrackingCost::directional_derivative: lengths"
+        );
+        let mut d = self.terminal_gradient(&xs[n]).dot(&dx[n]);
+        for k in 0..n {
+            let (lx, lu) = self.stage_gradient(k, &xs[k], &us[k]);
+            d += lx.dot(&dx[k]) + lu.dot(&du[k]);
+        }
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    #[test]
+    fn value_gradient_and_validation() {
+        let q = Matrix2::new(2.0, 0.5, 0.5, 1.0);
+        let r = SMatrix::<f64, 1, 1>::new(0.3);
+        let qf = Matrix2::new(4.0, 0.0, 0.0, 0.0);
+        let mut c = TrackingCost::new(q, r, qf, 2).unwrap();
+        let xr = [
+            Vector2::new(1.0, 0.0),
+            Vector2::new(0.0, 1.0),
+            Vector2::new(1.0, 1.0),
+        ];
+        let ur = [SVector::<f64, 1>::new(0.5), SVector::<f64, 1>::new(-0.5)];
+        c.set_reference(&xr, &ur).unwrap();
+        let xs = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 2.0),
+            Vector2::new(3.0, -1.0),
+        ];
+        let us = [SVector::<f64, 1>::new(1.0), SVector::<f64, 1>::new(0.0)];
+        let e0 = xs[0] - xr[0];
+        let e1 = xs[1] - xr[1];
+        let e2 = xs[2] - xr[2];
+        let expect = 0.5 * e0.dot(&(q * e0))
+            + 0.5 * 0.3 * 0.25
+            + 0.5 * e1.dot(&(q * e1))
+            + 0.5 * 0.3 * 0.25
+            + 0.5 * e2.dot(&(qf * e2));
+        assert!((c.value(&xs, &us) - expect).abs() < 1e-14);
+        // Directional derivative vs central difference.
+        let dx = [
+            Vector2::new(0.1, -0.2),
+            Vector2::new(0.3, 0.4),
+            Vector2::new(-0.5, 0.6),
+        ];
+        let du = [SVector::<f64, 1>::new(0.7), SVector::<f64, 1>::new(-0.8)];
+        let h = 1e-6;
+        let shift = |s: f64| {
+            let x2: Vec<_> = xs.iter().zip(&dx).map(|(a, b)| a + b * s).collect();
+            let u2: Vec<_> = us.iter().zip(&du).map(|(a, b)| a + b * s).collect();
+            c.value(&x2, &u2)
+        };
+        let fd = (shift(h) - shift(-h)) / (2.0 * h);
+        assert!((fd - c.directional_derivative(&xs, &us, &dx, &du)).abs() < 1e-8);
+        // Validation.
+        assert!(TrackingCost::new(Matrix2::new(1.0, 0.1, 0.0, 1.0), r, qf, 2).is_err());
+        assert!(TrackingCost::new(Matrix2::new(-1.0, 0.0, 0.0, 1.0), r, qf, 2).is_err());
+        assert!(TrackingCost::new(q, SMatrix::<f64, 1, 1>::new(0.0), qf, 2).is_err());
+        assert!(TrackingCost::new(q, r, qf, 0).is_err());
+        assert!(matches!(
+            c.set_reference(&xr[..2], &ur),
+            Err(InputError::Dimension { name: "X_ref", .. })
+        ));
+    }
+}
