@@ -25,3 +25,5 @@ pub mod vi;
 
 pub use error::StepError;
 pub use system::DiscreteSystem;
+pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
+pub use vi::{CraneVI, MidpointStageData, MidpointVI};

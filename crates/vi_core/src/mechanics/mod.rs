@@ -1,1 +1,209 @@
 //! Continuous mechanical systems for the variational integrator.
+//!
+//! A [`Mechanics`] value describes a continuous Lagrangian system with
+//!
+//! * `NQ = ND + NK` configurations `q`, ordered dynamic first (`ND` of them, whose motion
+//!   the equations of motion determine) and kinematic last (`NK` of them, prescribed from
+//!   outside: in the discrete system they are inputs);
+//! * a Lagrangian `L(q, q̇)` over all configurations;
+//! * a generalized force `F(q, q̇) ∈ R^ND` acting on the dynamic configurations only
+//!   (damping and the like);
+//! * `NC` holonomic constraints `h(q) = 0`.
+//!
+//! The trait returns every derivative the midpoint variational integrator needs for exact
+//! first and second derivatives of its one-step map: first and second derivatives of `L`,
+//! third derivatives of `L` contracted with one vector, first derivatives of `F` and its
+//! second derivatives contracted with a covector, `h`, `∂h`, and contractions of `∂²h` and
+//! `∂³h` with a multiplier. Everything is fixed-size and on the stack.
+//!
+//! Dimensions are const generics. Stable Rust cannot write `SVector<f64, {ND + NK}>`, so the
+//! trait takes `NQ`, `ND`, `NK` and `NC` separately; implementations and users check
+//! `NQ == ND + NK` with a compile-time assertion (see [`Mechanics::DIMENSIONS_OK`]).
+
+pub mod planar_crane;
+
+pub use planar_crane::PlanarCrane;
+
+use nalgebra::{SMatrix, SVector};
+
+/// A symmetric Hessian-like object over the phase variables `y = (q, q̇)`, stored by blocks.
+///
+/// The full `2NQ × 2NQ` matrix is `[[qq, qv], [qvᵀ, vv]]`, with `qv[(i, j)]` the mixed
+/// derivative with respect to `q_i` and `q̇_j`. `qq` and `vv` are symmetric.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseHessian<const NQ: usize> {
+    /// Block `∂²/∂q∂q`.
+    pub qq: SMatrix<f64, NQ, NQ>,
+    /// Block `∂²/∂q∂q̇` (row index: `q`, column index: `q̇`).
+    pub qv: SMatrix<f64, NQ, NQ>,
+    /// Block `∂²/∂q̇∂q̇`.
+    pub vv: SMatrix<f64, NQ, NQ>,
+}
+
+impl<const NQ: usize> PhaseHessian<NQ> {
+    /// All blocks zero.
+    #[inline]
+    pub fn zeros() -> Self {
+        Self {
+            qq: SMatrix::zeros(),
+            qv: SMatrix::zeros(),
+            vv: SMatrix::zeros(),
+        }
+    }
+}
+
+impl<const NQ: usize> Default for PhaseHessian<NQ> {
+    fn default() -> Self {
+        Self::zeros()
+    }
+}
+
+/// The gradient of a scalar function of the phase variables `y = (q, q̇)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseGradient<const NQ: usize> {
+    /// `∂/∂q`.
+    pub q: SVector<f64, NQ>,
+    /// `∂/∂q̇`.
+    pub v: SVector<f64, NQ>,
+}
+
+/// The Jacobian of a vector function `F(q, q̇) ∈ R^ND` of the phase variables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseJacobian<const ND: usize, const NQ: usize> {
+    /// `∂F/∂q` (`ND × NQ`).
+    pub q: SMatrix<f64, ND, NQ>,
+    /// `∂F/∂q̇` (`ND × NQ`).
+    pub v: SMatrix<f64, ND, NQ>,
+}
+
+/// A physical parameter (or integrator setting) that was rejected by a constructor.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid parameter `{name}`: expected {expected}, got {value}")]
+pub struct InvalidParameter {
+    /// The name of the parameter, as spelled in the constructor.
+    pub name: &'static str,
+    /// What the parameter must satisfy.
+    pub expected: &'static str,
+    /// The rejected value (for integer settings, converted to `f64`).
+    pub value: f64,
+}
+
+impl InvalidParameter {
+    /// Returns `Ok(())` when `ok` holds, otherwise the error for `name`.
+    #[inline]
+    pub fn check(
+        ok: bool,
+        name: &'static str,
+        expected: &'static str,
+        value: f64,
+    ) -> Result<(), Self> {
+        if ok {
+            Ok(())
+        } else {
+            Err(Self {
+                name,
+                expected,
+                value,
+            })
+        }
+    }
+}
+
+/// A continuous mechanical system with `ND` dynamic and `NK` kinematic configurations
+/// (`NQ = ND + NK` in all, dynamic first), a Lagrangian, a generalized force on the dynamic
+/// configurations and `NC` holonomic constraints.
+///
+/// All derivatives are with respect to the full configuration `q ∈ R^NQ` and velocity
+/// `q̇ ∈ R^NQ` (written `v` in argument names). Implementations must be exact (analytic);
+/// the integrator's linearizations are only as exact as these.
+pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC: usize> {
+    /// Compile-time dimension check; evaluate it (`let () = M::DIMENSIONS_OK;`) in generic
+    /// code that relies on `NQ == ND + NK`.
+    const DIMENSIONS_OK: () = assert!(
+        NQ == ND + NK,
+        "Mechanics: NQ must equal ND + NK (dynamic + kinematic configurations)"
+    );
+
+    /// The Lagrangian `L(q, q̇)`.
+    fn lagrangian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64;
+
+    /// The gradient `(∂L/∂q, ∂L/∂q̇)`.
+    fn lagrangian_gradient(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
+    -> PhaseGradient<NQ>;
+
+    /// The Hessian of `L` over `(q, q̇)`.
+    fn lagrangian_hessian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseHessian<NQ>;
+
+    /// The third derivative of `L` contracted with one phase vector `c = (cq, cv)`:
+    /// the matrix `Σ_a c_a ∂³L/∂y_a ∂y_b ∂y_c` over `y = (q, q̇)`.
+    fn lagrangian_third(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        cq: &SVector<f64, NQ>,
+        cv: &SVector<f64, NQ>,
+    ) -> PhaseHessian<NQ>;
+
+    /// The generalized force `F(q, q̇)` on the dynamic configurations.
+    fn force(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> SVector<f64, ND>;
+
+    /// The Jacobian of the generalized force.
+    fn force_jacobian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
+    -> PhaseJacobian<ND, NQ>;
+
+    /// The second derivative of the force contracted with a covector `w ∈ R^ND`:
+    /// the Hessian of `w · F(q, q̇)` over `(q, q̇)`.
+    fn force_hessian(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        w: &SVector<f64, ND>,
+    ) -> PhaseHessian<NQ>;
+
+    /// The constraint values `h(q)`.
+    fn constraint(&self, q: &SVector<f64, NQ>) -> SVector<f64, NC>;
+
+    /// The constraint Jacobian `∂h/∂q` (`NC × NQ`).
+    fn constraint_jacobian(&self, q: &SVector<f64, NQ>) -> SMatrix<f64, NC, NQ>;
+
+    /// The constraint Hessian contracted with a multiplier: `Σ_c λ_c ∂²h_c/∂q²`.
+    fn constraint_hessian(
+        &self,
+        q: &SVector<f64, NQ>,
+        lambda: &SVector<f64, NC>,
+    ) -> SMatrix<f64, NQ, NQ>;
+
+    /// The constraint Hessians applied to a direction `w ∈ R^NQ`: row `c` is
+    /// `(∂²h_c/∂q²) w`. The default builds it from [`Mechanics::constraint_hessian`] with
+    /// unit multipliers; override it when a cheaper form exists.
+    #[inline]
+    fn constraint_hessian_dir(
+        &self,
+        q: &SVector<f64, NQ>,
+        w: &SVector<f64, NQ>,
+    ) -> SMatrix<f64, NC, NQ> {
+        let mut out = SMatrix::<f64, NC, NQ>::zeros();
+        for c in 0..NC {
+            let mut e = SVector::<f64, NC>::zeros();
+            e[c] = 1.0;
+            let hc = self.constraint_hessian(q, &e);
+            out.set_row(c, &(hc * w).transpose());
+        }
+        out
+    }
+
+    /// The third derivative of the constraints contracted with a multiplier and a
+    /// direction: `Σ_c λ_c Σ_i w_i ∂³h_c/∂q_i ∂q_j ∂q_k` (`NQ × NQ`, symmetric).
+    fn constraint_third(
+        &self,
+        q: &SVector<f64, NQ>,
+        lambda: &SVector<f64, NC>,
+        w: &SVector<f64, NQ>,
+    ) -> SMatrix<f64, NQ, NQ>;
+
+    /// The energy `E = q̇ · ∂L/∂q̇ − L` (used for diagnostics and tests).
+    #[inline]
+    fn energy(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64 {
+        v.dot(&self.lagrangian_gradient(q, v).v) - self.lagrangian(q, v)
+    }
+}

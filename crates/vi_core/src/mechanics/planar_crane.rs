@@ -1,0 +1,212 @@
+//! The planar crane of the paper: a point mass hanging from a massless robot on a string.
+//!
+//! Configurations `q = (xm, ym, xr, r)`: the mass position (dynamic), the robot's horizontal
+//! position and the string length (kinematic). The robot runs at the fixed height `h0`
+//! (`robot_height`).
+//!
+//! * Lagrangian `L = ½ m (ẋm² + ẏm²) − m g ym` (gravity potential `m g ym`).
+//! * Damping `F = −c (ẋm, ẏm)` on the dynamic configurations only.
+//! * Squared distance constraint `h = (xm − xr)² + (ym − h0)² − r²`.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::{InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
+
+/// The planar crane (see the module documentation for the model).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarCrane {
+    mass: f64,
+    gravity: f64,
+    damping: f64,
+    robot_height: f64,
+}
+
+impl PlanarCrane {
+    /// The seed's crane: `mass = 0.1244`, `gravity = 9.81`, `damping = 0.05`,
+    /// `robot_height = 1`.
+    pub const SEED: PlanarCrane = PlanarCrane {
+        mass: 0.1244,
+        gravity: 9.81,
+        damping: 0.05,
+        robot_height: 1.0,
+    };
+
+    /// A crane with the given parameters.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] naming the first offending parameter unless `mass > 0` and
+    /// finite, `gravity` finite, `damping ≥ 0` and finite, and `robot_height` finite.
+    pub fn new(
+        mass: f64,
+        gravity: f64,
+        damping: f64,
+        robot_height: f64,
+    ) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(
+            mass.is_finite() && mass > 0.0,
+            "mass",
+            "a finite value > 0",
+            mass,
+        )?;
+        InvalidParameter::check(gravity.is_finite(), "gravity", "a finite value", gravity)?;
+        InvalidParameter::check(
+            damping.is_finite() && damping >= 0.0,
+            "damping",
+            "a finite value >= 0",
+            damping,
+        )?;
+        InvalidParameter::check(
+            robot_height.is_finite(),
+            "robot_height",
+            "a finite value",
+            robot_height,
+        )?;
+        Ok(Self {
+            mass,
+            gravity,
+            damping,
+            robot_height,
+        })
+    }
+
+    /// The mass `m` (kg).
+    #[inline]
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+
+    /// The gravitational acceleration `g` (m/s², acting in `−y`).
+    #[inline]
+    pub fn gravity(&self) -> f64 {
+        self.gravity
+    }
+
+    /// The viscous damping coefficient `c` on the mass.
+    #[inline]
+    pub fn damping(&self) -> f64 {
+        self.damping
+    }
+
+    /// The robot's height `h0`.
+    #[inline]
+    pub fn robot_height(&self) -> f64 {
+        self.robot_height
+    }
+}
+
+impl Default for PlanarCrane {
+    fn default() -> Self {
+        Self::SEED
+    }
+}
+
+impl Mechanics<4, 2, 2, 1> for PlanarCrane {
+    #[inline]
+    fn lagrangian(&self, q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> f64 {
+        0.5 * self.mass * (v[0] * v[0] + v[1] * v[1]) - self.mass * self.gravity * q[1]
+    }
+
+    #[inline]
+    fn lagrangian_gradient(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> PhaseGradient<4> {
+        PhaseGradient {
+            q: SVector::<f64, 4>::new(0.0, -self.mass * self.gravity, 0.0, 0.0),
+            v: SVector::<f64, 4>::new(self.mass * v[0], self.mass * v[1], 0.0, 0.0),
+        }
+    }
+
+    #[inline]
+    fn lagrangian_hessian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseHessian<4> {
+        let mut h = PhaseHessian::zeros();
+        h.vv[(0, 0)] = self.mass;
+        h.vv[(1, 1)] = self.mass;
+        h
+    }
+
+    #[inline]
+    fn lagrangian_third(
+        &self,
+        _q: &SVector<f64, 4>,
+        _v: &SVector<f64, 4>,
+        _cq: &SVector<f64, 4>,
+        _cv: &SVector<f64, 4>,
+    ) -> PhaseHessian<4> {
+        PhaseHessian::zeros()
+    }
+
+    #[inline]
+    fn force(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> SVector<f64, 2> {
+        SVector::<f64, 2>::new(-self.damping * v[0], -self.damping * v[1])
+    }
+
+    #[inline]
+    fn force_jacobian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseJacobian<2, 4> {
+        let mut dv = SMatrix::<f64, 2, 4>::zeros();
+        dv[(0, 0)] = -self.damping;
+        dv[(1, 1)] = -self.damping;
+        PhaseJacobian {
+            q: SMatrix::zeros(),
+            v: dv,
+        }
+    }
+
+    #[inline]
+    fn force_hessian(
+        &self,
+        _q: &SVector<f64, 4>,
+        _v: &SVector<f64, 4>,
+        _w: &SVector<f64, 2>,
+    ) -> PhaseHessian<4> {
+        PhaseHessian::zeros()
+    }
+
+    #[inline]
+    fn constraint(&self, q: &SVector<f64, 4>) -> SVector<f64, 1> {
+        let dx = q[0] - q[2];
+        let dy = q[1] - self.robot_height;
+        SVector::<f64, 1>::new(dx * dx + dy * dy - q[3] * q[3])
+    }
+
+    #[inline]
+    fn constraint_jacobian(&self, q: &SVector<f64, 4>) -> SMatrix<f64, 1, 4> {
+        let dx = q[0] - q[2];
+        let dy = q[1] - self.robot_height;
+        SMatrix::<f64, 1, 4>::new(2.0 * dx, 2.0 * dy, -2.0 * dx, -2.0 * q[3])
+    }
+
+    #[inline]
+    fn constraint_hessian(
+        &self,
+        _q: &SVector<f64, 4>,
+        lambda: &SVector<f64, 1>,
+    ) -> SMatrix<f64, 4, 4> {
+        let l2 = 2.0 * lambda[0];
+        #[rustfmt::skip]
+        let h = SMatrix::<f64, 4, 4>::new(
+             l2, 0.0, -l2, 0.0,
+            0.0,  l2, 0.0, 0.0,
+            -l2, 0.0,  l2, 0.0,
+            0.0, 0.0, 0.0, -l2,
+        );
+        h
+    }
+
+    #[inline]
+    fn constraint_hessian_dir(
+        &self,
+        _q: &SVector<f64, 4>,
+        w: &SVector<f64, 4>,
+    ) -> SMatrix<f64, 1, 4> {
+        let d = 2.0 * (w[0] - w[2]);
+        SMatrix::<f64, 1, 4>::new(d, 2.0 * w[1], -d, -2.0 * w[3])
+    }
+
+    #[inline]
+    fn constraint_third(
+        &self,
+        _q: &SVector<f64, 4>,
+        _lambda: &SVector<f64, 1>,
+        _w: &SVector<f64, 4>,
+    ) -> SMatrix<f64, 4, 4> {
+        SMatrix::zeros()
+    }
+}

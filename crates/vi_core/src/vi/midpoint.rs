@@ -1,0 +1,494 @@
+//! The midpoint variational integrator as a discrete system.
+//!
+//! For a [`Mechanics`] with configurations `q = (q_d, q_k)` the step `k → k+1` solves the
+//! forced, constrained discrete Euler–Lagrange (DEL) equations of the midpoint discrete
+//! Lagrangian `L_d(q1, q2) = Δt L((q1 + q2)/2, (q2 − q1)/Δt)` for the unknowns
+//! `s = (q_d(k+1), λ_k)`:
+//!
+//! ```text
+//! F_d = p(k) + D1 L_d(q(k), q(k+1))_d + Δt F(q_mid, q̇_mid) − ∂h/∂q_d(q(k))ᵀ λ = 0
+//! F_c = h(q(k+1)) = 0,           q(k+1) = (q_d(k+1), ρ)
+//! ```
+//!
+//! and then sets `p(k+1) = D2 L_d(q(k), q(k+1))_d` (all forcing goes into the left force).
+//! Newton's method with the exact Jacobian starts from `q_d(k+1) = q_d(k)`, `λ = 0` and
+//! stops, checked before each update, when `‖F_d‖₂ < tolerance` and
+//! `max_c |h_c(q(k+1))| < constraint_tolerance`.
+//!
+//! The discrete-system view has state `x = [q (NQ); p (ND); v (NK)]` (`NX = NQ + ND + NK`),
+//! with `v` the kinematic velocities, and input `u = ρ = q_k(k+1)` (`NK`):
+//! `f(x, u) = [q_d(k+1); ρ; p(k+1); (ρ − q_k(k))/Δt]`.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::lu::Lu;
+use crate::error::StepError;
+use crate::mechanics::{InvalidParameter, Mechanics, PhaseHessian, PlanarCrane};
+
+/// Default Newton tolerance on `‖F_d‖₂`.
+pub const DEFAULT_TOLERANCE: f64 = 1e-10;
+/// Default constraint tolerance on `|h(q(k+1))|`.
+pub const DEFAULT_CONSTRAINT_TOLERANCE: f64 = 1e-10;
+/// Default maximum number of Newton updates per step.
+pub const DEFAULT_MAX_ITERATIONS: usize = 50;
+
+/// The midpoint variational integrator for a mechanical system `M`.
+///
+/// Const parameters: `NQ` configurations of which `ND` dynamic and `NK` kinematic, `NC`
+/// constraints, `NS = ND + NC` DEL unknowns and `NX = NQ + ND + NK` states. The relations
+/// are checked at compile time when the integrator is constructed. The input dimension is
+/// `NK`. Use an alias such as [`CraneVI`] to name a concrete integrator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MidpointVI<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> {
+    pub(crate) mechanics: M,
+    pub(crate) dt: f64,
+    pub(crate) tolerance: f64,
+    pub(crate) constraint_tolerance: f64,
+    pub(crate) max_iterations: usize,
+}
+
+/// The midpoint VI of the planar crane: state `[xm, ym, xr, r, pxm, pym, vxr, vr]`,
+/// input `[xr(k+1), r(k+1)]`.
+pub type CraneVI = MidpointVI<PlanarCrane, 4, 2, 2, 1, 3, 8>;
+
+/// The per-stage data of a midpoint VI step: the converged root and what the derivatives
+/// need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> {
+    /// The converged configuration `q(k+1)` (all configurations, dynamic first).
+    pub q2: SVector<f64, NQ>,
+    /// The constraint multipliers `λ_k` of the step.
+    pub lambda: SVector<f64, NC>,
+    /// Newton updates taken.
+    pub iterations: usize,
+    /// `‖(F_d, h)‖₂` of the DEL residual at the returned root.
+    pub residual_norm: f64,
+    /// `true` once a step has succeeded and filled this value.
+    pub valid: bool,
+    /// Inverse of the DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at the root.
+    pub(crate) jac_inv: SMatrix<f64, NS, NS>,
+}
+
+impl<const NQ: usize, const NC: usize, const NS: usize> Default
+    for MidpointStageData<NQ, NC, NS>
+{
+    fn default() -> Self {
+        Self {
+            q2: SVector::zeros(),
+            lambda: SVector::zeros(),
+            iterations: 0,
+            residual_norm: 0.0,
+            valid: false,
+            jac_inv: SMatrix::zeros(),
+        }
+    }
+}
+
+impl<const NQ: usize, const NC: usize, const NS: usize> MidpointStageData<NQ, NC, NS> {
+    /// The inverse of the DEL Jacobian at the converged root (rows/columns ordered
+    /// `(q_d(k+1), λ)`).
+    #[inline]
+    pub fn del_jacobian_inverse(&self) -> &SMatrix<f64, NS, NS> {
+        &self.jac_inv
+    }
+}
+
+/// Blocks `dt · T_aᵀ H T_b` of a phase Hessian mapped to the endpoint configurations
+/// `(q1, q2)` by `q_mid = (q1 + q2)/2`, `q̇_mid = (q2 − q1)/dt`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct EndpointBlocks<const NQ: usize> {
+    pub(crate) b11: SMatrix<f64, NQ, NQ>,
+    pub(crate) b12: SMatrix<f64, NQ, NQ>,
+    pub(crate) b22: SMatrix<f64, NQ, NQ>,
+}
+
+/// Maps a phase Hessian `H` over `(q_mid, q̇_mid)` to `scale · T_aᵀ H T_b`.
+#[inline]
+pub(crate) fn endpoint_blocks<const NQ: usize>(
+    h: &PhaseHessian<NQ>,
+    dt: f64,
+    scale: f64,
+) -> EndpointBlocks<NQ> {
+    let qq = h.qq * (0.25 * scale);
+    let sym = (h.qv + h.qv.transpose()) * (0.5 * scale / dt);
+    let skew = (h.qv - h.qv.transpose()) * (0.5 * scale / dt);
+    let vv = h.vv * (scale / (dt * dt));
+    EndpointBlocks {
+        b11: qq - sym + vv,
+        b12: qq + skew - vv,
+        b22: qq + sym + vv,
+    }
+}
+
+impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
+    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+where
+    M: Mechanics<NQ, ND, NK, NC>,
+{
+    const DIMENSIONS_OK: () = {
+        assert!(NQ == ND + NK, "MidpointVI: NQ must equal ND + NK");
+        assert!(NS == ND + NC, "MidpointVI: NS must equal ND + NC");
+        assert!(NX == NQ + ND + NK, "MidpointVI: NX must equal NQ + ND + NK");
+    };
+
+    /// A midpoint VI with time step `dt` and the default tolerances
+    /// ([`DEFAULT_TOLERANCE`], [`DEFAULT_CONSTRAINT_TOLERANCE`]) and
+    /// [`DEFAULT_MAX_ITERATIONS`].
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`dt`) unless `dt > 0` and finite.
+    pub fn new(mechanics: M, dt: f64) -> Result<Self, InvalidParameter> {
+        let () = Self::DIMENSIONS_OK;
+        let () = M::DIMENSIONS_OK;
+        InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
+        Ok(Self {
+            mechanics,
+            dt,
+            tolerance: DEFAULT_TOLERANCE,
+            constraint_tolerance: DEFAULT_CONSTRAINT_TOLERANCE,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
+        })
+    }
+
+    /// Sets the Newton tolerance on `‖F_d‖₂`.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`tolerance`) unless it is `> 0` and finite.
+    pub fn with_tolerance(mut self, tolerance: f64) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(
+            tolerance.is_finite() && tolerance > 0.0,
+            "tolerance",
+            "a finite value > 0",
+            tolerance,
+        )?;
+        self.tolerance = tolerance;
+        Ok(self)
+    }
+
+    /// Sets the constraint tolerance on `max_c |h_c(q(k+1))|`.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`constraint_tolerance`) unless it is `> 0` and finite.
+    pub fn with_constraint_tolerance(mut self, tol: f64) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(
+            tol.is_finite() && tol > 0.0,
+            "constraint_tolerance",
+            "a finite value > 0",
+            tol,
+        )?;
+        self.constraint_tolerance = tol;
+        Ok(self)
+    }
+
+    /// Sets the maximum number of Newton updates per step.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`max_iterations`) unless it is `≥ 1`.
+    pub fn with_max_iterations(mut self, max_iterations: usize) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(
+            max_iterations >= 1,
+            "max_iterations",
+            "an integer >= 1",
+            max_iterations as f64,
+        )?;
+        self.max_iterations = max_iterations;
+        Ok(self)
+    }
+
+    /// The same integrator with another time step.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`dt`) unless `dt > 0` and finite.
+    pub fn with_dt(mut self, dt: f64) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
+        self.dt = dt;
+        Ok(self)
+    }
+
+    /// The mechanical system.
+    #[inline]
+    pub fn mechanics(&self) -> &M {
+        &self.mechanics
+    }
+
+    /// The time step `Δt`.
+    #[inline]
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The Newton tolerance on `‖F_d‖₂`.
+    #[inline]
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// The constraint tolerance on `|h|`.
+    #[inline]
+    pub fn constraint_tolerance(&self) -> f64 {
+        self.constraint_tolerance
+    }
+
+    /// The maximum number of Newton updates per step.
+    #[inline]
+    pub fn max_iterations(&self) -> usize {
+        self.max_iterations
+    }
+
+    /// Splits a state into `(q, p)` (the kinematic velocities are not used by the map).
+    #[inline]
+    pub(crate) fn split_state(x: &SVector<f64, NX>) -> (SVector<f64, NQ>, SVector<f64, ND>) {
+        (
+            x.fixed_rows::<NQ>(0).into_owned(),
+            x.fixed_rows::<ND>(NQ).into_owned(),
+        )
+    }
+
+    /// `q(k+1) = (q_d(k+1), ρ)`.
+    #[inline]
+    pub(crate) fn join_q(qd: &SVector<f64, ND>, rho: &SVector<f64, NK>) -> SVector<f64, NQ> {
+        let mut q = SVector::<f64, NQ>::zeros();
+        q.fixed_rows_mut::<ND>(0).copy_from(qd);
+        q.fixed_rows_mut::<NK>(ND).copy_from(rho);
+        q
+    }
+
+    /// Midpoint `(q_mid, q̇_mid)`.
+    #[inline]
+    pub(crate) fn midpoint(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+    ) -> (SVector<f64, NQ>, SVector<f64, NQ>) {
+        ((q1 + q2) * 0.5, (q2 - q1) * (1.0 / self.dt))
+    }
+
+    /// The dynamic part `F_d` of the DEL residual and the constraint `h(q2)`.
+    #[inline]
+    fn residual_parts(
+        &self,
+        q1: &SVector<f64, NQ>,
+        p1: &SVector<f64, ND>,
+        q2: &SVector<f64, NQ>,
+        lambda: &SVector<f64, NC>,
+        dh1: &SMatrix<f64, NC, NQ>,
+    ) -> (SVector<f64, ND>, SVector<f64, NC>) {
+        let dt = self.dt;
+        let (qm, vm) = self.midpoint(q1, q2);
+        let g = self.mechanics.lagrangian_gradient(&qm, &vm);
+        let d1 = g.q * (0.5 * dt) - g.v;
+        let force = self.mechanics.force(&qm, &vm);
+        let ct = dh1.transpose() * lambda;
+        let fd = p1 + d1.fixed_rows::<ND>(0) + force * dt - ct.fixed_rows::<ND>(0);
+        (fd, self.mechanics.constraint(q2))
+    }
+
+    /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
+    #[inline]
+    fn del_jacobian(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+        dh1: &SMatrix<f64, NC, NQ>,
+    ) -> SMatrix<f64, NS, NS> {
+        let dt = self.dt;
+        let (qm, vm) = self.midpoint(q1, q2);
+        let hl = self.mechanics.lagrangian_hessian(&qm, &vm);
+        let blocks = endpoint_blocks(&hl, dt, dt);
+        let df = self.mechanics.force_jacobian(&qm, &vm);
+        let g2 = df.q * (0.5 * dt) + df.v;
+        let dh2 = self.mechanics.constraint_jacobian(q2);
+        let mut j = SMatrix::<f64, NS, NS>::zeros();
+        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(
+            &(blocks.b12.fixed_view::<ND, ND>(0, 0) + g2.fixed_view::<ND, ND>(0, 0)),
+        );
+        j.fixed_view_mut::<ND, NC>(0, ND)
+            .copy_from(&(-dh1.fixed_view::<NC, ND>(0, 0).transpose()));
+        j.fixed_view_mut::<NC, ND>(ND, 0)
+            .copy_from(&dh2.fixed_view::<NC, ND>(0, 0));
+        j
+    }
+
+    /// The DEL residual `(F_d, h(q(k+1)))` (length `NS`) of the step from state `x` with
+    /// input `u` at a trial root `(qd2, lambda)`, like trep's `calc_f`.
+    pub fn del_residual(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        qd2: &SVector<f64, ND>,
+        lambda: &SVector<f64, NC>,
+    ) -> SVector<f64, NS> {
+        let (q1, p1) = Self::split_state(x);
+        let q2 = Self::join_q(qd2, u);
+        let dh1 = self.mechanics.constraint_jacobian(&q1);
+        let (fd, h) = self.residual_parts(&q1, &p1, &q2, lambda, &dh1);
+        let mut r = SVector::<f64, NS>::zeros();
+        r.fixed_rows_mut::<ND>(0).copy_from(&fd);
+        r.fixed_rows_mut::<NC>(ND).copy_from(&h);
+        r
+    }
+
+    /// One step from an explicit Newton initial guess `(qd2_guess, lambda_guess)`.
+    /// [`crate::DiscreteSystem::step`] is this with `qd2_guess = q_d(k)`, `lambda_guess = 0`;
+    /// trep's `DSystem.step` warm-starts `λ` from the previous step.
+    ///
+    /// # Errors
+    /// [`StepError::NonFinite`] for non-finite arguments or residuals,
+    /// [`StepError::SingularJacobian`] if the DEL Jacobian cannot be factored,
+    /// [`StepError::NewtonDidNotConverge`] after `max_iterations` updates. `data` is left
+    /// with `valid = false` on failure.
+    pub fn step_from_guess(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        qd2_guess: &SVector<f64, ND>,
+        lambda_guess: &SVector<f64, NC>,
+        data: &mut MidpointStageData<NQ, NC, NS>,
+    ) -> Result<SVector<f64, NX>, StepError> {
+        let () = Self::DIMENSIONS_OK;
+        data.valid = false;
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite("state"));
+        }
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite("input"));
+        }
+        if !(qd2_guess.iter().all(|v| v.is_finite()) && lambda_guess.iter().all(|v| v.is_finite()))
+        {
+            return Err(StepError::NonFinite("initial guess"));
+        }
+        let (q1, p1) = Self::split_state(x);
+        let dh1 = self.mechanics.constraint_jacobian(&q1);
+        let mut qd2 = *qd2_guess;
+        let mut lambda = *lambda_guess;
+        let mut iterations = 0usize;
+        let (q2, residual_norm) = loop {
+            let q2 = Self::join_q(&qd2, u);
+            let (fd, h) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
+            let fd_norm2 = fd.norm_squared();
+            let residual_norm = (fd_norm2 + h.norm_squared()).sqrt();
+            if !residual_norm.is_finite() {
+                return Err(StepError::NonFinite("DEL residual"));
+            }
+            if fd_norm2.sqrt() < self.tolerance && h.amax() < self.constraint_tolerance {
+                break (q2, residual_norm);
+            }
+            if iterations >= self.max_iterations {
+                return Err(StepError::NewtonDidNotConverge {
+                    iterations,
+                    residual: residual_norm,
+                });
+            }
+            let j = self.del_jacobian(&q1, &q2, &dh1);
+            let lu = Lu::factor(&j).ok_or(StepError::SingularJacobian {
+                residual: residual_norm,
+            })?;
+            let mut r = SVector::<f64, NS>::zeros();
+            r.fixed_rows_mut::<ND>(0).copy_from(&fd);
+            r.fixed_rows_mut::<NC>(ND).copy_from(&h);
+            lu.solve_mut(&mut r);
+            qd2 -= r.fixed_rows::<ND>(0);
+            lambda -= r.fixed_rows::<NC>(ND);
+            iterations += 1;
+        };
+        // Exact Jacobian at the root, for the derivatives.
+        let j = self.del_jacobian(&q1, &q2, &dh1);
+        let lu = Lu::factor(&j).ok_or(StepError::SingularJacobian {
+            residual: residual_norm,
+        })?;
+        let (_, vm) = self.midpoint(&q1, &q2);
+        let (qm, _) = self.midpoint(&q1, &q2);
+        let g = self.mechanics.lagrangian_gradient(&qm, &vm);
+        let d2 = g.q * (0.5 * self.dt) + g.v;
+        let mut out = SVector::<f64, NX>::zeros();
+        out.fixed_rows_mut::<NQ>(0).copy_from(&q2);
+        out.fixed_rows_mut::<ND>(NQ)
+            .copy_from(&d2.fixed_rows::<ND>(0));
+        let vk = (u - q1.fixed_rows::<NK>(ND)) * (1.0 / self.dt);
+        out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
+        if !out.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite("next state"));
+        }
+        data.q2 = q2;
+        data.lambda = lambda;
+        data.iterations = iterations;
+        data.residual_norm = residual_norm;
+        data.jac_inv = lu.inverse();
+        data.valid = true;
+        Ok(out)
+    }
+
+    /// Simulates `x_{k+1} = f(x_k, u_k)` for all inputs (each step from the default guess,
+    /// exactly as repeated [`crate::DiscreteSystem::step`] calls). Returns `N + 1` states.
+    ///
+    /// # Errors
+    /// The first [`StepError`] met.
+    pub fn rollout(
+        &self,
+        x0: &SVector<f64, NX>,
+        inputs: &[SVector<f64, NK>],
+    ) -> Result<Vec<SVector<f64, NX>>, StepError> {
+        let mut xs = Vec::with_capacity(inputs.len() + 1);
+        xs.push(*x0);
+        let mut data = MidpointStageData::default();
+        let mut x = *x0;
+        for u in inputs {
+            x = crate::DiscreteSystem::step(self, &x, u, &mut data)?;
+            xs.push(x);
+        }
+        Ok(xs)
+    }
+}
+
+impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
+    crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+where
+    M: Mechanics<NQ, ND, NK, NC>,
+{
+    type StageData = MidpointStageData<NQ, NC, NS>;
+
+    #[inline]
+    fn step(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        data: &mut Self::StageData,
+    ) -> Result<SVector<f64, NX>, StepError> {
+        let qd1 = x.fixed_rows::<ND>(0).into_owned();
+        self.step_from_guess(x, u, &qd1, &SVector::zeros(), data)
+    }
+
+    #[inline]
+    fn linearize(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        data: &Self::StageData,
+        a: &mut SMatrix<f64, NX, NX>,
+        b: &mut SMatrix<f64, NX, NK>,
+    ) {
+        self.linearize_impl(x, u, data, a, b);
+    }
+
+    #[inline]
+    fn second_order(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        data: &Self::StageData,
+        z: &SVector<f64, NX>,
+        fxx: &mut SMatrix<f64, NX, NX>,
+        fxu: &mut SMatrix<f64, NX, NK>,
+        fuu: &mut SMatrix<f64, NK, NK>,
+    ) {
+        self.second_order_impl(x, u, data, z, fxx, fxu, fuu);
+    }
+}

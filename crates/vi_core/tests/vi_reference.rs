@@ -1,0 +1,148 @@
+//! The midpoint VI against trep's reference data (`tests/data/vi_steps.json`,
+//! `tests/data/open_loop.json`).
+
+use nalgebra::{SMatrix, SVector};
+use serde_json::Value;
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+
+type Data = MidpointStageData<4, 1, 3>;
+
+fn load(name: &str) -> Value {
+    let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn vecn<const N: usize>(v: &Value) -> SVector<f64, N> {
+    let a = v.as_array().unwrap();
+    assert_eq!(a.len(), N);
+    SVector::<f64, N>::from_fn(|i, _| a[i].as_f64().unwrap())
+}
+
+fn matn<const R: usize, const C: usize>(v: &Value) -> SMatrix<f64, R, C> {
+    let a = v.as_array().unwrap();
+    assert_eq!(a.len(), R);
+    SMatrix::<f64, R, C>::from_fn(|i, j| {
+        let row = a[i].as_array().unwrap();
+        assert_eq!(row.len(), C);
+        row[j].as_f64().unwrap()
+    })
+}
+
+/// Max over entries of |a − b| / max(1, |b|).
+fn rel_err<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
+    a.iter()
+        .zip(b.iter())
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn vi_steps_match_trep() {
+    let d = load("vi_steps.json");
+    let z: SVector<f64, 8> = vecn(&d["z"]);
+    let cases = d["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 60);
+    let mut worst = [0.0f64; 8];
+    let names = ["f", "A", "B", "fxx", "fxu", "fuu", "lambda", "f_default"];
+    let mut mismatched_iterations = Vec::new();
+    for c in cases {
+        let name = c["name"].as_str().unwrap();
+        let dt = c["dt"].as_f64().unwrap();
+        let x: SVector<f64, 8> = vecn(&c["X"]);
+        let u: SVector<f64, 2> = vecn(&c["U"]);
+        let t = &c["tight"];
+        let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
+        let mut data = Data::default();
+        let f = vi.step(&x, &u, &mut data).unwrap();
+        let mut a = SMatrix::<f64, 8, 8>::zeros();
+        let mut b = SMatrix::<f64, 8, 2>::zeros();
+        vi.linearize(&x, &u, &data, &mut a, &mut b);
+        let mut fxx = SMatrix::<f64, 8, 8>::zeros();
+        let mut fxu = SMatrix::<f64, 8, 2>::zeros();
+        let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+        vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+
+        let errs = [
+            rel_err(&f, &vecn(&t["f"])),
+            rel_err(&a, &matn(&t["A"])),
+            rel_err(&b, &matn(&t["B"])),
+            rel_err(&fxx, &matn(&t["fdxdx_z"])),
+            rel_err(&fxu, &matn(&t["fdxdu_z"])),
+            rel_err(&fuu, &matn(&t["fdudu_z"])),
+            rel_err(&data.lambda, &vecn(&t["lambda1"])),
+            rel_err(&f, &vecn(&c["f"])),
+        ];
+        for (w, e) in worst.iter_mut().zip(errs) {
+            *w = w.max(e);
+        }
+        let tols = [1e-9, 1e-8, 1e-8, 1e-7, 1e-7, 1e-7, 1e-9, 1e-9];
+        for ((e, tol), n) in errs.iter().zip(tols).zip(names) {
+            assert!(e <= &tol, "{name} dt={dt}: {n} error {e:e} > {tol:e}");
+        }
+        // The DEL residual at the returned root is within the stopping rule.
+        let r = vi.del_residual(&x, &u, &f.fixed_rows::<2>(0).into_owned(), &data.lambda);
+        assert!(r.fixed_rows::<2>(0).norm() < 1e-10 && r[2].abs() < 1e-10);
+        let ref_it = c["newton_iterations"].as_u64().unwrap() as usize;
+        if data.iterations != ref_it {
+            mismatched_iterations.push(format!(
+                "{name} dt={dt}: {} vs trep {ref_it}",
+                data.iterations
+            ));
+        }
+    }
+    for (n, w) in names.iter().zip(worst) {
+        println!("max relative error {n:>9}: {w:.3e}");
+    }
+    println!("Newton iteration mismatches: {mismatched_iterations:?}");
+    assert!(mismatched_iterations.is_empty(), "{mismatched_iterations:?}");
+}
+
+#[test]
+fn open_loop_rollouts_match_trep() {
+    let d = load("open_loop.json");
+    for run in d["runs"].as_array().unwrap() {
+        let freq = run["freq"].as_f64().unwrap();
+        let t: Vec<f64> = run["t"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let xs: Vec<SVector<f64, 8>> = run["X"].as_array().unwrap().iter().map(vecn).collect();
+        let us: Vec<SVector<f64, 2>> = run["U"].as_array().unwrap().iter().map(vecn).collect();
+        let lambdas: Vec<f64> = run["lambda"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_array().map_or_else(|| v.as_f64().unwrap(), |a| a[0].as_f64().unwrap()))
+            .collect();
+        assert_eq!(xs.len(), us.len() + 1);
+        let base = CraneVI::new(PlanarCrane::SEED, t[1] - t[0]).unwrap();
+        let mut data = Data::default();
+        let mut x = xs[0];
+        let mut worst = 0.0f64;
+        let mut worst_lambda = 0.0f64;
+        let mut worst_h = 0.0f64;
+        for k in 0..us.len() {
+            let vi = base.with_dt(t[k + 1] - t[k]).unwrap();
+            x = vi.step(&x, &us[k], &mut data).unwrap();
+            let h = (x[0] - x[2]).powi(2) + (x[1] - 1.0).powi(2) - x[3] * x[3];
+            worst_h = worst_h.max(h.abs());
+            worst = worst.max(rel_err(&x, &xs[k + 1]));
+            worst_lambda = worst_lambda.max((data.lambda[0] - lambdas[k]).abs());
+        }
+        println!(
+            "open loop {freq} Hz: max state error {worst:.3e}, max λ error {worst_lambda:.3e}, max |h| {worst_h:.3e}"
+        );
+        assert!(worst < 1e-8, "{freq} Hz: {worst:e}");
+        assert!(worst_h <= 1e-10);
+        // The rollout helper is the same thing with a constant dt.
+        let roll = base.rollout(&xs[0], &us).unwrap();
+        let worst_roll = roll
+            .iter()
+            .zip(&xs)
+            .map(|(a, b)| rel_err(a, b))
+            .fold(0.0, f64::max);
+        assert!(worst_roll < 1e-8, "{freq} Hz rollout: {worst_roll:e}");
+    }
+}
