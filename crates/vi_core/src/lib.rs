@@ -26,3 +26,5 @@ pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
 pub use system::DiscreteSystem;
+pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
+pub use vi::{CraneVI, MidpointStageData, MidpointVI};
