@@ -1,5 +1,30 @@
-"""craneopt: real-time trajectory generation and receding-horizon control with discrete mechanics."""
+"""craneopt: real-time trajectory generation and receding-horizon control with discrete mechanics.
 
-from ._core import __version__
+The compiled core (``craneopt._core``, Rust) provides the models, the midpoint variational
+integrator with exact linearizations, and discrete LQR; the Python modules build the
+references, simulations and figures on top of it.
+"""
 
-__all__ = ["__version__"]
+from ._core import (
+    ConvergenceError,
+    CraneoptError,
+    LqrError,
+    MidpointVI,
+    PlanarCrane,
+    StepInfo,
+    __version__,
+    dare,
+    tv_lqr,
+)
+
+__all__ = [
+    "ConvergenceError",
+    "CraneoptError",
+    "LqrError",
+    "MidpointVI",
+    "PlanarCrane",
+    "StepInfo",
+    "__version__",
+    "dare",
+    "tv_lqr",
+]

@@ -59,10 +59,7 @@ fn with_array<T>(
         };
         return Err(value_error(
             name,
-            format!(
-                "expected shape {expected}, got {}",
-                shape_str(view.shape())
-            ),
+            format!("expected shape {expected}, got {}", shape_str(view.shape())),
         ));
     }
     if let Some((i, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {

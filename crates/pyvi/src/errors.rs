@@ -30,3 +30,19 @@ create_exception!(
 pub fn value_error(name: &str, msg: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(format!("{name}: {msg}"))
 }
+
+/// A core LQR failure as `LqrError`.
+pub fn lqr_error(e: vi_core::error::LqrError) -> PyErr {
+    LqrError::new_err(e.to_string())
+}
+
+/// A core integrator failure as `ConvergenceError`. Arguments are validated before the
+/// core runs, so a non-finite value met inside a step is a numerical failure too.
+pub fn step_error(e: vi_core::StepError) -> PyErr {
+    ConvergenceError::new_err(e.to_string())
+}
+
+/// An invalid model or integrator parameter as `ValueError` naming it.
+pub fn invalid_parameter(e: vi_core::InvalidParameter) -> PyErr {
+    value_error(e.name, format!("must be {}, got {}", e.expected, e.value))
+}

@@ -3,13 +3,28 @@ use pyo3::prelude::*;
 
 mod convert;
 mod errors;
+mod lqr;
+mod vi;
+
+/// State dimension of the crane.
+pub(crate) const NX: usize = 8;
+/// Input dimension of the crane.
+pub(crate) const NU: usize = 2;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("CraneoptError", py.get_type::<errors::CraneoptError>())?;
-    m.add("ConvergenceError", py.get_type::<errors::ConvergenceError>())?;
+    m.add(
+        "ConvergenceError",
+        py.get_type::<errors::ConvergenceError>(),
+    )?;
     m.add("LqrError", py.get_type::<errors::LqrError>())?;
+    m.add_class::<vi::PyPlanarCrane>()?;
+    m.add_class::<vi::PyMidpointVI>()?;
+    m.add_class::<vi::PyStepInfo>()?;
+    m.add_function(wrap_pyfunction!(lqr::py_tv_lqr, m)?)?;
+    m.add_function(wrap_pyfunction!(lqr::py_dare, m)?)?;
     Ok(())
 }

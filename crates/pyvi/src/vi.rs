@@ -1,0 +1,341 @@
+//! `PlanarCrane` and its `MidpointVI` (the discrete system x' = f(x, u)).
+
+use nalgebra::{SMatrix, SVector};
+use numpy::{PyArray1, PyArray2};
+use pyo3::prelude::*;
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+
+use crate::convert::{matrix_out, vector, vector_out, vectors, vectors_out};
+use crate::errors::{invalid_parameter, step_error, value_error};
+use crate::{NU, NX};
+
+/// Per-stage data of the crane VI.
+pub type CraneStageData = <CraneVI as DiscreteSystem<NX, NU>>::StageData;
+
+/// A point mass on a string hung from a robot that moves along a horizontal rail.
+///
+/// Configurations q = (xm, ym, xr, r): the mass position (m, dynamic), the robot position
+/// and the string length (m, kinematic: set directly by the inputs). The robot rail is at
+/// height `robot_height` (m); gravity (m/s^2) pulls along -y; `damping` (N s/m) is a
+/// viscous force on the mass velocity.
+#[pyclass(name = "PlanarCrane", module = "craneopt._core", frozen)]
+#[derive(Clone)]
+pub struct PyPlanarCrane {
+    pub inner: PlanarCrane,
+}
+
+#[pymethods]
+impl PyPlanarCrane {
+    #[new]
+    #[pyo3(signature = (mass = 0.1244, gravity = 9.81, damping = 0.05, robot_height = 1.0))]
+    fn new(mass: f64, gravity: f64, damping: f64, robot_height: f64) -> PyResult<Self> {
+        let inner =
+            PlanarCrane::new(mass, gravity, damping, robot_height).map_err(invalid_parameter)?;
+        Ok(Self { inner })
+    }
+
+    /// Mass of the suspended load (kg).
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass()
+    }
+    /// Gravitational acceleration (m/s^2), acting along -y.
+    #[getter]
+    fn gravity(&self) -> f64 {
+        self.inner.gravity()
+    }
+    /// Viscous damping coefficient on the mass velocity (N s/m).
+    #[getter]
+    fn damping(&self) -> f64 {
+        self.inner.damping()
+    }
+    /// Height of the robot's rail (m).
+    #[getter]
+    fn robot_height(&self) -> f64 {
+        self.inner.robot_height()
+    }
+    /// State dimension (8).
+    #[classattr]
+    fn nx() -> usize {
+        NX
+    }
+    /// Input dimension (2).
+    #[classattr]
+    fn nu() -> usize {
+        NU
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "PlanarCrane(mass={}, gravity={}, damping={}, robot_height={})",
+            self.inner.mass(),
+            self.inner.gravity(),
+            self.inner.damping(),
+            self.inner.robot_height()
+        )
+    }
+}
+
+/// What one DEL Newton solve found: the constraint multipliers, the Newton updates taken
+/// and the final residual norm.
+#[pyclass(name = "StepInfo", module = "craneopt._core", frozen)]
+pub struct PyStepInfo {
+    multipliers: SVector<f64, 1>,
+    #[pyo3(get)]
+    iterations: usize,
+    #[pyo3(get)]
+    residual: f64,
+}
+
+#[pymethods]
+impl PyStepInfo {
+    /// Constraint multipliers λ_k of the step, shape (1,).
+    #[getter]
+    fn multipliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector_out(py, &self.multipliers)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "StepInfo(multipliers=[{:e}], iterations={}, residual={:e})",
+            self.multipliers[0], self.iterations, self.residual
+        )
+    }
+}
+
+/// The midpoint variational integrator of a crane, as the discrete system x' = f(x, u).
+///
+/// State x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of
+/// the mass in kg m/s, kinematic velocities in m/s); input u = [xr, r] at the next step (m).
+/// Each step solves the discrete Euler-Lagrange equations by Newton's method to `tolerance`
+/// (on the residual norm, and on |h| for the string constraint) within `max_iterations`
+/// updates, or raises ConvergenceError.
+#[pyclass(name = "MidpointVI", module = "craneopt._core", frozen)]
+pub struct PyMidpointVI {
+    pub inner: CraneVI,
+    system: Py<PyPlanarCrane>,
+}
+
+/// Checks that the string length in state component 3 / input component 1 is positive.
+pub fn check_state(name: &str, x: &SVector<f64, NX>) -> PyResult<()> {
+    if x[3] <= 0.0 {
+        return Err(value_error(
+            name,
+            format!("string length r = x[3] must be > 0, got {}", x[3]),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that the string length of an input is positive.
+pub fn check_input(name: &str, u: &SVector<f64, NU>) -> PyResult<()> {
+    if u[1] <= 0.0 {
+        return Err(value_error(
+            name,
+            format!("string length r = u[1] must be > 0, got {}", u[1]),
+        ));
+    }
+    Ok(())
+}
+
+impl PyMidpointVI {
+    fn read_xu(
+        x: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
+    ) -> PyResult<(SVector<f64, NX>, SVector<f64, NU>)> {
+        let x = vector::<NX>("x", x)?;
+        check_state("x", &x)?;
+        let u = vector::<NU>("u", u)?;
+        check_input("u", &u)?;
+        Ok((x, u))
+    }
+
+    fn solve(
+        &self,
+        py: Python<'_>,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> PyResult<(SVector<f64, NX>, CraneStageData)> {
+        let vi = self.inner;
+        py.detach(|| {
+            let mut data = MidpointStageData::default();
+            vi.step(x, u, &mut data).map(|xn| (xn, data))
+        })
+        .map_err(step_error)
+    }
+}
+
+#[pymethods]
+impl PyMidpointVI {
+    #[new]
+    #[pyo3(signature = (system, dt, tolerance = 1e-10, max_iterations = 50))]
+    fn new(
+        system: Bound<'_, PyPlanarCrane>,
+        dt: f64,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> PyResult<Self> {
+        let crane = system.get().inner;
+        let inner = CraneVI::new(crane, dt)
+            .and_then(|vi| vi.with_tolerance(tolerance))
+            .and_then(|vi| vi.with_constraint_tolerance(tolerance))
+            .and_then(|vi| vi.with_max_iterations(max_iterations))
+            .map_err(invalid_parameter)?;
+        Ok(Self {
+            inner,
+            system: system.unbind(),
+        })
+    }
+
+    /// The mechanical system integrated.
+    #[getter]
+    fn system(&self, py: Python<'_>) -> Py<PyPlanarCrane> {
+        self.system.clone_ref(py)
+    }
+    /// Time step (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+    /// Newton tolerance on the DEL residual and on |h|.
+    #[getter]
+    fn tolerance(&self) -> f64 {
+        self.inner.tolerance()
+    }
+    /// Maximum number of Newton updates per step.
+    #[getter]
+    fn max_iterations(&self) -> usize {
+        self.inner.max_iterations()
+    }
+
+    /// One step x_{k+1} = f(x_k, u_k): x (8,), u (2,) -> (8,).
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (x, u) = Self::read_xu(x, u)?;
+        let (xn, _) = self.solve(py, &x, &u)?;
+        Ok(vector_out(py, &xn))
+    }
+
+    /// One step and what its Newton solve found: (x_next (8,), StepInfo).
+    fn step_info<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, PyStepInfo)> {
+        let (x, u) = Self::read_xu(x, u)?;
+        let (xn, data) = self.solve(py, &x, &u)?;
+        let info = PyStepInfo {
+            multipliers: data.lambda,
+            iterations: data.iterations,
+            residual: data.residual_norm,
+        };
+        Ok((vector_out(py, &xn), info))
+    }
+
+    /// Exact first derivatives of the step: (A (8, 8), B (8, 2)) = (df/dx, df/du).
+    fn linearize<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+        let (x, u) = Self::read_xu(x, u)?;
+        let vi = self.inner;
+        let (a, b) = py
+            .detach(|| {
+                let mut data = MidpointStageData::default();
+                vi.step(&x, &u, &mut data)?;
+                let mut a = SMatrix::<f64, NX, NX>::zeros();
+                let mut b = SMatrix::<f64, NX, NU>::zeros();
+                vi.linearize(&x, &u, &data, &mut a, &mut b);
+                Ok((a, b))
+            })
+            .map_err(step_error)?;
+        Ok((matrix_out(py, &a), matrix_out(py, &b)))
+    }
+
+    /// Exact Hessians of the scalar z . f(x, u): (fxx (8, 8), fxu (8, 2), fuu (2, 2)).
+    fn second_order<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        z: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        let (x, u) = Self::read_xu(x, u)?;
+        let z = vector::<NX>("z", z)?;
+        let vi = self.inner;
+        let (fxx, fxu, fuu) = py
+            .detach(|| {
+                let mut data = MidpointStageData::default();
+                vi.step(&x, &u, &mut data)?;
+                let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+                let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+                let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+                vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+                Ok((fxx, fxu, fuu))
+            })
+            .map_err(step_error)?;
+        Ok((
+            matrix_out(py, &fxx),
+            matrix_out(py, &fxu),
+            matrix_out(py, &fuu),
+        ))
+    }
+
+    /// Simulates the inputs U (N, 2) from x0 (8,): returns the states (N+1, 8).
+    #[allow(non_snake_case)]
+    fn rollout<'py>(
+        &self,
+        py: Python<'py>,
+        x0: &Bound<'py, PyAny>,
+        U: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let x0 = vector::<NX>("x0", x0)?;
+        check_state("x0", &x0)?;
+        let us = vectors::<NU>("U", U, None)?;
+        for (k, u) in us.iter().enumerate() {
+            check_input(&format!("U[{k}]"), u)?;
+        }
+        let vi = self.inner;
+        let xs = py.detach(|| vi.rollout(&x0, &us)).map_err(step_error)?;
+        Ok(vectors_out(py, &xs))
+    }
+
+    /// The DEL residual [F_xm, F_ym, h(q_next)] (3,) of the step from x (8,) with input u
+    /// (2,), at a candidate mass position q_next (2,) and multiplier (1,).
+    fn del_residual<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        q_next: &Bound<'py, PyAny>,
+        multipliers: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (x, u) = Self::read_xu(x, u)?;
+        let qd2 = vector::<2>("q_next", q_next)?;
+        let lambda = vector::<1>("multipliers", multipliers)?;
+        Ok(vector_out(
+            py,
+            &self.inner.del_residual(&x, &u, &qd2, &lambda),
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "MidpointVI({}, dt={}, tolerance={:e}, max_iterations={})",
+            self.system.get().__repr__(),
+            self.inner.dt(),
+            self.inner.tolerance(),
+            self.inner.max_iterations()
+        )
+    }
+}

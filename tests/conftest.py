@@ -1,0 +1,31 @@
+"""Shared fixtures: the reference data and the seed's crane."""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).parent / "data"
+
+#: The seed's tracking weights (MODEL_SPEC §4).
+Q_SEED = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+R_SEED = np.diag([0.1, 0.1])
+
+
+@cache
+def load(name: str) -> Any:
+    """A reference JSON file from tests/data (parsed once per session)."""
+    with open(DATA / name) as f:
+        return json.load(f)
+
+
+@pytest.fixture
+def crane():  # type: ignore[no-untyped-def]
+    import craneopt
+
+    return craneopt.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
