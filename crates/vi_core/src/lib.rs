@@ -17,11 +17,14 @@
 //! stack-allocated `nalgebra` matrices and allocates nothing.
 #![deny(missing_docs)]
 
+pub mod cost;
 pub mod error;
 pub mod lqr;
 pub mod mechanics;
 pub mod system;
 pub mod vi;
 
-pub use error::StepError;
+pub use error::{InputError, LqrError, StepError};
+pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
 pub use system::DiscreteSystem;
+pub use vi::{CraneVI, MidpointStageData, MidpointVI};
