@@ -1,0 +1,238 @@
+"""The continuous planar crane, used as a plant for closed-loop simulation.
+
+Model (MODEL_SPEC §1, continuous time): a point mass m hangs on a string of length r from
+a massless robot at (xr, h0); xr and r are kinematic inputs. Lagrangian
+``L = ½ m (ẋm² + ẏm²) − m g ym``, viscous damping ``F = −c (ẋm, ẏm)`` on the mass, and the
+string as an exact constraint ``|mass − robot| = r``.
+
+Generalized coordinate: the string angle θ from the downward vertical, so the constraint
+holds exactly::
+
+    xm = xr + r sin θ,        ym = h0 − r cos θ.
+
+Equation of motion (Lagrange with the generalized damping force ``Q_θ = F · ∂(xm, ym)/∂θ``)::
+
+    r θ̈ = −ẍr cos θ − 2 ṙ θ̇ − g sin θ − (c/m) (ẋr cos θ + r θ̇)
+
+The kinematic configurations are linear in time within each control period, from the
+current (xr, r) at t_k to the input u_k = (xr, r)(t_{k+1}) at t_{k+1}, so ẍr = r̈ = 0 inside
+a period. At a period boundary the kinematic velocities jump; the string can only pull
+along itself, so the mass velocity *across* the string (``w = ẋr cos θ + r θ̇``, which is
+also ``p_θ / (m r)``) is continuous and θ̇ jumps accordingly:
+``θ̇⁺ = (w − ẋr⁺ cos θ) / r``. The radial mass velocity follows the new inputs.
+
+Discrete-state view (what the controller sees, API.md): at t_k the state is
+``[xm, ym, xr, r, m ẋm, m ẏm, ẋr, ṙ]`` with the mass velocity and the kinematic velocities
+of the period just ended (the left limit at t_k); at t_0 the velocities of the initial
+state are used.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+__all__ = ["ContinuousCrane", "crane_parameters"]
+
+FloatArray = NDArray[np.float64]
+
+
+def crane_parameters(crane: Any) -> tuple[float, float, float, float]:
+    """``(mass [kg], gravity [m/s²], damping [kg/s], robot_height [m])`` of a crane object.
+
+    Reads the attributes ``mass``, ``gravity``, ``damping`` and ``robot_height`` (the
+    :class:`craneopt.PlanarCrane` parameters) and validates them.
+    """
+    vals = []
+    for name in ("mass", "gravity", "damping", "robot_height"):
+        if not hasattr(crane, name):
+            raise TypeError(f"crane must have a '{name}' attribute (a craneopt.PlanarCrane)")
+        v = float(getattr(crane, name))
+        if not math.isfinite(v):
+            raise ValueError(f"crane.{name} must be finite, got {v!r}")
+        vals.append(v)
+    m, g, c, h0 = vals
+    if m <= 0.0:
+        raise ValueError(f"crane.mass must be > 0, got {m!r}")
+    if c < 0.0:
+        raise ValueError(f"crane.damping must be >= 0, got {c!r}")
+    return m, g, c, h0
+
+
+def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
+    a = np.asarray(value, dtype=np.float64)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+class ContinuousCrane:
+    """The continuous crane integrated with ``scipy.integrate.solve_ivp``.
+
+    Parameters
+    ----------
+    crane
+        Provides ``mass``, ``gravity``, ``damping``, ``robot_height`` (a PlanarCrane).
+    dt
+        Control period [s] (> 0): each :meth:`advance` integrates one period.
+    x0
+        Initial discrete-view state ``(8,)`` (default: the mass at rest below the robot at
+        xr = 0, r = 1). See :meth:`reset`.
+    rtol, atol
+        Integrator tolerances (defaults 1e-11 and 1e-12; rtol must be <= 1e-10 for the
+        documented accuracy but any positive value is accepted).
+    method
+        ``solve_ivp`` method (default ``"DOP853"``).
+
+    The internal state is ``(θ [rad], θ̇ [rad/s], xr [m], r [m], ẋr [m/s], ṙ [m/s], t [s])``.
+    """
+
+    def __init__(
+        self,
+        crane: Any,
+        dt: float,
+        x0: ArrayLike | None = None,
+        *,
+        rtol: float = 1e-11,
+        atol: float = 1e-12,
+        method: str = "DOP853",
+    ) -> None:
+        self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
+        dtf = float(dt)
+        if not (math.isfinite(dtf) and dtf > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        self.dt: float = dtf
+        for name, tol in (("rtol", rtol), ("atol", atol)):
+            if not (math.isfinite(float(tol)) and float(tol) > 0.0):
+                raise ValueError(f"{name} must be > 0 and finite, got {tol!r}")
+        self.rtol: float = float(rtol)
+        self.atol: float = float(atol)
+        self.method: str = method
+        self.t: float = 0.0
+        self.theta: float = 0.0
+        self.omega: float = 0.0
+        self.xr: float = 0.0
+        self.r: float = 1.0
+        self.vxr: float = 0.0
+        self.vr: float = 0.0
+        if x0 is None:
+            x0 = [0.0, self.robot_height - 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+        self.reset(x0)
+
+    # ------------------------------------------------------------------ conversions
+
+    def reset(self, x0: ArrayLike, t0: float = 0.0) -> None:
+        """Set the plant from a discrete-view state ``x0 (8,)`` at time ``t0`` [s].
+
+        θ = atan2(xm − xr, h0 − ym) (a state off the constraint is projected onto it along
+        the string direction, keeping xr and r); the mass velocity ``p/m`` is projected on
+        the direction across the string to give θ̇, with the kinematic velocities
+        ``x0[6:8]`` as the velocities of the period just ended.
+        """
+        x = _vector("x0", x0, 8)
+        if x[3] <= 0.0:
+            raise ValueError(f"x0[3] (string length r) must be > 0, got {x[3]!r}")
+        self.xr = float(x[2])
+        self.r = float(x[3])
+        self.vxr = float(x[6])
+        self.vr = float(x[7])
+        self.theta = math.atan2(float(x[0]) - self.xr, self.robot_height - float(x[1]))
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        w = (float(x[4]) * c + float(x[5]) * s) / self.mass
+        self.omega = (w - self.vxr * c) / self.r
+        self.t = float(t0)
+
+    def state(self) -> FloatArray:
+        """The discrete-view state ``(8,)`` at the current time (see module doc)."""
+        th, om, xr, r, vxr, vr = self.theta, self.omega, self.xr, self.r, self.vxr, self.vr
+        s, c = math.sin(th), math.cos(th)
+        m = self.mass
+        return np.array(
+            [
+                xr + r * s,
+                self.robot_height - r * c,
+                xr,
+                r,
+                m * (vxr + vr * s + r * c * om),
+                m * (-vr * c + r * s * om),
+                vxr,
+                vr,
+            ]
+        )
+
+    def energy(self) -> float:
+        """Mechanical energy ``½ m |v_mass|² + m g ym`` [J] at the current time."""
+        x = self.state()
+        return float(0.5 * (x[4] ** 2 + x[5] ** 2) / self.mass + self.mass * self.gravity * x[1])
+
+    # ------------------------------------------------------------------ dynamics
+
+    def _rhs_factory(self, xr0: float, r0: float, vxr: float, vr: float, t0: float) -> Any:
+        g = self.gravity
+        cm = self.damping / self.mass
+
+        def rhs(t: float, y: FloatArray) -> list[float]:
+            th = y[0]
+            om = y[1]
+            r = r0 + vr * (t - t0)
+            c = math.cos(th)
+            acc = -(2.0 * vr * om + g * math.sin(th) + cm * (vxr * c + r * om)) / r
+            return [om, acc]
+
+        return rhs
+
+    def advance(self, u: ArrayLike, dt: float | None = None) -> FloatArray:
+        """Integrate one period with (xr, r) moving linearly to ``u = (xr, r)`` at its end.
+
+        ``u (2,)`` [m] with ``u[1] > 0``; ``dt`` [s] defaults to the plant's period. Returns
+        the discrete-view state ``(8,)`` at the end of the period.
+        """
+        uu = _vector("u", u, 2)
+        if uu[1] <= 0.0:
+            raise ValueError(f"u[1] (string length) must be > 0, got {uu[1]!r}")
+        h = self.dt if dt is None else float(dt)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        vxr_new = (float(uu[0]) - self.xr) / h
+        vr_new = (float(uu[1]) - self.r) / h
+        c = math.cos(self.theta)
+        w = self.vxr * c + self.r * self.omega  # velocity across the string: continuous
+        omega0 = (w - vxr_new * c) / self.r
+        t0 = self.t
+        rhs = self._rhs_factory(self.xr, self.r, vxr_new, vr_new, t0)
+        sol = solve_ivp(
+            rhs,
+            (t0, t0 + h),
+            [self.theta, omega0],
+            method=self.method,
+            rtol=self.rtol,
+            atol=self.atol,
+        )
+        if not sol.success:  # pragma: no cover - DOP853 on a smooth ODE
+            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
+        self.theta = float(sol.y[0, -1])
+        self.omega = float(sol.y[1, -1])
+        self.xr = float(uu[0])
+        self.r = float(uu[1])
+        self.vxr = vxr_new
+        self.vr = vr_new
+        self.t = t0 + h
+        return self.state()
+
+    def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
+        """Reset to ``x0 (8,)`` and apply ``U (N, 2)``: states ``(N+1, 8)`` at the period ends."""
+        UU = np.asarray(U, dtype=np.float64)
+        if UU.ndim != 2 or UU.shape[1] != 2:
+            raise ValueError(f"U must have shape (N, 2), got shape {UU.shape}")
+        self.reset(x0)
+        X = np.empty((UU.shape[0] + 1, 8))
+        X[0] = self.state()
+        for k in range(UU.shape[0]):
+            X[k + 1] = self.advance(UU[k])
+        return X
