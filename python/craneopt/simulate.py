@@ -1,0 +1,608 @@
+"""Closed-loop receding-horizon simulation (MODEL_SPEC §7, Algorithm 1/2 of the paper).
+
+:func:`simulate_rhc` runs the authors' RHC protocol on a plant (the discrete VI or the
+continuous crane), optionally with measurement noise and the EKF, and returns a
+:class:`SimulationResult`. :func:`run_closed_loop` is the same loop with a caller-supplied
+VI and controller (anything with the ``RecedingHorizonController.step`` interface).
+
+Protocol, with ``dt = 1/freq``, ``N = horizon_steps``, ``L = len(arange(0, dt·(int(t_final/dt)
++1), dt))`` control periods and ``t_i = i·dt``:
+
+* ``X_0`` is the reference state at t = 0 (configurations of the reference, p = v = 0).
+* Callback 0 sends ``u_0 = q_k,ref(dt)`` (applied on [0, dt]) and keeps
+  ``u_1 = q_k,ref(2 dt)`` as the next input.
+* Callback k = 1..L (time t_k, state estimate x̂_k): ``u_k`` (computed one period earlier) is
+  applied on [t_k, t_{k+1}]; the controller predicts ``x_{k+1} = step(x̂_k, u_k)``,
+  optimizes the window at ``twin + (k+1)·dt`` (``twin = i·dt``, i = 0..N: N steps, N+1
+  points) and returns ``U*[0]``, which becomes ``u_{k+1}``. The last callback's output is
+  not applied (the run ends at t_L).
+* Metrics on the plant states ``X_0..X_L`` against the reference at ``t_i``:
+  ``J_norm = (1/L) Σ_{i<L} l(X_i, u_i) + m(X_L)`` with
+  ``l = ½ (x − x_ref)ᵀQ(x − x_ref) + ½ (u − u_ref)ᵀR(u − u_ref)``, ``m = ½ eᵀ Q e``,
+  ``u_ref,i = q_k,ref(t_{i+1})``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .estimation import ExtendedKalmanFilter, process_noise
+from .plant import ContinuousCrane, crane_parameters
+from .reference import Reference
+
+__all__ = [
+    "SimulationResult",
+    "simulate_rhc",
+    "run_closed_loop",
+    "closed_loop_cost",
+    "DEFAULT_Q",
+    "DEFAULT_R",
+    "number_of_periods",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Seed weights (MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1).
+DEFAULT_Q: FloatArray = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+DEFAULT_Q.setflags(write=False)
+#: Seed weights (MODEL_SPEC §4): R = diag(0.1, 0.1).
+DEFAULT_R: FloatArray = np.diag([0.1, 0.1])
+DEFAULT_R.setflags(write=False)
+
+
+class Controller(Protocol):
+    """What :func:`run_closed_loop` needs (the RecedingHorizonController interface)."""
+
+    def step(
+        self,
+        x_est: FloatArray,
+        X_ref_window: FloatArray,
+        U_ref_window: FloatArray,
+        u_now: FloatArray | None = None,
+    ) -> Any: ...
+
+
+def _frozen(a: ArrayLike, dtype: Any = np.float64) -> Any:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Result of :func:`simulate_rhc` (arrays are read-only; SI units).
+
+    Trajectories (``L`` = number of control periods):
+
+    * ``t (L+1,)`` [s]: ``t_i = i·dt``.
+    * ``X (L+1, 8)``: plant states at ``t_i`` (discrete-state view
+      ``[xm, ym, xr, r, pxm, pym, vxr, vr]``; for the continuous plant the momentum is
+      ``m·(dxm/dt, dym/dt)`` and the kinematic velocities are those of the period just ended).
+    * ``U (L, 2)``: inputs ``u_i = (xr, r)(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
+    * ``X_ref (L+1, 8)``, ``U_ref (L, 2)``: the reference at ``t_i`` (p = v = 0) and
+      ``u_ref,i = q_k,ref(t_{i+1})``.
+    * ``X_est (L+1, 8)``: the state estimates the controller used at ``t_i`` (row 0 is the
+      initial estimate; callback 0 uses no state). Equal to ``X`` for ideal measurement.
+    * ``Z (L+1, 4)``: the configuration measurements ``[xm, ym, xr, r]`` at ``t_i`` (equal to
+      ``X[:, :4]`` without noise).
+    * ``mass_error_m (L+1,)`` [m]: ``|(xm, ym)_i − (xm, ym)_ref,i|``.
+
+    Scalars: ``J_norm`` (MODEL_SPEC §7), ``J_norm_alt = (Σ l + m)/L``, ``rms_error_m`` [m] =
+    ``sqrt(mean_i mass_error_m[i]²)`` over the L+1 states.
+
+    Per callback k = 1..L (index k−1; ``(L,)`` arrays):
+
+    * ``solve_times_s``: the optimizer's own wall time (``Solution.solve_time_s``).
+    * ``controller_times_s``: wall time of the whole ``controller.step`` call (prediction,
+      initial rollout, optimize).
+    * ``overhead_s``: Python-side wall time of the callback outside ``controller.step``
+      (reference window, measurement, estimator, bookkeeping; the plant simulation is
+      excluded).
+    * ``iterations``: accepted optimizer steps (``Solution.iterations``).
+    * ``directions``: descent-direction computations (``len(Solution.history)``, the
+      reference's per-step "iterations", which includes the final convergence check);
+      −1 if unavailable.
+    * ``costs``: final window cost (``Solution.cost``).
+    * ``statuses``: list of status names (``"CONVERGED"``, ``"MAX_ITERATIONS"``,
+      ``"TIME_LIMIT"``, ``"LINE_SEARCH_FAILED"``).
+
+    Settings echoed: ``freq`` [Hz], ``dt`` [s], ``horizon_steps``, ``plant`` (``"vi"`` or
+    ``"continuous"``), ``budget_s`` (the budget actually used, seconds or None),
+    ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
+    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``.
+    """
+
+    t: FloatArray
+    X: FloatArray
+    U: FloatArray
+    X_ref: FloatArray
+    U_ref: FloatArray
+    X_est: FloatArray
+    Z: FloatArray
+    mass_error_m: FloatArray
+    J_norm: float
+    J_norm_alt: float
+    rms_error_m: float
+    solve_times_s: FloatArray
+    controller_times_s: FloatArray
+    overhead_s: FloatArray
+    iterations: IntArray
+    directions: IntArray
+    costs: FloatArray
+    statuses: list[str]
+    freq: float
+    dt: float
+    horizon_steps: int
+    plant: str
+    budget_s: float | None
+    tolerance: float
+    warm_start: bool
+    noise_std: float
+    estimator: str | None
+    seed: int
+    t_final: float
+    Q: FloatArray = field(repr=False)
+    R: FloatArray = field(repr=False)
+
+    @property
+    def L(self) -> int:
+        """Number of control periods."""
+        return int(self.U.shape[0])
+
+    def summary(self) -> str:
+        """One line: settings, J_norm, RMS error, mean solve time and iterations."""
+        return (
+            f"{self.plant} plant, {self.freq:g} Hz, N={self.horizon_steps} "
+            f"({self.horizon_steps * self.dt:.3g} s): J_norm={self.J_norm:.6g}, "
+            f"rms={1e3 * self.rms_error_m:.3g} mm, solve mean "
+            f"{1e3 * float(np.nanmean(self.solve_times_s)):.3g} ms, "
+            f"iterations mean {float(np.mean(self.iterations)):.3g}"
+        )
+
+
+# ---------------------------------------------------------------------------- helpers
+
+
+def number_of_periods(freq: float, t_final: float) -> int:
+    """``L = len(arange(0, dt·(int(t_final/dt)+1), dt))`` with ``dt = 1/freq`` (MODEL_SPEC §7)."""
+    dt = 1.0 / freq
+    return int(len(np.arange(0.0, dt * (int(t_final / dt) + 1), dt)))
+
+
+def closed_loop_cost(
+    X: FloatArray, U: FloatArray, X_ref: FloatArray, U_ref: FloatArray, Q: FloatArray, R: FloatArray
+) -> tuple[float, float]:
+    """``(J_norm, J_norm_alt)`` of a closed-loop run (MODEL_SPEC §7), ``Qf = Q``.
+
+    ``X, X_ref (M+1, 8)``, ``U, U_ref (M, 2)``.
+    """
+    M = U.shape[0]
+    E = X - X_ref
+    dU = U - U_ref
+    sum_l = 0.5 * float(np.einsum("ij,jk,ik->", E[:M], Q, E[:M])) + 0.5 * float(
+        np.einsum("ij,jk,ik->", dU, R, dU)
+    )
+    m_term = 0.5 * float(E[M] @ Q @ E[M])
+    return sum_l / M + m_term, (sum_l + m_term) / M
+
+
+def _weight(name: str, value: ArrayLike | None, default: FloatArray, n: int) -> FloatArray:
+    if value is None:
+        return np.array(default)
+    a = np.array(value, dtype=np.float64)
+    if a.shape == (n,):
+        a = np.diag(a)
+    if a.shape != (n, n):
+        raise ValueError(f"{name} must have shape ({n}, {n}) (or ({n},) diagonal), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+def _status_name(status: Any) -> str:
+    name = getattr(status, "name", None)
+    if isinstance(name, str):
+        return name
+    s = str(status)
+    return s.rsplit(".", 1)[-1]
+
+
+def _core() -> Any:
+    from . import _core as core
+
+    return core
+
+
+class _OptimizeController:
+    """Fallback per-period logic on ``craneopt.optimize`` (the RecedingHorizonController
+    semantics of API.md) for when the compiled controller is not available."""
+
+    def __init__(
+        self,
+        vi: Any,
+        Q: FloatArray,
+        R: FloatArray,
+        horizon_steps: int,
+        budget_s: float | None,
+        tolerance: float,
+        max_iterations: int,
+        warm_start: bool,
+    ) -> None:
+        self.vi = vi
+        self.Q = Q
+        self.R = R
+        self.horizon_steps = horizon_steps
+        self.budget_s = budget_s
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self.warm_start = warm_start
+        self.last_solution: Any = None
+        self._u_prev: FloatArray | None = None
+        self._failures = 0
+        self._optimize = _core().optimize
+
+    def step(
+        self,
+        x_est: FloatArray,
+        X_ref_window: FloatArray,
+        U_ref_window: FloatArray,
+        u_now: FloatArray | None = None,
+    ) -> FloatArray:
+        if u_now is None:
+            if self._u_prev is None:
+                raise ValueError("u_now must be given on the first call")
+            u_now = self._u_prev
+        x_start = self.vi.step(x_est, u_now)
+        U_init = U_ref_window
+        if self.warm_start and self.last_solution is not None and self._failures < 3:
+            prev = np.asarray(self.last_solution.U)
+            U_init = np.vstack([prev[1:], prev[-1:]])
+        sol = self._optimize(
+            self.vi,
+            x_start,
+            X_ref_window,
+            U_ref_window,
+            self.Q,
+            self.R,
+            self.Q,
+            U_init=U_init,
+            budget_s=self.budget_s,
+            max_iterations=self.max_iterations,
+            tolerance=self.tolerance,
+        )
+        self._failures = self._failures + 1 if _status_name(sol.status) == "LINE_SEARCH_FAILED" else 0
+        self.last_solution = sol
+        u_next = np.array(sol.U[0], dtype=np.float64)
+        self._u_prev = u_next
+        return u_next
+
+
+# ---------------------------------------------------------------------------- the loop
+
+
+def run_closed_loop(
+    crane: Any,
+    ref: Reference,
+    vi: Any,
+    controller: Controller,
+    *,
+    freq: float = 10.0,
+    horizon_steps: int = 10,
+    plant: str = "vi",
+    t_final: float = 10.0,
+    Q: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+    noise_std: float = 0.0,
+    estimator: Union[None, str, ExtendedKalmanFilter] = None,
+    seed: int = 0,
+    progress: bool = False,
+    budget_s: float | None = None,
+    tolerance: float = float("nan"),
+    warm_start: bool = False,
+) -> SimulationResult:
+    """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
+
+    ``vi`` provides ``step(x, u)`` (and ``linearize`` for the EKF); with ``plant="vi"`` it is
+    also the plant. ``controller.step(x_est, X_ref_window, U_ref_window, u_now)`` returns the
+    next input ``(2,)``; if it has a ``last_solution`` (a Solution) its time, iterations,
+    cost and status are recorded. ``budget_s``, ``tolerance`` and ``warm_start`` are only
+    echoed in the result. Other arguments as in :func:`simulate_rhc`.
+    """
+    freq_f = float(freq)
+    if not (math.isfinite(freq_f) and freq_f > 0.0):
+        raise ValueError(f"freq must be > 0 and finite (Hz), got {freq!r}")
+    if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
+        raise TypeError(f"horizon_steps must be an int, got {type(horizon_steps).__name__}")
+    N = int(horizon_steps)
+    if N < 1:
+        raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps}")
+    if plant not in ("vi", "continuous"):
+        raise ValueError(f"plant must be 'vi' or 'continuous', got {plant!r}")
+    tf = float(t_final)
+    if not (math.isfinite(tf) and tf > 0.0):
+        raise ValueError(f"t_final must be > 0 and finite (s), got {t_final!r}")
+    sigma = float(noise_std)
+    if not (math.isfinite(sigma) and sigma >= 0.0):
+        raise ValueError(f"noise_std must be >= 0 and finite (m), got {noise_std!r}")
+    if not (estimator is None or estimator == "ekf" or isinstance(estimator, ExtendedKalmanFilter)):
+        raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
+    Qm = _weight("Q", Q, DEFAULT_Q, 8)
+    Rm = _weight("R", R, DEFAULT_R, 2)
+    mass = crane_parameters(crane)[0]
+
+    dt = 1.0 / freq_f
+    L = number_of_periods(freq_f, tf)
+    t = np.arange(L + 1) * dt
+    X_ref, U_ref = ref.window(t)
+    twin = np.arange(N + 1) * dt
+
+    X = np.empty((L + 1, 8))
+    U = np.empty((L, 2))
+    X_est = np.empty((L + 1, 8))
+    Z = np.empty((L + 1, 4))
+    solve_t = np.full(L, np.nan)
+    ctrl_t = np.full(L, np.nan)
+    over_t = np.full(L, np.nan)
+    iters = np.zeros(L, dtype=np.int64)
+    dirs = np.full(L, -1, dtype=np.int64)
+    costs = np.full(L, np.nan)
+    statuses: list[str] = []
+    rng = np.random.default_rng(seed)
+
+    # initial state: the reference state at t = 0 (p = v = 0)
+    X[0] = X_ref[0]
+    cplant: ContinuousCrane | None = None
+    if plant == "continuous":
+        cplant = ContinuousCrane(crane, dt, X[0])
+
+    ekf: ExtendedKalmanFilter | None = None
+    if isinstance(estimator, ExtendedKalmanFilter):
+        ekf = estimator
+    elif estimator == "ekf":
+        sig_m = max(sigma, 1e-6)
+        P0 = np.diag([sig_m**2] * 4 + [(mass * sig_m / dt) ** 2] * 2 + [(sig_m / dt) ** 2] * 2)
+        ekf = ExtendedKalmanFilter(
+            vi,
+            process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5),
+            sig_m**2 * np.eye(4),
+            X[0],
+            P0,
+        )
+
+    def measure(k: int) -> None:
+        Z[k] = X[k, :4]
+        if sigma > 0.0:
+            Z[k] += sigma * rng.standard_normal(4)
+
+    # callback 0: u_0 = q_k,ref(dt), the next input u_1 = q_k,ref(2 dt)
+    _, U3 = ref.window(np.arange(3) * dt)
+    U[0] = U3[0]
+    u_key = np.array(U3[1])
+    measure(0)
+    if ekf is not None:
+        X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
+    else:
+        X_est[0] = X[0]
+        X_est[0, :4] = Z[0]
+
+    def advance(k: int) -> None:
+        if cplant is not None:
+            X[k + 1] = cplant.advance(U[k])
+        else:
+            X[k + 1] = vi.step(X[k], U[k])
+
+    advance(0)
+    report_every = max(1, L // 10)
+    for k in range(1, L + 1):
+        t0 = time.perf_counter()
+        measure(k)
+        if ekf is not None:
+            X_est[k] = ekf.filter(Z[k], U[k - 1])
+        else:
+            X_est[k] = X[k]
+            X_est[k, :4] = Z[k]
+        u_now = u_key
+        if k < L:
+            U[k] = u_now
+        Xw, Uw = ref.window(twin + (k + 1) * dt)
+        t1 = time.perf_counter()
+        u_key = np.asarray(controller.step(X_est[k], Xw, Uw, u_now), dtype=np.float64)
+        t2 = time.perf_counter()
+        sol = getattr(controller, "last_solution", None)
+        j = k - 1
+        if sol is not None:
+            solve_t[j] = float(sol.solve_time_s)
+            iters[j] = int(sol.iterations)
+            hist = getattr(sol, "history", None)
+            if hist is not None:
+                dirs[j] = len(hist)
+            costs[j] = float(sol.cost)
+            statuses.append(_status_name(sol.status))
+        else:
+            statuses.append("NONE")
+        t3 = time.perf_counter()
+        ctrl_t[j] = t2 - t1
+        over_t[j] = (t1 - t0) + (t3 - t2)
+        if k < L:
+            advance(k)
+        if progress and (k % report_every == 0 or k == L):
+            print(
+                f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * solve_t[j]:.2f}ms "
+                f"status={statuses[-1]}",
+                file=sys.stderr,
+            )
+
+    J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
+    err = np.hypot(X[:, 0] - X_ref[:, 0], X[:, 1] - X_ref[:, 1])
+    rms = float(np.sqrt(np.mean(err**2)))
+    est_name: str | None = None if estimator is None else "ekf"
+    return SimulationResult(
+        t=_frozen(t),
+        X=_frozen(X),
+        U=_frozen(U),
+        X_ref=_frozen(X_ref),
+        U_ref=_frozen(U_ref),
+        X_est=_frozen(X_est),
+        Z=_frozen(Z),
+        mass_error_m=_frozen(err),
+        J_norm=float(J_norm),
+        J_norm_alt=float(J_alt),
+        rms_error_m=rms,
+        solve_times_s=_frozen(solve_t),
+        controller_times_s=_frozen(ctrl_t),
+        overhead_s=_frozen(over_t),
+        iterations=_frozen(iters, np.int64),
+        directions=_frozen(dirs, np.int64),
+        costs=_frozen(costs),
+        statuses=statuses,
+        freq=freq_f,
+        dt=dt,
+        horizon_steps=N,
+        plant=plant,
+        budget_s=budget_s,
+        tolerance=float(tolerance),
+        warm_start=bool(warm_start),
+        noise_std=sigma,
+        estimator=est_name,
+        seed=int(seed),
+        t_final=tf,
+        Q=_frozen(Qm),
+        R=_frozen(Rm),
+    )
+
+
+def simulate_rhc(
+    crane: Any,
+    ref: Reference,
+    freq: float = 10.0,
+    horizon_steps: int = 10,
+    tolerance: float = 1e-6,
+    plant: str = "vi",
+    budget_s: Union[None, float, str] = None,
+    t_final: float = 10.0,
+    Q: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+    warm_start: bool = False,
+    *,
+    noise_std: float = 0.0,
+    estimator: Union[None, str, ExtendedKalmanFilter] = None,
+    seed: int = 0,
+    max_iterations: int = 100,
+    progress: bool = False,
+) -> SimulationResult:
+    """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
+
+    Parameters
+    ----------
+    crane
+        A :class:`craneopt.PlanarCrane` (mass, gravity, damping, robot_height).
+    ref
+        A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`).
+    freq
+        Control (and plant) frequency [Hz], dt = 1/freq.
+    horizon_steps
+        N, the number of VI steps in the window (N+1 points, horizon N·dt).
+    tolerance
+        Optimizer stop on |DJ · direction| < tolerance.
+    plant
+        ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
+        continuous crane (:class:`craneopt.plant.ContinuousCrane`).
+    budget_s
+        None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
+        (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
+    t_final
+        The protocol's final time [s]; L = len(arange(0, dt·(int(t_final/dt)+1), dt)) periods.
+    Q, R
+        Weights (8, 8), (2, 2) (diagonal vectors accepted); default MODEL_SPEC §4; Qf = Q.
+    warm_start
+        False: the paper's initial iterate (rollout of the reference inputs); True: the
+        controller's shifted previous solution.
+    noise_std
+        Std [m] of Gaussian noise on the four measured configurations (0: ideal).
+    estimator
+        None: the controller sees the measured configurations and the plant's exact momenta
+        and kinematic velocities; ``"ekf"``: an :class:`ExtendedKalmanFilter` with
+        ``Rn = noise_std² I`` and :func:`craneopt.estimation.process_noise` defaults (the
+        controller sees its estimate); or a ready ExtendedKalmanFilter instance.
+    seed
+        Seed of the measurement noise (numpy ``default_rng``).
+    max_iterations
+        Optimizer iteration cap per window.
+    progress
+        Print progress lines to stderr.
+    """
+    if isinstance(budget_s, str):
+        if budget_s != "realtime":
+            raise ValueError(f"budget_s must be None, 'realtime' or a float > 0, got {budget_s!r}")
+        budget: float | None = 1.0 / float(freq)
+    elif budget_s is None:
+        budget = None
+    else:
+        budget = float(budget_s)
+        if not (math.isfinite(budget) and budget > 0.0):
+            raise ValueError(f"budget_s must be None, 'realtime' or a float > 0, got {budget_s!r}")
+    tol = float(tolerance)
+    if not (math.isfinite(tol) and tol > 0.0):
+        raise ValueError(f"tolerance must be > 0 and finite, got {tolerance!r}")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
+        raise TypeError(f"max_iterations must be an int, got {type(max_iterations).__name__}")
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
+    freq_f = float(freq)
+    if not (math.isfinite(freq_f) and freq_f > 0.0):
+        raise ValueError(f"freq must be > 0 and finite (Hz), got {freq!r}")
+    if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
+        raise TypeError(f"horizon_steps must be an int, got {type(horizon_steps).__name__}")
+    if horizon_steps < 1:
+        raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps}")
+    if plant not in ("vi", "continuous"):
+        raise ValueError(f"plant must be 'vi' or 'continuous', got {plant!r}")
+    Qm = _weight("Q", Q, DEFAULT_Q, 8)
+    Rm = _weight("R", R, DEFAULT_R, 2)
+
+    core = _core()
+    dt = 1.0 / freq_f
+    vi = core.MidpointVI(crane, dt=dt)
+    ctrl: Any
+    if hasattr(core, "RecedingHorizonController"):
+        ctrl = core.RecedingHorizonController(
+            vi,
+            Qm,
+            Rm,
+            horizon_steps=int(horizon_steps),
+            budget_s=budget,
+            tolerance=tol,
+            max_iterations=int(max_iterations),
+            warm_start=bool(warm_start),
+        )
+    else:
+        ctrl = _OptimizeController(
+            vi, Qm, Rm, int(horizon_steps), budget, tol, int(max_iterations), bool(warm_start)
+        )
+    return run_closed_loop(
+        crane,
+        ref,
+        vi,
+        ctrl,
+        freq=freq_f,
+        horizon_steps=int(horizon_steps),
+        plant=plant,
+        t_final=t_final,
+        Q=Qm,
+        R=Rm,
+        noise_std=noise_std,
+        estimator=estimator,
+        seed=seed,
+        progress=progress,
+        budget_s=budget,
+        tolerance=tol,
+        warm_start=warm_start,
+    )

@@ -1,0 +1,205 @@
+"""Tests of the closed-loop simulation (MODEL_SPEC §7)."""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import craneopt._core as _core
+from craneopt.reference import StreamingReference, Superellipse
+from craneopt.simulate import (
+    DEFAULT_Q,
+    DEFAULT_R,
+    SimulationResult,
+    closed_loop_cost,
+    number_of_periods,
+    run_closed_loop,
+    simulate_rhc,
+)
+from pysim_vi_double import PyMidpointVI, seed_crane
+
+DATA = Path(__file__).parent / "data"
+HAS_CORE = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "optimize"))
+requires_core = pytest.mark.skipif(not HAS_CORE, reason="craneopt._core lacks PlanarCrane/MidpointVI/optimize")
+
+
+@lru_cache(maxsize=None)
+def _rhc_runs() -> list[dict[str, Any]]:
+    runs = json.loads((DATA / "rhc_runs.json").read_text())["runs"]
+    return [r for r in runs if r["descent_tolerance"] == 1e-6 and not r["realtime_cutoff"]]
+
+
+class OpenLoop:
+    """A controller that returns the reference input: the loop must reproduce the open loop."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.last_solution = None
+
+    def step(self, x_est: np.ndarray, Xw: np.ndarray, Uw: np.ndarray, u_now: np.ndarray | None = None) -> np.ndarray:
+        assert u_now is not None
+        self.calls.append((x_est.copy(), Xw.copy(), Uw.copy(), np.array(u_now)))
+        return Uw[0]
+
+
+def test_number_of_periods() -> None:
+    assert number_of_periods(10.0, 10.0) == 102
+    assert number_of_periods(30.0, 10.0) == 301
+
+
+def test_bookkeeping_reproduces_open_loop() -> None:
+    data = json.loads((DATA / "open_loop.json").read_text())
+    run = next(r for r in data["runs"] if len(r["U"]) == 100)
+    ctrl = OpenLoop()
+    res = run_closed_loop(seed_crane(), Superellipse(), PyMidpointVI(seed_crane(), 0.1), ctrl, freq=10.0, horizon_steps=5)
+    assert isinstance(res, SimulationResult)
+    L = 102
+    assert res.t.shape == (L + 1,) and res.X.shape == (L + 1, 8) and res.U.shape == (L, 2)
+    assert res.X_ref.shape == (L + 1, 8) and res.U_ref.shape == (L, 2) and res.X_est.shape == (L + 1, 8)
+    assert res.solve_times_s.shape == (L,) and res.iterations.shape == (L,) and len(res.statuses) == L
+    np.testing.assert_array_equal(res.t, np.arange(L + 1) * 0.1)
+    np.testing.assert_allclose(res.U, res.U_ref, rtol=0, atol=1e-14)  # open loop: u_i = q_ref(t_{i+1})
+    np.testing.assert_allclose(res.X[:101], np.asarray(run["X"]), atol=1e-9)
+    np.testing.assert_array_equal(res.X_est, res.X)
+    # the controller is called at k = 1..L with the window at twin + (k+1) dt
+    assert len(ctrl.calls) == L
+    x1, Xw, Uw, u_now = ctrl.calls[0]
+    np.testing.assert_array_equal(x1, res.X[1])
+    assert Xw.shape == (6, 8) and Uw.shape == (5, 2)
+    X_exp, U_exp = Superellipse().window(np.arange(6) * 0.1 + 2 * 0.1)
+    np.testing.assert_array_equal(Xw, X_exp)
+    np.testing.assert_array_equal(Uw, U_exp)
+    np.testing.assert_array_equal(u_now, res.U[1])
+    with pytest.raises(ValueError):
+        res.X[0, 0] = 1.0  # read-only
+    assert np.all(np.isfinite(res.overhead_s))
+
+
+def test_closed_loop_cost_matches_reference_data() -> None:
+    ref = Superellipse()
+    for run in _rhc_runs():
+        X = np.asarray(run["X"])
+        U = np.asarray(run["U"])
+        X_ref, U_ref = ref.window(np.arange(len(X)) * run["dt"])
+        J, J_alt = closed_loop_cost(X, U, X_ref, U_ref, DEFAULT_Q, DEFAULT_R)
+        assert J == pytest.approx(run["J_norm"], rel=1e-12)
+        assert J_alt == pytest.approx(run["J_norm_alt"], rel=1e-12)
+
+
+def test_noise_and_streaming_reference_plumbing() -> None:
+    ref = Superellipse()
+    pts = np.column_stack([np.arange(0, 12, 0.05), ref.mass_position(np.arange(0, 12, 0.05))])
+    sref = StreamingReference.from_points(pts, hold=True)
+    res = run_closed_loop(seed_crane(), sref, PyMidpointVI(seed_crane(), 0.1), OpenLoop(), noise_std=1e-3, seed=4)
+    assert np.max(np.abs(res.Z - res.X[:, :4])) > 1e-4
+    np.testing.assert_array_equal(res.X_est[:, :4], res.Z)
+    np.testing.assert_array_equal(res.X_est[:, 4:], res.X[:, 4:])
+    # open-loop path is unaffected by measurement noise
+    np.testing.assert_allclose(res.X_ref, ref.window(res.t)[0], atol=1e-12 + 1e-3)
+
+
+def test_validation() -> None:
+    vi = PyMidpointVI(seed_crane(), 0.1)
+    with pytest.raises(ValueError, match="plant"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), plant="exact")
+    with pytest.raises(ValueError, match="freq"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), freq=0.0)
+    with pytest.raises(ValueError, match="horizon_steps"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), horizon_steps=0)
+    with pytest.raises(ValueError, match="noise_std"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), noise_std=-1.0)
+    with pytest.raises(ValueError, match="estimator"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), estimator="ukf")
+    with pytest.raises(ValueError, match="Q"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), Q=np.eye(3))
+    with pytest.raises(ValueError, match="t_final"):
+        run_closed_loop(seed_crane(), Superellipse(), vi, OpenLoop(), t_final=-1.0)
+    with pytest.raises(ValueError, match="budget_s"):
+        simulate_rhc(seed_crane(), Superellipse(), budget_s="fast")
+    with pytest.raises(ValueError, match="budget_s"):
+        simulate_rhc(seed_crane(), Superellipse(), budget_s=0.0)
+    with pytest.raises(ValueError, match="tolerance"):
+        simulate_rhc(seed_crane(), Superellipse(), tolerance=0.0)
+    with pytest.raises(ValueError, match="max_iterations"):
+        simulate_rhc(seed_crane(), Superellipse(), max_iterations=0)
+
+
+# ------------------------------------------------------------------ with the compiled core
+
+
+def _crane() -> Any:
+    return _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
+
+
+@requires_core
+@pytest.mark.parametrize("run_index", range(16))
+def test_reproduces_rhc_runs(run_index: int) -> None:
+    runs = _rhc_runs()
+    if run_index >= len(runs):
+        pytest.skip("no such run")
+    run = runs[run_index]
+    res = simulate_rhc(_crane(), Superellipse(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6)
+    assert res.X.shape == (run["M"] + 1, 8)
+    np.testing.assert_allclose(res.t, np.asarray(run["t"]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(res.U, np.asarray(run["U"]), rtol=0, atol=1e-7)
+    assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
+    assert all(s == "CONVERGED" for s in res.statuses)
+    ref_dirs = np.asarray(run["per_step"]["iterations"])
+    if np.all(res.directions >= 0):
+        # the reference counts every direction computation, including the final check
+        assert np.mean(res.directions == ref_dirs) > 0.95
+
+
+@requires_core
+def test_continuous_plant_tracks() -> None:
+    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, plant="continuous")
+    assert res.plant == "continuous"
+    assert res.rms_error_m < 0.030, res.rms_error_m
+    # the continuous plant keeps the string constraint exactly
+    d = np.hypot(res.X[:, 0] - res.X[:, 2], 1.0 - res.X[:, 1])
+    np.testing.assert_allclose(d, res.X[:, 3], atol=1e-12)
+
+
+@requires_core
+def test_noisy_closed_loop_with_ekf_tracks() -> None:
+    ideal = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6)
+    noisy = simulate_rhc(
+        _crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, noise_std=2e-3, estimator="ekf", seed=1
+    )
+    assert noisy.estimator == "ekf" and noisy.noise_std == 2e-3
+    # stated bound: RMS tracking error within 10 mm of the ideal run, and under 30 mm
+    assert noisy.rms_error_m < ideal.rms_error_m + 0.010, (noisy.rms_error_m, ideal.rms_error_m)
+    assert noisy.rms_error_m < 0.030
+    # the estimate is better than the raw measurement
+    est_err = np.sqrt(np.mean((noisy.X_est[10:, :2] - noisy.X[10:, :2]) ** 2))
+    meas_err = np.sqrt(np.mean((noisy.Z[10:, :2] - noisy.X[10:, :2]) ** 2))
+    assert est_err < meas_err
+
+
+@requires_core
+def test_realtime_budget() -> None:
+    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime")
+    assert res.budget_s == pytest.approx(0.1)
+    assert np.all(res.solve_times_s < 0.1 * 1.5 + 0.01)
+    assert res.rms_error_m < 0.030
+
+
+@requires_core
+def test_warm_start_runs() -> None:
+    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, warm_start=True)
+    assert res.warm_start is True
+    cold = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6)
+    # both converge every window to the same optimum, so the closed loops agree closely
+    assert res.J_norm == pytest.approx(cold.J_norm, rel=1e-3)
+
+
+@requires_core
+def test_python_overhead_below_optimizer_time() -> None:
+    res = simulate_rhc(_crane(), Superellipse(), freq=30.0, horizon_steps=30, tolerance=1e-6)
+    assert float(np.median(res.overhead_s)) < float(np.median(res.solve_times_s))
