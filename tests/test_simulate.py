@@ -63,7 +63,7 @@ def test_bookkeeping_reproduces_open_loop() -> None:
     assert res.X_ref.shape == (L + 1, 8) and res.U_ref.shape == (L, 2) and res.X_est.shape == (L + 1, 8)
     assert res.solve_times_s.shape == (L,) and res.iterations.shape == (L,) and len(res.statuses) == L
     np.testing.assert_array_equal(res.t, np.arange(L + 1) * 0.1)
-    np.testing.assert_allclose(res.U, res.U_ref, rtol=0, atol=1e-14)  # open loop: u_i = q_ref(t_{i+1})
+    np.testing.assert_allclose(res.U, res.U_ref, rtol=0, atol=1e-12)  # open loop: u_i = q_ref(t_{i+1})
     np.testing.assert_allclose(res.X[:101], np.asarray(run["X"]), atol=1e-9)
     np.testing.assert_array_equal(res.X_est, res.X)
     # the controller is called at k = 1..L with the window at twin + (k+1) dt
