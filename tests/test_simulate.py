@@ -203,3 +203,10 @@ def test_warm_start_runs() -> None:
 def test_python_overhead_below_optimizer_time() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=30.0, horizon_steps=30, tolerance=1e-6)
     assert float(np.median(res.overhead_s)) < float(np.median(res.solve_times_s))
+
+
+def test_to_dict_is_json() -> None:
+    res = run_closed_loop(seed_crane(), Superellipse(), PyMidpointVI(seed_crane(), 0.1), OpenLoop(), t_final=1.0)
+    d = json.loads(json.dumps(res.to_dict()))
+    assert d["plant"] == "vi" and len(d["X"]) == res.L + 1 and len(d["statuses"]) == res.L
+    assert "J_norm" in res.summary()

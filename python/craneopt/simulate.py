@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Protocol, Union
 
 import numpy as np
@@ -156,6 +156,14 @@ class SimulationResult:
     def L(self) -> int:
         """Number of control periods."""
         return int(self.U.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict of all fields (arrays as nested lists)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
 
     def summary(self) -> str:
         """One line: settings, J_norm, RMS error, mean solve time and iterations."""
