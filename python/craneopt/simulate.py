@@ -167,11 +167,13 @@ class SimulationResult:
 
     def summary(self) -> str:
         """One line: settings, J_norm, RMS error, mean solve time and iterations."""
+        st = self.solve_times_s[np.isfinite(self.solve_times_s)]
+        solve_ms = 1e3 * float(np.mean(st)) if st.size else float("nan")
         return (
             f"{self.plant} plant, {self.freq:g} Hz, N={self.horizon_steps} "
             f"({self.horizon_steps * self.dt:.3g} s): J_norm={self.J_norm:.6g}, "
             f"rms={1e3 * self.rms_error_m:.3g} mm, solve mean "
-            f"{1e3 * float(np.nanmean(self.solve_times_s)):.3g} ms, "
+            f"{solve_ms:.3g} ms, "
             f"iterations mean {float(np.mean(self.iterations)):.3g}"
         )
 
