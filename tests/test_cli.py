@@ -1,0 +1,137 @@
+"""Every ``craneopt`` subcommand at small sizes: exit status and the files it writes."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _synthetic import FakeController, FakeCrane, FakeVI, fake_backend, has_real_core
+
+from craneopt import cli
+from craneopt import interactive as ia
+
+REAL = has_real_core()
+
+
+@pytest.fixture(autouse=True)
+def backend(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Use the compiled core when it has the classes; else stand-ins (plumbing only)."""
+    if not REAL:
+        from types import SimpleNamespace
+
+        monkeypatch.setattr(cli, "_load_backend", fake_backend)
+        monkeypatch.setattr(ia, "_core_classes", lambda: SimpleNamespace(
+            PlanarCrane=FakeCrane, MidpointVI=FakeVI, RecedingHorizonController=FakeController))
+
+
+def _nonempty(p: Path) -> bool:
+    return p.is_file() and p.stat().st_size > 0
+
+
+def test_help_lists_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for name in ("demo", "sweep", "interactive"):
+        assert name in out
+    assert cli.main([]) == 2
+
+
+def test_python_m_help() -> None:
+    r = subprocess.run([sys.executable, "-m", "craneopt", "sweep", "--help"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "--horizons" in r.stdout and "--budget" in r.stdout
+
+
+def test_demo_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "demo"
+    rc = cli.main(["demo", "--quick", "--out", str(out), "--no-progress", "--t-final", "1.5",
+                   "--sweep-t-final", "1.0"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "J_norm" in text and "period" in text
+    summary = json.loads((out / "demo_summary.json").read_text())
+    for f in summary["files"]:
+        assert _nonempty(Path(f)), f
+    names = {Path(f).name for f in summary["files"]}
+    assert {"tracking_10hz.png", "tracking_30hz.png", "path.png", "fig2_sweep.png",
+            "sweep.csv", "sweep.json", "convergence.png", "crane.gif"} <= names
+    assert [r["freq"] for r in summary["runs"]] == [10.0, 30.0]
+
+
+def test_sweep_small(tmp_path: Path) -> None:
+    out = tmp_path / "sw"
+    rc = cli.main(["sweep", "--freqs", "10", "--horizons", "0.2", "0.4", "--t-final", "1.0",
+                   "--budget", "realtime", "--out", str(out), "-q", "--format", "pdf",
+                   "--compare-reference", str(Path(__file__).parent / "data" / "rhc_runs.json")])
+    assert rc == 0
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    assert [r["horizon_steps"] for r in rows] == [2, 4]
+    assert rows[0]["budget_s"] == pytest.approx(0.1)
+    assert len((out / "sweep.csv").read_text().strip().splitlines()) == 3
+    assert (out / "fig2_sweep.pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_sweep_bad_budget(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        cli.main(["sweep", "--budget", "soon"])
+    assert e.value.code == 2
+    assert "budget" in capsys.readouterr().err
+
+
+def test_interactive_without_display_fails_clearly(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rc = cli.main(["interactive", "--out", str(tmp_path)])
+    assert rc != 0
+    err = capsys.readouterr().err
+    assert "cannot open a window" in err and "--replay" in err
+    # the same with a display variable but a non-interactive backend (Agg)
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert cli.main(["interactive", "--out", str(tmp_path)]) != 0
+    assert "not interactive" in capsys.readouterr().err
+
+
+def test_interactive_replay_reproduces_the_run(tmp_path: Path) -> None:
+    ts = np.linspace(0.1, 1.2, 25)
+    pts = [(float(t), 0.25 * np.sin(2.5 * t), -0.1 * (1 - np.cos(2.5 * t))) for t in ts]
+    rec = ia.save_record(tmp_path / "mouse.json", pts, freq=10.0, horizon_steps=4,
+                         robot_height=1.0, duration=2.0)
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"r{i}"
+        rc = cli.main(["interactive", "--replay", str(rec), "--out", str(out), "-q",
+                       "--record", str(out / "again.json")])
+        assert rc == 0
+        for name in ("replay_tracking.png", "replay_path.png", "replay.gif", "replay_run.json",
+                     "replay_timing.json", "again.json"):
+            assert _nonempty(out / name), name
+        outs.append(out)
+    a = (outs[0] / "replay_run.json").read_bytes()
+    b = (outs[1] / "replay_run.json").read_bytes()
+    assert a == b
+    run = json.loads(a)
+    assert len(run["t"]) == 21 and run["freq"] == 10.0 and run["horizon_steps"] == 4
+    assert run["delay_s"] == pytest.approx(0.4)
+    # re-recorded points replay to the same states
+    rc = cli.main(["interactive", "--replay", str(outs[0] / "again.json"),
+                   "--out", str(tmp_path / "r2"), "-q", "--no-animation"])
+    assert rc == 0
+    assert json.loads((tmp_path / "r2" / "replay_run.json").read_text())["X"] == run["X"]
+
+
+def test_interactive_replay_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = cli.main(["interactive", "--replay", str(tmp_path / "nope.json"), "--out", str(tmp_path)])
+    assert rc == 2
+    assert "not found" in capsys.readouterr().err
