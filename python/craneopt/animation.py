@@ -223,7 +223,7 @@ def _render_gif_blit(fig: Figure, moving: list[Artist], draw: Any, frames: list[
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    canvas = FigureCanvasAgg(fig)
+    canvas: Any = FigureCanvasAgg(fig)
     draw(frames[0])
     canvas.draw()  # lay out once (constrained layout), with the artists at frame 0
     fig.set_layout_engine("none")
@@ -272,14 +272,14 @@ def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None =
     writer: Any
     if suffix == ".mp4":
         if ffmpeg_available():
-            writer = FFMpegWriter(fps=fps)
+            writer = FFMpegWriter(fps=max(1, round(fps)))
         else:
             warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
                           RuntimeWarning, stacklevel=2)
             p = p.with_suffix(".gif")
-            writer = PillowWriter(fps=fps)
+            writer = PillowWriter(fps=max(1, round(fps)))
     else:
-        writer = PillowWriter(fps=fps)
+        writer = PillowWriter(fps=max(1, round(fps)))
     anim.save(str(p), writer=writer, dpi=dpi)
     return p
 

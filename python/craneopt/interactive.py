@@ -329,7 +329,7 @@ class StreamingLoop:
         pos_err = X[:, :2] - X_ref[:, :2]
         rms = float(np.sqrt(np.mean(np.sum(pos_err**2, axis=1))))
         return StreamRun(
-            t=np.arange(len(X)) * self.dt, X=X, U=U, X_ref=X_ref, U_ref=U_ref, X_est=X.copy(),
+            t=np.arange(len(X), dtype=np.float64) * self.dt, X=X, U=U, X_ref=X_ref, U_ref=U_ref, X_est=X.copy(),
             J_norm=J, rms_error_m=rms, solve_times_s=np.array(self._times),
             iterations=np.array(self._iters, dtype=np.int64), statuses=list(self._statuses),
             freq=self.freq, dt=self.dt, horizon_steps=self.horizon_steps, plant="vi",
@@ -436,10 +436,11 @@ def display_available() -> tuple[bool, str]:
         return False, "no display: neither DISPLAY nor WAYLAND_DISPLAY is set"
     non_interactive = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
     try:
-        from matplotlib.backends import BackendFilter, backend_registry
+        from matplotlib.backends.registry import BackendFilter, backend_registry
 
+        registry: Any = backend_registry
         non_interactive |= {b.lower() for b in
-                            backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE)}
+                            registry.list_builtin(BackendFilter.NON_INTERACTIVE)}
     except ImportError:  # pragma: no cover - matplotlib < 3.9
         pass
     backend = str(matplotlib.get_backend())

@@ -399,6 +399,8 @@ def plot_convergence(
     The figure, with two axes: ``[cost, |dcost|]``. Iterations with the steepest-descent
     direction are marked with squares, Newton iterations with circles.
     """
+    from matplotlib.ticker import MaxNLocator
+
     recs = history_records(solution)
     if not recs:
         raise ValueError("solution.history is empty: nothing to plot")
@@ -433,7 +435,7 @@ def plot_convergence(
     ax_d.set_title("Directional derivative")
     for ax in (ax_c, ax_d):
         ax.grid(True, which="both", alpha=0.4)
-        ax.xaxis.get_major_locator().set_params(integer=True)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize="small")
     if title:

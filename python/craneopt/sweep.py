@@ -10,6 +10,7 @@ same shape for comparison.
 from __future__ import annotations
 
 import csv
+import importlib
 import dataclasses
 import json
 import math
@@ -161,7 +162,7 @@ def progress_iter(
         yield from items
         return
     try:
-        from tqdm import tqdm
+        tqdm = importlib.import_module("tqdm").tqdm
     except ImportError:  # pragma: no cover - depends on the environment
         import sys
 
