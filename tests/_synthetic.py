@@ -28,6 +28,7 @@ class FakeRun:
     J_norm: float
     rms_error_m: float
     solve_times_s: np.ndarray
+    controller_times_s: np.ndarray
     iterations: np.ndarray
     statuses: list[str]
     freq: float
@@ -58,7 +59,7 @@ def fake_run(freq: float = 10.0, horizon_steps: int = 10, t_final: float = 10.0,
     return FakeRun(
         t=t, X=X, U=X[1:, 2:4].copy(), X_ref=Xref, U_ref=Xref[1:, 2:4].copy(), X_est=X_est,
         J_norm=float(np.mean(err**2) * 10 + 1.0 / horizon_steps), rms_error_m=float(np.sqrt(np.mean(err**2))),
-        solve_times_s=times, iterations=rng.integers(1, 6, L), statuses=["CONVERGED"] * L,
+        solve_times_s=times, controller_times_s=times * 1.2 + 1e-4, iterations=rng.integers(1, 6, L), statuses=["CONVERGED"] * L,
         freq=freq, dt=dt, horizon_steps=horizon_steps,
     )
 

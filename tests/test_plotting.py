@@ -90,6 +90,14 @@ def test_fig2_content(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
     assert len(ax_time.patches) == 2
     labels = ax_time.get_legend_handles_labels()[1]
     assert any("feasible" in s for s in labels)
+    # mean line at the rows' mean solve time, in ms
+    r10 = [r for r in sweep_rows if r.freq == 10.0]
+    np.testing.assert_allclose(ax_time.get_lines()[0].get_ydata(), [1e3 * r.time_mean_s for r in r10])
+    fig2 = plotting.plot_cost_and_time_vs_horizon(sweep_rows, timing="ctrl_time")
+    np.testing.assert_allclose(fig2.axes[1].get_lines()[0].get_ydata(),
+                               [1e3 * r.ctrl_time_mean_s for r in r10])
+    with pytest.raises(ValueError, match="timing"):
+        plotting.plot_cost_and_time_vs_horizon(sweep_rows, timing="cpu")
 
 
 def test_fig2_pdf_and_reference_overlay(sweep_rows: list[SweepRow], tmp_path: Path) -> None:

@@ -163,6 +163,7 @@ def plot_cost_and_time_vs_horizon(
     title: str | None = None,
     log_cost: bool = True,
     reference_rows: Iterable[Any] | None = None,
+    timing: str = "time",
     figsize: tuple[float, float] = (10.0, 4.0),
 ) -> Figure:
     """The paper's Fig. 2: normalized cost and compute time per RHC step vs horizon length.
@@ -181,6 +182,9 @@ def plot_cost_and_time_vs_horizon(
     reference_rows:
         Optional second set of rows (for example the trep reference,
         :func:`craneopt.sweep.rows_from_reference_runs`) drawn thin and grey for comparison.
+    timing:
+        ``"time"`` (the optimizer's solve time, ``time_mean_s``/``time_std_s``) or
+        ``"ctrl_time"`` (the whole controller call; the band is then mean .. max).
 
     Returns
     -------
@@ -188,6 +192,8 @@ def plot_cost_and_time_vs_horizon(
     with markers (mean time), a shaded band (mean ± std), a dashed horizontal line at the
     control period 1/f and a lightly shaded feasible region (time < period).
     """
+    if timing not in ("time", "ctrl_time"):
+        raise ValueError(f"timing must be 'time' or 'ctrl_time', got {timing!r}")
     if time_unit not in ("ms", "s"):
         raise ValueError(f"time_unit must be 'ms' or 's', got {time_unit!r}")
     scale = 1e3 if time_unit == "ms" else 1.0
@@ -209,17 +215,23 @@ def plot_cost_and_time_vs_horizon(
         frows.sort(key=lambda r: _row_value(r, "horizon_s"))
         h = np.array([_row_value(r, "horizon_s") for r in frows])
         cost = np.array([_row_value(r, "J_norm") for r in frows])
-        mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
-        std = np.array([_row_value(r, "time_std_s") for r in frows]) * scale
+        if timing == "ctrl_time":
+            mean = np.array([_row_value(r, "ctrl_time_mean_s") for r in frows]) * scale
+            lo = mean
+            hi = np.array([_row_value(r, "ctrl_time_max_s") for r in frows]) * scale
+            band = "mean .. max"
+        else:
+            mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
+            std = np.array([_row_value(r, "time_std_s") for r in frows]) * scale
+            lo, hi = np.maximum(mean - std, 0.0), mean + std
+            band = "± std"
         period = scale / freq
         label = _freq_label(freq)
 
         ax_cost.plot(h, cost, "o-", color=color, label=label)
         ax_time.plot(h, mean, "o-", color=color, label=f"{label} mean")
-        ax_time.fill_between(
-            h, np.maximum(mean - std, 0.0), mean + std, color=color, alpha=0.25, linewidth=0,
-            label=f"{label} ± std",
-        )
+        ax_time.fill_between(h, lo, hi, color=color, alpha=0.25, linewidth=0,
+                             label=f"{label} {band}")
         ax_time.axhline(period, color=color, linestyle="--", linewidth=1.2,
                         label=f"{label} period 1/f = {period:g} {time_unit}")
         ax_time.axhspan(0.0, period, color=color, alpha=0.07, linewidth=0,

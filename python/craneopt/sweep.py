@@ -43,7 +43,9 @@ DEFAULT_HORIZONS_S: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
 class SweepRow:
     """The summary of one closed-loop run of a horizon sweep.
 
-    Times are wall-clock seconds of the controller's solve per RHC step.
+    ``time_*`` are wall-clock seconds of the optimizer's solve per RHC step
+    (``solve_times_s``); ``ctrl_time_*`` of the whole controller call (prediction, initial
+    rollout and solve; ``controller_times_s``, NaN when the run does not record it).
     ``feasible`` is True when the mean solve time is below the control period 1/f, and
     ``feasible_max`` when the maximum is.
     """
@@ -64,6 +66,8 @@ class SweepRow:
     period_s: float
     feasible: bool
     feasible_max: bool
+    ctrl_time_mean_s: float = float("nan")
+    ctrl_time_max_s: float = float("nan")
     plant: str = "vi"
     tolerance: float = float("nan")
     budget_s: float | None = None
@@ -130,6 +134,10 @@ def summarize_run(run: Any, **extra: Any) -> SweepRow:
         med, mx = float(np.median(times)), float(times.max())
     else:
         mean = std = med = mx = float("nan")
+    ctrl = getattr(run, "controller_times_s", None)
+    if ctrl is not None and len(ctrl):
+        extra.setdefault("ctrl_time_mean_s", float(np.mean(ctrl)))
+        extra.setdefault("ctrl_time_max_s", float(np.max(ctrl)))
     for key in ("plant", "budget_s"):
         if key not in extra and hasattr(run, key):
             extra[key] = getattr(run, key)
