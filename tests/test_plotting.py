@@ -169,11 +169,17 @@ def test_path_content(tmp_path: Path) -> None:
     runs = [fake_run(10.0), fake_run(30.0)]
     fig = plotting.plot_path(runs, path=tmp_path / "p.svg")
     assert (tmp_path / "p.svg").stat().st_size > 1000
-    (ax,) = fig.axes
+    ax_rob, ax = fig.axes
     labels = ax.get_legend_handles_labels()[1]
     assert labels[0] == "reference"
-    assert sum("robot track" in s for s in labels) == 2
     assert sum(s.startswith("mass") for s in labels) == 2
+    assert ax.get_lines()[0].get_linestyle() == ":"
+    rob_labels = ax_rob.get_legend_handles_labels()[1]
+    assert sum("robot xr" in s for s in rob_labels) == 2
+    np.testing.assert_allclose(ax_rob.get_lines()[0].get_xdata(), runs[0].X[:, 2])
+    assert "rail" in ax_rob.get_title()
+    fig1 = plotting.plot_path(runs[0], show_robot=False)
+    assert len(fig1.axes) == 1 and len(fig1.axes[0].get_lines()) == 3
 
 
 def test_infer_robot_height() -> None:

@@ -233,7 +233,7 @@ def plot_cost_and_time_vs_horizon(
         ax_time.fill_between(h, lo, hi, color=color, alpha=0.25, linewidth=0,
                              label=f"{label} {band}")
         ax_time.axhline(period, color=color, linestyle="--", linewidth=1.2,
-                        label=f"{label} period 1/f = {period:g} {time_unit}")
+                        label=f"{label} period 1/f = {period:.3g} {time_unit}")
         ax_time.axhspan(0.0, period, color=color, alpha=0.07, linewidth=0,
                         label=f"{label} feasible (time < 1/f)")
 
@@ -467,7 +467,7 @@ def plot_path(
     show_robot: bool = True,
     robot_height: float | None = None,
     title: str | None = None,
-    figsize: tuple[float, float] = (7.0, 5.0),
+    figsize: tuple[float, float] = (7.0, 5.5),
 ) -> Figure:
     """The mass path in the (x, y) plane vs the reference curve, and the robot's track.
 
@@ -476,19 +476,30 @@ def plot_path(
     results:
         One run or a sequence of runs.
     show_robot:
-        Draw the robot's track (xr at the rail height) and the rail.
+        Add a panel above the path with the robot's track on its rail: the trolley position
+        xr (horizontal, the same x axis as the path) against time, next to the mass x.
     robot_height:
-        Rail height; by default inferred from the states (:func:`infer_robot_height`).
+        Rail height, shown in the robot panel's title; by default inferred from the states
+        (:func:`infer_robot_height`).
 
     Returns
     -------
-    The figure, with one axes (equal aspect).
+    The figure: with ``show_robot``, axes ``[robot track, path]``, else ``[path]``. The path
+    axes has equal aspect, the reference dotted black, one solid line per run and a dot at
+    each run's start.
     """
     runs = _as_list(results)
     if not runs:
         raise ValueError("results must contain at least one run, got an empty sequence")
-    fig, axs = _new_figure(1, 1, figsize)
-    ax: Axes = axs[0, 0]
+    ax_rob: Axes | None = None
+    if show_robot:
+        fig, axs = _new_figure(2, 1, figsize, sharex=True,
+                               gridspec_kw={"height_ratios": [1.0, 1.6]})
+        ax_rob = axs[0, 0]
+        ax: Axes = axs[1, 0]
+    else:
+        fig, axs = _new_figure(1, 1, figsize)
+        ax = axs[0, 0]
     first_ref = np.asarray(runs[0].X_ref, dtype=float)
     ax.plot(first_ref[:, XM], first_ref[:, YM], ":", color="k", linewidth=1.5, label="reference")
     for i, run in enumerate(runs):
@@ -496,18 +507,24 @@ def plot_path(
         X = np.asarray(run.X, dtype=float)
         ax.plot(X[:, XM], X[:, YM], "-", color=color, label=f"mass {_run_label(run)}")
         ax.plot(X[0, XM], X[0, YM], "o", color=color, markersize=4)
-        if show_robot:
-            h0 = robot_height if robot_height is not None else infer_robot_height(X)
-            ax.plot(X[:, XR], np.full(len(X), h0), "-", color=color, linewidth=4, alpha=0.4,
-                    solid_capstyle="butt", label=f"robot track {_run_label(run)}")
-    if show_robot:
-        h0 = robot_height if robot_height is not None else infer_robot_height(np.asarray(runs[0].X))
-        ax.axhline(h0, color="0.3", linewidth=0.8)
+        if ax_rob is not None:
+            t = np.asarray(run.t, dtype=float)
+            ax_rob.plot(X[:, XR], t, "-", color=color, linewidth=2.0, alpha=0.7,
+                        label=f"robot xr {_run_label(run)}")
+            ax_rob.plot(X[:, XM], t, ":", color=color, linewidth=1.0,
+                        label=f"mass xm {_run_label(run)}")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.4)
     ax.legend(fontsize="small", loc="best")
-    ax.set_title(title or "Mass path in the plane")
+    if ax_rob is not None:
+        h0 = robot_height if robot_height is not None else infer_robot_height(
+            np.asarray(runs[0].X))
+        ax_rob.set_ylabel("time [s]")
+        ax_rob.set_title(f"Robot track on the rail (y = {h0:.3g} m)", fontsize="medium")
+        ax_rob.grid(True, alpha=0.4)
+        ax_rob.legend(fontsize="x-small", loc="best")
+    fig.suptitle(title or "Mass path in the plane")
     save_figure(fig, path)
     return fig
