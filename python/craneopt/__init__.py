@@ -46,3 +46,26 @@ __all__ += [
     "run_closed_loop",
     "simulate_rhc",
 ]
+
+# figures, animation, sweep driver, interactive loop (matplotlib is imported lazily)
+from .animation import animate_crane  # noqa: E402
+from .interactive import StreamingLoop, run_points  # noqa: E402
+from .plotting import (  # noqa: E402
+    plot_convergence,
+    plot_cost_and_time_vs_horizon,
+    plot_path,
+    plot_tracking,
+)
+from .sweep import SweepRow, run_sweep  # noqa: E402
+
+__all__ += [
+    "SweepRow",
+    "StreamingLoop",
+    "animate_crane",
+    "plot_convergence",
+    "plot_cost_and_time_vs_horizon",
+    "plot_path",
+    "plot_tracking",
+    "run_points",
+    "run_sweep",
+]

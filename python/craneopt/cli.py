@@ -59,6 +59,12 @@ def _load_backend() -> SimpleNamespace:
     )
 
 
+def _status_name(status: Any) -> str:
+    from .interactive import _status_name as name
+
+    return name(status)
+
+
 def _default_weights() -> tuple[np.ndarray, np.ndarray]:
     from .interactive import default_weights
 
@@ -265,7 +271,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "runs": [r.as_dict() for r in rows],
         "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
-                   "status": str(getattr(sol.status, "name", sol.status)),
+                   "status": _status_name(sol.status),
                    "solve_time_s": float(sol.solve_time_s)},
         "files": [str(p) for p in written],
         "elapsed_s": time.perf_counter() - t_start,
@@ -530,7 +536,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``craneopt`` command with ``argv`` (default: ``sys.argv[1:]``); returns the
-    exit status (0 success, 2 usage or input error, 3 no display for ``interactive``)."""
+    exit status (0 success, 2 usage or input error, 3 no display for ``interactive``,
+    4 numerical failure of the integrator)."""
     parser = build_parser()
     args = parser.parse_args(list(argv) if argv is not None else None)
     if not getattr(args, "command", None):
@@ -541,6 +548,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CliError, ValueError, FileNotFoundError) as exc:
         print(f"craneopt {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:
+        if type(exc).__name__ in ("ConvergenceError", "CraneoptError", "LqrError"):
+            print(f"craneopt {args.command}: numerical failure: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+            return 4
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover
