@@ -137,3 +137,16 @@ def test_app_handlers_on_agg_figure(core: SimpleNamespace) -> None:
     assert n == 1 and app.done  # duration 0.5 s reached
     assert app.on_timer() == 0
     fig.canvas.draw()
+
+
+def test_app_timer_and_close(core: SimpleNamespace) -> None:
+    from matplotlib.figure import Figure
+
+    loop = ia.StreamingLoop(core.PlanarCrane(), freq=20.0, horizon_steps=2)
+    app = ia.InteractiveApp(loop, Figure())
+    app.start()
+    assert app.timer is not None and app.timer.interval == 50
+    app.on_close(None)
+    assert app.done
+    app.on_motion(SimpleNamespace(inaxes=app.ax, xdata=0.1, ydata=-0.1))
+    assert app.recorded == []
