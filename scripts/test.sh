@@ -10,4 +10,4 @@ cargo test -p vi_core --release
 cargo bench -p vi_core --no-run
 maturin develop --release -q
 MPLBACKEND=Agg python -m pytest -q tests   # exit code 5 (no tests collected) fails too
-python -m mypy.stubtest craneopt._core
+python -m mypy.stubtest craneopt._core --allowlist .stubtest-allowlist

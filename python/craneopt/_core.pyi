@@ -5,8 +5,7 @@ Conventions: float64 arrays, C order; states ``x = [xm, ym, xr, r, pxm, pym, vxr
 for states and ``(N, 2)`` for inputs. Units are SI.
 """
 
-from collections.abc import Sequence
-from typing import Any, ClassVar, final
+from typing import ClassVar, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,13 +20,13 @@ class LqrError(CraneoptError): ...
 class PlanarCrane:
     """A point mass on a string of length r hung from a robot at (xr, robot_height)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         mass: float = 0.1244,
         gravity: float = 9.81,
         damping: float = 0.05,
         robot_height: float = 1.0,
-    ) -> None: ...
+    ) -> PlanarCrane: ...
     @property
     def mass(self) -> float: ...
     @property
@@ -54,13 +53,13 @@ class StepInfo:
 class MidpointVI:
     """The midpoint variational integrator of a crane as a discrete system x' = f(x, u)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         system: PlanarCrane,
         dt: float,
         tolerance: float = 1e-10,
         max_iterations: int = 50,
-    ) -> None: ...
+    ) -> MidpointVI: ...
     @property
     def system(self) -> PlanarCrane: ...
     @property

@@ -65,7 +65,9 @@ pub fn py_tv_lqr<'py>(
 /// Returns:
 ///     (K, P): the stationary gain (2, 8) and cost-to-go (8, 8).
 #[pyfunction]
-#[pyo3(name = "dare", signature = (A, B, Q, R, tolerance = lqr::DARE_DEFAULT_TOLERANCE, max_iterations = lqr::DARE_DEFAULT_MAX_ITERATIONS))]
+// The defaults are vi_core's DARE_DEFAULT_TOLERANCE and DARE_DEFAULT_MAX_ITERATIONS, written
+// as literals so that the Python signature shows them.
+#[pyo3(name = "dare", signature = (A, B, Q, R, tolerance = 1e-12, max_iterations = 100_000))]
 #[allow(non_snake_case)]
 pub fn py_dare<'py>(
     py: Python<'py>,

@@ -1,0 +1,42 @@
+"""The compiled calls release the GIL: another Python thread makes progress meanwhile."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+import craneopt
+
+
+def test_rollout_releases_the_gil(crane) -> None:  # type: ignore[no-untyped-def]
+    vi = craneopt.MidpointVI(crane, dt=0.01)
+    n = 400_000
+    U = np.column_stack([0.05 * np.sin(np.arange(n) * 0.01), np.ones(n)])
+    x0 = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    done = threading.Event()
+    ticks = 0
+
+    def count() -> None:
+        nonlocal ticks
+        while not done.is_set():
+            ticks += 1
+            time.sleep(0)
+
+    t = threading.Thread(target=count)
+    t.start()
+    try:
+        time.sleep(0.01)
+        before = ticks
+        start = time.perf_counter()
+        vi.rollout(x0, U)
+        elapsed = time.perf_counter() - start
+        during = ticks - before
+    finally:
+        done.set()
+        t.join()
+    # Holding the GIL for the whole call would leave the counter at (almost) zero; with the
+    # GIL released it runs freely for the whole call.
+    assert elapsed > 0.02, "the rollout is too short to measure the GIL"
+    assert during > 100, f"counter advanced only {during} times in {elapsed:.3f} s"
