@@ -11,7 +11,9 @@
 //!   second-order linearizations (implicit-function theorem at the converged root).
 //! * [`system`]: the [`system::DiscreteSystem`] trait `x_{k+1} = f(x_k, u_k)` that LQR,
 //!   the projection and the optimizer see.
-//! * [`lqr`]: time-varying Riccati recursions and the infinite-horizon DARE.
+//! * [`lqr`]: time-varying Riccati recursions, the LQ subproblem and the infinite-horizon DARE.
+//! * [`cost`]: the quadratic tracking cost.
+//! * [`pronto`]: the projection-based trajectory optimizer with a hard wall-clock budget.
 //!
 //! The scalar is fixed to `f64`; dimensions are const generics, so the hot loop works on
 //! stack-allocated `nalgebra` matrices and allocates nothing.
@@ -21,6 +23,7 @@ pub mod cost;
 pub mod error;
 pub mod lqr;
 pub mod mechanics;
+pub mod pronto;
 pub mod system;
 pub mod vi;
 
