@@ -28,6 +28,6 @@ pub mod system;
 pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
-pub use system::DiscreteSystem;
 pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
+pub use system::DiscreteSystem;
 pub use vi::{CraneVI, MidpointStageData, MidpointVI};

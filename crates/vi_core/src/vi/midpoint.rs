@@ -77,9 +77,7 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> 
     pub(crate) jac_inv: SMatrix<f64, NS, NS>,
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> Default
-    for MidpointStageData<NQ, NC, NS>
-{
+impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStageData<NQ, NC, NS> {
     fn default() -> Self {
         Self {
             q2: SVector::zeros(),
@@ -128,8 +126,15 @@ pub(crate) fn endpoint_blocks<const NQ: usize>(
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -307,9 +312,8 @@ where
         let g2 = df.q * (0.5 * dt) + df.v;
         let dh2 = self.mechanics.constraint_jacobian(q2);
         let mut j = SMatrix::<f64, NS, NS>::zeros();
-        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(
-            &(blocks.b12.fixed_view::<ND, ND>(0, 0) + g2.fixed_view::<ND, ND>(0, 0)),
-        );
+        j.fixed_view_mut::<ND, ND>(0, 0)
+            .copy_from(&(blocks.b12.fixed_view::<ND, ND>(0, 0) + g2.fixed_view::<ND, ND>(0, 0)));
         j.fixed_view_mut::<ND, NC>(0, ND)
             .copy_from(&(-dh1.fixed_view::<NC, ND>(0, 0).transpose()));
         j.fixed_view_mut::<NC, ND>(ND, 0)
@@ -448,8 +452,15 @@ where
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {

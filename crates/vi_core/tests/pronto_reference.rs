@@ -1,0 +1,423 @@
+//! The optimizer on the crane VI against trep's `DOptimizer` runs in
+//! `tests/data/window_opt.json` (MODEL_SPEC §6).
+
+use std::cell::Cell;
+
+use nalgebra::{SMatrix, SVector};
+use serde_json::Value;
+use vi_core::cost::TrackingCost;
+use vi_core::error::StepError;
+use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
+use vi_core::{CraneVI, PlanarCrane};
+use vi_core::{DiscreteSystem, MidpointStageData};
+
+fn load(name: &str) -> Value {
+    let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn vecn<const N: usize>(v: &Value) -> SVector<f64, N> {
+    let a = v.as_array().unwrap();
+    assert_eq!(a.len(), N);
+    SVector::<f64, N>::from_fn(|i, _| a[i].as_f64().unwrap())
+}
+
+fn matn<const R: usize, const C: usize>(v: &Value) -> SMatrix<f64, R, C> {
+    let a = v.as_array().unwrap();
+    assert_eq!(a.len(), R);
+    SMatrix::<f64, R, C>::from_fn(|i, j| a[i].as_array().unwrap()[j].as_f64().unwrap())
+}
+
+fn vecs<const N: usize>(v: &Value) -> Vec<SVector<f64, N>> {
+    v.as_array().unwrap().iter().map(vecn::<N>).collect()
+}
+
+fn mats<const R: usize, const C: usize>(v: &Value) -> Vec<SMatrix<f64, R, C>> {
+    v.as_array().unwrap().iter().map(matn::<R, C>).collect()
+}
+
+/// max over entries of |a − b| / max(1, |b|)
+fn err_mats<const R: usize, const C: usize>(
+    a: &[SMatrix<f64, R, C>],
+    b: &[SMatrix<f64, R, C>],
+) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| {
+            x.iter()
+                .zip(y.iter())
+                .map(|(p, q)| (p - q).abs() / q.abs().max(1.0))
+        })
+        .fold(0.0, f64::max)
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+struct Case {
+    name: String,
+    vi: CraneVI,
+    x0: SVector<f64, 8>,
+    xref: Vec<SVector<f64, 8>>,
+    uref: Vec<SVector<f64, 2>>,
+    uinit: Vec<SVector<f64, 2>>,
+    c: Value,
+}
+
+fn cases() -> (Vec<Case>, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>) {
+    let d = load("window_opt.json");
+    let q = SMatrix::<f64, 8, 8>::from_diagonal(&vecn::<8>(&d["Q_diag"]));
+    let r = SMatrix::<f64, 2, 2>::from_diagonal(&vecn::<2>(&d["R_diag"]));
+    let out = d["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| Case {
+            name: c["name"].as_str().unwrap().to_string(),
+            vi: CraneVI::new(PlanarCrane::SEED, c["dt"].as_f64().unwrap()).unwrap(),
+            x0: vecn(&c["X0"]),
+            xref: vecs(&c["Xref"]),
+            uref: vecs(&c["Uref"]),
+            uinit: vecs(&c["U_init"]),
+            c: c.clone(),
+        })
+        .collect();
+    (out, q, r)
+}
+
+/// The crane VI with trep's Newton initial guesses (MODEL_SPEC §2): the first step of a
+/// rollout from `q_d(k+1) = q_d(k)`, `λ = 0` (`DSystem.set`), later steps from
+/// `q_d(k+1) = q_d(k)`, `λ = λ_{k−1}` (`DSystem.step`), and derivatives re-solved from the
+/// hint `q_d(k+1) = X[k+1]`, `λ = 0` (`linearize_trajectory`). The roots then coincide
+/// with trep's to round-off instead of only to the 1e-10 DEL tolerance.
+struct TrepGuessCrane {
+    vi: CraneVI,
+    x0: SVector<f64, 8>,
+    last_lambda: Cell<SVector<f64, 1>>,
+}
+
+#[derive(Clone, Default)]
+struct TrepData {
+    x_next: SVector<f64, 8>,
+}
+
+impl TrepGuessCrane {
+    fn resolve(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        d: &TrepData,
+    ) -> MidpointStageData<4, 1, 3> {
+        let mut md = MidpointStageData::default();
+        let hint = d.x_next.fixed_rows::<2>(0).into_owned();
+        self.vi
+            .step_from_guess(x, u, &hint, &SVector::zeros(), &mut md)
+            .unwrap();
+        md
+    }
+}
+
+impl DiscreteSystem<8, 2> for TrepGuessCrane {
+    type StageData = TrepData;
+    fn step(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        data: &mut TrepData,
+    ) -> Result<SVector<f64, 8>, StepError> {
+        let lam = if *x == self.x0 {
+            SVector::zeros()
+        } else {
+            self.last_lambda.get()
+        };
+        let mut md = MidpointStageData::default();
+        let qd = x.fixed_rows::<2>(0).into_owned();
+        let xn = self.vi.step_from_guess(x, u, &qd, &lam, &mut md)?;
+        self.last_lambda.set(md.lambda);
+        data.x_next = xn;
+        Ok(xn)
+    }
+    fn linearize(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        data: &TrepData,
+        a: &mut SMatrix<f64, 8, 8>,
+        b: &mut SMatrix<f64, 8, 2>,
+    ) {
+        let md = self.resolve(x, u, data);
+        self.vi.linearize(x, u, &md, a, b);
+    }
+    fn second_order(
+        &self,
+        x: &SVector<f64, 8>,
+        u: &SVector<f64, 2>,
+        data: &TrepData,
+        z: &SVector<f64, 8>,
+        fxx: &mut SMatrix<f64, 8, 8>,
+        fxu: &mut SMatrix<f64, 8, 2>,
+        fuu: &mut SMatrix<f64, 2, 2>,
+    ) {
+        let md = self.resolve(x, u, data);
+        self.vi.second_order(x, u, &md, z, fxx, fxu, fuu);
+    }
+}
+
+fn optimizer(
+    case: &Case,
+    q: SMatrix<f64, 8, 8>,
+    r: SMatrix<f64, 2, 2>,
+    max_iterations: usize,
+) -> Pronto<CraneVI, 8, 2> {
+    optimizer_with(case.vi.clone(), case, q, r, max_iterations)
+}
+
+fn trep_optimizer(
+    case: &Case,
+    q: SMatrix<f64, 8, 8>,
+    r: SMatrix<f64, 2, 2>,
+    max_iterations: usize,
+) -> Pronto<TrepGuessCrane, 8, 2> {
+    let sys = TrepGuessCrane {
+        vi: case.vi.clone(),
+        x0: case.x0,
+        last_lambda: Cell::new(SVector::zeros()),
+    };
+    optimizer_with(sys, case, q, r, max_iterations)
+}
+
+fn optimizer_with<S: DiscreteSystem<8, 2>>(
+    sys: S,
+    case: &Case,
+    q: SMatrix<f64, 8, 8>,
+    r: SMatrix<f64, 2, 2>,
+    max_iterations: usize,
+) -> Pronto<S, 8, 2> {
+    let n = case.uref.len();
+    let mut cost = TrackingCost::new(q, r, q, n).unwrap();
+    cost.set_reference(&case.xref, &case.uref).unwrap();
+    let c = &case.c;
+    let s = Settings {
+        tolerance: c["descent_tolerance"].as_f64().unwrap(),
+        armijo_alpha: c["armijo_alpha"].as_f64().unwrap(),
+        armijo_beta: c["armijo_beta"].as_f64().unwrap(),
+        armijo_max_steps: c["armijo_max_iterations"].as_u64().unwrap() as usize,
+        first_method: Method::Steepest,
+        first_method_iterations: 1,
+        method: Method::Newton,
+        max_iterations,
+        ..Settings::default()
+    };
+    Pronto::new(sys, cost, s).unwrap()
+}
+
+/// Tolerances of one comparison run.
+struct Tol {
+    /// Relative tolerance on per-iteration cost and dcost (non-terminal iterations).
+    rel: f64,
+    /// Absolute tolerance on the terminating dcost (it sits at round-off level).
+    final_dcost_abs: f64,
+    /// Tolerance on the descent-detail arrays (|a − b| / max(1, |b|)).
+    detail: f64,
+}
+
+fn check_history<S: DiscreteSystem<8, 2>>(
+    make: impl Fn(&Case, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>, usize) -> Pronto<S, 8, 2>,
+    tol: &Tol,
+) {
+    let (cases, q, r) = cases();
+    assert_eq!(cases.len(), 4);
+    for case in &cases {
+        let c = &case.c;
+        let mut p = make(case, q, r, 50);
+        let info = p
+            .solve(
+                &case.x0,
+                InitialGuess::Inputs(&case.uinit),
+                Budget::Unlimited,
+            )
+            .unwrap();
+        let its = c["iterations"].as_array().unwrap();
+        println!("{}: {:?}", case.name, info);
+        assert_eq!(info.status, SolveStatus::Converged, "{}", case.name);
+        assert_eq!(c["converged"].as_bool(), Some(true));
+        assert!(rel(info.initial_cost, c["initial_cost"].as_f64().unwrap()) < 1e-9);
+        let h = p.history();
+        assert_eq!(
+            h.len(),
+            its.len(),
+            "{}: number of direction computations",
+            case.name
+        );
+        for (e, it) in h.iter().zip(its) {
+            let cost_ref = it["cost"].as_f64().unwrap();
+            let dcost_ref = it["dcost"].as_f64().unwrap();
+            let tried: Vec<&str> = it["methods_tried"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|m| m.as_str().unwrap())
+                .collect();
+            let armijo = it["armijo_m"].as_u64().map(|m| m as u32);
+            let done = it["done"].as_bool().unwrap();
+            println!(
+                "  it {}: cost {:e} (rel {:.1e}) dcost {:e} vs {:e} (rel {:.1e}, abs {:.1e}) {}/{:?} armijo {:?}/{:?}",
+                it["iteration"],
+                e.cost,
+                rel(e.cost, cost_ref),
+                e.dcost,
+                dcost_ref,
+                rel(e.dcost, dcost_ref),
+                (e.dcost - dcost_ref).abs(),
+                e.method,
+                tried,
+                e.armijo_exponent,
+                armijo
+            );
+            assert!(rel(e.cost, cost_ref) < tol.rel, "{} cost", case.name);
+            if done {
+                assert!(
+                    (e.dcost - dcost_ref).abs() < tol.final_dcost_abs,
+                    "{} final dcost",
+                    case.name
+                );
+                assert!(e.dcost.abs() < 1e-6);
+            } else {
+                assert!(rel(e.dcost, dcost_ref) < tol.rel, "{} dcost", case.name);
+                assert!(rel(e.cost_after, it["cost_after"].as_f64().unwrap()) < tol.rel);
+            }
+            assert_eq!(
+                e.requested_method.as_str(),
+                it["requested_method"].as_str().unwrap()
+            );
+            // The tried chain follows newton -> quasi -> steepest.
+            let mut chain = vec![e.requested_method];
+            while *chain.last().unwrap() != e.method {
+                chain.push(chain.last().unwrap().fallback().unwrap());
+            }
+            let chain: Vec<&str> = chain.iter().map(|m| m.as_str()).collect();
+            assert_eq!(chain, tried);
+            assert_eq!(e.armijo_exponent, armijo, "{} armijo exponent", case.name);
+        }
+        let fc = c["final_cost"].as_f64().unwrap();
+        println!(
+            "  final cost {:e} vs {:e}: rel {:.1e}",
+            info.cost,
+            fc,
+            rel(info.cost, fc)
+        );
+        assert!(rel(info.cost, fc) < 1e-9, "{} final cost", case.name);
+        let xf: Vec<SVector<f64, 8>> = vecs(&c["X_final"]);
+        let uf: Vec<SVector<f64, 2>> = vecs(&c["U_final"]);
+        let dx = p
+            .x()
+            .iter()
+            .zip(&xf)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
+        let du = p
+            .u()
+            .iter()
+            .zip(&uf)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
+        println!("  |X - X_final| {dx:e}, |U - U_final| {du:e}");
+        assert!(dx < 1e-7 && du < 1e-7);
+    }
+}
+
+fn check_detail<S: DiscreteSystem<8, 2>>(
+    make: impl Fn(&Case, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>, usize) -> Pronto<S, 8, 2>,
+    tol: &Tol,
+) {
+    let (cases, q, r) = cases();
+    let mut checked = 0;
+    for case in &cases {
+        let Some(details) = case.c["descent_detail"].as_array() else {
+            continue;
+        };
+        for dd in details {
+            let it = dd["iteration"].as_u64().unwrap() as usize;
+            // With a cap of `it + 1` accepted steps, the direction buffers hold direction `it`.
+            let mut p = make(case, q, r, it + 1);
+            let info = p
+                .solve(
+                    &case.x0,
+                    InitialGuess::Inputs(&case.uinit),
+                    Budget::Unlimited,
+                )
+                .unwrap();
+            assert_eq!(info.directions, it + 1);
+            assert_eq!(
+                p.history()[it].method.as_str(),
+                dd["method"].as_str().unwrap()
+            );
+            let v = p.last_direction();
+            let e_a = err_mats(v.a, &mats::<8, 8>(&dd["A"]));
+            let e_b = err_mats(v.b, &mats::<8, 2>(&dd["B"]));
+            let e_k = err_mats(v.k_proj, &mats::<2, 8>(&dd["Kproj"]));
+            let dxr: Vec<SMatrix<f64, 8, 1>> = vecs::<8>(&dd["dX"]);
+            let dur: Vec<SMatrix<f64, 2, 1>> = vecs::<2>(&dd["dU"]);
+            let e_dx = err_mats(v.dx, &dxr);
+            let e_du = err_mats(v.du, &dur);
+            println!(
+                "{} it {it} ({}): A {e_a:.1e} B {e_b:.1e} Kproj {e_k:.1e} dX {e_dx:.1e} dU {e_du:.1e}",
+                case.name, dd["method"]
+            );
+            let t = tol.detail;
+            assert!(
+                e_a < t && e_b < t && e_k < t && e_dx < t && e_du < t,
+                "{}",
+                case.name
+            );
+            if dd["method"] == "newton" {
+                let e_q = err_mats(v.q_model, &mats::<8, 8>(&dd["Q_model"]));
+                let e_r = err_mats(v.r_model, &mats::<2, 2>(&dd["R_model"]));
+                let e_s = err_mats(v.s_model, &mats::<8, 2>(&dd["S_model"]));
+                println!("    Q_model {e_q:.1e} R_model {e_r:.1e} S_model {e_s:.1e}");
+                assert!(e_q < t && e_r < t && e_s < t, "{}", case.name);
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 6);
+}
+
+/// trep's guesses: the roots agree to round-off, so everything matches to 1e-8 relative.
+const STRICT: Tol = Tol {
+    rel: 1e-8,
+    final_dcost_abs: 1e-10,
+    detail: 1e-8,
+};
+
+/// The VI as it is (every step from `q_d(k+1) = q_d(k)`, `λ = 0`; derivatives at the
+/// rollout's own roots). Its roots differ from trep's within the 1e-10 DEL tolerance,
+/// which at 30 Hz moves small dcosts by ~1e-11 absolute (1.5e-8 relative on a dcost of
+/// 5e-4) and the second-order terms by ~5e-8 relative.
+const AS_IS: Tol = Tol {
+    rel: 3e-8,
+    final_dcost_abs: 1e-10,
+    detail: 1e-7,
+};
+
+#[test]
+fn window_opt_history_matches_trep_with_trep_guesses() {
+    check_history(trep_optimizer, &STRICT);
+}
+
+#[test]
+fn window_opt_descent_detail_matches_trep_with_trep_guesses() {
+    check_detail(trep_optimizer, &STRICT);
+}
+
+#[test]
+fn window_opt_history_matches_trep() {
+    check_history(optimizer, &AS_IS);
+}
+
+#[test]
+fn window_opt_descent_detail_matches_trep() {
+    check_detail(optimizer, &AS_IS);
+}
