@@ -14,6 +14,7 @@
 //! * [`lqr`]: time-varying Riccati recursions, the LQ subproblem and the infinite-horizon DARE.
 //! * [`cost`]: the quadratic tracking cost.
 //! * [`pronto`]: the projection-based trajectory optimizer with a hard wall-clock budget.
+//! * [`rhc`]: the receding-horizon controller (Algorithm 1).
 //!
 //! The scalar is fixed to `f64`; dimensions are const generics, so the hot loop works on
 //! stack-allocated `nalgebra` matrices and allocates nothing.
@@ -24,6 +25,7 @@ pub mod error;
 pub mod lqr;
 pub mod mechanics;
 pub mod pronto;
+pub mod rhc;
 pub mod system;
 pub mod vi;
 
