@@ -1,0 +1,173 @@
+//! A solve and a controller step allocate nothing: a counting global allocator (this test
+//! binary only) checks the heap is untouched after construction.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+use common::{PendulumChain, reference};
+use nalgebra::{SMatrix, SVector};
+use vi_core::cost::TrackingCost;
+use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
+use vi_core::rhc::{RecedingHorizonController, RhcConfig};
+use vi_core::{CraneVI, PlanarCrane};
+
+struct Counting;
+
+static COUNTING: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.load(Ordering::SeqCst) {
+            ALLOCS.fetch_add(1, Ordering::SeqCst);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.load(Ordering::SeqCst) {
+            ALLOCS.fetch_add(1, Ordering::SeqCst);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` (the test harness runs tests of this binary one at a time:
+/// there is a single test function).
+fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.store(true, Ordering::SeqCst);
+    let r = f();
+    COUNTING.store(false, Ordering::SeqCst);
+    (r, ALLOCS.load(Ordering::SeqCst))
+}
+
+type Sys = PendulumChain<8, 2>;
+
+#[test]
+fn solves_and_controller_steps_allocate_nothing() {
+    // Pendulum chain, every exit path.
+    let n = 30;
+    let q = SMatrix::<f64, 8, 8>::identity() * 10.0;
+    let r = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let (xr, ur) = reference::<8, 2>(n, 0.05);
+    let mut c = TrackingCost::new(q, r, q, n).unwrap();
+    c.set_reference(&xr, &ur).unwrap();
+    let s = Settings {
+        tolerance: 1e-10,
+        ..Settings::default()
+    };
+    let mut p = Pronto::new(Sys::new(0.05), c, s.clone()).unwrap();
+    let x0 = SVector::<f64, 8>::from_element(0.1);
+    let (info, allocs) = count(|| {
+        p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+            .unwrap()
+    });
+    assert_eq!(info.status, SolveStatus::Converged);
+    assert_eq!(allocs, 0, "converged solve allocated");
+    let (info, allocs) = count(|| {
+        p.solve(
+            &x0,
+            InitialGuess::Previous { shift: 1 },
+            Budget::Time(Duration::from_micros(50)),
+        )
+        .unwrap()
+    });
+    println!("budgeted warm solve: {info:?}");
+    assert_eq!(allocs, 0, "budgeted warm solve allocated");
+    let (_, allocs) = count(|| {
+        p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Time(Duration::ZERO))
+            .unwrap()
+    });
+    assert_eq!(allocs, 0, "time-limited solve allocated");
+    let mut s1 = s.clone();
+    s1.max_iterations = 1;
+    p.set_settings(s1).unwrap();
+    let (info, allocs) = count(|| {
+        p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+            .unwrap()
+    });
+    assert_eq!(info.status, SolveStatus::MaxIterations);
+    assert_eq!(allocs, 0, "capped solve allocated");
+    p.set_settings(s.clone()).unwrap();
+    p.system_mut().fail_above = 0.5 + 1e-12;
+    let u_edge = vec![SVector::<f64, 2>::new(0.5, -0.5); n];
+    let (info, allocs) = count(|| {
+        p.solve(&x0, InitialGuess::Inputs(&u_edge), Budget::Unlimited)
+            .unwrap()
+    });
+    assert_eq!(info.status, SolveStatus::LineSearchFailed);
+    assert_eq!(allocs, 0, "failed line search allocated");
+    p.system_mut().fail_above = f64::INFINITY;
+
+    // Crane VI: optimizer solves and controller steps.
+    let dt = 0.1;
+    let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
+    let qc = SMatrix::<f64, 8, 8>::from_diagonal(&SVector::from_column_slice(&[
+        20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
+    ]));
+    let rc = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let n = 20;
+    let xm = |t: f64| 0.2 * (0.5 * t).sin();
+    let xref: Vec<SVector<f64, 8>> = (0..80)
+        .map(|i| {
+            SVector::from_column_slice(&[
+                xm(i as f64 * dt),
+                0.0,
+                xm(i as f64 * dt),
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ])
+        })
+        .collect();
+    let uref: Vec<SVector<f64, 2>> = (0..80)
+        .map(|i| SVector::<f64, 2>::new(xm((i + 1) as f64 * dt), 1.0))
+        .collect();
+    let cfg = RhcConfig {
+        horizon: n,
+        budget: Some(Duration::from_millis(50)),
+        settings: Settings {
+            tolerance: 1e-6,
+            ..Settings::default()
+        },
+        ..RhcConfig::default()
+    };
+    let mut ctrl = RecedingHorizonController::new(vi.clone(), qc, rc, qc, cfg).unwrap();
+    let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let mut u = uref[0];
+    let mut total = 0;
+    for k in 0..20 {
+        let (un, allocs) = count(|| {
+            ctrl.step(
+                &x,
+                &xref[k + 1..k + 2 + n],
+                &uref[k + 1..k + 1 + n],
+                Some(&u),
+            )
+            .unwrap()
+        });
+        total += allocs;
+        x = vi
+            .step_from_guess(
+                &x,
+                &u,
+                &x.fixed_rows::<2>(0).into_owned(),
+                &SVector::zeros(),
+                &mut Default::default(),
+            )
+            .unwrap();
+        u = un;
+    }
+    assert_eq!(total, 0, "controller steps allocated");
+}
