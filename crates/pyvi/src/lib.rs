@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 mod convert;
 mod errors;
 mod lqr;
+mod pronto;
 mod vi;
 
 /// State dimension of the crane.
@@ -24,6 +25,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vi::PyPlanarCrane>()?;
     m.add_class::<vi::PyMidpointVI>()?;
     m.add_class::<vi::PyStepInfo>()?;
+    m.add_class::<pronto::PyStatus>()?;
+    m.add_class::<pronto::PyIterationRecord>()?;
+    m.add_class::<pronto::PySolution>()?;
+    m.add_class::<pronto::PyRecedingHorizonController>()?;
+    m.add_function(wrap_pyfunction!(pronto::optimize, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_tv_lqr, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_dare, m)?)?;
     Ok(())

@@ -24,6 +24,24 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
         data: &mut Self::StageData,
     ) -> Result<SVector<f64, NX>, StepError>;
 
+    /// Like [`DiscreteSystem::step`], with a hint of where the solution lies for systems
+    /// whose step is an implicit solve (the midpoint VI). Explicit systems ignore the hint
+    /// (the default). The optimizer and the rollouts pass [`StepGuess::Continue`] along a
+    /// rollout and [`StepGuess::Near`] when they re-solve a known trajectory before
+    /// linearizing it, which are the reference library's (trep's) conventions; they move
+    /// the converged roots only within the solver tolerance.
+    #[inline]
+    fn step_guessed(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        guess: StepGuess<'_, NX, Self::StageData>,
+        data: &mut Self::StageData,
+    ) -> Result<SVector<f64, NX>, StepError> {
+        let _ = guess;
+        self.step(x, u, data)
+    }
+
     /// First derivatives `A = ∂f/∂x` and `B = ∂f/∂u` at `(x, u)`, where `data` was filled
     /// by `step(x, u, data)`.
     fn linearize(
@@ -49,4 +67,57 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
         fxu: &mut SMatrix<f64, NX, NU>,
         fuu: &mut SMatrix<f64, NU, NU>,
     );
+}
+
+/// Where the solver of an implicit step starts.
+#[derive(Debug)]
+pub enum StepGuess<'a, const NX: usize, D> {
+    /// No prior information (what [`DiscreteSystem::step`] does).
+    Cold,
+    /// Continuing a rollout: the data of the previous stage, whose step produced `x`.
+    Continue(&'a D),
+    /// The next state is known to lie near this one (re-solving a known trajectory).
+    Near(&'a SVector<f64, NX>),
+}
+
+impl<const NX: usize, D> Clone for StepGuess<'_, NX, D> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<const NX: usize, D> Copy for StepGuess<'_, NX, D> {}
+
+/// Rolls out `us` from `x0` with [`StepGuess::Continue`] from the second step on:
+/// `xs[0] = x0`, `xs[k+1] = f(xs[k], us[k])`, filling `data[k]`.
+///
+/// # Errors
+/// `(k, e)` when the step from stage `k` fails or produces a non-finite state.
+///
+/// # Panics
+/// When `xs.len() != us.len() + 1` or `data.len() != us.len()`.
+pub fn rollout<S, const NX: usize, const NU: usize>(
+    system: &S,
+    x0: &SVector<f64, NX>,
+    us: &[SVector<f64, NU>],
+    xs: &mut [SVector<f64, NX>],
+    data: &mut [S::StageData],
+) -> Result<(), (usize, StepError)>
+where
+    S: DiscreteSystem<NX, NU> + ?Sized,
+{
+    let n = us.len();
+    assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
+    xs[0] = *x0;
+    for k in 0..n {
+        let (done, rest) = data.split_at_mut(k);
+        let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
+        let xn = system
+            .step_guessed(&xs[k], &us[k], guess, &mut rest[0])
+            .map_err(|e| (k, e))?;
+        if !xn.iter().all(|v| v.is_finite()) {
+            return Err((k, StepError::NonFinite("state")));
+        }
+        xs[k + 1] = xn;
+    }
+    Ok(())
 }

@@ -317,7 +317,7 @@ fn budget_smaller_than_one_iteration_returns_projected_initial_iterate() {
 fn fake_clock_budget_is_deterministic_and_stops_before_overrun() {
     let n = 10;
     let mut results = vec![];
-    for budget_ms in [40, 60, 80, 120, 200] {
+    for budget_ms in [40, 60, 80, 120, 200, 400] {
         let mut runs = vec![];
         for _ in 0..2 {
             let (mut p, uinit, budget) = fake_setup(n, budget_ms);
@@ -325,9 +325,9 @@ fn fake_clock_budget_is_deterministic_and_stops_before_overrun() {
                 .solve(&x0(), InitialGuess::Inputs(&uinit), budget)
                 .unwrap();
             assert_feasible(&p, &x0());
-            // Units that start are predicted to fit: a direction here costs no steps
-            // (only clock reads) and a trial costs N ms, so the overrun is at most one
-            // mispredicted unit (none here since trials are predicted exactly).
+            // Units that start are predicted to fit: a direction costs the N re-solve
+            // steps of its linearization and a trial N steps, so the overrun is at most one
+            // mispredicted unit (none here since both are predicted exactly).
             let limit = Duration::from_millis(budget_ms);
             if info.status == SolveStatus::TimeLimit {
                 assert!(

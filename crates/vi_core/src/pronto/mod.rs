@@ -31,7 +31,7 @@ pub use settings::{Method, Settings};
 use crate::cost::{TrackingCost, check_finite, check_len};
 use crate::error::{InputError, StepError};
 use crate::lqr::{LqProblem, lq_forward, solve_tv_lq, tv_lqr_gains};
-use crate::system::DiscreteSystem;
+use crate::system::{DiscreteSystem, StepGuess};
 
 /// How a solve ended. Every variant comes with a feasible iterate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -228,37 +228,7 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
     }
 }
 
-/// Rolls out `us` from `x0`: `xs[0] = x0`, `xs[k+1] = f(xs[k], us[k])`, filling `data[k]`.
-///
-/// # Errors
-/// `(k, e)` when the step from stage `k` fails or produces a non-finite state.
-///
-/// # Panics
-/// When `xs.len() != us.len() + 1` or `data.len() != us.len()`.
-pub fn rollout<S, const NX: usize, const NU: usize>(
-    system: &S,
-    x0: &SVector<f64, NX>,
-    us: &[SVector<f64, NU>],
-    xs: &mut [SVector<f64, NX>],
-    data: &mut [S::StageData],
-) -> Result<(), (usize, StepError)>
-where
-    S: DiscreteSystem<NX, NU>,
-{
-    let n = us.len();
-    assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
-    xs[0] = *x0;
-    for k in 0..n {
-        let xn = system
-            .step(&xs[k], &us[k], &mut data[k])
-            .map_err(|e| (k, e))?;
-        if !xn.iter().all(|v| v.is_finite()) {
-            return Err((k, StepError::NonFinite("state")));
-        }
-        xs[k + 1] = xn;
-    }
-    Ok(())
-}
+pub use crate::system::rollout;
 
 /// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
 /// feedback `K` from `x0`, into `(xo, uo, data)`; returns the cost of the result.
@@ -290,7 +260,11 @@ where
         if !u.iter().all(|v| v.is_finite()) {
             return Err((i, StepError::NonFinite("input")));
         }
-        let xn = system.step(&xo[i], &u, &mut data[i]).map_err(|e| (i, e))?;
+        let (done, rest) = data.split_at_mut(i);
+        let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
+        let xn = system
+            .step_guessed(&xo[i], &u, guess, &mut rest[0])
+            .map_err(|e| (i, e))?;
         if !xn.iter().all(|v| v.is_finite()) {
             return Err((i, StepError::NonFinite("state")));
         }
@@ -734,8 +708,22 @@ where
     S: DiscreteSystem<NX, NU>,
 {
     let n = cost.horizon();
-    // 1. Linearize along the iterate, reusing the rollout's stage data.
+    // 1. Linearize along the iterate. Like the reference, each step is re-solved from the
+    // known next state first (for an implicit step this moves the root only within the
+    // solver tolerance; if the re-solve fails, the rollout's own root is kept).
     for k in 0..n {
+        let mut fresh = S::StageData::default();
+        if system
+            .step_guessed(
+                &ws.x[k],
+                &ws.u[k],
+                StepGuess::Near(&ws.x[k + 1]),
+                &mut fresh,
+            )
+            .is_ok()
+        {
+            ws.data[k] = fresh;
+        }
         system.linearize(&ws.x[k], &ws.u[k], &ws.data[k], &mut ws.a[k], &mut ws.b[k]);
     }
     // Projection gains.

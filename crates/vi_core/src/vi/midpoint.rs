@@ -24,6 +24,7 @@ use nalgebra::{SMatrix, SVector};
 use super::lu::Lu;
 use crate::error::StepError;
 use crate::mechanics::{InvalidParameter, Mechanics, PhaseHessian, PlanarCrane};
+use crate::system::StepGuess;
 
 /// Default Newton tolerance on `‖F_d‖₂`.
 pub const DEFAULT_TOLERANCE: f64 = 1e-10;
@@ -430,8 +431,8 @@ where
         Ok(out)
     }
 
-    /// Simulates `x_{k+1} = f(x_k, u_k)` for all inputs (each step from the default guess,
-    /// exactly as repeated [`crate::DiscreteSystem::step`] calls). Returns `N + 1` states.
+    /// Simulates `x_{k+1} = f(x_k, u_k)` for all inputs ([`crate::system::rollout`]: each
+    /// step continues from the previous one's multipliers). Returns `N + 1` states.
     ///
     /// # Errors
     /// The first [`StepError`] met.
@@ -440,14 +441,9 @@ where
         x0: &SVector<f64, NX>,
         inputs: &[SVector<f64, NK>],
     ) -> Result<Vec<SVector<f64, NX>>, StepError> {
-        let mut xs = Vec::with_capacity(inputs.len() + 1);
-        xs.push(*x0);
-        let mut data = MidpointStageData::default();
-        let mut x = *x0;
-        for u in inputs {
-            x = crate::DiscreteSystem::step(self, &x, u, &mut data)?;
-            xs.push(x);
-        }
+        let mut xs = vec![*x0; inputs.len() + 1];
+        let mut data = vec![MidpointStageData::default(); inputs.len()];
+        crate::system::rollout(self, x0, inputs, &mut xs, &mut data).map_err(|(_, e)| e)?;
         Ok(xs)
     }
 }
@@ -473,8 +469,29 @@ where
         u: &SVector<f64, NK>,
         data: &mut Self::StageData,
     ) -> Result<SVector<f64, NX>, StepError> {
-        let qd1 = x.fixed_rows::<ND>(0).into_owned();
-        self.step_from_guess(x, u, &qd1, &SVector::zeros(), data)
+        self.step_guessed(x, u, StepGuess::Cold, data)
+    }
+
+    /// Newton starts from `q_d(k+1) = q_d(k)` with `λ = 0` ([`StepGuess::Cold`]) or with
+    /// the previous stage's `λ` ([`StepGuess::Continue`]), or from the hinted next
+    /// configuration with `λ = 0` ([`StepGuess::Near`]): trep's `DSystem.set`, `step` and
+    /// linearization hints.
+    #[inline]
+    fn step_guessed(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        guess: StepGuess<'_, NX, Self::StageData>,
+        data: &mut Self::StageData,
+    ) -> Result<SVector<f64, NX>, StepError> {
+        let (qd, lambda) = match guess {
+            StepGuess::Near(xn) => (xn.fixed_rows::<ND>(0).into_owned(), SVector::zeros()),
+            StepGuess::Continue(prev) if prev.valid => {
+                (x.fixed_rows::<ND>(0).into_owned(), prev.lambda)
+            }
+            _ => (x.fixed_rows::<ND>(0).into_owned(), SVector::zeros()),
+        };
+        self.step_from_guess(x, u, &qd, &lambda, data)
     }
 
     #[inline]
