@@ -9,11 +9,16 @@ from ._core import (
     ConvergenceError,
     CraneoptError,
     LqrError,
+    IterationRecord,
     MidpointVI,
     PlanarCrane,
+    RecedingHorizonController,
+    Solution,
+    Status,
     StepInfo,
     __version__,
     dare,
+    optimize,
     tv_lqr,
 )
 
@@ -21,11 +26,16 @@ __all__ = [
     "ConvergenceError",
     "CraneoptError",
     "LqrError",
+    "IterationRecord",
     "MidpointVI",
     "PlanarCrane",
+    "RecedingHorizonController",
+    "Solution",
+    "Status",
     "StepInfo",
     "__version__",
     "dare",
+    "optimize",
     "tv_lqr",
 ]
 
