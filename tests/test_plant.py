@@ -148,20 +148,23 @@ def test_parameters_from_crane_and_validation() -> None:
 
 @requires_core
 def test_agrees_with_vi_to_second_order() -> None:
-    errs = []
-    for damping in (0.0, 0.05):
+    """The VI converges to the continuous crane: O(dt^2) without damping.
+
+    With damping the reference VI (trep's convention: all of the damping in the left force,
+    f- = dt F(q_mid, qdot_mid), f+ = 0, MODEL_SPEC §2) evaluates the force half a step late,
+    which is a first-order error: there the convergence is O(dt), and this test checks that.
+    """
+    ref = Superellipse()
+    x0 = np.array([0, 0, 0, 1, 0, 0, 0, 0], float)
+    for damping, order, bound in ((0.0, 2, 1e-4), (0.05, 1, 1e-3)):
         crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=damping, robot_height=1.0)
-        ref = Superellipse()
         e = []
         for dt in (0.04, 0.02, 0.01):
             n = int(round(4.0 / dt))
-            t = np.arange(n + 1) * dt
-            _, U = ref.window(t)
-            x0 = np.array([0, 0, 0, 1, 0, 0, 0, 0], float)
+            _, U = ref.window(np.arange(n + 1) * dt)
             Xv = _core.MidpointVI(crane, dt=dt).rollout(x0, U)
             Xc = ContinuousCrane(crane, dt).rollout(x0, U)
             e.append(np.max(np.abs(Xv[:, :2] - Xc[:, :2])))
-        errs.append(e)
-        assert e[-1] < 2e-4
+        assert e[-1] < bound, (damping, e)
         for a, b in zip(e, e[1:]):
-            assert 3.0 < a / b < 5.0, (damping, e)
+            assert 2**order * 0.85 < a / b < 2**order * 1.15, (damping, e)
