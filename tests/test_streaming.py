@@ -156,3 +156,28 @@ def test_from_points_sorts() -> None:
     np.testing.assert_allclose(ref.points()[:, 0], [0.0, 1.0])
     with pytest.raises(ValueError, match="points"):
         StreamingReference.from_points([[1.0, 2.0]])
+
+
+def test_clock_and_add_point_now() -> None:
+    fake = [100.0]
+    ref = StreamingReference(clock=lambda: fake[0])
+    ref.start_clock()
+    fake[0] = 100.25
+    assert ref.add_point_now(0.1, -0.1) == pytest.approx(0.25)
+    fake[0] = 100.5
+    ref.add_point_now(0.2, -0.2)
+    np.testing.assert_allclose(ref.points(), [[0.25, 0.1, -0.1], [0.5, 0.2, -0.2]])
+
+
+def test_replay_thread() -> None:
+    ref = StreamingReference()
+    pts = np.column_stack([np.linspace(0, 0.2, 11), np.linspace(0, 1, 11), np.zeros(11)])
+    th = ref.replay(pts, speed=2.0)
+    th.join(timeout=5.0)
+    assert not th.is_alive()
+    got = ref.points()
+    np.testing.assert_allclose(got[:, 0], pts[:, 0] / 2.0)
+    np.testing.assert_allclose(got[:, 1:], pts[:, 1:])
+    assert ref.now() >= 0.1
+    with pytest.raises(ValueError, match="speed"):
+        ref.replay(pts, speed=0.0)

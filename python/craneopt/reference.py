@@ -21,7 +21,8 @@ import json
 import math
 import os
 import threading
-from typing import Protocol, Union, runtime_checkable
+import time
+from typing import Callable, Protocol, Union, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -245,8 +246,13 @@ class StreamingReference:
       controller time that is covered by drawn data.
     * **No data at all**: :class:`ReferenceUnavailableError`.
 
+    Live input: :meth:`start_clock` fixes the time origin (call it when the controller's
+    t = 0 starts) and :meth:`add_point_now` timestamps a point with ``clock() − origin``
+    (``clock`` defaults to ``time.monotonic``); :meth:`replay` feeds recorded points in a
+    background thread at their (scaled) timestamps.
+
     Parameters: ``delay`` >= 0 [s]; ``robot_height`` finite [m]; ``min_string_length`` > 0 [m];
-    ``hold`` bool.
+    ``hold`` bool; ``clock`` a callable returning seconds.
     """
 
     _INITIAL_CAPACITY = 256
@@ -258,6 +264,7 @@ class StreamingReference:
         robot_height: float = 1.0,
         min_string_length: float = 0.05,
         hold: bool = True,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         d = _finite_float("delay", delay)
         if d < 0.0:
@@ -271,6 +278,8 @@ class StreamingReference:
         self._lock = threading.Lock()
         self._buf = np.empty((self._INITIAL_CAPACITY, 3))
         self._n = 0
+        self._clock = clock
+        self._origin: float | None = None
 
     @classmethod
     def for_horizon(
@@ -326,6 +335,55 @@ class StreamingReference:
             self._buf[n, 1] = xv
             self._buf[n, 2] = yv
             self._n = n + 1
+
+    def start_clock(self, origin: float | None = None) -> None:
+        """Set the time origin of :meth:`add_point_now` (default: now, ``clock()``)."""
+        self._origin = float(self._clock()) if origin is None else float(origin)
+
+    def now(self) -> float:
+        """Seconds since :meth:`start_clock` (starts the clock on first use)."""
+        if self._origin is None:
+            self.start_clock()
+        assert self._origin is not None
+        return float(self._clock()) - self._origin
+
+    def add_point_now(self, xm: float, ym: float) -> float:
+        """Append ``(now(), xm, ym)`` (e.g. from a mouse handler); returns the timestamp [s]."""
+        t = self.now()
+        self.add_point(t, xm, ym)
+        return t
+
+    def replay(
+        self, points: ArrayLike, speed: float = 1.0, *, t_offset: float = 0.0
+    ) -> threading.Thread:
+        """Feed recorded ``points (K, 3)`` in a daemon thread, each at its timestamp.
+
+        Point ``(t, xm, ym)`` is added with timestamp ``t_offset + t/speed`` when
+        :meth:`now` reaches it (the clock is started if needed). Returns the started thread
+        (``join()`` it to wait for the end of the recording).
+        """
+        P = np.asarray(points, dtype=np.float64)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (K, 3), got shape {P.shape}")
+        sp = _positive_float("speed", speed)
+        off = _finite_float("t_offset", t_offset)
+        sched = P.copy()
+        sched[:, 0] = off + sched[:, 0] / sp
+        if np.any(np.diff(sched[:, 0]) < 0.0) or not np.all(np.isfinite(sched)):
+            raise ValueError("points must be finite with non-decreasing timestamps")
+        if self._origin is None:
+            self.start_clock()
+
+        def run() -> None:
+            for t, xm, ym in sched:
+                wait = float(t) - self.now()
+                if wait > 0.0:
+                    time.sleep(wait)
+                self.add_point(float(t), float(xm), float(ym))
+
+        th = threading.Thread(target=run, name="StreamingReference.replay", daemon=True)
+        th.start()
+        return th
 
     def add_points(self, points: ArrayLike) -> None:
         """Append ``points (K, 3)`` rows ``(t, xm, ym)`` in order (same rules as add_point).
