@@ -79,11 +79,12 @@ def _times_array(times: ArrayLike) -> FloatArray:
     t = np.asarray(times, dtype=np.float64)
     if t.ndim != 1 or t.shape[0] < 2:
         raise ValueError(f"times must have shape (N+1,) with N >= 1, got shape {t.shape}")
+    # finite end points and positive (non-NaN) differences <=> finite and strictly increasing
+    if math.isfinite(t[0]) and math.isfinite(t[-1]) and float((t[1:] - t[:-1]).min()) > 0.0:
+        return t
     if not np.all(np.isfinite(t)):
         raise ValueError("times must be finite, got a NaN or infinite entry")
-    if np.any(np.diff(t) <= 0.0):
-        raise ValueError("times must be strictly increasing")
-    return t
+    raise ValueError("times must be strictly increasing")
 
 
 def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
@@ -95,12 +96,18 @@ def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
     return np.atleast_1d(arr), arr.ndim == 0
 
 
-def _assemble_window(q: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Configurations ``q (N+1, 4)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)``."""
-    n1 = q.shape[0]
+def _window_from_mass(
+    xm: FloatArray, ym: FloatArray, robot_height: float
+) -> tuple[FloatArray, FloatArray]:
+    """Mass targets ``(N+1,)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)`` by the
+    inverse kinematics ``xr = xm``, ``r = robot_height − ym``."""
+    n1 = xm.shape[0]
     X = np.zeros((n1, 8))
-    X[:, :4] = q
-    U = np.ascontiguousarray(q[1:, 2:4])
+    X[:, 0] = xm
+    X[:, 1] = ym
+    X[:, 2] = xm
+    np.subtract(robot_height, ym, out=X[:, 3])
+    U = X[1:, 2:4].copy()
     return X, U
 
 
@@ -165,16 +172,20 @@ class Superellipse:
 
     def _theta(self, t: FloatArray) -> FloatArray:
         theta = 2.0 * np.pi * t / self.period + np.pi / 2.0
-        theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
-        return np.where(t < 0.0, np.pi / 2.0, theta)
+        if float(t.max()) > self.period:
+            theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
+        if float(t.min()) < 0.0:
+            theta = np.where(t < 0.0, np.pi / 2.0, theta)
+        return theta
 
     def _mass(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
         theta = self._theta(t)
         c = np.cos(theta)
         s = np.sin(theta)
         e = 2.0 / self.power
-        xm = self.rx * np.abs(c) ** e * np.sign(c)
-        dy = self.ry * np.abs(s) ** e * np.sign(s) - self.ry
+        # sign(c)·|c|^e (copysign gives the same value; at c = 0 both are 0)
+        xm = self.rx * np.copysign(np.abs(c) ** e, c)
+        dy = self.ry * np.copysign(np.abs(s) ** e, s) - self.ry
         if self.lead_in is not None:
             ramp = np.where(t > 0.0, -np.expm1(-np.maximum(t, 0.0) / self.lead_in), 0.0)
             xm = ramp * xm
@@ -204,12 +215,7 @@ class Superellipse:
         """
         t = _times_array(times)
         xm, ym = self._mass(t)
-        q = np.empty((t.shape[0], 4))
-        q[:, 0] = xm
-        q[:, 1] = ym
-        q[:, 2] = xm
-        q[:, 3] = self.robot_height - ym
-        return _assemble_window(q)
+        return _window_from_mass(xm, ym, self.robot_height)
 
 
 # ---------------------------------------------------------------------------- streaming
@@ -477,12 +483,7 @@ class StreamingReference:
         """
         t = _times_array(times)
         xm, ym = self._mass(t)
-        q = np.empty((t.shape[0], 4))
-        q[:, 0] = xm
-        q[:, 1] = ym
-        q[:, 2] = xm
-        q[:, 3] = self.robot_height - ym
-        return _assemble_window(q)
+        return _window_from_mass(xm, ym, self.robot_height)
 
     # -------------------------------------------------------------- persistence
 
