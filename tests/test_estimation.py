@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
+from scipy.stats import chi2  # type: ignore[import-untyped]
 
 import craneopt._core as _core
 from craneopt.estimation import MEASUREMENT_MATRIX, ExtendedKalmanFilter, process_noise
@@ -101,7 +101,7 @@ def test_linear_system_matches_kalman() -> None:
 
     class Lin:
         def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-            return A @ x + Bm @ u
+            return np.asarray(A @ x + Bm @ u, dtype=np.float64)
 
         def linearize(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             return A, Bm

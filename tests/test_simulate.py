@@ -44,7 +44,7 @@ class OpenLoop:
     def step(self, x_est: np.ndarray, Xw: np.ndarray, Uw: np.ndarray, u_now: np.ndarray | None = None) -> np.ndarray:
         assert u_now is not None
         self.calls.append((x_est.copy(), Xw.copy(), Uw.copy(), np.array(u_now)))
-        return Uw[0]
+        return np.asarray(Uw[0], dtype=np.float64)
 
 
 def test_number_of_periods() -> None:

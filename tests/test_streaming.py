@@ -25,7 +25,7 @@ def test_linear_interpolation_and_inverse_kinematics() -> None:
     np.testing.assert_allclose(ref.configuration(0.5), [0.5, -0.25, 0.5, 1.25])
     X, U = ref.window([0.0, 0.5, 1.0])
     assert X.shape == (3, 8) and U.shape == (2, 2)
-    np.testing.assert_allclose(X[:, :4], [[0, 0, 0, 1], [0.5, -0.25, 0.5, 1.25], [1, -0.5, 1, 1.5]])
+    np.testing.assert_allclose(X[:, :4], np.array([[0, 0, 0, 1], [0.5, -0.25, 0.5, 1.25], [1, -0.5, 1, 1.5]], float))
     assert np.all(X[:, 4:] == 0.0)
     np.testing.assert_allclose(U, [[0.5, 1.25], [1.0, 1.5]])
 
