@@ -210,3 +210,26 @@ def test_to_dict_is_json() -> None:
     d = json.loads(json.dumps(res.to_dict()))
     assert d["plant"] == "vi" and len(d["X"]) == res.L + 1 and len(d["statuses"]) == res.L
     assert "J_norm" in res.summary()
+
+
+@pytest.mark.skipif(
+    not all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr")),
+    reason="craneopt._core lacks PlanarCrane/MidpointVI/tv_lqr",
+)
+@pytest.mark.parametrize("freq, nsteps", [(10.0, 10), (10.0, 2), (30.0, 6)])
+def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
+    """The closed-loop protocol (run_closed_loop) with an independent Python implementation of
+    MODEL_SPEC §6 on the core's VI primitives reproduces rhc_runs.json: this checks the
+    bookkeeping of the loop independently of the compiled optimizer."""
+    from pysim_opt_double import PyController
+
+    run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
+    crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
+    vi = _core.MidpointVI(crane, dt=1.0 / freq)
+    ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
+    res = run_closed_loop(crane, Superellipse(), vi, ctrl, freq=freq, horizon_steps=nsteps)
+    np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(res.U, np.asarray(run["U"]), rtol=0, atol=1e-7)
+    assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
+    np.testing.assert_array_equal(res.directions, np.asarray(run["per_step"]["iterations"]))
+    assert all(s == "CONVERGED" for s in res.statuses)
