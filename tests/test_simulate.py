@@ -156,30 +156,50 @@ def test_reproduces_rhc_runs(run_index: int) -> None:
         assert np.mean(res.directions == ref_dirs) > 0.95
 
 
-@requires_core
-def test_continuous_plant_tracks() -> None:
-    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, plant="continuous")
+HAS_VI = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr"))
+
+
+def _run(kind: str, **kw: Any) -> SimulationResult:
+    """simulate_rhc with the compiled controller ("core"), or the same loop with the Python
+    optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
+    if kind == "core":
+        if not HAS_CORE:
+            pytest.skip("craneopt._core lacks the optimizer")
+        return simulate_rhc(_crane(), Superellipse(), tolerance=1e-6, **kw)
+    if not HAS_VI:
+        pytest.skip("craneopt._core lacks MidpointVI")
+    from pysim_opt_double import PyController
+
+    freq = kw.pop("freq", 10.0)
+    vi = _core.MidpointVI(_crane(), dt=1.0 / freq)
+    ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
+    return run_closed_loop(_crane(), Superellipse(), vi, ctrl, freq=freq, **kw)
+
+
+@pytest.mark.parametrize("kind", ["double", "core"])
+def test_continuous_plant_tracks(kind: str) -> None:
+    res = _run(kind, freq=10.0, horizon_steps=10, plant="continuous")
     assert res.plant == "continuous"
+    # measured: 28.86 mm (the ideal VI plant gives 29.08 mm: the lag of the tracking itself)
     assert res.rms_error_m < 0.030, res.rms_error_m
     # the continuous plant keeps the string constraint exactly
     d = np.hypot(res.X[:, 0] - res.X[:, 2], 1.0 - res.X[:, 1])
     np.testing.assert_allclose(d, res.X[:, 3], atol=1e-12)
+    assert all(s == "CONVERGED" for s in res.statuses)
 
 
-@requires_core
-def test_noisy_closed_loop_with_ekf_tracks() -> None:
-    ideal = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6)
-    noisy = simulate_rhc(
-        _crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, noise_std=2e-3, estimator="ekf", seed=1
-    )
+@pytest.mark.parametrize("kind", ["double", "core"])
+def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
+    ideal = _run(kind, freq=10.0, horizon_steps=10)
+    noisy = _run(kind, freq=10.0, horizon_steps=10, noise_std=2e-3, estimator="ekf", seed=1)
     assert noisy.estimator == "ekf" and noisy.noise_std == 2e-3
-    # stated bound: RMS tracking error within 10 mm of the ideal run, and under 30 mm
-    assert noisy.rms_error_m < ideal.rms_error_m + 0.010, (noisy.rms_error_m, ideal.rms_error_m)
-    assert noisy.rms_error_m < 0.030
-    # the estimate is better than the raw measurement
+    # stated bound: with 2 mm measurement noise and the EKF, the RMS tracking error is within
+    # 2 mm of the ideal-measurement run (measured: +0.03 mm)
+    assert noisy.rms_error_m < ideal.rms_error_m + 0.002, (noisy.rms_error_m, ideal.rms_error_m)
+    # the estimate the controller used is much better than the raw measurement
     est_err = np.sqrt(np.mean((noisy.X_est[10:, :2] - noisy.X[10:, :2]) ** 2))
     meas_err = np.sqrt(np.mean((noisy.Z[10:, :2] - noisy.X[10:, :2]) ** 2))
-    assert est_err < meas_err
+    assert est_err < 0.3 * meas_err, (est_err, meas_err)
 
 
 @requires_core
