@@ -44,7 +44,7 @@ class OpenLoop:
     def step(self, x_est: np.ndarray, Xw: np.ndarray, Uw: np.ndarray, u_now: np.ndarray | None = None) -> np.ndarray:
         assert u_now is not None
         self.calls.append((x_est.copy(), Xw.copy(), Uw.copy(), np.array(u_now)))
-        return Uw[0]
+        return np.asarray(Uw[0], dtype=np.float64)
 
 
 def test_number_of_periods() -> None:
@@ -156,30 +156,50 @@ def test_reproduces_rhc_runs(run_index: int) -> None:
         assert np.mean(res.directions == ref_dirs) > 0.95
 
 
-@requires_core
-def test_continuous_plant_tracks() -> None:
-    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, plant="continuous")
+HAS_VI = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr"))
+
+
+def _run(kind: str, **kw: Any) -> SimulationResult:
+    """simulate_rhc with the compiled controller ("core"), or the same loop with the Python
+    optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
+    if kind == "core":
+        if not HAS_CORE:
+            pytest.skip("craneopt._core lacks the optimizer")
+        return simulate_rhc(_crane(), Superellipse(), tolerance=1e-6, **kw)
+    if not HAS_VI:
+        pytest.skip("craneopt._core lacks MidpointVI")
+    from pysim_opt_double import PyController
+
+    freq = kw.pop("freq", 10.0)
+    vi = _core.MidpointVI(_crane(), dt=1.0 / freq)
+    ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
+    return run_closed_loop(_crane(), Superellipse(), vi, ctrl, freq=freq, **kw)
+
+
+@pytest.mark.parametrize("kind", ["double", "core"])
+def test_continuous_plant_tracks(kind: str) -> None:
+    res = _run(kind, freq=10.0, horizon_steps=10, plant="continuous")
     assert res.plant == "continuous"
+    # measured: 28.86 mm (the ideal VI plant gives 29.08 mm: the lag of the tracking itself)
     assert res.rms_error_m < 0.030, res.rms_error_m
     # the continuous plant keeps the string constraint exactly
     d = np.hypot(res.X[:, 0] - res.X[:, 2], 1.0 - res.X[:, 1])
     np.testing.assert_allclose(d, res.X[:, 3], atol=1e-12)
+    assert all(s == "CONVERGED" for s in res.statuses)
 
 
-@requires_core
-def test_noisy_closed_loop_with_ekf_tracks() -> None:
-    ideal = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6)
-    noisy = simulate_rhc(
-        _crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, noise_std=2e-3, estimator="ekf", seed=1
-    )
+@pytest.mark.parametrize("kind", ["double", "core"])
+def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
+    ideal = _run(kind, freq=10.0, horizon_steps=10)
+    noisy = _run(kind, freq=10.0, horizon_steps=10, noise_std=2e-3, estimator="ekf", seed=1)
     assert noisy.estimator == "ekf" and noisy.noise_std == 2e-3
-    # stated bound: RMS tracking error within 10 mm of the ideal run, and under 30 mm
-    assert noisy.rms_error_m < ideal.rms_error_m + 0.010, (noisy.rms_error_m, ideal.rms_error_m)
-    assert noisy.rms_error_m < 0.030
-    # the estimate is better than the raw measurement
+    # stated bound: with 2 mm measurement noise and the EKF, the RMS tracking error is within
+    # 2 mm of the ideal-measurement run (measured: +0.03 mm)
+    assert noisy.rms_error_m < ideal.rms_error_m + 0.002, (noisy.rms_error_m, ideal.rms_error_m)
+    # the estimate the controller used is much better than the raw measurement
     est_err = np.sqrt(np.mean((noisy.X_est[10:, :2] - noisy.X[10:, :2]) ** 2))
     meas_err = np.sqrt(np.mean((noisy.Z[10:, :2] - noisy.X[10:, :2]) ** 2))
-    assert est_err < meas_err
+    assert est_err < 0.3 * meas_err, (est_err, meas_err)
 
 
 @requires_core
@@ -210,3 +230,26 @@ def test_to_dict_is_json() -> None:
     d = json.loads(json.dumps(res.to_dict()))
     assert d["plant"] == "vi" and len(d["X"]) == res.L + 1 and len(d["statuses"]) == res.L
     assert "J_norm" in res.summary()
+
+
+@pytest.mark.skipif(
+    not all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr")),
+    reason="craneopt._core lacks PlanarCrane/MidpointVI/tv_lqr",
+)
+@pytest.mark.parametrize("freq, nsteps", [(10.0, 10), (10.0, 2), (30.0, 6)])
+def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
+    """The closed-loop protocol (run_closed_loop) with an independent Python implementation of
+    MODEL_SPEC §6 on the core's VI primitives reproduces rhc_runs.json: this checks the
+    bookkeeping of the loop independently of the compiled optimizer."""
+    from pysim_opt_double import PyController
+
+    run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
+    crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
+    vi = _core.MidpointVI(crane, dt=1.0 / freq)
+    ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
+    res = run_closed_loop(crane, Superellipse(), vi, ctrl, freq=freq, horizon_steps=nsteps)
+    np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(res.U, np.asarray(run["U"]), rtol=0, atol=1e-7)
+    assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
+    np.testing.assert_array_equal(res.directions, np.asarray(run["per_step"]["iterations"]))
+    assert all(s == "CONVERGED" for s in res.statuses)

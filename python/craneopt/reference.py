@@ -21,7 +21,8 @@ import json
 import math
 import os
 import threading
-from typing import Protocol, Union, runtime_checkable
+import time
+from typing import Callable, Protocol, Union, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -78,11 +79,12 @@ def _times_array(times: ArrayLike) -> FloatArray:
     t = np.asarray(times, dtype=np.float64)
     if t.ndim != 1 or t.shape[0] < 2:
         raise ValueError(f"times must have shape (N+1,) with N >= 1, got shape {t.shape}")
+    # finite end points and positive (non-NaN) differences <=> finite and strictly increasing
+    if math.isfinite(t[0]) and math.isfinite(t[-1]) and float((t[1:] - t[:-1]).min()) > 0.0:
+        return t
     if not np.all(np.isfinite(t)):
         raise ValueError("times must be finite, got a NaN or infinite entry")
-    if np.any(np.diff(t) <= 0.0):
-        raise ValueError("times must be strictly increasing")
-    return t
+    raise ValueError("times must be strictly increasing")
 
 
 def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
@@ -94,12 +96,18 @@ def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
     return np.atleast_1d(arr), arr.ndim == 0
 
 
-def _assemble_window(q: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Configurations ``q (N+1, 4)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)``."""
-    n1 = q.shape[0]
+def _window_from_mass(
+    xm: FloatArray, ym: FloatArray, robot_height: float
+) -> tuple[FloatArray, FloatArray]:
+    """Mass targets ``(N+1,)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)`` by the
+    inverse kinematics ``xr = xm``, ``r = robot_height − ym``."""
+    n1 = xm.shape[0]
     X = np.zeros((n1, 8))
-    X[:, :4] = q
-    U = np.ascontiguousarray(q[1:, 2:4])
+    X[:, 0] = xm
+    X[:, 1] = ym
+    X[:, 2] = xm
+    np.subtract(robot_height, ym, out=X[:, 3])
+    U = X[1:, 2:4].copy()
     return X, U
 
 
@@ -164,16 +172,20 @@ class Superellipse:
 
     def _theta(self, t: FloatArray) -> FloatArray:
         theta = 2.0 * np.pi * t / self.period + np.pi / 2.0
-        theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
-        return np.where(t < 0.0, np.pi / 2.0, theta)
+        if float(t.max()) > self.period:
+            theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
+        if float(t.min()) < 0.0:
+            theta = np.where(t < 0.0, np.pi / 2.0, theta)
+        return theta
 
     def _mass(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
         theta = self._theta(t)
         c = np.cos(theta)
         s = np.sin(theta)
         e = 2.0 / self.power
-        xm = self.rx * np.abs(c) ** e * np.sign(c)
-        dy = self.ry * np.abs(s) ** e * np.sign(s) - self.ry
+        # sign(c)·|c|^e (copysign gives the same value; at c = 0 both are 0)
+        xm = self.rx * np.copysign(np.abs(c) ** e, c)
+        dy = self.ry * np.copysign(np.abs(s) ** e, s) - self.ry
         if self.lead_in is not None:
             ramp = np.where(t > 0.0, -np.expm1(-np.maximum(t, 0.0) / self.lead_in), 0.0)
             xm = ramp * xm
@@ -203,12 +215,7 @@ class Superellipse:
         """
         t = _times_array(times)
         xm, ym = self._mass(t)
-        q = np.empty((t.shape[0], 4))
-        q[:, 0] = xm
-        q[:, 1] = ym
-        q[:, 2] = xm
-        q[:, 3] = self.robot_height - ym
-        return _assemble_window(q)
+        return _window_from_mass(xm, ym, self.robot_height)
 
 
 # ---------------------------------------------------------------------------- streaming
@@ -245,8 +252,13 @@ class StreamingReference:
       controller time that is covered by drawn data.
     * **No data at all**: :class:`ReferenceUnavailableError`.
 
+    Live input: :meth:`start_clock` fixes the time origin (call it when the controller's
+    t = 0 starts) and :meth:`add_point_now` timestamps a point with ``clock() − origin``
+    (``clock`` defaults to ``time.monotonic``); :meth:`replay` feeds recorded points in a
+    background thread at their (scaled) timestamps.
+
     Parameters: ``delay`` >= 0 [s]; ``robot_height`` finite [m]; ``min_string_length`` > 0 [m];
-    ``hold`` bool.
+    ``hold`` bool; ``clock`` a callable returning seconds.
     """
 
     _INITIAL_CAPACITY = 256
@@ -258,6 +270,7 @@ class StreamingReference:
         robot_height: float = 1.0,
         min_string_length: float = 0.05,
         hold: bool = True,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         d = _finite_float("delay", delay)
         if d < 0.0:
@@ -271,6 +284,8 @@ class StreamingReference:
         self._lock = threading.Lock()
         self._buf = np.empty((self._INITIAL_CAPACITY, 3))
         self._n = 0
+        self._clock = clock
+        self._origin: float | None = None
 
     @classmethod
     def for_horizon(
@@ -326,6 +341,55 @@ class StreamingReference:
             self._buf[n, 1] = xv
             self._buf[n, 2] = yv
             self._n = n + 1
+
+    def start_clock(self, origin: float | None = None) -> None:
+        """Set the time origin of :meth:`add_point_now` (default: now, ``clock()``)."""
+        self._origin = float(self._clock()) if origin is None else float(origin)
+
+    def now(self) -> float:
+        """Seconds since :meth:`start_clock` (starts the clock on first use)."""
+        if self._origin is None:
+            self.start_clock()
+        assert self._origin is not None
+        return float(self._clock()) - self._origin
+
+    def add_point_now(self, xm: float, ym: float) -> float:
+        """Append ``(now(), xm, ym)`` (e.g. from a mouse handler); returns the timestamp [s]."""
+        t = self.now()
+        self.add_point(t, xm, ym)
+        return t
+
+    def replay(
+        self, points: ArrayLike, speed: float = 1.0, *, t_offset: float = 0.0
+    ) -> threading.Thread:
+        """Feed recorded ``points (K, 3)`` in a daemon thread, each at its timestamp.
+
+        Point ``(t, xm, ym)`` is added with timestamp ``t_offset + t/speed`` when
+        :meth:`now` reaches it (the clock is started if needed). Returns the started thread
+        (``join()`` it to wait for the end of the recording).
+        """
+        P = np.asarray(points, dtype=np.float64)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (K, 3), got shape {P.shape}")
+        sp = _positive_float("speed", speed)
+        off = _finite_float("t_offset", t_offset)
+        sched = P.copy()
+        sched[:, 0] = off + sched[:, 0] / sp
+        if np.any(np.diff(sched[:, 0]) < 0.0) or not np.all(np.isfinite(sched)):
+            raise ValueError("points must be finite with non-decreasing timestamps")
+        if self._origin is None:
+            self.start_clock()
+
+        def run() -> None:
+            for t, xm, ym in sched:
+                wait = float(t) - self.now()
+                if wait > 0.0:
+                    time.sleep(wait)
+                self.add_point(float(t), float(xm), float(ym))
+
+        th = threading.Thread(target=run, name="StreamingReference.replay", daemon=True)
+        th.start()
+        return th
 
     def add_points(self, points: ArrayLike) -> None:
         """Append ``points (K, 3)`` rows ``(t, xm, ym)`` in order (same rules as add_point).
@@ -419,12 +483,7 @@ class StreamingReference:
         """
         t = _times_array(times)
         xm, ym = self._mass(t)
-        q = np.empty((t.shape[0], 4))
-        q[:, 0] = xm
-        q[:, 1] = ym
-        q[:, 2] = xm
-        q[:, 3] = self.robot_height - ym
-        return _assemble_window(q)
+        return _window_from_mass(xm, ym, self.robot_height)
 
     # -------------------------------------------------------------- persistence
 
