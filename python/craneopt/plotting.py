@@ -155,6 +155,22 @@ def _row_value(row: Any, *names: str) -> float:
     raise KeyError(f"sweep row has none of the fields {names!r}: {row!r}")
 
 
+def _series(rows: list[Any], scale: float, timing: str) -> dict[str, Any]:
+    """Sorted arrays of one frequency's rows: horizon, cost, mean time and band edges."""
+    rows = sorted(rows, key=lambda r: _row_value(r, "horizon_s"))
+    h = np.array([_row_value(r, "horizon_s") for r in rows])
+    cost = np.array([_row_value(r, "J_norm") for r in rows])
+    if timing == "ctrl_time":
+        mean = np.array([_row_value(r, "ctrl_time_mean_s") for r in rows]) * scale
+        hi = np.array([_row_value(r, "ctrl_time_max_s") for r in rows]) * scale
+        lo, band = mean.copy(), "mean .. max"
+    else:
+        mean = np.array([_row_value(r, "time_mean_s") for r in rows]) * scale
+        std = np.array([_row_value(r, "time_std_s") for r in rows]) * scale
+        lo, hi, band = np.maximum(mean - std, 0.0), mean + std, "± std"
+    return {"h": h, "cost": cost, "mean": mean, "lo": lo, "hi": hi, "band": band}
+
+
 def plot_cost_and_time_vs_horizon(
     sweep_rows: Iterable[Any],
     *,
@@ -164,7 +180,8 @@ def plot_cost_and_time_vs_horizon(
     log_cost: bool = True,
     reference_rows: Iterable[Any] | None = None,
     timing: str = "time",
-    figsize: tuple[float, float] = (10.0, 4.0),
+    log_time: bool | None = None,
+    figsize: tuple[float, float] = (11.5, 4.2),
 ) -> Figure:
     """The paper's Fig. 2: normalized cost and compute time per RHC step vs horizon length.
 
@@ -181,10 +198,16 @@ def plot_cost_and_time_vs_horizon(
         Log scale for the cost axis (the paper's choice).
     reference_rows:
         Optional second set of rows (for example the trep reference,
-        :func:`craneopt.sweep.rows_from_reference_runs`) drawn thin and grey for comparison.
+        :func:`craneopt.sweep.rows_from_reference_runs`) drawn dotted with crosses, in the
+        colour of their frequency, for comparison.
     timing:
         ``"time"`` (the optimizer's solve time, ``time_mean_s``/``time_std_s``) or
         ``"ctrl_time"`` (the whole controller call; the band is then mean .. max).
+    log_time:
+        Log scale for the time axis. ``None`` (default): log when every mean time is below a
+        tenth of the shortest period (a fast solver would otherwise sit on the x axis) or
+        the plotted mean times span more than a factor 30. On a log axis a band that would
+        reach 0 is cut at a third of the mean.
 
     Returns
     -------
@@ -201,54 +224,49 @@ def plot_cost_and_time_vs_horizon(
     if not rows:
         raise ValueError("sweep_rows must contain at least one row, got an empty sequence")
 
-    fig, axs = _new_figure(1, 2, figsize)
-    ax_cost: Axes = axs[0, 0]
-    ax_time: Axes = axs[0, 1]
-
     by_freq: dict[float, list[Any]] = {}
     for row in rows:
         by_freq.setdefault(_row_value(row, "freq"), []).append(row)
-
-    h_max = max(_row_value(r, "horizon_s") for r in rows)
-    for i, (freq, frows) in enumerate(sorted(by_freq.items())):
-        color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
-        frows.sort(key=lambda r: _row_value(r, "horizon_s"))
-        h = np.array([_row_value(r, "horizon_s") for r in frows])
-        cost = np.array([_row_value(r, "J_norm") for r in frows])
-        if timing == "ctrl_time":
-            mean = np.array([_row_value(r, "ctrl_time_mean_s") for r in frows]) * scale
-            lo = mean
-            hi = np.array([_row_value(r, "ctrl_time_max_s") for r in frows]) * scale
-            band = "mean .. max"
-        else:
-            mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
-            std = np.array([_row_value(r, "time_std_s") for r in frows]) * scale
-            lo, hi = np.maximum(mean - std, 0.0), mean + std
-            band = "± std"
-        period = scale / freq
-        label = _freq_label(freq)
-
-        ax_cost.plot(h, cost, "o-", color=color, label=label)
-        ax_time.plot(h, mean, "o-", color=color, label=f"{label} mean")
-        ax_time.fill_between(h, lo, hi, color=color, alpha=0.25, linewidth=0,
-                             label=f"{label} {band}")
-        ax_time.axhline(period, color=color, linestyle="--", linewidth=1.2,
-                        label=f"{label} period 1/f = {period:.3g} {time_unit}")
-        ax_time.axhspan(0.0, period, color=color, alpha=0.07, linewidth=0,
-                        label=f"{label} feasible (time < 1/f)")
-
+    series = {f: _series(fr, scale, timing) for f, fr in sorted(by_freq.items())}
+    ref_series: dict[float, dict[str, Any]] = {}
     if reference_rows is not None:
         ref_by_freq: dict[float, list[Any]] = {}
         for row in reference_rows:
             ref_by_freq.setdefault(_row_value(row, "freq"), []).append(row)
-        for freq, frows in sorted(ref_by_freq.items()):
-            frows.sort(key=lambda r: _row_value(r, "horizon_s"))
-            h = np.array([_row_value(r, "horizon_s") for r in frows])
-            cost = np.array([_row_value(r, "J_norm") for r in frows])
-            mean = np.array([_row_value(r, "time_mean_s") for r in frows]) * scale
-            lbl = f"reference {_freq_label(freq)}"
-            ax_cost.plot(h, cost, "x:", color="0.5", linewidth=0.8, label=lbl)
-            ax_time.plot(h, mean, "x:", color="0.5", linewidth=0.8, label=lbl)
+        ref_series = {f: _series(fr, scale, "time") for f, fr in sorted(ref_by_freq.items())}
+
+    def positive_means(ss: dict[float, dict[str, Any]]) -> list[float]:
+        return [float(v) for d in ss.values() for v in d["mean"] if math.isfinite(v) and v > 0]
+
+    own = positive_means(series)
+    every = own + positive_means(ref_series)
+    min_period = scale / max(series)
+    if log_time is None:
+        log_time = bool(own) and (max(own) < 0.1 * min_period or max(every) > 30 * min(every))
+
+    fig, axs = _new_figure(1, 2, figsize)
+    ax_cost: Axes = axs[0, 0]
+    ax_time: Axes = axs[0, 1]
+    h_max = max(_row_value(r, "horizon_s") for r in rows)
+    colors = {f: _FREQ_COLORS[i % len(_FREQ_COLORS)] for i, f in enumerate(series)}
+    for freq, d in series.items():
+        color = colors[freq]
+        period = scale / freq
+        label = _freq_label(freq)
+        lo = np.maximum(d["lo"], d["mean"] / 3.0) if log_time else d["lo"]
+        ax_cost.plot(d["h"], d["cost"], "o-", color=color, label=label)
+        ax_time.plot(d["h"], d["mean"], "o-", color=color, label=f"{label} mean")
+        ax_time.fill_between(d["h"], lo, d["hi"], color=color, alpha=0.25, linewidth=0,
+                             label=f"{label} {d['band']}")
+        ax_time.axhline(period, color=color, linestyle="--", linewidth=1.2,
+                        label=f"{label} period 1/f = {period:.3g} {time_unit}")
+        ax_time.axhspan(0.0 if not log_time else min(every) / 10.0, period, color=color,
+                        alpha=0.07, linewidth=0, label=f"{label} feasible (time < 1/f)")
+    for freq, d in ref_series.items():
+        rc = colors.get(freq, "0.5")
+        lbl = f"reference {_freq_label(freq)}"
+        ax_cost.plot(d["h"], d["cost"], "x:", color=rc, alpha=0.6, linewidth=0.9, label=lbl)
+        ax_time.plot(d["h"], d["mean"], "x:", color=rc, alpha=0.6, linewidth=0.9, label=lbl)
 
     if log_cost:
         ax_cost.set_yscale("log")
@@ -261,10 +279,15 @@ def plot_cost_and_time_vs_horizon(
     ax_time.set_xlabel("horizon length [s]")
     ax_time.set_ylabel(f"compute time per RHC step [{time_unit}]")
     ax_time.set_title("Compute time vs horizon")
-    ax_time.set_ylim(bottom=0.0)
+    if log_time and every:
+        ax_time.set_yscale("log")
+        ax_time.set_ylim(min(every) / 4.0, 3.0 * max(max(every), scale / min(series)))
+    else:
+        ax_time.set_ylim(bottom=0.0)
     ax_time.set_xlim(0.0, h_max * 1.05)
-    ax_time.grid(True, alpha=0.4)
-    ax_time.legend(fontsize="x-small", loc="upper left")
+    ax_time.grid(True, which="both" if log_time else "major", alpha=0.4)
+    ax_time.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                   borderaxespad=0.0)
     if title:
         fig.suptitle(title)
     save_figure(fig, path)
