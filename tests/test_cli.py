@@ -111,11 +111,12 @@ def test_interactive_replay_reproduces_the_run(tmp_path: Path) -> None:
     outs = []
     for i in range(2):
         out = tmp_path / f"r{i}"
+        extra = [] if i == 0 else ["--no-animation"]
         rc = cli.main(["interactive", "--replay", str(rec), "--out", str(out), "-q",
-                       "--record", str(out / "again.json")])
+                       "--record", str(out / "again.json")] + extra)
         assert rc == 0
-        for name in ("replay_tracking.png", "replay_path.png", "replay.gif", "replay_run.json",
-                     "replay_timing.json", "again.json"):
+        for name in ("replay_tracking.png", "replay_path.png", "replay_run.json",
+                     "replay_timing.json", "again.json") + (("replay.gif",) if i == 0 else ()):
             assert _nonempty(out / name), name
         outs.append(out)
     a = (outs[0] / "replay_run.json").read_bytes()

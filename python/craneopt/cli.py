@@ -131,9 +131,14 @@ def _ms(seconds: float) -> str:
 
 
 def _results_table(rows: Sequence[Any]) -> str:
-    """A plain-text table of closed-loop runs (SweepRow-like)."""
+    """A plain-text table of closed-loop runs (SweepRow-like).
+
+    "real time" is "yes" when the maximum solve time per step is below the period, "mean
+    only" when only the mean is; "converged" counts the windows whose solve ended CONVERGED
+    (the others hit the budget or the iteration cap).
+    """
     head = (f"{'freq':>6} {'N':>4} {'horizon':>8} {'J_norm':>9} {'RMS err':>9} "
-            f"{'mean ms':>8} {'max ms':>8} {'period':>8} {'real time':>10}")
+            f"{'mean ms':>8} {'max ms':>8} {'period':>8} {'real time':>10} {'converged':>10}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r.feasible_max:
@@ -145,7 +150,7 @@ def _results_table(rows: Sequence[Any]) -> str:
         lines.append(
             f"{r.freq:5g}Hz {r.horizon_steps:4d} {r.horizon_s:7.2f}s {r.J_norm:9.4f} "
             f"{1e3 * r.rms_error_m:7.2f}mm {_ms(r.time_mean_s)} {_ms(r.time_max_s)} "
-            f"{_ms(r.period_s)} {rt:>10}"
+            f"{_ms(r.period_s)} {rt:>10} {f'{r.n_converged}/{r.n_steps}':>10}"
         )
     return "\n".join(lines)
 
@@ -198,8 +203,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     quick = bool(args.quick)
     t_final = args.t_final if args.t_final is not None else (3.0 if quick else 10.0)
     horizon_s = args.horizon if args.horizon is not None else (0.5 if quick else 1.0)
-    sweep_h = args.sweep_horizons or ([0.2, 0.6] if quick else [0.2, 0.4, 0.8, 1.2])
-    sweep_t = args.sweep_t_final if args.sweep_t_final is not None else (2.0 if quick else 5.0)
+    sweep_h = args.sweep_horizons or ([0.2, 0.6] if quick else [0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0])
+    sweep_t = args.sweep_t_final if args.sweep_t_final is not None else (2.0 if quick else 10.0)
     fmt = args.format
     t_start = time.perf_counter()
 
@@ -233,16 +238,28 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     # a small Fig. 2 sweep
     _say(args, f"\nFig. 2 sweep: horizons {sweep_h} s at {freqs} Hz, t_final {sweep_t:g} s")
+    t_sweep = time.perf_counter()
     srows = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
                       plant=args.plant, budget_s=args.budget, noise_std=args.noise,
                       t_final=sweep_t, progress=_progress_enabled(args),
                       simulate=be.simulate_rhc)
+    _say(args, _results_table(srows))
+    _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
     written.append(write_sweep_csv(srows, out / "sweep.csv"))
     written.append(write_sweep_json(srows, out / "sweep.json",
                                     meta={"command": "demo", "plant": args.plant}))
+    ref_rows = None
+    if args.compare_reference:
+        from .sweep import rows_from_reference_runs
+
+        rp = Path(args.compare_reference)
+        if not rp.is_file():
+            raise CliError(f"--compare-reference: file not found: {str(rp)!r}")
+        ref_rows = rows_from_reference_runs(rp, tolerance=args.tolerance)
     written.append(out / f"fig2_sweep.{fmt}")
     plotting.plot_cost_and_time_vs_horizon(
-        srows, path=written[-1], title=f"Horizon sweep ({args.plant} plant, t_final {sweep_t:g} s)")
+        srows, path=written[-1], reference_rows=ref_rows,
+        title=f"Horizon sweep ({args.plant} plant, t_final {sweep_t:g} s)")
 
     # convergence of one window: 10 Hz (or the first frequency), from the closed-loop state
     f0 = freqs[0]
@@ -475,9 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--t-final", type=_positive_float, default=None, metavar="S",
                    help="simulated time of the tracking runs (default: 10; quick: 3)")
     d.add_argument("--sweep-horizons", type=_positive_float, nargs="+", default=None,
-                   metavar="S", help="horizons of the small sweep (default: 0.2 0.4 0.8 1.2)")
+                   metavar="S", help="horizons of the sweep (default: 0.2 0.4 0.6 0.8 1.0 1.5 2.0;"
+                                     " quick: 0.2 0.6)")
     d.add_argument("--sweep-t-final", type=_positive_float, default=None, metavar="S",
-                   help="simulated time of each sweep run (default: 5; quick: 2)")
+                   help="simulated time of each sweep run (default: 10; quick: 2)")
+    d.add_argument("--compare-reference", default=None, metavar="RHC_RUNS_JSON",
+                   help="overlay the trep reference runs (rhc_runs.json) on the sweep figure")
     d.add_argument("--budget", type=_budget_arg, default="realtime",
                    help="time budget per solve: realtime (1/f), none, or seconds "
                         "(default: realtime)")

@@ -179,7 +179,7 @@ def progress_iter(
             print(f"{desc} [{i}/{total}] {item}", file=sys.stderr, flush=True)
             yield item
         return
-    yield from tqdm(items, desc=desc, leave=False, dynamic_ncols=True)
+    yield from tqdm(items, desc=desc, leave=True, dynamic_ncols=True)
 
 
 def run_sweep(
