@@ -498,9 +498,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated time of each sweep run (default: 10; quick: 2)")
     d.add_argument("--compare-reference", default=None, metavar="RHC_RUNS_JSON",
                    help="overlay the trep reference runs (rhc_runs.json) on the sweep figure")
-    d.add_argument("--budget", type=_budget_arg, default="realtime",
-                   help="time budget per solve: realtime (1/f), none, or seconds "
-                        "(default: realtime)")
+    d.add_argument("--budget", type=_budget_arg, default="none",
+                   help="time budget per solve: realtime (1/f), none, or seconds (default: "
+                        "none, so the results do not depend on machine load; the table "
+                        "still compares each solve time with the period)")
     d.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="STD",
                    help="measurement noise standard deviation (default: 0)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")

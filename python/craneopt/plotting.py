@@ -89,7 +89,7 @@ def save_figure(fig: Figure, path: str | Path | None, *, dpi: int = 120) -> Path
         return None
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi, bbox_inches="tight")
+    fig.savefig(p, dpi=dpi)  # constrained layout sets the margins
     return p
 
 
