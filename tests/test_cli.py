@@ -56,7 +56,7 @@ def test_python_m_help() -> None:
 def test_demo_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "demo"
     rc = cli.main(["demo", "--quick", "--out", str(out), "--no-progress", "--t-final", "1.5",
-                   "--sweep-t-final", "1.0"])
+                   "--sweep-t-final", "1.0", "--dpi", "50"])
     assert rc == 0
     text = capsys.readouterr().out
     assert "J_norm" in text and "period" in text
@@ -72,7 +72,7 @@ def test_demo_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 def test_sweep_small(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     rc = cli.main(["sweep", "--freqs", "10", "--horizons", "0.2", "0.4", "--t-final", "1.0",
-                   "--budget", "realtime", "--out", str(out), "-q", "--format", "pdf",
+                   "--budget", "realtime", "--out", str(out), "-q", "--format", "pdf", "--dpi", "50",
                    "--compare-reference", str(Path(__file__).parent / "data" / "rhc_runs.json")])
     assert rc == 0
     rows = json.loads((out / "sweep.json").read_text())["rows"]
@@ -112,7 +112,7 @@ def test_interactive_replay_reproduces_the_run(tmp_path: Path) -> None:
     for i in range(2):
         out = tmp_path / f"r{i}"
         extra = [] if i == 0 else ["--no-animation"]
-        rc = cli.main(["interactive", "--replay", str(rec), "--out", str(out), "-q",
+        rc = cli.main(["interactive", "--replay", str(rec), "--out", str(out), "-q", "--dpi", "50",
                        "--record", str(out / "again.json")] + extra)
         assert rc == 0
         for name in ("replay_tracking.png", "replay_path.png", "replay_run.json",
@@ -127,7 +127,7 @@ def test_interactive_replay_reproduces_the_run(tmp_path: Path) -> None:
     assert run["delay_s"] == pytest.approx(0.4)
     # re-recorded points replay to the same states
     rc = cli.main(["interactive", "--replay", str(outs[0] / "again.json"),
-                   "--out", str(tmp_path / "r2"), "-q", "--no-animation"])
+                   "--out", str(tmp_path / "r2"), "-q", "--no-animation", "--dpi", "50"])
     assert rc == 0
     assert json.loads((tmp_path / "r2" / "replay_run.json").read_text())["X"] == run["X"]
 

@@ -30,6 +30,12 @@ from craneopt.sweep import (
 REF_RUNS = Path(__file__).parent / "data" / "rhc_runs.json"
 
 
+@pytest.fixture(autouse=True)
+def low_dpi(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Small raster files keep the tests fast; content checks do not depend on the dpi."""
+    monkeypatch.setattr(plotting, "DEFAULT_DPI", 50)
+
+
 def _dashed(lines):
     return [ln for ln in lines if ln.get_linestyle() in ("--", "dashed")]
 
@@ -75,7 +81,7 @@ def test_sweep_io_roundtrip(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
 def test_fig2_content(sweep_rows: list[SweepRow], tmp_path: Path) -> None:
     out = tmp_path / "fig2.png"
     fig = plotting.plot_cost_and_time_vs_horizon(sweep_rows, path=out)
-    assert out.stat().st_size > 5000
+    assert out.stat().st_size > 2000
     ax_cost, ax_time = fig.axes
     assert ax_cost.get_yscale() == "log"
     assert "horizon" in ax_cost.get_xlabel() and "J_norm" in ax_cost.get_ylabel()
@@ -126,7 +132,7 @@ def test_fig2_rejects_empty() -> None:
 def test_tracking_content(tmp_path: Path) -> None:
     run = fake_run(noise=0.01)
     fig = plotting.plot_tracking(run, path=tmp_path / "t.png")
-    assert (tmp_path / "t.png").stat().st_size > 5000
+    assert (tmp_path / "t.png").stat().st_size > 2000
     ax_x, ax_y = fig.axes
     assert "x" in ax_x.get_ylabel() and "y" in ax_y.get_ylabel() and "time" in ax_y.get_xlabel()
     # reference dashed, closed loop solid, estimate dotted

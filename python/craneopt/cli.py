@@ -470,6 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"output folder (default: {out_default})")
         sp.add_argument("--format", default="png", choices=("png", "pdf", "svg"),
                         help="figure file format (default: png)")
+        sp.add_argument("--dpi", type=_positive_int, default=120,
+                        help="resolution of PNG figures (default: 120; the GIF uses 72)")
         sp.add_argument("--tolerance", type=_positive_float, default=1e-6,
                         help="descent tolerance of each window solve (default: 1e-6)")
         sp.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
@@ -564,6 +566,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    from . import plotting
+
+    old_dpi = plotting.DEFAULT_DPI
+    plotting.DEFAULT_DPI = int(args.dpi)
+    try:
+        return _dispatch(args)
+    finally:
+        plotting.DEFAULT_DPI = old_dpi
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except (CliError, ValueError, FileNotFoundError) as exc:

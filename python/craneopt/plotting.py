@@ -35,6 +35,7 @@ __all__ = [
     "history_records",
     "infer_robot_height",
     "save_figure",
+    "DEFAULT_DPI",
 ]
 
 #: State column indices, x = [xm, ym, xr, r, pxm, pym, vxr, vr].
@@ -83,10 +84,19 @@ class SolutionLike(Protocol):
 # small helpers
 
 
-def save_figure(fig: Figure, path: str | Path | None, *, dpi: int = 120) -> Path | None:
-    """Save ``fig`` to ``path`` (creating parent folders) and return the path; None: no-op."""
+#: Resolution of saved raster figures when a function's ``dpi`` is None.
+DEFAULT_DPI = 120
+
+
+def save_figure(fig: Figure, path: str | Path | None, *, dpi: int | None = None) -> Path | None:
+    """Save ``fig`` to ``path`` (creating parent folders) and return the path; None: no-op.
+
+    ``dpi`` None means :data:`DEFAULT_DPI`.
+    """
     if path is None:
         return None
+    if dpi is None:
+        dpi = DEFAULT_DPI
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, dpi=dpi)  # constrained layout sets the margins
@@ -175,6 +185,7 @@ def plot_cost_and_time_vs_horizon(
     sweep_rows: Iterable[Any],
     *,
     path: str | Path | None = None,
+    dpi: int | None = None,
     time_unit: str = "ms",
     title: str | None = None,
     log_cost: bool = True,
@@ -191,7 +202,8 @@ def plot_cost_and_time_vs_horizon(
         Rows of a horizon sweep (:func:`craneopt.sweep.run_sweep`), objects or mappings with
         ``freq``, ``horizon_s``, ``J_norm``, ``time_mean_s`` and ``time_std_s``.
     path:
-        Where to save the figure (optional).
+        Where to save the figure (optional); ``dpi`` its resolution (default
+        :data:`DEFAULT_DPI`).
     time_unit:
         ``"ms"`` or ``"s"`` for the time axis.
     log_cost:
@@ -290,7 +302,7 @@ def plot_cost_and_time_vs_horizon(
                    borderaxespad=0.0)
     if title:
         fig.suptitle(title)
-    save_figure(fig, path)
+    save_figure(fig, path, dpi=dpi)
     return fig
 
 
@@ -302,6 +314,7 @@ def plot_tracking(
     results: Any,
     *,
     path: str | Path | None = None,
+    dpi: int | None = None,
     show_estimate: bool = True,
     show_robot: bool = False,
     title: str | None = None,
@@ -360,7 +373,7 @@ def plot_tracking(
         ax.grid(True, alpha=0.4)
     ax_x.legend(fontsize="small", loc="best")
     ax_x.set_title(title or "Mass tracking: reference (dashed) and closed loop")
-    save_figure(fig, path)
+    save_figure(fig, path, dpi=dpi)
     return fig
 
 
@@ -415,6 +428,7 @@ def plot_convergence(
     solution: Any,
     *,
     path: str | Path | None = None,
+    dpi: int | None = None,
     tolerance: float | None = None,
     title: str | None = None,
     figsize: tuple[float, float] = (8.0, 3.6),
@@ -475,7 +489,7 @@ def plot_convergence(
             ax.legend(fontsize="small")
     if title:
         fig.suptitle(title)
-    save_figure(fig, path)
+    save_figure(fig, path, dpi=dpi)
     return fig
 
 
@@ -487,6 +501,7 @@ def plot_path(
     results: Any,
     *,
     path: str | Path | None = None,
+    dpi: int | None = None,
     show_robot: bool = True,
     robot_height: float | None = None,
     title: str | None = None,
@@ -549,5 +564,5 @@ def plot_path(
         ax_rob.grid(True, alpha=0.4)
         ax_rob.legend(fontsize="x-small", loc="best")
     fig.suptitle(title or "Mass path in the plane")
-    save_figure(fig, path)
+    save_figure(fig, path, dpi=dpi)
     return fig
