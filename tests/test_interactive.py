@@ -146,6 +146,9 @@ def test_app_timer_and_close(core: SimpleNamespace) -> None:
     app = ia.InteractiveApp(loop, Figure())
     app.start()
     assert app.timer is not None and app.timer.interval == 50
+    # the registered callback must not return 0 (matplotlib would drop it)
+    (func, fargs, fkw), = app.timer.callbacks
+    assert func(*fargs, **fkw) is None
     app.on_close(None)
     assert app.done
     app.on_motion(SimpleNamespace(inaxes=app.ax, xdata=0.1, ydata=-0.1))

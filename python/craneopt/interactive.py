@@ -460,7 +460,8 @@ class InteractiveApp:
 
     def __init__(self, loop: StreamingLoop, fig: Figure | None = None, *,
                  xlim: tuple[float, float] = (-1.0, 1.0), duration_s: float | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter,
+                 close_when_done: bool = True) -> None:
         from .animation import CraneDrawing
 
         if fig is None:
@@ -471,6 +472,7 @@ class InteractiveApp:
         self.loop = loop
         self.duration_s = duration_s
         self.clock = clock
+        self.close_when_done = close_when_done
         self.ax = fig.add_subplot(1, 1, 1) if not fig.axes else fig.axes[0]
         h0 = loop.robot_height
         self.drawing = CraneDrawing(self.ax, h0)
@@ -479,8 +481,9 @@ class InteractiveApp:
         self.ax.set_autoscale_on(False)
         (self.mouse_line,) = self.ax.plot([], [], "-", color="tab:green", alpha=0.5,
                                           linewidth=1.0, label="drawn path")
-        self.ax.set_title(f"Move the mouse to draw the mass path ({loop.freq:g} Hz, "
-                          f"N = {loop.horizon_steps}, delay w = {loop.delay_s:g} s)")
+        self.ax.set_title(f"Move the mouse to draw the mass path; close the window to stop\n"
+                          f"({loop.freq:g} Hz, N = {loop.horizon_steps}, "
+                          f"delay w = {loop.delay_s:g} s)", fontsize="medium")
         self.recorded: list[MousePoint] = []
         self.t0: float | None = None
         self.done = False
@@ -532,14 +535,22 @@ class InteractiveApp:
         self.fig.canvas.draw_idle()
         if self.duration_s is not None and self.loop.time >= self.duration_s - 1e-9:
             self.stop()
+            if self.close_when_done:
+                import matplotlib.pyplot as plt
+
+                plt.close(self.fig)  # ends plt.show(); a figure outside pyplot is unaffected
         return n
 
     def start(self) -> None:
         """Start the timer (call before ``plt.show()``)."""
         interval_ms = max(1, int(round(1000.0 * self.loop.dt)))
         self.timer = self.fig.canvas.new_timer(interval=interval_ms)
-        self.timer.add_callback(self.on_timer)
+        self.timer.add_callback(self._tick)
         self.timer.start()
+
+    def _tick(self) -> None:
+        # matplotlib removes a timer callback that returns 0: never return on_timer's count
+        self.on_timer()
 
     def stop(self) -> None:
         """Stop the timer and ignore further events."""
