@@ -92,3 +92,127 @@ def dare(
     tolerance: float = 1e-12,
     max_iterations: int = 100000,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+@final
+class Status:
+    """How an optimization ended. Every status comes with a dynamically feasible trajectory."""
+
+    CONVERGED: ClassVar[Status]
+    MAX_ITERATIONS: ClassVar[Status]
+    TIME_LIMIT: ClassVar[Status]
+    LINE_SEARCH_FAILED: ClassVar[Status]
+    @property
+    def name(self) -> str: ...
+    def __int__(self) -> int: ...
+
+@final
+class IterationRecord:
+    """One descent-direction computation of an optimization."""
+
+    @property
+    def cost(self) -> float: ...
+    @property
+    def dcost(self) -> float: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def requested_method(self) -> str: ...
+    @property
+    def armijo_exponent(self) -> int | None: ...
+    @property
+    def cost_after(self) -> float: ...
+    @property
+    def trials(self) -> int: ...
+
+@final
+class Solution:
+    """An optimization result: a feasible trajectory, its gains, status and history."""
+
+    @property
+    def X(self) -> NDArray[np.float64]: ...
+    @property
+    def U(self) -> NDArray[np.float64]: ...
+    @property
+    def K(self) -> NDArray[np.float64]: ...
+    @property
+    def has_gains(self) -> bool: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def initial_cost(self) -> float: ...
+    @property
+    def dcost(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def solve_time_s(self) -> float: ...
+    @property
+    def status(self) -> Status: ...
+    @property
+    def history(self) -> list[IterationRecord]: ...
+
+def optimize(
+    vi: MidpointVI,
+    x0: ArrayLike,
+    X_ref: ArrayLike,
+    U_ref: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
+    Qf: ArrayLike | None = None,
+    U_init: ArrayLike | None = None,
+    budget_s: float | None = None,
+    max_iterations: int = 50,
+    tolerance: float = 1e-06,
+    methods: tuple[str, str] = ("steepest", "newton"),
+    projection_Q: ArrayLike | None = None,
+    projection_R: ArrayLike | None = None,
+    armijo_alpha: float = 1e-05,
+    armijo_beta: float = 0.7,
+    armijo_max_steps: int = 30,
+) -> Solution: ...
+
+@final
+class RecedingHorizonController:
+    """The receding-horizon controller of the paper's Algorithm 1."""
+
+    def __new__(
+        cls,
+        vi: MidpointVI,
+        Q: ArrayLike,
+        R: ArrayLike,
+        horizon_steps: int = 10,
+        budget_s: float | None = 0.1,
+        tolerance: float = 0.1,
+        max_iterations: int = 100,
+        warm_start: bool = True,
+        *,
+        Qf: ArrayLike | None = None,
+        methods: tuple[str, str] = ("steepest", "newton"),
+        projection_Q: ArrayLike | None = None,
+        projection_R: ArrayLike | None = None,
+        armijo_alpha: float = 1e-05,
+        armijo_beta: float = 0.7,
+        armijo_max_steps: int = 30,
+    ) -> RecedingHorizonController: ...
+    def step(
+        self,
+        x_est: ArrayLike,
+        X_ref_window: ArrayLike,
+        U_ref_window: ArrayLike,
+        u_now: ArrayLike | None = None,
+    ) -> NDArray[np.float64]: ...
+    @property
+    def last_solution(self) -> Solution | None: ...
+    @property
+    def predicted_state(self) -> NDArray[np.float64]: ...
+    @property
+    def last_start_was_cold(self) -> bool: ...
+    @property
+    def horizon_steps(self) -> int: ...
+    @property
+    def budget_s(self) -> float | None: ...
+    @budget_s.setter
+    def budget_s(self, budget_s: float | None) -> None: ...
+    def reset(self) -> None: ...

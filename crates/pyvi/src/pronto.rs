@@ -364,7 +364,7 @@ fn check_inputs(name: &str, us: &[SVector<f64, NU>]) -> PyResult<()> {
     max_iterations = 50, tolerance = 1e-6, methods = ("steepest".to_string(), "newton".to_string()),
     projection_Q = None, projection_R = None, armijo_alpha = 1e-5, armijo_beta = 0.7,
     armijo_max_steps = 30,
-))]
+), text_signature = "(vi, x0, X_ref, U_ref, Q, R, Qf=None, U_init=None, budget_s=None, max_iterations=50, tolerance=1e-06, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn optimize(
     py: Python<'_>,
@@ -450,7 +450,7 @@ impl PyRecedingHorizonController {
         max_iterations = 100, warm_start = true, *, Qf = None,
         methods = ("steepest".to_string(), "newton".to_string()), projection_Q = None,
         projection_R = None, armijo_alpha = 1e-5, armijo_beta = 0.7, armijo_max_steps = 30,
-    ))]
+    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=0.1, tolerance=0.1, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         vi: PyRef<'_, PyMidpointVI>,
