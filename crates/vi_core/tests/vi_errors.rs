@@ -1,0 +1,124 @@
+//! Constructor validation and Newton failure modes.
+
+use nalgebra::SVector;
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane, StepError};
+
+#[test]
+fn crane_constructor_rejects_bad_parameters() {
+    let ok = PlanarCrane::new(0.1244, 9.81, 0.05, 1.0).unwrap();
+    assert_eq!(ok, PlanarCrane::SEED);
+    assert!(PlanarCrane::new(1.0, 0.0, 0.0, -3.0).is_ok());
+    let cases = [
+        ((0.0, 9.81, 0.05, 1.0), "mass"),
+        ((-1.0, 9.81, 0.05, 1.0), "mass"),
+        ((f64::NAN, 9.81, 0.05, 1.0), "mass"),
+        ((f64::INFINITY, 9.81, 0.05, 1.0), "mass"),
+        ((0.1, f64::NAN, 0.05, 1.0), "gravity"),
+        ((0.1, f64::NEG_INFINITY, 0.05, 1.0), "gravity"),
+        ((0.1, 9.81, -0.01, 1.0), "damping"),
+        ((0.1, 9.81, f64::NAN, 1.0), "damping"),
+        ((0.1, 9.81, f64::INFINITY, 1.0), "damping"),
+        ((0.1, 9.81, 0.05, f64::NAN), "robot_height"),
+        ((0.1, 9.81, 0.05, f64::INFINITY), "robot_height"),
+    ];
+    for ((m, g, c, h), name) in cases {
+        let e = PlanarCrane::new(m, g, c, h).unwrap_err();
+        assert_eq!(e.name, name);
+        assert!(e.to_string().contains(name), "{e}");
+    }
+}
+
+#[test]
+fn vi_constructor_rejects_bad_settings() {
+    for dt in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+        assert_eq!(CraneVI::new(PlanarCrane::SEED, dt).unwrap_err().name, "dt");
+    }
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    assert_eq!(vi.tolerance(), 1e-10);
+    assert_eq!(vi.constraint_tolerance(), 1e-10);
+    assert_eq!(vi.with_tolerance(0.0).unwrap_err().name, "tolerance");
+    assert_eq!(vi.with_tolerance(f64::NAN).unwrap_err().name, "tolerance");
+    assert_eq!(
+        vi.with_constraint_tolerance(-1.0).unwrap_err().name,
+        "constraint_tolerance"
+    );
+    assert_eq!(vi.with_max_iterations(0).unwrap_err().name, "max_iterations");
+    assert_eq!(vi.with_dt(-1.0).unwrap_err().name, "dt");
+}
+
+fn swing_state() -> (SVector<f64, 8>, SVector<f64, 2>) {
+    let th: f64 = 0.4;
+    (
+        SVector::<f64, 8>::from_column_slice(&[
+            th.sin(),
+            1.0 - th.cos(),
+            0.0,
+            1.0,
+            0.05,
+            -0.02,
+            0.0,
+            0.0,
+        ]),
+        SVector::<f64, 2>::new(0.03, 0.98),
+    )
+}
+
+#[test]
+fn too_few_iterations_is_reported() {
+    let (x, u) = swing_state();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    assert!(data.valid && data.iterations >= 2);
+    let vi1 = vi.with_max_iterations(1).unwrap();
+    match vi1.step(&x, &u, &mut data) {
+        Err(StepError::NewtonDidNotConverge { iterations, residual }) => {
+            assert_eq!(iterations, 1);
+            assert!(residual.is_finite() && residual > 0.0);
+        }
+        other => panic!("expected NewtonDidNotConverge, got {other:?}"),
+    }
+    assert!(!data.valid);
+}
+
+#[test]
+fn unreachable_constraint_fails_cleanly() {
+    // The robot jumps 5 m sideways: the mass cannot reach the string's circle in one step.
+    let x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let u = SVector::<f64, 2>::new(5.0, 1.0);
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut data = MidpointStageData::default();
+    let r = vi.step(&x, &u, &mut data);
+    println!("unreachable step: {r:?}");
+    assert!(matches!(r, Err(StepError::NewtonDidNotConverge { .. })), "{r:?}");
+}
+
+#[test]
+fn singular_jacobian_is_reported() {
+    // The mass sits exactly at the robot: ∂h/∂q_d(q(k)) = 0, so λ has no effect.
+    let x = SVector::<f64, 8>::from_column_slice(&[0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let u = SVector::<f64, 2>::new(0.0, 1.0);
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut data = MidpointStageData::default();
+    let r = vi.step(&x, &u, &mut data);
+    assert!(matches!(r, Err(StepError::SingularJacobian { .. })), "{r:?}");
+}
+
+#[test]
+fn non_finite_arguments_are_reported() {
+    let (x, u) = swing_state();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut data = MidpointStageData::default();
+    let mut xb = x;
+    xb[4] = f64::NAN;
+    assert_eq!(vi.step(&xb, &u, &mut data), Err(StepError::NonFinite("state")));
+    let mut ub = u;
+    ub[1] = f64::INFINITY;
+    assert_eq!(vi.step(&x, &ub, &mut data), Err(StepError::NonFinite("input")));
+    // Huge but finite values overflow inside the residual.
+    let mut xh = x;
+    xh[0] = 1e300;
+    let r = vi.step(&xh, &u, &mut data);
+    assert!(r.is_err(), "{r:?}");
+    assert!(vi.step(&x, &u, &mut data).unwrap().iter().all(|v| v.is_finite()));
+}
