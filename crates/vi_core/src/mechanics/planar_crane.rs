@@ -101,12 +101,12 @@ impl Default for PlanarCrane {
 }
 
 impl Mechanics<4, 2, 2, 1> for PlanarCrane {
-    #[inline]
+    #[inline(always)]
     fn lagrangian(&self, q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> f64 {
         0.5 * self.mass * (v[0] * v[0] + v[1] * v[1]) - self.mass * self.gravity * q[1]
     }
 
-    #[inline]
+    #[inline(always)]
     fn lagrangian_gradient(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> PhaseGradient<4> {
         PhaseGradient {
             q: SVector::<f64, 4>::new(0.0, -self.mass * self.gravity, 0.0, 0.0),
@@ -114,7 +114,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn lagrangian_hessian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseHessian<4> {
         let mut h = PhaseHessian::zeros();
         h.vv[(0, 0)] = self.mass;
@@ -122,7 +122,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         h
     }
 
-    #[inline]
+    #[inline(always)]
     fn lagrangian_third(
         &self,
         _q: &SVector<f64, 4>,
@@ -133,12 +133,12 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         PhaseHessian::zeros()
     }
 
-    #[inline]
+    #[inline(always)]
     fn force(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> SVector<f64, 2> {
         SVector::<f64, 2>::new(-self.damping * v[0], -self.damping * v[1])
     }
 
-    #[inline]
+    #[inline(always)]
     fn force_jacobian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseJacobian<2, 4> {
         let mut dv = SMatrix::<f64, 2, 4>::zeros();
         dv[(0, 0)] = -self.damping;
@@ -149,7 +149,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn force_hessian(
         &self,
         _q: &SVector<f64, 4>,
@@ -159,21 +159,21 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         PhaseHessian::zeros()
     }
 
-    #[inline]
+    #[inline(always)]
     fn constraint(&self, q: &SVector<f64, 4>) -> SVector<f64, 1> {
         let dx = q[0] - q[2];
         let dy = q[1] - self.robot_height;
         SVector::<f64, 1>::new(dx * dx + dy * dy - q[3] * q[3])
     }
 
-    #[inline]
+    #[inline(always)]
     fn constraint_jacobian(&self, q: &SVector<f64, 4>) -> SMatrix<f64, 1, 4> {
         let dx = q[0] - q[2];
         let dy = q[1] - self.robot_height;
         SMatrix::<f64, 1, 4>::new(2.0 * dx, 2.0 * dy, -2.0 * dx, -2.0 * q[3])
     }
 
-    #[inline]
+    #[inline(always)]
     fn constraint_hessian(
         &self,
         _q: &SVector<f64, 4>,
@@ -190,7 +190,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         h
     }
 
-    #[inline]
+    #[inline(always)]
     fn constraint_hessian_dir(
         &self,
         _q: &SVector<f64, 4>,
@@ -200,7 +200,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         SMatrix::<f64, 1, 4>::new(d, 2.0 * w[1], -d, -2.0 * w[3])
     }
 
-    #[inline]
+    #[inline(always)]
     fn constraint_third(
         &self,
         _q: &SVector<f64, 4>,

@@ -21,7 +21,6 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::lu::Lu;
 use crate::error::StepError;
 use crate::mechanics::{InvalidParameter, Mechanics, PhaseHessian, PlanarCrane};
 
@@ -50,6 +49,7 @@ pub struct MidpointVI<
 > {
     pub(crate) mechanics: M,
     pub(crate) dt: f64,
+    pub(crate) inv_dt: f64,
     pub(crate) tolerance: f64,
     pub(crate) constraint_tolerance: f64,
     pub(crate) max_iterations: usize,
@@ -95,7 +95,7 @@ impl<const NQ: usize, const NC: usize, const NS: usize> Default
 impl<const NQ: usize, const NC: usize, const NS: usize> MidpointStageData<NQ, NC, NS> {
     /// The inverse of the DEL Jacobian at the converged root (rows/columns ordered
     /// `(q_d(k+1), λ)`).
-    #[inline]
+    #[inline(always)]
     pub fn del_jacobian_inverse(&self) -> &SMatrix<f64, NS, NS> {
         &self.jac_inv
     }
@@ -152,6 +152,7 @@ where
         Ok(Self {
             mechanics,
             dt,
+            inv_dt: 1.0 / dt,
             tolerance: DEFAULT_TOLERANCE,
             constraint_tolerance: DEFAULT_CONSTRAINT_TOLERANCE,
             max_iterations: DEFAULT_MAX_ITERATIONS,
@@ -210,6 +211,7 @@ where
     pub fn with_dt(mut self, dt: f64) -> Result<Self, InvalidParameter> {
         InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
         self.dt = dt;
+        self.inv_dt = 1.0 / dt;
         Ok(self)
     }
 
@@ -244,7 +246,7 @@ where
     }
 
     /// Splits a state into `(q, p)` (the kinematic velocities are not used by the map).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn split_state(x: &SVector<f64, NX>) -> (SVector<f64, NQ>, SVector<f64, ND>) {
         (
             x.fixed_rows::<NQ>(0).into_owned(),
@@ -253,7 +255,7 @@ where
     }
 
     /// `q(k+1) = (q_d(k+1), ρ)`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn join_q(qd: &SVector<f64, ND>, rho: &SVector<f64, NK>) -> SVector<f64, NQ> {
         let mut q = SVector::<f64, NQ>::zeros();
         q.fixed_rows_mut::<ND>(0).copy_from(qd);
@@ -262,17 +264,17 @@ where
     }
 
     /// Midpoint `(q_mid, q̇_mid)`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn midpoint(
         &self,
         q1: &SVector<f64, NQ>,
         q2: &SVector<f64, NQ>,
     ) -> (SVector<f64, NQ>, SVector<f64, NQ>) {
-        ((q1 + q2) * 0.5, (q2 - q1) * (1.0 / self.dt))
+        ((q1 + q2) * 0.5, (q2 - q1) * self.inv_dt)
     }
 
     /// The dynamic part `F_d` of the DEL residual and the constraint `h(q2)`.
-    #[inline]
+    #[inline(always)]
     fn residual_parts(
         &self,
         q1: &SVector<f64, NQ>,
@@ -291,6 +293,15 @@ where
         (fd, self.mechanics.constraint(q2))
     }
 
+    /// Inverts the DEL Jacobian (closed form for `NS ≤ 4`, LU otherwise); `None` if its
+    /// determinant is zero. A non-finite inverse inside Newton shows up as a non-finite
+    /// residual at the next iterate; the stored inverse at the root is checked.
+    #[inline(always)]
+    fn invert(j: &SMatrix<f64, NS, NS>) -> Option<SMatrix<f64, NS, NS>> {
+        let mut inv = *j;
+        if inv.try_inverse_mut() { Some(inv) } else { None }
+    }
+
     /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
     #[inline]
     fn del_jacobian(
@@ -302,14 +313,17 @@ where
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let hl = self.mechanics.lagrangian_hessian(&qm, &vm);
-        let blocks = endpoint_blocks(&hl, dt, dt);
         let df = self.mechanics.force_jacobian(&qm, &vm);
-        let g2 = df.q * (0.5 * dt) + df.v;
         let dh2 = self.mechanics.constraint_jacobian(q2);
+        // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2, dynamic block only.
+        let qq = hl.qq.fixed_view::<ND, ND>(0, 0);
+        let qv = hl.qv.fixed_view::<ND, ND>(0, 0);
+        let vv = hl.vv.fixed_view::<ND, ND>(0, 0);
+        let k = qq * (0.25 * dt) + (qv - qv.transpose()) * 0.5 - vv * self.inv_dt
+            + df.q.fixed_view::<ND, ND>(0, 0) * (0.5 * dt)
+            + df.v.fixed_view::<ND, ND>(0, 0);
         let mut j = SMatrix::<f64, NS, NS>::zeros();
-        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(
-            &(blocks.b12.fixed_view::<ND, ND>(0, 0) + g2.fixed_view::<ND, ND>(0, 0)),
-        );
+        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(&k);
         j.fixed_view_mut::<ND, NC>(0, ND)
             .copy_from(&(-dh1.fixed_view::<NC, ND>(0, 0).transpose()));
         j.fixed_view_mut::<NC, ND>(ND, 0)
@@ -370,40 +384,44 @@ where
         let mut qd2 = *qd2_guess;
         let mut lambda = *lambda_guess;
         let mut iterations = 0usize;
+        let tol2 = self.tolerance * self.tolerance;
         let (q2, residual_norm) = loop {
             let q2 = Self::join_q(&qd2, u);
             let (fd, h) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
             let fd_norm2 = fd.norm_squared();
-            let residual_norm = (fd_norm2 + h.norm_squared()).sqrt();
-            if !residual_norm.is_finite() {
+            let residual_norm2 = fd_norm2 + h.norm_squared();
+            if !residual_norm2.is_finite() {
                 return Err(StepError::NonFinite("DEL residual"));
             }
-            if fd_norm2.sqrt() < self.tolerance && h.amax() < self.constraint_tolerance {
-                break (q2, residual_norm);
+            // ‖F_d‖₂ < tol, compared on squares (sqrt is monotone).
+            if fd_norm2 < tol2 && h.amax() < self.constraint_tolerance {
+                break (q2, residual_norm2.sqrt());
             }
             if iterations >= self.max_iterations {
                 return Err(StepError::NewtonDidNotConverge {
                     iterations,
-                    residual: residual_norm,
+                    residual: residual_norm2.sqrt(),
                 });
             }
-            let j = self.del_jacobian(&q1, &q2, &dh1);
-            let lu = Lu::factor(&j).ok_or(StepError::SingularJacobian {
-                residual: residual_norm,
-            })?;
+            let Some(jinv) = Self::invert(&self.del_jacobian(&q1, &q2, &dh1)) else {
+                return Err(StepError::SingularJacobian {
+                    residual: residual_norm2.sqrt(),
+                });
+            };
             let mut r = SVector::<f64, NS>::zeros();
             r.fixed_rows_mut::<ND>(0).copy_from(&fd);
             r.fixed_rows_mut::<NC>(ND).copy_from(&h);
-            lu.solve_mut(&mut r);
+            let r = jinv * r;
             qd2 -= r.fixed_rows::<ND>(0);
             lambda -= r.fixed_rows::<NC>(ND);
             iterations += 1;
         };
         // Exact Jacobian at the root, for the derivatives.
-        let j = self.del_jacobian(&q1, &q2, &dh1);
-        let lu = Lu::factor(&j).ok_or(StepError::SingularJacobian {
-            residual: residual_norm,
-        })?;
+        let jinv = Self::invert(&self.del_jacobian(&q1, &q2, &dh1))
+            .filter(|m| m.iter().all(|v| v.is_finite()))
+            .ok_or(StepError::SingularJacobian {
+                residual: residual_norm,
+            })?;
         let (_, vm) = self.midpoint(&q1, &q2);
         let (qm, _) = self.midpoint(&q1, &q2);
         let g = self.mechanics.lagrangian_gradient(&qm, &vm);
@@ -412,7 +430,7 @@ where
         out.fixed_rows_mut::<NQ>(0).copy_from(&q2);
         out.fixed_rows_mut::<ND>(NQ)
             .copy_from(&d2.fixed_rows::<ND>(0));
-        let vk = (u - q1.fixed_rows::<NK>(ND)) * (1.0 / self.dt);
+        let vk = (u - q1.fixed_rows::<NK>(ND)) / self.dt;
         out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
         if !out.iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite("next state"));
@@ -421,7 +439,7 @@ where
         data.lambda = lambda;
         data.iterations = iterations;
         data.residual_norm = residual_norm;
-        data.jac_inv = lu.inverse();
+        data.jac_inv = jinv;
         data.valid = true;
         Ok(out)
     }

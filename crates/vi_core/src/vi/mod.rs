@@ -5,7 +5,6 @@
 //! * [`linearize`]: its exact first and second derivatives.
 
 pub mod linearize;
-mod lu;
 pub mod midpoint;
 
 pub use midpoint::{

@@ -1,0 +1,83 @@
+//! Criterion benches of the midpoint VI for the planar crane at a typical swinging state
+//! (10 Hz): `step`, `step + linearize`, `second_order`.
+#![allow(missing_docs)]
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{SMatrix, SVector};
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+
+fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
+    let (th, r, xr) = (0.35f64, 0.9, 0.1);
+    let x = SVector::<f64, 8>::from_column_slice(&[
+        xr + r * th.sin(),
+        1.0 - r * th.cos(),
+        xr,
+        r,
+        0.06,
+        0.02,
+        0.2,
+        -0.1,
+    ]);
+    let u = SVector::<f64, 2>::new(xr + 0.02, r - 0.01);
+    let z = SVector::<f64, 8>::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
+    (x, u, z)
+}
+
+fn bench(c: &mut Criterion) {
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let (x, u, z) = swinging();
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    println!("bench state: {} Newton iterations", data.iterations);
+
+    c.bench_function("step", |b| {
+        let mut d = MidpointStageData::default();
+        b.iter(|| vi.step(black_box(&x), black_box(&u), &mut d).unwrap())
+    });
+    c.bench_function("step_rest_1_iteration", |b| {
+        let mut d = MidpointStageData::default();
+        let x0 = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        let u0 = SVector::<f64, 2>::new(0.0, 1.0);
+        b.iter(|| vi.step(black_box(&x0), black_box(&u0), &mut d).unwrap())
+    });
+    c.bench_function("step+linearize", |b| {
+        let mut d = MidpointStageData::default();
+        let mut a = SMatrix::<f64, 8, 8>::zeros();
+        let mut bm = SMatrix::<f64, 8, 2>::zeros();
+        b.iter(|| {
+            let xn = vi.step(black_box(&x), black_box(&u), &mut d).unwrap();
+            vi.linearize(&x, &u, &d, &mut a, &mut bm);
+            black_box((&xn, &a, &bm));
+        })
+    });
+    c.bench_function("linearize", |b| {
+        let mut a = SMatrix::<f64, 8, 8>::zeros();
+        let mut bm = SMatrix::<f64, 8, 2>::zeros();
+        b.iter(|| {
+            vi.linearize(black_box(&x), black_box(&u), black_box(&data), &mut a, &mut bm);
+            black_box((&a, &bm));
+        })
+    });
+    c.bench_function("second_order", |b| {
+        let mut fxx = SMatrix::<f64, 8, 8>::zeros();
+        let mut fxu = SMatrix::<f64, 8, 2>::zeros();
+        let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+        b.iter(|| {
+            vi.second_order(
+                black_box(&x),
+                black_box(&u),
+                black_box(&data),
+                black_box(&z),
+                &mut fxx,
+                &mut fxu,
+                &mut fuu,
+            );
+            black_box((&fxx, &fxu, &fuu));
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
