@@ -97,7 +97,7 @@ where
         let pp: SMatrix<f64, ND, ND> = m22_dd * s.xp;
         let pr: SMatrix<f64, ND, NK> = m22_dd * s.xr + m22_dk;
 
-        a.fill(0.0);
+        *a = SMatrix::zeros();
         a.fixed_view_mut::<ND, NQ>(0, 0).copy_from(&s.xq);
         a.fixed_view_mut::<ND, ND>(0, NQ).copy_from(&s.xp);
         a.fixed_view_mut::<ND, NQ>(NQ, 0).copy_from(&pq);
@@ -106,7 +106,7 @@ where
             a[(NQ + ND + i, ND + i)] = -inv_dt;
         }
 
-        b.fill(0.0);
+        *b = SMatrix::zeros();
         b.fixed_view_mut::<ND, NK>(0, 0).copy_from(&s.xr);
         b.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&pr);
         for i in 0..NK {
@@ -183,7 +183,7 @@ where
         let phi_pr = q2p.transpose() * w22r;
         let phi_rr = q2r.transpose() * w22r;
 
-        fxx.fill(0.0);
+        *fxx = SMatrix::zeros();
         fxx.fixed_view_mut::<NQ, NQ>(0, 0)
             .copy_from(&((phi_qq + phi_qq.transpose()) * 0.5));
         fxx.fixed_view_mut::<NQ, ND>(0, NQ).copy_from(&phi_qp);
@@ -191,7 +191,7 @@ where
             .copy_from(&phi_qp.transpose());
         fxx.fixed_view_mut::<ND, ND>(NQ, NQ)
             .copy_from(&((phi_pp + phi_pp.transpose()) * 0.5));
-        fxu.fill(0.0);
+        *fxu = SMatrix::zeros();
         fxu.fixed_view_mut::<NQ, NK>(0, 0).copy_from(&phi_qr);
         fxu.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&phi_pr);
         *fuu = (phi_rr + phi_rr.transpose()) * 0.5;
