@@ -170,22 +170,28 @@ class Superellipse:
             f"lead_in={self.lead_in!r})"
         )
 
-    def _theta(self, t: FloatArray) -> FloatArray:
+    def _theta(self, t: FloatArray, increasing: bool = False) -> FloatArray:
         theta = 2.0 * np.pi * t / self.period + np.pi / 2.0
-        if float(t.max()) > self.period:
+        t_max = float(t[-1]) if increasing else float(t.max())
+        t_min = float(t[0]) if increasing else float(t.min())
+        if t_max > self.period:
             theta = np.where(t > self.period, 2.0 * np.pi + np.pi / 2.0, theta)
-        if float(t.min()) < 0.0:
+        if t_min < 0.0:
             theta = np.where(t < 0.0, np.pi / 2.0, theta)
         return theta
 
-    def _mass(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
-        theta = self._theta(t)
-        c = np.cos(theta)
-        s = np.sin(theta)
-        e = 2.0 / self.power
-        # sign(c)·|c|^e (copysign gives the same value; at c = 0 both are 0)
-        xm = self.rx * np.copysign(np.abs(c) ** e, c)
-        dy = self.ry * np.copysign(np.abs(s) ** e, s) - self.ry
+    def _mass(self, t: FloatArray, increasing: bool = False) -> tuple[FloatArray, FloatArray]:
+        theta = self._theta(t, increasing)
+        n1 = theta.shape[0]
+        cs = np.empty((2, n1))
+        np.cos(theta, out=cs[0])
+        np.sin(theta, out=cs[1])
+        # sign(·)·|·|^e (copysign gives the same value; at 0 both are 0)
+        pw = np.abs(cs)
+        np.power(pw, 2.0 / self.power, out=pw)
+        np.copysign(pw, cs, out=pw)
+        xm = self.rx * pw[0]
+        dy = self.ry * pw[1] - self.ry
         if self.lead_in is not None:
             ramp = np.where(t > 0.0, -np.expm1(-np.maximum(t, 0.0) / self.lead_in), 0.0)
             xm = ramp * xm
@@ -214,7 +220,7 @@ class Superellipse:
         ``U_ref[i] = (xr, r)(times[i+1])``.
         """
         t = _times_array(times)
-        xm, ym = self._mass(t)
+        xm, ym = self._mass(t, increasing=True)
         return _window_from_mass(xm, ym, self.robot_height)
 
 
