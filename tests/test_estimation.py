@@ -13,15 +13,10 @@ from craneopt.estimation import MEASUREMENT_MATRIX, ExtendedKalmanFilter, proces
 from craneopt.reference import Superellipse
 from pysim_vi_double import PyMidpointVI, seed_crane
 
-HAS_CORE = hasattr(_core, "MidpointVI")
-
-
 def _vis(dt: float) -> list[Any]:
-    out: list[Any] = [PyMidpointVI(seed_crane(), dt)]
-    if HAS_CORE:
-        crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
-        out.append(_core.MidpointVI(crane, dt=dt))
-    return out
+    """The core VI and the pure-Python double (test_estimation runs the EKF on both)."""
+    crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
+    return [_core.MidpointVI(crane, dt=dt), PyMidpointVI(seed_crane(), dt)]
 
 
 def _noisy_run(vi: Any, dt: float, Qn: np.ndarray, sigma_meas: float, n: int, seed: int) -> dict[str, np.ndarray]:
@@ -53,8 +48,6 @@ def _noisy_run(vi: Any, dt: float, Qn: np.ndarray, sigma_meas: float, n: int, se
 def test_nees_consistency(vi_index: int) -> None:
     dt = 0.1
     vis = _vis(dt)
-    if vi_index >= len(vis):
-        pytest.skip("craneopt._core has no MidpointVI yet")
     Qn = np.diag([1e-8, 1e-8, 1e-8, 1e-8, 1e-8, 1e-8, 1e-6, 1e-6])
     out = _noisy_run(vis[vi_index], dt, Qn, 2e-3, 300, seed=7)
     lo, hi = chi2.ppf(0.025, 8), chi2.ppf(0.975, 8)
@@ -71,8 +64,6 @@ def test_nees_consistency(vi_index: int) -> None:
 def test_estimate_beats_raw_measurements(vi_index: int) -> None:
     dt = 0.1
     vis = _vis(dt)
-    if vi_index >= len(vis):
-        pytest.skip("craneopt._core has no MidpointVI yet")
     sigma = 5e-3
     Qn = process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-5, sigma_robot=1e-5)
     out = _noisy_run(vis[vi_index], dt, Qn, sigma, 200, seed=3)

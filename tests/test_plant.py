@@ -13,9 +13,6 @@ import craneopt._core as _core
 from craneopt.plant import ContinuousCrane, crane_parameters
 from craneopt.reference import Superellipse
 
-requires_core = pytest.mark.skipif(
-    not hasattr(_core, "MidpointVI"), reason="craneopt._core has no MidpointVI yet"
-)
 
 
 def _crane(damping: float = 0.05, robot_height: float = 1.0, mass: float = 0.1244) -> SimpleNamespace:
@@ -146,7 +143,6 @@ def test_parameters_from_crane_and_validation() -> None:
         plant.reset(np.zeros(7))
 
 
-@requires_core
 def test_agrees_with_vi_to_second_order() -> None:
     """The VI converges to the continuous crane: O(dt^2) without damping.
 

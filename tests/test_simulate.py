@@ -24,8 +24,6 @@ from craneopt.simulate import (
 from pysim_vi_double import PyMidpointVI, seed_crane
 
 DATA = Path(__file__).parent / "data"
-HAS_CORE = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "optimize"))
-requires_core = pytest.mark.skipif(not HAS_CORE, reason="craneopt._core lacks PlanarCrane/MidpointVI/optimize")
 
 
 @lru_cache(maxsize=None)
@@ -136,13 +134,14 @@ def _crane() -> Any:
     return _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
 
 
-@requires_core
-@pytest.mark.parametrize("run_index", range(16))
-def test_reproduces_rhc_runs(run_index: int) -> None:
-    runs = _rhc_runs()
-    if run_index >= len(runs):
-        pytest.skip("no such run")
-    run = runs[run_index]
+_RUN_KEYS = [(r["freq"], r["nsteps"]) for r in _rhc_runs()]
+
+
+@pytest.mark.parametrize("freq, nsteps", _RUN_KEYS, ids=[f"{f:g}Hz-N{n}" for f, n in _RUN_KEYS])
+def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
+    """simulate_rhc(plant="vi", budget_s=None, tolerance=1e-6) reproduces every 10 and 30 Hz
+    run of rhc_runs.json with descent_tolerance 1e-6 (measured: states to ~1e-14)."""
+    run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
     res = simulate_rhc(_crane(), Superellipse(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6)
     assert res.X.shape == (run["M"] + 1, 8)
     np.testing.assert_allclose(res.t, np.asarray(run["t"]), rtol=0, atol=1e-12)
@@ -156,18 +155,11 @@ def test_reproduces_rhc_runs(run_index: int) -> None:
         assert np.mean(res.directions == ref_dirs) > 0.95
 
 
-HAS_VI = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr"))
-
-
 def _run(kind: str, **kw: Any) -> SimulationResult:
     """simulate_rhc with the compiled controller ("core"), or the same loop with the Python
     optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
     if kind == "core":
-        if not HAS_CORE:
-            pytest.skip("craneopt._core lacks the optimizer")
         return simulate_rhc(_crane(), Superellipse(), tolerance=1e-6, **kw)
-    if not HAS_VI:
-        pytest.skip("craneopt._core lacks MidpointVI")
     from pysim_opt_double import PyController
 
     freq = kw.pop("freq", 10.0)
@@ -202,7 +194,6 @@ def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
     assert est_err < 0.3 * meas_err, (est_err, meas_err)
 
 
-@requires_core
 def test_realtime_budget() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime")
     assert res.budget_s == pytest.approx(0.1)
@@ -210,7 +201,6 @@ def test_realtime_budget() -> None:
     assert res.rms_error_m < 0.030
 
 
-@requires_core
 def test_warm_start_runs() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, warm_start=True)
     assert res.warm_start is True
@@ -219,7 +209,6 @@ def test_warm_start_runs() -> None:
     assert res.J_norm == pytest.approx(cold.J_norm, rel=1e-3)
 
 
-@requires_core
 def test_python_overhead_below_optimizer_time() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=30.0, horizon_steps=30, tolerance=1e-6)
     assert float(np.median(res.overhead_s)) < float(np.median(res.solve_times_s))
@@ -232,10 +221,6 @@ def test_to_dict_is_json() -> None:
     assert "J_norm" in res.summary()
 
 
-@pytest.mark.skipif(
-    not all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr")),
-    reason="craneopt._core lacks PlanarCrane/MidpointVI/tv_lqr",
-)
 @pytest.mark.parametrize("freq, nsteps", [(10.0, 10), (10.0, 2), (30.0, 6)])
 def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
     """The closed-loop protocol (run_closed_loop) with an independent Python implementation of
@@ -253,3 +238,19 @@ def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nste
     assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
     np.testing.assert_array_equal(res.directions, np.asarray(run["per_step"]["iterations"]))
     assert all(s == "CONVERGED" for s in res.statuses)
+
+
+def test_optimize_fallback_controller_matches() -> None:
+    """The per-period logic on craneopt.optimize (used if the compiled controller is absent)
+    gives the same closed loop as RecedingHorizonController."""
+    from craneopt.simulate import _OptimizeController
+
+    run = next(r for r in _rhc_runs() if r["freq"] == 10.0 and r["nsteps"] == 10)
+    crane = _crane()
+    vi = _core.MidpointVI(crane, dt=0.1)
+    ctrl = _OptimizeController(vi, np.array(DEFAULT_Q), np.array(DEFAULT_R), 10, None, 1e-6, 100, False)
+    res = run_closed_loop(crane, Superellipse(), vi, ctrl, freq=10.0, horizon_steps=10)
+    np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
+    warm = _OptimizeController(vi, np.array(DEFAULT_Q), np.array(DEFAULT_R), 10, None, 1e-6, 100, True)
+    res_w = run_closed_loop(crane, Superellipse(), vi, warm, freq=10.0, horizon_steps=10)
+    assert res_w.J_norm == pytest.approx(run["J_norm"], rel=1e-3)
