@@ -254,3 +254,33 @@ def test_optimize_fallback_controller_matches() -> None:
     warm = _OptimizeController(vi, np.array(DEFAULT_Q), np.array(DEFAULT_R), 10, None, 1e-6, 100, True)
     res_w = run_closed_loop(crane, Superellipse(), vi, warm, freq=10.0, horizon_steps=10)
     assert res_w.J_norm == pytest.approx(run["J_norm"], rel=1e-3)
+
+
+def test_streaming_reference_replay_closed_loop(tmp_path: Path) -> None:
+    """A recorded (sampled) superellipse replayed through StreamingReference tracks like the
+    parametric reference; with the paper's delay w = N dt it tracks the same path w late."""
+    ref = Superellipse()
+    ts = np.arange(0.0, 10.0 + 1e-9, 0.01)
+    pts = np.column_stack([ts, ref.mass_position(ts)])
+    path = tmp_path / "drawn.json"
+    StreamingReference.from_points(pts).save(path)
+    base = simulate_rhc(_crane(), ref, horizon_steps=10, tolerance=1e-6)
+    replay = simulate_rhc(_crane(), StreamingReference.load(path), horizon_steps=10, tolerance=1e-6)
+    assert replay.J_norm == pytest.approx(base.J_norm, rel=0.02)
+    np.testing.assert_allclose(replay.X[:, :2], base.X[:, :2], atol=2e-3)
+    delayed = StreamingReference.load(path, delay=10 * 0.1)
+    res = simulate_rhc(_crane(), delayed, horizon_steps=10, tolerance=1e-6, t_final=11.0)
+    # the delayed run holds the start for w = 1 s, then tracks the path shifted by w
+    np.testing.assert_allclose(res.X_ref[:10, :2], 0.0, atol=1e-12)
+    k = np.arange(10, 100)
+    np.testing.assert_allclose(res.X_ref[k, :2], ref.mass_position(k * 0.1 - 1.0), atol=1e-3)
+    assert res.rms_error_m < 0.030
+
+
+def test_continuous_plant_with_noise_and_ekf_runs() -> None:
+    res = simulate_rhc(
+        _crane(), Superellipse(), horizon_steps=10, tolerance=1e-6, plant="continuous",
+        noise_std=2e-3, estimator="ekf", seed=2, budget_s="realtime",
+    )
+    assert res.plant == "continuous" and res.estimator == "ekf" and res.budget_s == pytest.approx(0.1)
+    assert res.rms_error_m < 0.035, res.rms_error_m

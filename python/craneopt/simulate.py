@@ -541,7 +541,9 @@ def simulate_rhc(
         None: the controller sees the measured configurations and the plant's exact momenta
         and kinematic velocities; ``"ekf"``: an :class:`ExtendedKalmanFilter` with
         ``Rn = noise_std² I`` and :func:`craneopt.estimation.process_noise` defaults (the
-        controller sees its estimate); or a ready ExtendedKalmanFilter instance.
+        controller sees its estimate); or a ready ExtendedKalmanFilter instance. The EKF's
+        momenta are the VI's discrete momenta (at rest ``p_y = −½ dt m g``), so on the
+        continuous plant ``X_est[:, 5]`` differs from ``X[:, 5]`` (``m·dym/dt``) by that offset.
     seed
         Seed of the measurement noise (numpy ``default_rng``).
     max_iterations
