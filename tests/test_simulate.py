@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import craneopt._core as _core
-from craneopt.reference import StreamingReference, Superellipse
+from craneopt.reference import ReferenceUnavailableError, StreamingReference, Superellipse
 from craneopt.simulate import (
     DEFAULT_Q,
     DEFAULT_R,
@@ -284,3 +284,41 @@ def test_continuous_plant_with_noise_and_ekf_runs() -> None:
     )
     assert res.plant == "continuous" and res.estimator == "ekf" and res.budget_s == pytest.approx(0.1)
     assert res.rms_error_m < 0.035, res.rms_error_m
+
+
+def test_live_stream_causal_feed() -> None:
+    """Points drawn while the loop runs, causally: when callback k (time t_k) asks for its
+    window, only t <= t_k has been drawn. With delay (N+1)·dt and hold=False every window is
+    fully drawn, so no ReferenceUnavailableError is raised; with the paper's N·dt the last
+    window point is one period ahead of the drawing."""
+    N, dt = 10, 0.1
+    path = Superellipse()
+    stream = StreamingReference((N + 1) * dt, hold=False)
+    drawn_to = [0.0]
+
+    def draw_until(t_now: float) -> None:
+        while drawn_to[0] <= t_now + 1e-12:
+            stream.add_point(drawn_to[0], *path.mass_position(drawn_to[0]))
+            drawn_to[0] = round(drawn_to[0] + 0.02, 10)
+
+    class LiveWindows:
+        def window(self, times: Any) -> tuple[np.ndarray, np.ndarray]:
+            draw_until(float(np.asarray(times)[0]) - dt)  # callback k asks from t_{k+1}
+            return stream.window(times)
+
+        def configuration(self, t: Any) -> np.ndarray:  # pragma: no cover - protocol
+            return stream.configuration(t)
+
+    draw_until(0.0)
+    vi = _core.MidpointVI(_crane(), dt=dt)
+    ctrl = _core.RecedingHorizonController(vi, DEFAULT_Q, DEFAULT_R, horizon_steps=N, budget_s=None, tolerance=1e-6)
+    res = run_closed_loop(_crane(), LiveWindows(), vi, ctrl, freq=1 / dt, horizon_steps=N, t_final=9.0)
+    assert all(s == "CONVERGED" for s in res.statuses)
+    kk = np.arange(12, 80)  # tracks the drawn path (N+1)·dt late
+    np.testing.assert_allclose(res.X_ref[kk, :2], path.mass_position(kk * dt - (N + 1) * dt), atol=2e-3)
+    assert res.rms_error_m < 0.030
+    strict = StreamingReference(N * dt, hold=False)
+    strict.add_points(stream.points()[stream.points()[:, 0] <= 1.0 + 1e-12])
+    strict.window(np.arange(N + 1) * dt + 1.0)  # ends at path time 1.0: drawn
+    with pytest.raises(ReferenceUnavailableError):
+        strict.window(np.arange(N + 1) * dt + 1.0 + dt)  # callback at t_k = 1.0

@@ -181,3 +181,13 @@ def test_replay_thread() -> None:
     assert ref.now() >= 0.1
     with pytest.raises(ValueError, match="speed"):
         ref.replay(pts, speed=0.0)
+
+
+def test_time_slack_for_rounding() -> None:
+    strict = StreamingReference(delay=1.1, hold=False)
+    strict.add_point(0.0, 0.0, 0.0)
+    strict.add_point(0.6, 0.1, 0.0)
+    # 1.7000000000000002 - 1.1 = 0.6000000000000001 > 0.6 by rounding only: served
+    np.testing.assert_allclose(strict.mass_position(0.1 * 17), [0.1, 0.0])
+    with pytest.raises(ReferenceUnavailableError):
+        strict.mass_position(1.7 + 1e-6)

@@ -236,7 +236,11 @@ class StreamingReference:
 
     Serving. A window time τ [s] is served from the drawn path at ``τ − delay``: the paper's
     delay ``w = N·dt`` (see :meth:`for_horizon`) makes the controller track the drawn path
-    ``w`` seconds late, so (almost) the whole window has been drawn when it is requested. The
+    ``w`` seconds late, so (almost) the whole window has been drawn when it is requested: at
+    callback k (time t_k) the window ends at ``t_{k+1+N} − w = t_{k+1}``, one period after the
+    last point drawn by t_k -- that end is served by the hold (``hold=True``), or use
+    ``delay = (N+1)·dt`` for a window that is entirely drawn (then ``hold=False`` never
+    raises for a causal feed). The
     path is interpolated linearly in time between points; the inverse kinematics put the
     robot above the mass, ``xr = xm`` and ``r = max(robot_height − ym, min_string_length)``;
     the mass target in ``X_ref`` is consistent with the clipped string,
@@ -252,7 +256,8 @@ class StreamingReference:
       (the newest position wins), so the stored timestamps stay strictly increasing.
     * **Non-finite points** (NaN or inf in t, xm or ym) raise ``ValueError``.
     * **Before the first point**, the first point is held (the path starts there).
-    * **Past the last point**: with ``hold=True`` the last point is held -- an explicit,
+    * **Past the last point** (by more than ``TIME_SLACK`` = 1e-9 s, float rounding of
+      time grids): with ``hold=True`` the last point is held -- an explicit,
       intentional "stay where the pen stopped"; with ``hold=False``
       :class:`ReferenceUnavailableError` is raised. :meth:`available_until` tells the latest
       controller time that is covered by drawn data.
@@ -268,6 +273,9 @@ class StreamingReference:
     """
 
     _INITIAL_CAPACITY = 256
+    #: Requests up to this far [s] past the last point count as covered (float rounding of
+    #: time grids such as ``i·dt + (k+1)·dt − delay``); they are served the last point.
+    TIME_SLACK: float = 1e-9
 
     def __init__(
         self,
@@ -456,7 +464,7 @@ class StreamingReference:
             ts = self._buf[:n, 0]
             s = tau - self.delay
             t_last = float(ts[n - 1])
-            if not self.hold and float(np.max(s)) > t_last:
+            if not self.hold and float(np.max(s)) > t_last + self.TIME_SLACK:
                 raise ReferenceUnavailableError(
                     f"reference requested at t={float(np.max(tau))!r} (path time "
                     f"{float(np.max(s))!r}) but points end at t={t_last!r} "

@@ -351,7 +351,6 @@ def run_closed_loop(
     dt = 1.0 / freq_f
     L = number_of_periods(freq_f, tf)
     t = np.arange(L + 1) * dt
-    X_ref, U_ref = ref.window(t)
     twin = np.arange(N + 1) * dt
 
     X = np.empty((L + 1, 8))
@@ -367,8 +366,10 @@ def run_closed_loop(
     statuses: list[str] = []
     rng = np.random.default_rng(seed)
 
+    # callback 0 reference [0, dt, 2dt]: u_0 = q_k,ref(dt), the next input u_1 = q_k,ref(2 dt)
+    X3, U3 = ref.window(np.arange(3) * dt)
     # initial state: the reference state at t = 0 (p = v = 0)
-    X[0] = X_ref[0]
+    X[0] = X3[0]
     cplant: ContinuousCrane | None = None
     if plant == "continuous":
         cplant = ContinuousCrane(crane, dt, X[0])
@@ -392,8 +393,6 @@ def run_closed_loop(
         if sigma > 0.0:
             Z[k] += sigma * rng.standard_normal(4)
 
-    # callback 0: u_0 = q_k,ref(dt), the next input u_1 = q_k,ref(2 dt)
-    _, U3 = ref.window(np.arange(3) * dt)
     U[0] = U3[0]
     u_key = np.array(U3[1])
     measure(0)
@@ -450,6 +449,8 @@ def run_closed_loop(
                 file=sys.stderr,
             )
 
+    # the metrics' reference is taken at the end, so a stream filled during the run works
+    X_ref, U_ref = ref.window(t)
     J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
     err = np.hypot(X[:, 0] - X_ref[:, 0], X[:, 1] - X_ref[:, 1])
     rms = float(np.sqrt(np.mean(err**2)))
