@@ -197,7 +197,9 @@ def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
 def test_realtime_budget() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime")
     assert res.budget_s == pytest.approx(0.1)
-    assert np.all(res.solve_times_s < 0.1 * 1.5 + 0.01)
+    # the budget is honoured (percentile: robust to preemption on a loaded machine)
+    assert float(np.percentile(res.solve_times_s, 95)) < 0.1 + 0.01
+    assert set(res.statuses) <= {"CONVERGED", "TIME_LIMIT"}
     assert res.rms_error_m < 0.030
 
 
