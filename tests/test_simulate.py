@@ -242,22 +242,6 @@ def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nste
     assert all(s == "CONVERGED" for s in res.statuses)
 
 
-def test_optimize_fallback_controller_matches() -> None:
-    """The per-period logic on craneopt.optimize (used if the compiled controller is absent)
-    gives the same closed loop as RecedingHorizonController."""
-    from craneopt.simulate import _OptimizeController
-
-    run = next(r for r in _rhc_runs() if r["freq"] == 10.0 and r["nsteps"] == 10)
-    crane = _crane()
-    vi = _core.MidpointVI(crane, dt=0.1)
-    ctrl = _OptimizeController(vi, np.array(DEFAULT_Q), np.array(DEFAULT_R), 10, None, 1e-6, 100, False)
-    res = run_closed_loop(crane, Superellipse(), vi, ctrl, freq=10.0, horizon_steps=10)
-    np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
-    warm = _OptimizeController(vi, np.array(DEFAULT_Q), np.array(DEFAULT_R), 10, None, 1e-6, 100, True)
-    res_w = run_closed_loop(crane, Superellipse(), vi, warm, freq=10.0, horizon_steps=10)
-    assert res_w.J_norm == pytest.approx(run["J_norm"], rel=1e-3)
-
-
 def test_streaming_reference_replay_closed_loop(tmp_path: Path) -> None:
     """A recorded (sampled) superellipse replayed through StreamingReference tracks like the
     parametric reference; with the paper's delay w = N dt it tracks the same path w late."""

@@ -231,70 +231,6 @@ def _core() -> Any:
     return core
 
 
-class _OptimizeController:
-    """Fallback per-period logic on ``craneopt.optimize`` (the RecedingHorizonController
-    semantics of API.md) for when the compiled controller is not available."""
-
-    def __init__(
-        self,
-        vi: Any,
-        Q: FloatArray,
-        R: FloatArray,
-        horizon_steps: int,
-        budget_s: float | None,
-        tolerance: float,
-        max_iterations: int,
-        warm_start: bool,
-    ) -> None:
-        self.vi = vi
-        self.Q = Q
-        self.R = R
-        self.horizon_steps = horizon_steps
-        self.budget_s = budget_s
-        self.tolerance = tolerance
-        self.max_iterations = max_iterations
-        self.warm_start = warm_start
-        self.last_solution: Any = None
-        self._u_prev: FloatArray | None = None
-        self._failures = 0
-        self._optimize = _core().optimize
-
-    def step(
-        self,
-        x_est: FloatArray,
-        X_ref_window: FloatArray,
-        U_ref_window: FloatArray,
-        u_now: FloatArray | None = None,
-    ) -> FloatArray:
-        if u_now is None:
-            if self._u_prev is None:
-                raise ValueError("u_now must be given on the first call")
-            u_now = self._u_prev
-        x_start = self.vi.step(x_est, u_now)
-        U_init = U_ref_window
-        if self.warm_start and self.last_solution is not None and self._failures < 3:
-            prev = np.asarray(self.last_solution.U)
-            U_init = np.vstack([prev[1:], prev[-1:]])
-        sol = self._optimize(
-            self.vi,
-            x_start,
-            X_ref_window,
-            U_ref_window,
-            self.Q,
-            self.R,
-            self.Q,
-            U_init=U_init,
-            budget_s=self.budget_s,
-            max_iterations=self.max_iterations,
-            tolerance=self.tolerance,
-        )
-        self._failures = self._failures + 1 if _status_name(sol.status) == "LINE_SEARCH_FAILED" else 0
-        self.last_solution = sol
-        u_next = np.array(sol.U[0], dtype=np.float64)
-        self._u_prev = u_next
-        return u_next
-
-
 # ---------------------------------------------------------------------------- the loop
 
 
@@ -584,22 +520,16 @@ def simulate_rhc(
     core = _core()
     dt = 1.0 / freq_f
     vi = core.MidpointVI(crane, dt=dt)
-    ctrl: Any
-    if hasattr(core, "RecedingHorizonController"):
-        ctrl = core.RecedingHorizonController(
-            vi,
-            Qm,
-            Rm,
-            horizon_steps=int(horizon_steps),
-            budget_s=budget,
-            tolerance=tol,
-            max_iterations=int(max_iterations),
-            warm_start=bool(warm_start),
-        )
-    else:
-        ctrl = _OptimizeController(
-            vi, Qm, Rm, int(horizon_steps), budget, tol, int(max_iterations), bool(warm_start)
-        )
+    ctrl = core.RecedingHorizonController(
+        vi,
+        Qm,
+        Rm,
+        horizon_steps=int(horizon_steps),
+        budget_s=budget,
+        tolerance=tol,
+        max_iterations=int(max_iterations),
+        warm_start=bool(warm_start),
+    )
     return run_closed_loop(
         crane,
         ref,
