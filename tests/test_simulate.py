@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import craneopt._core as _core
-from craneopt.reference import StreamingReference, Superellipse
+from craneopt.reference import ReferenceUnavailableError, StreamingReference, Superellipse
 from craneopt.simulate import (
     DEFAULT_Q,
     DEFAULT_R,
@@ -24,8 +24,6 @@ from craneopt.simulate import (
 from pysim_vi_double import PyMidpointVI, seed_crane
 
 DATA = Path(__file__).parent / "data"
-HAS_CORE = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "optimize"))
-requires_core = pytest.mark.skipif(not HAS_CORE, reason="craneopt._core lacks PlanarCrane/MidpointVI/optimize")
 
 
 @lru_cache(maxsize=None)
@@ -136,13 +134,14 @@ def _crane() -> Any:
     return _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
 
 
-@requires_core
-@pytest.mark.parametrize("run_index", range(16))
-def test_reproduces_rhc_runs(run_index: int) -> None:
-    runs = _rhc_runs()
-    if run_index >= len(runs):
-        pytest.skip("no such run")
-    run = runs[run_index]
+_RUN_KEYS = [(r["freq"], r["nsteps"]) for r in _rhc_runs()]
+
+
+@pytest.mark.parametrize("freq, nsteps", _RUN_KEYS, ids=[f"{f:g}Hz-N{n}" for f, n in _RUN_KEYS])
+def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
+    """simulate_rhc(plant="vi", budget_s=None, tolerance=1e-6) reproduces every 10 and 30 Hz
+    run of rhc_runs.json with descent_tolerance 1e-6 (measured: states to ~1e-14)."""
+    run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
     res = simulate_rhc(_crane(), Superellipse(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6)
     assert res.X.shape == (run["M"] + 1, 8)
     np.testing.assert_allclose(res.t, np.asarray(run["t"]), rtol=0, atol=1e-12)
@@ -156,18 +155,11 @@ def test_reproduces_rhc_runs(run_index: int) -> None:
         assert np.mean(res.directions == ref_dirs) > 0.95
 
 
-HAS_VI = all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr"))
-
-
 def _run(kind: str, **kw: Any) -> SimulationResult:
     """simulate_rhc with the compiled controller ("core"), or the same loop with the Python
     optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
     if kind == "core":
-        if not HAS_CORE:
-            pytest.skip("craneopt._core lacks the optimizer")
         return simulate_rhc(_crane(), Superellipse(), tolerance=1e-6, **kw)
-    if not HAS_VI:
-        pytest.skip("craneopt._core lacks MidpointVI")
     from pysim_opt_double import PyController
 
     freq = kw.pop("freq", 10.0)
@@ -202,15 +194,15 @@ def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
     assert est_err < 0.3 * meas_err, (est_err, meas_err)
 
 
-@requires_core
 def test_realtime_budget() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime")
     assert res.budget_s == pytest.approx(0.1)
-    assert np.all(res.solve_times_s < 0.1 * 1.5 + 0.01)
+    # the budget is honoured (percentile: robust to preemption on a loaded machine)
+    assert float(np.percentile(res.solve_times_s, 95)) < 0.1 + 0.01
+    assert set(res.statuses) <= {"CONVERGED", "TIME_LIMIT"}
     assert res.rms_error_m < 0.030
 
 
-@requires_core
 def test_warm_start_runs() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, warm_start=True)
     assert res.warm_start is True
@@ -219,7 +211,6 @@ def test_warm_start_runs() -> None:
     assert res.J_norm == pytest.approx(cold.J_norm, rel=1e-3)
 
 
-@requires_core
 def test_python_overhead_below_optimizer_time() -> None:
     res = simulate_rhc(_crane(), Superellipse(), freq=30.0, horizon_steps=30, tolerance=1e-6)
     assert float(np.median(res.overhead_s)) < float(np.median(res.solve_times_s))
@@ -232,10 +223,6 @@ def test_to_dict_is_json() -> None:
     assert "J_norm" in res.summary()
 
 
-@pytest.mark.skipif(
-    not all(hasattr(_core, n) for n in ("PlanarCrane", "MidpointVI", "tv_lqr")),
-    reason="craneopt._core lacks PlanarCrane/MidpointVI/tv_lqr",
-)
 @pytest.mark.parametrize("freq, nsteps", [(10.0, 10), (10.0, 2), (30.0, 6)])
 def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
     """The closed-loop protocol (run_closed_loop) with an independent Python implementation of
@@ -253,3 +240,71 @@ def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nste
     assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
     np.testing.assert_array_equal(res.directions, np.asarray(run["per_step"]["iterations"]))
     assert all(s == "CONVERGED" for s in res.statuses)
+
+
+def test_streaming_reference_replay_closed_loop(tmp_path: Path) -> None:
+    """A recorded (sampled) superellipse replayed through StreamingReference tracks like the
+    parametric reference; with the paper's delay w = N dt it tracks the same path w late."""
+    ref = Superellipse()
+    ts = np.arange(0.0, 10.0 + 1e-9, 0.01)
+    pts = np.column_stack([ts, ref.mass_position(ts)])
+    path = tmp_path / "drawn.json"
+    StreamingReference.from_points(pts).save(path)
+    base = simulate_rhc(_crane(), ref, horizon_steps=10, tolerance=1e-6)
+    replay = simulate_rhc(_crane(), StreamingReference.load(path), horizon_steps=10, tolerance=1e-6)
+    assert replay.J_norm == pytest.approx(base.J_norm, rel=0.02)
+    np.testing.assert_allclose(replay.X[:, :2], base.X[:, :2], atol=2e-3)
+    delayed = StreamingReference.load(path, delay=10 * 0.1)
+    res = simulate_rhc(_crane(), delayed, horizon_steps=10, tolerance=1e-6, t_final=11.0)
+    # the delayed run holds the start for w = 1 s, then tracks the path shifted by w
+    np.testing.assert_allclose(res.X_ref[:10, :2], 0.0, atol=1e-12)
+    k = np.arange(10, 100)
+    np.testing.assert_allclose(res.X_ref[k, :2], ref.mass_position(k * 0.1 - 1.0), atol=1e-3)
+    assert res.rms_error_m < 0.030
+
+
+def test_continuous_plant_with_noise_and_ekf_runs() -> None:
+    res = simulate_rhc(
+        _crane(), Superellipse(), horizon_steps=10, tolerance=1e-6, plant="continuous",
+        noise_std=2e-3, estimator="ekf", seed=2, budget_s="realtime",
+    )
+    assert res.plant == "continuous" and res.estimator == "ekf" and res.budget_s == pytest.approx(0.1)
+    assert res.rms_error_m < 0.035, res.rms_error_m
+
+
+def test_live_stream_causal_feed() -> None:
+    """Points drawn while the loop runs, causally: when callback k (time t_k) asks for its
+    window, only t <= t_k has been drawn. With delay (N+1)·dt and hold=False every window is
+    fully drawn, so no ReferenceUnavailableError is raised; with the paper's N·dt the last
+    window point is one period ahead of the drawing."""
+    N, dt = 10, 0.1
+    path = Superellipse()
+    stream = StreamingReference((N + 1) * dt, hold=False)
+    drawn_to = [0.0]
+
+    def draw_until(t_now: float) -> None:
+        while drawn_to[0] <= t_now + 1e-12:
+            stream.add_point(drawn_to[0], *path.mass_position(drawn_to[0]))
+            drawn_to[0] = round(drawn_to[0] + 0.02, 10)
+
+    class LiveWindows:
+        def window(self, times: Any) -> tuple[np.ndarray, np.ndarray]:
+            draw_until(float(np.asarray(times)[0]) - dt)  # callback k asks from t_{k+1}
+            return stream.window(times)
+
+        def configuration(self, t: Any) -> np.ndarray:  # pragma: no cover - protocol
+            return stream.configuration(t)
+
+    draw_until(0.0)
+    vi = _core.MidpointVI(_crane(), dt=dt)
+    ctrl = _core.RecedingHorizonController(vi, DEFAULT_Q, DEFAULT_R, horizon_steps=N, budget_s=None, tolerance=1e-6)
+    res = run_closed_loop(_crane(), LiveWindows(), vi, ctrl, freq=1 / dt, horizon_steps=N, t_final=9.0)
+    assert all(s == "CONVERGED" for s in res.statuses)
+    kk = np.arange(12, 80)  # tracks the drawn path (N+1)·dt late
+    np.testing.assert_allclose(res.X_ref[kk, :2], path.mass_position(kk * dt - (N + 1) * dt), atol=2e-3)
+    assert res.rms_error_m < 0.030
+    strict = StreamingReference(N * dt, hold=False)
+    strict.add_points(stream.points()[stream.points()[:, 0] <= 1.0 + 1e-12])
+    strict.window(np.arange(N + 1) * dt + 1.0)  # ends at path time 1.0: drawn
+    with pytest.raises(ReferenceUnavailableError):
+        strict.window(np.arange(N + 1) * dt + 1.0 + dt)  # callback at t_k = 1.0
