@@ -126,6 +126,11 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _estimator(args: argparse.Namespace) -> str | None:
+    est = getattr(args, "estimator", "none")
+    return None if est in (None, "none") else str(est)
+
+
 def _ms(seconds: float) -> str:
     return f"{1e3 * seconds:8.2f}"
 
@@ -221,7 +226,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         b = resolve_budget(args.budget, f)
         run = be.simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
                               plant=args.plant, budget_s=b, t_final=t_final,
-                              noise_std=args.noise)
+                              noise_std=args.noise, estimator=_estimator(args))
         runs[f] = run
         rows.append(summarize_run(run, freq=f, horizon_steps=n, plant=args.plant,
                                   tolerance=args.tolerance, budget_s=b, noise_std=args.noise,
@@ -242,7 +247,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     srows = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
                       plant=args.plant, budget_s=args.budget, noise_std=args.noise,
                       t_final=sweep_t, progress=_progress_enabled(args),
-                      simulate=be.simulate_rhc)
+                      simulate=be.simulate_rhc, estimator=_estimator(args))
     _say(args, _results_table(srows))
     _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
     written.append(write_sweep_csv(srows, out / "sweep.csv"))
@@ -285,6 +290,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     summary = {
         "command": "demo", "quick": quick, "plant": args.plant, "t_final": t_final,
         "horizon_s": horizon_s, "tolerance": args.tolerance, "budget": args.budget,
+        "noise_std": args.noise, "estimator": args.estimator,
         "runs": [r.as_dict() for r in rows],
         "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
@@ -321,11 +327,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     rows = run_sweep(crane, ref, freqs=args.freqs, horizons_s=args.horizons,
                      tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
                      noise_std=args.noise, t_final=args.t_final,
-                     progress=_progress_enabled(args), simulate=be.simulate_rhc)
+                     progress=_progress_enabled(args), simulate=be.simulate_rhc,
+                     estimator=_estimator(args))
     _say(args, _results_table(rows))
     meta = {"command": "sweep", "freqs": args.freqs, "horizons_s": args.horizons,
             "plant": args.plant, "tolerance": args.tolerance, "budget": args.budget,
-            "noise_std": args.noise, "t_final": args.t_final,
+            "noise_std": args.noise, "estimator": args.estimator, "t_final": args.t_final,
             "elapsed_s": time.perf_counter() - t_start}
     files = [write_sweep_csv(rows, out / "sweep.csv"),
              write_sweep_json(rows, out / "sweep.json", meta=meta)]
@@ -506,6 +513,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "still compares each solve time with the period)")
     d.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="STD",
                    help="measurement noise standard deviation (default: 0)")
+    d.add_argument("--estimator", default="none", choices=("none", "ekf"),
+                   help="state estimate from noisy measurements: none (use them as they are) "
+                        "or the EKF (default: none)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")
     d.set_defaults(func=_cmd_demo)
 
@@ -527,6 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: none)")
     s.add_argument("--t-final", type=_positive_float, default=10.0, metavar="S",
                    help="simulated time of each run (default: 10)")
+    s.add_argument("--estimator", default="none", choices=("none", "ekf"),
+                   help="state estimator with --noise (default: none)")
     s.add_argument("--compare-reference", default=None, metavar="RHC_RUNS_JSON",
                    help="overlay the trep reference runs (rhc_runs.json) on the figure")
     s.set_defaults(func=_cmd_sweep)

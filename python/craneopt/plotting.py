@@ -361,8 +361,8 @@ def plot_tracking(
             Xe = np.asarray(X_est, dtype=float)
             if Xe.shape == X.shape and not np.allclose(Xe[:, :2], X[:, :2], rtol=0, atol=1e-12):
                 for ax, col in ((ax_x, XM), (ax_y, YM)):
-                    ax.plot(t, Xe[:, col], ":", color=color, linewidth=1.2,
-                            label=f"estimate {_run_label(run)}")
+                    ax.plot(t, Xe[:, col], ":", color="k" if len(runs) == 1 else color,
+                            linewidth=1.1, alpha=0.8, label=f"estimate {_run_label(run)}")
         if show_robot:
             ax_x.plot(t, X[:, XR], "-", color=color, linewidth=0.7, alpha=0.5,
                       label=f"robot xr {_run_label(run)}")
