@@ -230,3 +230,68 @@ def test_summarize_run_counts_statuses() -> None:
     object.__setattr__(run, "statuses", ["CONVERGED", "TIME_LIMIT"] + ["Status.CONVERGED"] * 9)
     row = summarize_run(run, plant="vi")
     assert row.n_converged == 10 and row.n_steps == 11
+
+
+# ------------------------------------------------------------------------------------------
+# the same figures from real runs of the compiled core
+
+from _synthetic import has_real_core  # noqa: E402
+
+real = pytest.mark.skipif(not has_real_core(), reason="needs the compiled core")
+
+
+@pytest.fixture(scope="module")
+def real_run():  # type: ignore[no-untyped-def]
+    import craneopt
+
+    return craneopt.simulate_rhc(craneopt.PlanarCrane(), craneopt.Superellipse(), freq=10.0,
+                                 horizon_steps=6, t_final=3.0)
+
+
+@real
+def test_real_tracking_path_animation(real_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    fig = plotting.plot_tracking(real_run, path=tmp_path / "t.png")
+    ax_x, ax_y = fig.axes
+    solid = [ln for ln in ax_x.get_lines() if ln.get_linestyle() == "-"]
+    np.testing.assert_array_equal(solid[0].get_ydata(), real_run.X[:, 0])
+    np.testing.assert_array_equal(_dashed(ax_y.get_lines())[0].get_ydata(), real_run.X_ref[:, 1])
+    assert len(ax_x.get_lines()) == 2  # ideal measurement: no separate estimate line
+    fig = plotting.plot_path(real_run, path=tmp_path / "p.png")
+    assert plotting.infer_robot_height(real_run.X) == pytest.approx(1.0, abs=1e-8)
+    anim = animate_crane(real_run, tmp_path / "a.gif", stride=3)
+    assert anim.saved_path.stat().st_size > 0
+
+
+@real
+def test_real_convergence_history(tmp_path: Path) -> None:
+    import craneopt
+
+    crane = craneopt.PlanarCrane()
+    vi = craneopt.MidpointVI(crane, dt=0.1)
+    X_ref, U_ref = craneopt.Superellipse().window(np.arange(21) * 0.1)
+    Q = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+    R = np.diag([0.1, 0.1])
+    sol = craneopt.optimize(vi, X_ref[0], X_ref, U_ref, Q, R, tolerance=1e-6)
+    recs = plotting.history_records(sol)
+    assert len(recs) == len(sol.history) >= 2
+    assert recs[0]["method"] == "steepest" and recs[1]["method"] == "newton"
+    assert recs[-1]["armijo"] is None  # the final convergence check takes no step
+    fig = plotting.plot_convergence(sol, tolerance=1e-6, path=tmp_path / "c.png")
+    np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), [r["cost"] for r in recs])
+    assert abs(recs[-1]["dcost"]) < 1e-6
+
+
+@real
+def test_real_sweep_rows(tmp_path: Path) -> None:
+    import craneopt
+
+    rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(), freqs=(10,),
+                     horizons_s=(0.2, 0.6), t_final=10.0)
+    ref = {r.horizon_steps: r for r in rows_from_reference_runs(REF_RUNS) if r.freq == 10}
+    for r in rows:  # the closed loop reproduces the trep reference runs (MODEL_SPEC §7)
+        assert r.J_norm == pytest.approx(ref[r.horizon_steps].J_norm, rel=1e-6)
+        assert r.n_converged == r.n_steps == 102
+        assert r.ctrl_time_mean_s >= r.time_mean_s > 0
+    fig = plotting.plot_cost_and_time_vs_horizon(rows, reference_rows=ref.values(),
+                                                 path=tmp_path / "f.png")
+    assert len(_dashed(fig.axes[1].get_lines())) == 1
