@@ -2,7 +2,25 @@
 
 Run ``craneopt --help`` or ``craneopt SUBCOMMAND --help``. The same entry point is
 ``python -m craneopt``. :func:`main` takes an argument list and returns the exit status, so
-it can be called from Python and tests.
+it can be called from Python and tests. Examples::
+
+    craneopt demo                       # the paper's experiment -> out/ (about 15 s)
+    craneopt demo --quick --out /tmp/d  # a few seconds
+    craneopt demo --plant continuous --noise 0.002 --estimator ekf
+    craneopt sweep --freqs 10 30 --horizons 0.2 0.5 1 2 --budget realtime --out out/sweep
+    craneopt sweep --compare-reference tests/data/rhc_runs.json   # overlay the trep runs
+    craneopt interactive --freq 10 --horizon-steps 10 --record mouse.json
+    craneopt interactive --replay mouse.json --out out/replay     # headless, deterministic
+
+Exit status: 0 success, 2 usage or input error, 3 ``interactive`` without a display (and
+without ``--replay``), 4 numerical failure of the integrator.
+
+Files written: ``demo`` -> ``tracking_<f>hz.png``, ``path.png``, ``fig2_sweep.png``,
+``sweep.csv``, ``sweep.json``, ``convergence.png``, ``crane.gif``, ``demo_summary.json``;
+``sweep`` -> ``sweep.csv``, ``sweep.json``, ``fig2_sweep.png``; ``interactive`` ->
+``<tag>_tracking.png``, ``<tag>_path.png``, ``<tag>.gif``, ``<tag>_run.json`` (deterministic:
+states, inputs, reference, metrics) and ``<tag>_timing.json`` (solve times), with ``<tag>``
+``interactive`` or ``replay``; ``--record FILE`` the mouse points.
 """
 
 from __future__ import annotations
