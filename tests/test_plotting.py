@@ -295,3 +295,23 @@ def test_real_sweep_rows(tmp_path: Path) -> None:
     fig = plotting.plot_cost_and_time_vs_horizon(rows, reference_rows=ref.values(),
                                                  path=tmp_path / "f.png")
     assert len(_dashed(fig.axes[1].get_lines())) == 1
+
+
+def test_save_animation_generic_and_mp4(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A FuncAnimation not made by animate_crane goes through matplotlib's writers."""
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.figure import Figure
+
+    import craneopt.animation as anim_mod
+
+    fig = Figure(figsize=(2, 2))
+    ax = fig.add_subplot()
+    (ln,) = ax.plot([], [])
+    anim = FuncAnimation(fig, lambda k: [ln.set_data([0, k], [0, k]) or ln], frames=3)
+    p = save_animation(anim, tmp_path / "g.gif", fps=5)
+    assert p.read_bytes()[:3] == b"GIF"
+    if anim_mod.ffmpeg_available():
+        assert save_animation(anim, tmp_path / "g.mp4", fps=5).suffix == ".mp4"
+    monkeypatch.setattr(anim_mod, "ffmpeg_available", lambda: False)
+    with pytest.warns(RuntimeWarning):
+        assert save_animation(anim, tmp_path / "h.mp4", fps=5).suffix == ".gif"

@@ -198,18 +198,14 @@ def animate_crane(
                          blit=False, repeat=False)
     anim.fps = fps  # type: ignore[attr-defined]
     anim.saved_path = None  # type: ignore[attr-defined]
+
+    def render_gif(p: Path, gif_fps: float) -> Path:
+        # fast path: draw the static background once and blit the moving artists
+        return _render_gif_blit(fig, drawing.moving_artists(), draw, frames, p, gif_fps)
+
+    anim._craneopt_render_gif = render_gif  # type: ignore[attr-defined]
     if path is not None:
-        p = Path(path)
-        if p.suffix.lower() == ".gif" or (p.suffix.lower() == ".mp4" and not ffmpeg_available()):
-            if p.suffix.lower() == ".mp4":
-                warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
-                              RuntimeWarning, stacklevel=2)
-                p = p.with_suffix(".gif")
-            # fast path: draw the static background once and blit the moving artists
-            _render_gif_blit(fig, drawing.moving_artists(), draw, frames, p, fps)
-            anim.saved_path = p  # type: ignore[attr-defined]
-        else:
-            anim.saved_path = save_animation(anim, p, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
+        anim.saved_path = save_animation(anim, path, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
     return anim
 
 
@@ -258,7 +254,9 @@ def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None =
     """Save ``anim`` as GIF (Pillow) or MP4 (ffmpeg); returns the path actually written.
 
     A ``.mp4`` path without ffmpeg on PATH is written as GIF next to it (same stem, with a
-    warning). Any other suffix than ``.gif``/``.mp4`` raises ``ValueError``.
+    warning). Any other suffix than ``.gif``/``.mp4`` raises ``ValueError``. GIFs of
+    :func:`animate_crane` animations are rendered by blitting (the static part once), others
+    with matplotlib's ``PillowWriter``.
     """
     from matplotlib.animation import FFMpegWriter, PillowWriter
 
@@ -269,15 +267,17 @@ def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None =
     if fps is None:
         fps = float(getattr(anim, "fps", 10.0))
     p.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".mp4" and not ffmpeg_available():
+        warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
+                      RuntimeWarning, stacklevel=2)
+        p, suffix = p.with_suffix(".gif"), ".gif"
+    fast = getattr(anim, "_craneopt_render_gif", None)
+    if suffix == ".gif" and fast is not None:
+        out: Path = fast(p, fps)
+        return out
     writer: Any
     if suffix == ".mp4":
-        if ffmpeg_available():
-            writer = FFMpegWriter(fps=max(1, round(fps)))
-        else:
-            warnings.warn(f"ffmpeg not found; writing {p.with_suffix('.gif')} instead of {p}",
-                          RuntimeWarning, stacklevel=2)
-            p = p.with_suffix(".gif")
-            writer = PillowWriter(fps=max(1, round(fps)))
+        writer = FFMpegWriter(fps=max(1, round(fps)))
     else:
         writer = PillowWriter(fps=max(1, round(fps)))
     anim.save(str(p), writer=writer, dpi=dpi)
