@@ -302,7 +302,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
               f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
 
     if not args.no_animation:
-        anim = animate_crane(run0, out / "crane.gif", max_frames=40 if quick else 100)
+        anim = animate_crane(run0, out / "crane.gif", max_frames=40 if quick else 120)
         written.append(getattr(anim, "saved_path"))
 
     summary = {
