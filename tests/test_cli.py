@@ -136,3 +136,23 @@ def test_interactive_replay_missing_file(tmp_path: Path, capsys: pytest.CaptureF
     rc = cli.main(["interactive", "--replay", str(tmp_path / "nope.json"), "--out", str(tmp_path)])
     assert rc == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_progress_fallback_without_tqdm(monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib
+
+    from craneopt import sweep
+
+    real_import = importlib.import_module
+
+    def no_tqdm(name: str, *a: object) -> object:
+        if name == "tqdm":
+            raise ImportError("no tqdm here")
+        return real_import(name, *a)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sweep.importlib, "import_module", no_tqdm)
+    assert list(sweep.progress_iter([1, 2], desc="runs")) == [1, 2]
+    err = capsys.readouterr().err
+    assert "runs [1/2] 1" in err and "runs [2/2] 2" in err
+    assert list(sweep.progress_iter([3], enabled=False)) == [3]

@@ -171,7 +171,7 @@ def progress_iter(
         return
     try:
         tqdm = importlib.import_module("tqdm").tqdm
-    except ImportError:  # pragma: no cover - depends on the environment
+    except ImportError:
         import sys
 
         total = len(items)
