@@ -6,6 +6,7 @@ set -euo pipefail
 
 cargo fmt --all --check
 cargo clippy --workspace --all-targets -- -D warnings
+ruff check python tests benches
 cargo test -p vi_core --release
 cargo bench -p vi_core --no-run
 maturin develop --release -q

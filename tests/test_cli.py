@@ -13,9 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _synthetic import FakeController, FakeCrane, FakeVI, fake_backend, has_real_core
-
 from craneopt import cli
 from craneopt import interactive as ia
 

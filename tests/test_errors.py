@@ -3,10 +3,9 @@ raises ConvergenceError; nothing panics across the FFI boundary."""
 
 from __future__ import annotations
 
+import craneopt
 import numpy as np
 import pytest
-
-import craneopt
 
 X = np.array([0.1, 0.0, 0.0, 0.99, 0.0, -0.06, 0.0, 0.0])
 U = np.array([0.05, 0.99])

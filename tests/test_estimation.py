@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import craneopt._core as _core
 import numpy as np
 import pytest
-from scipy.stats import chi2  # type: ignore[import-untyped]
-
-import craneopt._core as _core
 from craneopt.estimation import MEASUREMENT_MATRIX, ExtendedKalmanFilter, process_noise
 from craneopt.reference import Superellipse
 from pysim_vi_double import PyMidpointVI, seed_crane
+from scipy.stats import chi2  # type: ignore[import-untyped]
+
 
 def _vis(dt: float) -> list[Any]:
     """The core VI and the pure-Python double (test_estimation runs the EKF on both)."""

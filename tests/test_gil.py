@@ -5,9 +5,8 @@ from __future__ import annotations
 import threading
 import time
 
-import numpy as np
-
 import craneopt
+import numpy as np
 
 
 def test_rollout_releases_the_gil(crane) -> None:  # type: ignore[no-untyped-def]

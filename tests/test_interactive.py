@@ -12,9 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
 from _synthetic import FakeController, FakeCrane, FakeVI, has_real_core
-
 from craneopt import interactive as ia
 
 REAL = has_real_core()

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import craneopt
 import numpy as np
 import pytest
 import scipy.linalg
-
-import craneopt
 from conftest import Q_SEED, R_SEED
 
 

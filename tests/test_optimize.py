@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import craneopt
 import numpy as np
 import pytest
-
-import craneopt
 from conftest import Q_SEED, R_SEED, load
 
 CASES = load("window_opt.json")["cases"]

@@ -5,14 +5,12 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import craneopt._core as _core
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp  # type: ignore[import-untyped]
-
-import craneopt._core as _core
 from craneopt.plant import ContinuousCrane, crane_parameters
 from craneopt.reference import Superellipse
-
+from scipy.integrate import solve_ivp  # type: ignore[import-untyped]
 
 
 def _crane(damping: float = 0.05, robot_height: float = 1.0, mass: float = 0.1244) -> SimpleNamespace:

@@ -10,9 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _synthetic import fake_run, fake_simulate, fake_solution
-
 from craneopt import plotting
 from craneopt.animation import animate_crane, auto_stride, figure_of, save_animation
 from craneopt.sweep import (
@@ -299,10 +297,9 @@ def test_real_sweep_rows(tmp_path: Path) -> None:
 
 def test_save_animation_generic_and_mp4(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A FuncAnimation not made by animate_crane goes through matplotlib's writers."""
+    import craneopt.animation as anim_mod
     from matplotlib.animation import FuncAnimation
     from matplotlib.figure import Figure
-
-    import craneopt.animation as anim_mod
 
     fig = Figure(figsize=(2, 2))
     ax = fig.add_subplot()

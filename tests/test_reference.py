@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from craneopt.reference import Superellipse
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from craneopt.reference import Superellipse
 
 DATA = Path(__file__).parent / "data"
 

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from typing import Any
 
+import craneopt._core as _core
 import numpy as np
 import pytest
-
-import craneopt._core as _core
 from craneopt.reference import ReferenceUnavailableError, StreamingReference, Superellipse
 from craneopt.simulate import (
     DEFAULT_Q,
@@ -26,7 +25,7 @@ from pysim_vi_double import PyMidpointVI, seed_crane
 DATA = Path(__file__).parent / "data"
 
 
-@lru_cache(maxsize=None)
+@cache
 def _rhc_runs() -> list[dict[str, Any]]:
     runs = json.loads((DATA / "rhc_runs.json").read_text())["runs"]
     return [r for r in runs if r["descent_tolerance"] == 1e-6 and not r["realtime_cutoff"]]

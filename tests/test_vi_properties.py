@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import craneopt
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-import craneopt
 
 CRANE = craneopt.PlanarCrane(mass=0.2, gravity=9.81, damping=0.1, robot_height=1.2)
 

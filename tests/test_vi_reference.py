@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import craneopt
 import numpy as np
 import pytest
-
-import craneopt
 from conftest import load
 
 CASES = load("vi_steps.json")["cases"]

@@ -1,15 +1,16 @@
 """craneopt: real-time trajectory generation and receding-horizon control with discrete mechanics.
 
 The compiled core (``craneopt._core``, Rust) provides the models, the midpoint variational
-integrator with exact linearizations, and discrete LQR; the Python modules build the
-references, simulations and figures on top of it.
+integrator with exact linearizations, discrete LQR, the projection-based optimizer and the
+receding-horizon controller. The Python modules build references, simulations, state
+estimation, figures and the command line on top of it (matplotlib is imported lazily).
 """
 
 from ._core import (
     ConvergenceError,
     CraneoptError,
-    LqrError,
     IterationRecord,
+    LqrError,
     MidpointVI,
     PlanarCrane,
     RecedingHorizonController,
@@ -21,61 +22,46 @@ from ._core import (
     optimize,
     tv_lqr,
 )
+from .animation import animate_crane
+from .estimation import ExtendedKalmanFilter, process_noise
+from .interactive import StreamingLoop, run_points
+from .plant import ContinuousCrane
+from .plotting import plot_convergence, plot_cost_and_time_vs_horizon, plot_path, plot_tracking
+from .reference import ReferenceUnavailableError, StreamingReference, Superellipse
+from .simulate import SimulationResult, run_closed_loop, simulate_rhc
+from .sweep import SweepRow, run_sweep
 
 __all__ = [
+    "ContinuousCrane",
     "ConvergenceError",
     "CraneoptError",
-    "LqrError",
+    "ExtendedKalmanFilter",
     "IterationRecord",
+    "LqrError",
     "MidpointVI",
     "PlanarCrane",
     "RecedingHorizonController",
+    "ReferenceUnavailableError",
+    "SimulationResult",
     "Solution",
     "Status",
     "StepInfo",
-    "__version__",
-    "dare",
-    "optimize",
-    "tv_lqr",
-]
-
-# pure-Python simulation layer (references, continuous plant, EKF, closed loop)
-from .estimation import ExtendedKalmanFilter, process_noise  # noqa: E402
-from .plant import ContinuousCrane  # noqa: E402
-from .reference import ReferenceUnavailableError, StreamingReference, Superellipse  # noqa: E402
-from .simulate import SimulationResult, run_closed_loop, simulate_rhc  # noqa: E402
-
-__all__ += [
-    "ContinuousCrane",
-    "ExtendedKalmanFilter",
-    "ReferenceUnavailableError",
-    "SimulationResult",
+    "StreamingLoop",
     "StreamingReference",
     "Superellipse",
-    "process_noise",
-    "run_closed_loop",
-    "simulate_rhc",
-]
-
-# figures, animation, sweep driver, interactive loop (matplotlib is imported lazily)
-from .animation import animate_crane  # noqa: E402
-from .interactive import StreamingLoop, run_points  # noqa: E402
-from .plotting import (  # noqa: E402
-    plot_convergence,
-    plot_cost_and_time_vs_horizon,
-    plot_path,
-    plot_tracking,
-)
-from .sweep import SweepRow, run_sweep  # noqa: E402
-
-__all__ += [
     "SweepRow",
-    "StreamingLoop",
+    "__version__",
     "animate_crane",
+    "dare",
+    "optimize",
     "plot_convergence",
     "plot_cost_and_time_vs_horizon",
     "plot_path",
     "plot_tracking",
+    "process_noise",
+    "run_closed_loop",
     "run_points",
     "run_sweep",
+    "simulate_rhc",
+    "tv_lqr",
 ]

@@ -408,8 +408,8 @@ def history_records(solution: Any) -> list[dict[str, Any]]:
                     armijo = getattr(entry, name)
                     break
             rec = {
-                "cost": getattr(entry, "cost"),
-                "dcost": getattr(entry, "dcost"),
+                "cost": entry.cost,
+                "dcost": entry.dcost,
                 "method": getattr(entry, "method", None),
                 "armijo": armijo,
             }

@@ -28,7 +28,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field, fields
-from typing import Any, Protocol, Union
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -247,7 +247,7 @@ def run_closed_loop(
     Q: ArrayLike | None = None,
     R: ArrayLike | None = None,
     noise_std: float = 0.0,
-    estimator: Union[None, str, ExtendedKalmanFilter] = None,
+    estimator: None | str | ExtendedKalmanFilter = None,
     seed: int = 0,
     progress: bool = False,
     budget_s: float | None = None,
@@ -433,14 +433,14 @@ def simulate_rhc(
     horizon_steps: int = 10,
     tolerance: float = 1e-6,
     plant: str = "vi",
-    budget_s: Union[None, float, str] = None,
+    budget_s: None | float | str = None,
     t_final: float = 10.0,
     Q: ArrayLike | None = None,
     R: ArrayLike | None = None,
     warm_start: bool = False,
     *,
     noise_std: float = 0.0,
-    estimator: Union[None, str, ExtendedKalmanFilter] = None,
+    estimator: None | str | ExtendedKalmanFilter = None,
     seed: int = 0,
     max_iterations: int = 100,
     progress: bool = False,

@@ -10,8 +10,8 @@ same shape for comparison.
 from __future__ import annotations
 
 import csv
-import importlib
 import dataclasses
+import importlib
 import json
 import math
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
