@@ -56,7 +56,13 @@ fn bench(c: &mut Criterion) {
         let mut a = SMatrix::<f64, 8, 8>::zeros();
         let mut bm = SMatrix::<f64, 8, 2>::zeros();
         b.iter(|| {
-            vi.linearize(black_box(&x), black_box(&u), black_box(&data), &mut a, &mut bm);
+            vi.linearize(
+                black_box(&x),
+                black_box(&u),
+                black_box(&data),
+                &mut a,
+                &mut bm,
+            );
             black_box((&a, &bm));
         })
     });

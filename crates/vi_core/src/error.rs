@@ -4,7 +4,9 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     /// Newton's method on the discrete Euler-Lagrange equations used up its iterations.
-    #[error("DEL Newton solve failed to converge after {iterations} iterations (residual {residual:e})")]
+    #[error(
+        "DEL Newton solve failed to converge after {iterations} iterations (residual {residual:e})"
+    )]
     NewtonDidNotConverge {
         /// Newton updates taken.
         iterations: usize,

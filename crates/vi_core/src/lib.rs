@@ -24,6 +24,6 @@ pub mod system;
 pub mod vi;
 
 pub use error::StepError;
-pub use system::DiscreteSystem;
 pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
+pub use system::DiscreteSystem;
 pub use vi::{CraneVI, MidpointStageData, MidpointVI};

@@ -76,5 +76,8 @@ fn vi_energy_is_bounded_rk4_drifts() {
     assert!(vi_last < 0.1 * e_exact);
     // RK4: clear secular drift, far larger than its early error and than the VI's.
     assert!(rk_last > 3.0 * rk_first, "RK4 did not drift");
-    assert!(rk_last > 5.0 * vi_last, "RK4 drift not clearly larger than the VI error");
+    assert!(
+        rk_last > 5.0 * vi_last,
+        "RK4 drift not clearly larger than the VI error"
+    );
 }

@@ -42,8 +42,23 @@ fn vi_constructor_rejects_bad_settings() {
         vi.with_constraint_tolerance(-1.0).unwrap_err().name,
         "constraint_tolerance"
     );
-    assert_eq!(vi.with_max_iterations(0).unwrap_err().name, "max_iterations");
+    assert_eq!(
+        vi.with_max_iterations(0).unwrap_err().name,
+        "max_iterations"
+    );
     assert_eq!(vi.with_dt(-1.0).unwrap_err().name, "dt");
+    let full = CraneVI::with_options(PlanarCrane::SEED, 0.05, 1e-12, 1e-11, 7).unwrap();
+    assert_eq!(
+        (
+            full.dt(),
+            full.tolerance(),
+            full.constraint_tolerance(),
+            full.max_iterations()
+        ),
+        (0.05, 1e-12, 1e-11, 7)
+    );
+    let bad = CraneVI::with_options(PlanarCrane::SEED, 0.05, 1e-12, 1e-11, 0);
+    assert_eq!(bad.unwrap_err().name, "max_iterations");
 }
 
 fn swing_state() -> (SVector<f64, 8>, SVector<f64, 2>) {
@@ -72,7 +87,10 @@ fn too_few_iterations_is_reported() {
     assert!(data.valid && data.iterations >= 2);
     let vi1 = vi.with_max_iterations(1).unwrap();
     match vi1.step(&x, &u, &mut data) {
-        Err(StepError::NewtonDidNotConverge { iterations, residual }) => {
+        Err(StepError::NewtonDidNotConverge {
+            iterations,
+            residual,
+        }) => {
             assert_eq!(iterations, 1);
             assert!(residual.is_finite() && residual > 0.0);
         }
@@ -90,7 +108,10 @@ fn unreachable_constraint_fails_cleanly() {
     let mut data = MidpointStageData::default();
     let r = vi.step(&x, &u, &mut data);
     println!("unreachable step: {r:?}");
-    assert!(matches!(r, Err(StepError::NewtonDidNotConverge { .. })), "{r:?}");
+    assert!(
+        matches!(r, Err(StepError::NewtonDidNotConverge { .. })),
+        "{r:?}"
+    );
 }
 
 #[test]
@@ -101,7 +122,10 @@ fn singular_jacobian_is_reported() {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
     let mut data = MidpointStageData::default();
     let r = vi.step(&x, &u, &mut data);
-    assert!(matches!(r, Err(StepError::SingularJacobian { .. })), "{r:?}");
+    assert!(
+        matches!(r, Err(StepError::SingularJacobian { .. })),
+        "{r:?}"
+    );
 }
 
 #[test]
@@ -111,14 +135,25 @@ fn non_finite_arguments_are_reported() {
     let mut data = MidpointStageData::default();
     let mut xb = x;
     xb[4] = f64::NAN;
-    assert_eq!(vi.step(&xb, &u, &mut data), Err(StepError::NonFinite("state")));
+    assert_eq!(
+        vi.step(&xb, &u, &mut data),
+        Err(StepError::NonFinite("state"))
+    );
     let mut ub = u;
     ub[1] = f64::INFINITY;
-    assert_eq!(vi.step(&x, &ub, &mut data), Err(StepError::NonFinite("input")));
+    assert_eq!(
+        vi.step(&x, &ub, &mut data),
+        Err(StepError::NonFinite("input"))
+    );
     // Huge but finite values overflow inside the residual.
     let mut xh = x;
     xh[0] = 1e300;
     let r = vi.step(&xh, &u, &mut data);
     assert!(r.is_err(), "{r:?}");
-    assert!(vi.step(&x, &u, &mut data).unwrap().iter().all(|v| v.is_finite()));
+    assert!(
+        vi.step(&x, &u, &mut data)
+            .unwrap()
+            .iter()
+            .all(|v| v.is_finite())
+    );
 }

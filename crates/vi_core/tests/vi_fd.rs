@@ -20,7 +20,12 @@ fn lin<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     s: &S,
     x: &SVector<f64, NX>,
     u: &SVector<f64, NU>,
-) -> (SVector<f64, NX>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>, S::StageData) {
+) -> (
+    SVector<f64, NX>,
+    SMatrix<f64, NX, NX>,
+    SMatrix<f64, NX, NU>,
+    S::StageData,
+) {
     let mut d = S::StageData::default();
     let f = s.step(x, u, &mut d).expect("step");
     let mut a = SMatrix::zeros();
@@ -207,7 +212,10 @@ impl Mechanics<3, 2, 1, 1> for Nonlinear {
     }
 
     fn force(&self, q: &SVector<f64, 3>, v: &SVector<f64, 3>) -> SVector<f64, 2> {
-        SVector::<f64, 2>::new(-C * (1.0 + q[1] * q[1]) * v[0], -C * v[1] - ETA * v[0] * v[1])
+        SVector::<f64, 2>::new(
+            -C * (1.0 + q[1] * q[1]) * v[0],
+            -C * v[1] - ETA * v[0] * v[1],
+        )
     }
 
     fn force_jacobian(&self, q: &SVector<f64, 3>, v: &SVector<f64, 3>) -> PhaseJacobian<2, 3> {
@@ -326,14 +334,16 @@ fn general_system_energy_and_gradient_consistency() {
         let l = SVector::<f64, 1>::new(0.8);
         let dh = (s.constraint(&(q + e)) - s.constraint(&(q - e)))[0] / (2.0 * h);
         assert!((dh - s.constraint_jacobian(&q)[i]).abs() < 1e-8);
-        let d2 = (s.constraint_jacobian(&(q + e)) - s.constraint_jacobian(&(q - e))) * (l[0] / (2.0 * h));
+        let d2 = (s.constraint_jacobian(&(q + e)) - s.constraint_jacobian(&(q - e)))
+            * (l[0] / (2.0 * h));
         for j in 0..3 {
             assert!((d2[j] - s.constraint_hessian(&q, &l)[(j, i)]).abs() < 1e-7);
         }
     }
     let wq = SVector::<f64, 3>::new(0.4, 1.1, -0.6);
     let l = SVector::<f64, 1>::new(0.8);
-    let d3 = (s.constraint_hessian(&(q + wq * h), &l) - s.constraint_hessian(&(q - wq * h), &l)) / (2.0 * h);
+    let d3 = (s.constraint_hessian(&(q + wq * h), &l) - s.constraint_hessian(&(q - wq * h), &l))
+        / (2.0 * h);
     assert!((d3 - s.constraint_third(&q, &l, &wq)).amax() < 1e-7);
 }
 
@@ -354,13 +364,22 @@ fn crane_fd_error_summary() {
         let mass = rnd(0.03, 0.5);
         let h0 = rnd(0.5, 2.0);
         let crane = PlanarCrane::new(mass, rnd(5.0, 15.0), rnd(0.0, 0.2), h0).unwrap();
-        let vi = MidpointVI::<_, 4, 2, 2, 1, 3, 8>::new(crane, dt).unwrap()
-            .with_tolerance(1e-13).unwrap()
-            .with_constraint_tolerance(1e-13).unwrap();
+        let vi = MidpointVI::<_, 4, 2, 2, 1, 3, 8>::new(crane, dt)
+            .unwrap()
+            .with_tolerance(1e-13)
+            .unwrap()
+            .with_constraint_tolerance(1e-13)
+            .unwrap();
         let (xr, r, th) = (rnd(-1.0, 1.0), rnd(0.3, 2.0), rnd(-1.2, 1.2));
         let x = SVector::<f64, 8>::from_column_slice(&[
-            xr + r * th.sin(), h0 - r * th.cos(), xr, r,
-            mass * rnd(-1.5, 1.5), mass * rnd(-1.0, 1.0), rnd(-1.0, 1.0), rnd(-1.0, 1.0),
+            xr + r * th.sin(),
+            h0 - r * th.cos(),
+            xr,
+            r,
+            mass * rnd(-1.5, 1.5),
+            mass * rnd(-1.0, 1.0),
+            rnd(-1.0, 1.0),
+            rnd(-1.0, 1.0),
         ]);
         let u = SVector::<f64, 2>::new(xr + rnd(-0.05, 0.05), r + rnd(-0.03, 0.03));
         let z = SVector::<f64, 8>::from_fn(|_, _| rnd(-1.0, 1.0));
@@ -368,6 +387,8 @@ fn crane_fd_error_summary() {
         w1 = w1.max(e1);
         w2 = w2.max(e2);
     }
-    println!("crane FD check over 150 random cases: A/B {w1:.3e}, second order {w2:.3e} (bound 2e-6)");
+    println!(
+        "crane FD check over 150 random cases: A/B {w1:.3e}, second order {w2:.3e} (bound 2e-6)"
+    );
     assert!(w1 < 2e-6 && w2 < 2e-6);
 }

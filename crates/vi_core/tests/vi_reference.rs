@@ -94,7 +94,10 @@ fn vi_steps_match_trep() {
         println!("max relative error {n:>9}: {w:.3e}");
     }
     println!("Newton iteration mismatches: {mismatched_iterations:?}");
-    assert!(mismatched_iterations.is_empty(), "{mismatched_iterations:?}");
+    assert!(
+        mismatched_iterations.is_empty(),
+        "{mismatched_iterations:?}"
+    );
 }
 
 #[test]
@@ -114,7 +117,10 @@ fn open_loop_rollouts_match_trep() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|v| v.as_array().map_or_else(|| v.as_f64().unwrap(), |a| a[0].as_f64().unwrap()))
+            .map(|v| {
+                v.as_array()
+                    .map_or_else(|| v.as_f64().unwrap(), |a| a[0].as_f64().unwrap())
+            })
             .collect();
         assert_eq!(xs.len(), us.len() + 1);
         let base = CraneVI::new(PlanarCrane::SEED, t[1] - t[0]).unwrap();

@@ -77,9 +77,7 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> 
     pub(crate) jac_inv: SMatrix<f64, NS, NS>,
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> Default
-    for MidpointStageData<NQ, NC, NS>
-{
+impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStageData<NQ, NC, NS> {
     fn default() -> Self {
         Self {
             q2: SVector::zeros(),
@@ -128,8 +126,15 @@ pub(crate) fn endpoint_blocks<const NQ: usize>(
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -157,6 +162,24 @@ where
             constraint_tolerance: DEFAULT_CONSTRAINT_TOLERANCE,
             max_iterations: DEFAULT_MAX_ITERATIONS,
         })
+    }
+
+    /// A midpoint VI with all settings given (the binding-friendly constructor).
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] naming the first invalid setting: `dt`, `tolerance`,
+    /// `constraint_tolerance` (each finite and `> 0`) or `max_iterations` (`≥ 1`).
+    pub fn with_options(
+        mechanics: M,
+        dt: f64,
+        tolerance: f64,
+        constraint_tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<Self, InvalidParameter> {
+        Self::new(mechanics, dt)?
+            .with_tolerance(tolerance)?
+            .with_constraint_tolerance(constraint_tolerance)?
+            .with_max_iterations(max_iterations)
     }
 
     /// Sets the Newton tolerance on `‖F_d‖₂`.
@@ -299,7 +322,11 @@ where
     #[inline(always)]
     fn invert(j: &SMatrix<f64, NS, NS>) -> Option<SMatrix<f64, NS, NS>> {
         let mut inv = *j;
-        if inv.try_inverse_mut() { Some(inv) } else { None }
+        if inv.try_inverse_mut() {
+            Some(inv)
+        } else {
+            None
+        }
     }
 
     /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
@@ -372,7 +399,8 @@ where
         if !u.as_slice().iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite("input"));
         }
-        if !(qd2_guess.as_slice().iter().all(|v| v.is_finite()) && lambda_guess.as_slice().iter().all(|v| v.is_finite()))
+        if !(qd2_guess.as_slice().iter().all(|v| v.is_finite())
+            && lambda_guess.as_slice().iter().all(|v| v.is_finite()))
         {
             return Err(StepError::NonFinite("initial guess"));
         }
@@ -463,8 +491,15 @@ where
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
