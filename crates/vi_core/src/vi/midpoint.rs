@@ -316,12 +316,12 @@ where
         (fd, self.mechanics.constraint(q2))
     }
 
-    /// Inverts the DEL Jacobian (closed form for `NS ≤ 4`, LU otherwise); `None` if its
-    /// determinant is zero. A non-finite inverse inside Newton shows up as a non-finite
+    /// Inverts a small square matrix (closed form up to `4 × 4`, LU beyond); `None` if its
+    /// determinant is zero. Non-finite results inside Newton show up as a non-finite
     /// residual at the next iterate; the stored inverse at the root is checked.
     #[inline(always)]
-    fn invert(j: &SMatrix<f64, NS, NS>) -> Option<SMatrix<f64, NS, NS>> {
-        let mut inv = *j;
+    fn invert_small<const N: usize>(m: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
+        let mut inv = *m;
         if inv.try_inverse_mut() {
             Some(inv)
         } else {
@@ -329,30 +329,111 @@ where
         }
     }
 
-    /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
-    #[inline]
-    fn del_jacobian(
+    /// The blocks of the DEL Jacobian at `(q1, q2)`:
+    /// `J = [[K, −G1ᵀ], [G2, 0]]` with `K = ∂F_d/∂q_d(k+1)` (`ND × ND`) and
+    /// `G2 = ∂h/∂q_d(q2)` (`NC × ND`); `G1 = ∂h/∂q_d(q1)` is fixed over a step.
+    #[inline(always)]
+    fn del_blocks(
         &self,
         q1: &SVector<f64, NQ>,
         q2: &SVector<f64, NQ>,
-        dh1: &SMatrix<f64, NC, NQ>,
-    ) -> SMatrix<f64, NS, NS> {
+    ) -> (SMatrix<f64, ND, ND>, SMatrix<f64, NC, ND>) {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let hl = self.mechanics.lagrangian_hessian_dynamic(&qm, &vm);
         let df = self.mechanics.force_jacobian_dynamic(&qm, &vm);
         let dh2 = self.mechanics.constraint_jacobian(q2);
-        // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2, dynamic block only.
+        // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2.
         let k = hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
             + df.q * (0.5 * dt)
             + df.v;
+        (k, dh2.fixed_view::<NC, ND>(0, 0).into_owned())
+    }
+
+    /// Assembles `J = [[K, −G1ᵀ], [G2, 0]]`.
+    #[inline]
+    fn assemble(
+        k: &SMatrix<f64, ND, ND>,
+        g1: &SMatrix<f64, NC, ND>,
+        g2: &SMatrix<f64, NC, ND>,
+    ) -> SMatrix<f64, NS, NS> {
         let mut j = SMatrix::<f64, NS, NS>::zeros();
-        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(&k);
+        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(k);
         j.fixed_view_mut::<ND, NC>(0, ND)
-            .copy_from(&(-dh1.fixed_view::<NC, ND>(0, 0).transpose()));
-        j.fixed_view_mut::<NC, ND>(ND, 0)
-            .copy_from(&dh2.fixed_view::<NC, ND>(0, 0));
+            .copy_from(&(-g1.transpose()));
+        j.fixed_view_mut::<NC, ND>(ND, 0).copy_from(g2);
         j
+    }
+
+    /// Solves `J δ = r` by block elimination on `K` (Schur complement
+    /// `S = G2 K⁻¹ G1ᵀ`, so `det J = det K · det S`); falls back to inverting the assembled
+    /// `J` if `K` is singular. `None` if `J` is singular.
+    #[inline(always)]
+    fn solve_del(
+        k: &SMatrix<f64, ND, ND>,
+        g1: &SMatrix<f64, NC, ND>,
+        g2: &SMatrix<f64, NC, ND>,
+        r1: &SVector<f64, ND>,
+        r2: &SVector<f64, NC>,
+    ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)> {
+        if let Some(kinv) = Self::invert_small(k) {
+            let y = kinv * g1.transpose();
+            let sinv = Self::invert_small(&(g2 * y))?;
+            let yr = kinv * r1;
+            let dl = sinv * (r2 - g2 * yr);
+            Some((yr + y * dl, dl))
+        } else {
+            let jinv = Self::invert_small(&Self::assemble(k, g1, g2))?;
+            let mut r = SVector::<f64, NS>::zeros();
+            r.fixed_rows_mut::<ND>(0).copy_from(r1);
+            r.fixed_rows_mut::<NC>(ND).copy_from(r2);
+            let d = jinv * r;
+            Some((
+                d.fixed_rows::<ND>(0).into_owned(),
+                d.fixed_rows::<NC>(ND).into_owned(),
+            ))
+        }
+    }
+
+    /// `J⁻¹` from the blocks (see [`Self::solve_del`]); `None` if `J` is singular.
+    #[inline]
+    fn inverse_del(
+        k: &SMatrix<f64, ND, ND>,
+        g1: &SMatrix<f64, NC, ND>,
+        g2: &SMatrix<f64, NC, ND>,
+    ) -> Option<SMatrix<f64, NS, NS>> {
+        let Some(kinv) = Self::invert_small(k) else {
+            return Self::invert_small(&Self::assemble(k, g1, g2));
+        };
+        let y = kinv * g1.transpose();
+        let sinv = Self::invert_small(&(g2 * y))?;
+        let sg = sinv * g2 * kinv;
+        let mut j = SMatrix::<f64, NS, NS>::zeros();
+        j.fixed_view_mut::<ND, ND>(0, 0).copy_from(&(kinv - y * sg));
+        j.fixed_view_mut::<ND, NC>(0, ND).copy_from(&(y * sinv));
+        j.fixed_view_mut::<NC, ND>(ND, 0).copy_from(&(-sg));
+        j.fixed_view_mut::<NC, NC>(ND, ND).copy_from(&sinv);
+        Some(j)
+    }
+
+    /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` of the step from `x` with input `u` at
+    /// a trial root `qd2` (rows `(F_d, h)`, columns `(q_d(k+1), λ)`; it does not depend on
+    /// `λ`).
+    pub fn del_jacobian(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        qd2: &SVector<f64, ND>,
+    ) -> SMatrix<f64, NS, NS> {
+        let (q1, _) = Self::split_state(x);
+        let q2 = Self::join_q(qd2, u);
+        let g1 = self
+            .mechanics
+            .constraint_jacobian(&q1)
+            .fixed_view::<NC, ND>(0, 0)
+            .into_owned();
+        let (k, g2) = self.del_blocks(&q1, &q2);
+        Self::assemble(&k, &g1, &g2)
     }
 
     /// The DEL residual `(F_d, h(q(k+1)))` (length `NS`) of the step from state `x` with
@@ -406,6 +487,7 @@ where
         }
         let (q1, p1) = Self::split_state(x);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
+        let g1 = dh1.fixed_view::<NC, ND>(0, 0).into_owned();
         let mut qd2 = *qd2_guess;
         let mut lambda = *lambda_guess;
         let mut iterations = 0usize;
@@ -428,21 +510,19 @@ where
                     residual: residual_norm2.sqrt(),
                 });
             }
-            let Some(jinv) = Self::invert(&self.del_jacobian(&q1, &q2, &dh1)) else {
+            let (k, g2) = self.del_blocks(&q1, &q2);
+            let Some((dq, dl)) = Self::solve_del(&k, &g1, &g2, &fd, &h) else {
                 return Err(StepError::SingularJacobian {
                     residual: residual_norm2.sqrt(),
                 });
             };
-            let mut r = SVector::<f64, NS>::zeros();
-            r.fixed_rows_mut::<ND>(0).copy_from(&fd);
-            r.fixed_rows_mut::<NC>(ND).copy_from(&h);
-            let r = jinv * r;
-            qd2 -= r.fixed_rows::<ND>(0);
-            lambda -= r.fixed_rows::<NC>(ND);
+            qd2 -= dq;
+            lambda -= dl;
             iterations += 1;
         };
         // Exact Jacobian at the root, for the derivatives.
-        let jinv = Self::invert(&self.del_jacobian(&q1, &q2, &dh1))
+        let (k, g2) = self.del_blocks(&q1, &q2);
+        let jinv = Self::inverse_del(&k, &g1, &g2)
             .filter(|m| m.as_slice().iter().all(|v| v.is_finite()))
             .ok_or(StepError::SingularJacobian {
                 residual: residual_norm,
