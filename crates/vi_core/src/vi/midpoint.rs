@@ -99,6 +99,12 @@ impl<const NQ: usize, const NC: usize, const NS: usize> MidpointStageData<NQ, NC
     }
 }
 
+/// `true` if every value is finite (branch-free: `v · 0` is `NaN` exactly for `±∞`/`NaN`).
+#[inline(always)]
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(0.0, |acc, v| acc + v * 0.0) == 0.0
+}
+
 /// Blocks `dt · T_aᵀ H T_b` of a phase Hessian mapped to the endpoint configurations
 /// `(q1, q2)` by `q_mid = (q1 + q2)/2`, `q̇_mid = (q2 − q1)/dt`.
 #[derive(Debug, Clone, Copy)]
@@ -474,15 +480,13 @@ where
     ) -> Result<SVector<f64, NX>, StepError> {
         let () = Self::DIMENSIONS_OK;
         data.valid = false;
-        if !x.as_slice().iter().all(|v| v.is_finite()) {
+        if !all_finite(x.as_slice()) {
             return Err(StepError::NonFinite("state"));
         }
-        if !u.as_slice().iter().all(|v| v.is_finite()) {
+        if !all_finite(u.as_slice()) {
             return Err(StepError::NonFinite("input"));
         }
-        if !(qd2_guess.as_slice().iter().all(|v| v.is_finite())
-            && lambda_guess.as_slice().iter().all(|v| v.is_finite()))
-        {
+        if !(all_finite(qd2_guess.as_slice()) && all_finite(lambda_guess.as_slice())) {
             return Err(StepError::NonFinite("initial guess"));
         }
         let (q1, p1) = Self::split_state(x);
@@ -523,7 +527,7 @@ where
         // Exact Jacobian at the root, for the derivatives.
         let (k, g2) = self.del_blocks(&q1, &q2);
         let jinv = Self::inverse_del(&k, &g1, &g2)
-            .filter(|m| m.as_slice().iter().all(|v| v.is_finite()))
+            .filter(|m| all_finite(m.as_slice()))
             .ok_or(StepError::SingularJacobian {
                 residual: residual_norm,
             })?;
@@ -537,7 +541,7 @@ where
             .copy_from(&d2.fixed_rows::<ND>(0));
         let vk = (u - q1.fixed_rows::<NK>(ND)) / self.dt;
         out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
-        if !out.as_slice().iter().all(|v| v.is_finite()) {
+        if !all_finite(out.as_slice()) {
             return Err(StepError::NonFinite("next state"));
         }
         data.q2 = q2;
