@@ -47,6 +47,18 @@ fn vi_constructor_rejects_bad_settings() {
         "max_iterations"
     );
     assert_eq!(vi.with_dt(-1.0).unwrap_err().name, "dt");
+    let full = CraneVI::with_options(PlanarCrane::SEED, 0.05, 1e-12, 1e-11, 7).unwrap();
+    assert_eq!(
+        (
+            full.dt(),
+            full.tolerance(),
+            full.constraint_tolerance(),
+            full.max_iterations()
+        ),
+        (0.05, 1e-12, 1e-11, 7)
+    );
+    let bad = CraneVI::with_options(PlanarCrane::SEED, 0.05, 1e-12, 1e-11, 0);
+    assert_eq!(bad.unwrap_err().name, "max_iterations");
 }
 
 fn swing_state() -> (SVector<f64, 8>, SVector<f64, 2>) {
