@@ -28,7 +28,7 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), LqrE
 /// One Riccati step of the LQR recursion, in place: given `P = P_{k+1}`, returns
 /// `K_k = Γ⁻¹BᵀPA` with `Γ = R + BᵀPB` (Cholesky) and overwrites `P` with
 /// `P_k = Q + AᵀPA − (BᵀPA)ᵀK`, symmetrised. `None` when `Γ` is not positive definite.
-#[inline]
+#[inline(always)]
 pub fn riccati_step<const NX: usize, const NU: usize>(
     a: &SMatrix<f64, NX, NX>,
     b: &SMatrix<f64, NX, NU>,
@@ -36,16 +36,41 @@ pub fn riccati_step<const NX: usize, const NU: usize>(
     r: &SMatrix<f64, NU, NU>,
     p: &mut SMatrix<f64, NX, NX>,
 ) -> Option<SMatrix<f64, NU, NX>> {
-    let pa = *p * a;
-    let pb = *p * b;
-    let bpa = b.tr_mul(&pa);
-    let gamma = r + b.tr_mul(&pb);
+    let pa = mul(p, a);
+    let pb = mul(p, b);
+    let bt = b.transpose();
+    let bpa = mul(&bt, &pa);
+    let gamma = r + mul(&bt, &pb);
     let chol = Cholesky::new(gamma)?;
     let k = chol.solve(&bpa);
-    let mut pn = q + a.tr_mul(&pa) - bpa.tr_mul(&k);
+    // Q + AᵀPA − (BᵀPA)ᵀK = Q + Aᵀ(PA − PB K), since (BᵀPA)ᵀ = AᵀPB for symmetric P.
+    let m = pa - mul(&pb, &k);
+    let mut pn = q + mul(&a.transpose(), &m);
     symmetrize(&mut pn);
     *p = pn;
     Some(k)
+}
+
+/// `a * b` for small fixed-size matrices, written as column axpys over the contiguous
+/// column-major storage so that the compiler unrolls and vectorises it.
+#[inline(always)]
+fn mul<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let a = &a.data.0;
+    let b = &b.data.0;
+    let mut out = SMatrix::<f64, R, C>::zeros();
+    let o = &mut out.data.0;
+    for j in 0..C {
+        for l in 0..K {
+            let blj = b[j][l];
+            for i in 0..R {
+                o[j][i] += a[l][i] * blj;
+            }
+        }
+    }
+    out
 }
 
 /// Solves `G X = M` and `G y = c` in place by Gaussian elimination with partial pivoting
@@ -139,14 +164,99 @@ pub fn tv_lqr<const NX: usize, const NU: usize>(
     check_len("B", n, b.len())?;
     check_len("K", n, k_out.len())?;
     check_len("P", n + 1, p_out.len())?;
+    tv_lqr_dispatch(a, b, q, r, qf, k_out, Some(p_out)).map(|_| ())
+}
+
+/// The backward pass shared by [`tv_lqr`] and [`tv_lqr_gains`]; lengths are checked.
+#[inline(always)]
+fn tv_lqr_kernel<const NX: usize, const NU: usize>(
+    a: &[SMatrix<f64, NX, NX>],
+    b: &[SMatrix<f64, NX, NU>],
+    q: &SMatrix<f64, NX, NX>,
+    r: &SMatrix<f64, NU, NU>,
+    qf: &SMatrix<f64, NX, NX>,
+    k_out: &mut [SMatrix<f64, NU, NX>],
+    mut p_out: Option<&mut [SMatrix<f64, NX, NX>]>,
+) -> Result<SMatrix<f64, NX, NX>, LqrError> {
+    let n = a.len();
     let mut p = *qf;
-    p_out[n] = p;
+    if let Some(po) = p_out.as_deref_mut() {
+        po[n] = p;
+    }
     for k in (0..n).rev() {
         k_out[k] = riccati_step(&a[k], &b[k], q, r, &mut p)
             .ok_or(LqrError::NotPositiveDefinite { stage: k })?;
-        p_out[k] = p;
+        if let Some(po) = p_out.as_deref_mut() {
+            po[k] = p;
+        }
     }
-    Ok(())
+    Ok(p)
+}
+
+/// Whether the AVX2+FMA builds of the hot kernels can run on this CPU (detected once and
+/// cached by `std`). On other architectures: `false`.
+#[inline]
+pub(crate) fn fast_path() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Defines `$fast`, an AVX2+FMA build of the `#[inline(always)]` kernel `$kernel`, and
+/// `$name`, which calls it when [`fast_path`] holds and the portable build otherwise.
+/// Results of the two builds differ only by rounding (fused multiply-adds).
+macro_rules! multiversion {
+    (
+        fn $name:ident / $fast:ident = $kernel:ident
+        < $(const $c:ident : usize),* $(; $t:ident : $bound:path)? >
+        ( $($arg:ident : $ty:ty),* $(,)? ) -> $ret:ty $(where $($w:tt)*)?
+    ) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
+        fn $fast<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+            $kernel($($arg),*)
+        }
+
+        #[inline]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if $crate::lqr::fast_path() {
+                    // SAFETY: the CPU supports the features `$fast` is compiled for.
+                    return unsafe { $fast($($arg),*) };
+                }
+            }
+            $kernel($($arg),*)
+        }
+    };
+}
+pub(crate) use multiversion;
+
+multiversion! {
+    fn tv_lqr_dispatch / tv_lqr_fast = tv_lqr_kernel<const NX: usize, const NU: usize>(
+        a: &[SMatrix<f64, NX, NX>],
+        b: &[SMatrix<f64, NX, NU>],
+        q: &SMatrix<f64, NX, NX>,
+        r: &SMatrix<f64, NU, NU>,
+        qf: &SMatrix<f64, NX, NX>,
+        k_out: &mut [SMatrix<f64, NU, NX>],
+        p_out: Option<&mut [SMatrix<f64, NX, NX>]>,
+    ) -> Result<SMatrix<f64, NX, NX>, LqrError>
+}
+
+multiversion! {
+    fn tv_lq_dispatch / tv_lq_fast = tv_lq_kernel<const NX: usize, const NU: usize>(
+        prob: &LqProblem<'_, NX, NU>,
+        k_out: &mut [SMatrix<f64, NU, NX>],
+        c_out: &mut [SVector<f64, NU>],
+    ) -> Result<(), LqrError>
 }
 
 /// Like [`tv_lqr`] but keeps only the gains (the cost-to-go matrices are not stored).
@@ -165,12 +275,7 @@ pub fn tv_lqr_gains<const NX: usize, const NU: usize>(
     let n = a.len();
     check_len("B", n, b.len())?;
     check_len("K", n, k_out.len())?;
-    let mut p = *qf;
-    for k in (0..n).rev() {
-        k_out[k] = riccati_step(&a[k], &b[k], q, r, &mut p)
-            .ok_or(LqrError::NotPositiveDefinite { stage: k })?;
-    }
-    Ok(p)
+    tv_lqr_dispatch(a, b, q, r, qf, k_out, None)
 }
 
 /// The LQ subproblem of MODEL_SPEC §6.4 (trep `solve_tv_lq`):
@@ -235,26 +340,40 @@ pub fn solve_tv_lq<const NX: usize, const NU: usize>(
     let n = prob.horizon();
     check_len("K", n, k_out.len())?;
     check_len("C", n, c_out.len())?;
+    tv_lq_dispatch(prob, k_out, c_out)
+}
+
+#[inline(always)]
+fn tv_lq_kernel<const NX: usize, const NU: usize>(
+    prob: &LqProblem<'_, NX, NU>,
+    k_out: &mut [SMatrix<f64, NU, NX>],
+    c_out: &mut [SVector<f64, NU>],
+) -> Result<(), LqrError> {
+    let n = prob.horizon();
     let mut p = prob.q_xx[n];
     let mut bv = prob.q_x[n];
     for k in (0..n).rev() {
         let a = &prob.a[k];
         let b = &prob.b[k];
-        let pa = p * a;
-        let pb = p * b;
-        let m = b.tr_mul(&pa) + prob.s_xu[k].transpose();
-        let gamma = prob.r_uu[k] + b.tr_mul(&pb);
+        let s = &prob.s_xu[k];
+        let pa = mul(&p, a);
+        let pb = mul(&p, b);
+        let bt = b.transpose();
+        let m = mul(&bt, &pa) + s.transpose();
+        let gamma = prob.r_uu[k] + mul(&bt, &pb);
         let mut kk: SMatrix<f64, NU, NX> = m;
-        let mut cc: SVector<f64, NU> = b.tr_mul(&bv) + prob.r_u[k];
+        let mut cc: SVector<f64, NU> = mul(&bt, &bv) + prob.r_u[k];
         if !lu_solve2(gamma, &mut kk, &mut cc)
             || !kk.iter().all(|v| v.is_finite())
             || !cc.iter().all(|v| v.is_finite())
         {
             return Err(LqrError::Singular { stage: k });
         }
-        let acl = a - b * kk;
-        bv = prob.q_x[k] - kk.tr_mul(&prob.r_u[k]) + acl.tr_mul(&bv);
-        let mut pn = prob.q_xx[k] + a.tr_mul(&pa) - m.tr_mul(&kk);
+        let at = a.transpose();
+        let acl_t = at - mul(&kk.transpose(), &bt);
+        bv = prob.q_x[k] - mul(&kk.transpose(), &prob.r_u[k]) + mul(&acl_t, &bv);
+        // Q + AᵀPA − (BᵀPA + Sᵀ)ᵀK = Q + Aᵀ(PA − PB K) − S K.
+        let mut pn = prob.q_xx[k] + mul(&at, &(pa - mul(&pb, &kk))) - mul(s, &kk);
         symmetrize(&mut pn);
         p = pn;
         k_out[k] = kk;

@@ -30,7 +30,7 @@ pub use settings::{Method, Settings};
 
 use crate::cost::{TrackingCost, check_finite, check_len};
 use crate::error::{InputError, StepError};
-use crate::lqr::{LqProblem, lq_forward, solve_tv_lq, tv_lqr_gains};
+use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::DiscreteSystem;
 
 /// How a solve ended. Every variant comes with a feasible iterate.
@@ -260,17 +260,48 @@ where
     Ok(())
 }
 
+/// `(dX, dU, λ)` of an Armijo trial, or `None` to project `(x̄, ū)` itself.
+type TrialStep<'a, const NX: usize, const NU: usize> =
+    Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
+
+multiversion! {
+    fn project / project_fast = project_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+        system: &S,
+        cost: &TrackingCost<NX, NU>,
+        x0: &SVector<f64, NX>,
+        xb: &[SVector<f64, NX>],
+        ub: &[SVector<f64, NU>],
+        k: &[SMatrix<f64, NU, NX>],
+        dir: TrialStep<'_, NX, NU>,
+        xo: &mut [SVector<f64, NX>],
+        uo: &mut [SVector<f64, NU>],
+        data: &mut [S::StageData],
+    ) -> Result<f64, (usize, StepError)>
+}
+
+multiversion! {
+    fn direction / direction_fast = direction_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+        system: &S,
+        cost: &TrackingCost<NX, NU>,
+        s: &Settings<NX, NU>,
+        ws: &mut Workspace<S::StageData, NX, NU>,
+        requested: Method,
+        has_gains: &mut bool,
+    ) -> Result<(f64, Method), f64>
+}
+
 /// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
 /// feedback `K` from `x0`, into `(xo, uo, data)`; returns the cost of the result.
 #[allow(clippy::too_many_arguments)]
-fn project<S, const NX: usize, const NU: usize>(
+#[inline(always)]
+fn project_kernel<S, const NX: usize, const NU: usize>(
     system: &S,
     cost: &TrackingCost<NX, NU>,
     x0: &SVector<f64, NX>,
     xb: &[SVector<f64, NX>],
     ub: &[SVector<f64, NU>],
     k: &[SMatrix<f64, NU, NX>],
-    dir: Option<(&[SVector<f64, NX>], &[SVector<f64, NU>], f64)>,
+    dir: TrialStep<'_, NX, NU>,
     xo: &mut [SVector<f64, NX>],
     uo: &mut [SVector<f64, NU>],
     data: &mut [S::StageData],
@@ -722,7 +753,8 @@ where
 /// One descent-direction computation at the stored iterate (MODEL_SPEC §6 steps 1–6).
 /// Returns `(dcost, method used)`, or `Err(dcost)` when no method gives a descent direction
 /// (or the projection LQR fails, with `dcost = NaN`).
-fn direction<S, const NX: usize, const NU: usize>(
+#[inline(always)]
+fn direction_kernel<S, const NX: usize, const NU: usize>(
     system: &S,
     cost: &TrackingCost<NX, NU>,
     s: &Settings<NX, NU>,

@@ -1,0 +1,200 @@
+//! The optimizer on the crane VI (10 Hz, seed crane, superellipse reference, seed weights):
+//!
+//! * `iteration/N`: one optimizer iteration (linearize, projection gains, Newton model, LQ,
+//!   Armijo projections) measured as a solve capped at one accepted step minus a solve
+//!   capped by a zero budget (initial rollout only); divide by N for the per-stage cost.
+//! * `solve/N`: a converged window solve (tolerance 1e-6, steepest then newton) from the
+//!   reference rollout, the paper's initial iterate.
+//! * `rhc_warm/N`: one receding-horizon step (prediction, warm start, converged solve at
+//!   tolerance 1e-6) inside a closed loop with the VI as the plant.
+
+use std::f64::consts::PI;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::{SMatrix, SVector};
+use vi_core::cost::TrackingCost;
+use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
+use vi_core::rhc::{RecedingHorizonController, RhcConfig};
+use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
+
+const DT: f64 = 0.1;
+
+/// MODEL_SPEC §5 superellipse (periodic: no hold after one period).
+fn q_ref(t: f64) -> [f64; 4] {
+    let (rx, ry, n, per, r0, h0) = (0.5, 0.125, 2.5, 10.0, 1.0, 1.0);
+    let th = 2.0 * PI * t / per + PI / 2.0;
+    let (c, s) = (th.cos(), th.sin());
+    let xm = rx * c.abs().powf(2.0 / n) * c.signum();
+    let ym = ry * s.abs().powf(2.0 / n) * s.signum() + (h0 - r0) - ry;
+    [xm, ym, xm, h0 - ym]
+}
+
+fn x_ref(i: usize) -> SVector<f64, 8> {
+    let q = q_ref(i as f64 * DT);
+    SVector::from_column_slice(&[q[0], q[1], q[2], q[3], 0.0, 0.0, 0.0, 0.0])
+}
+
+fn u_ref(i: usize) -> SVector<f64, 2> {
+    let q = q_ref((i + 1) as f64 * DT);
+    SVector::<f64, 2>::new(q[2], q[3])
+}
+
+fn weights() -> (SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>) {
+    (
+        SMatrix::from_diagonal(&SVector::from_column_slice(&[
+            20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
+        ])),
+        SMatrix::identity() * 0.1,
+    )
+}
+
+fn vi() -> CraneVI {
+    CraneVI::new(PlanarCrane::SEED, DT).unwrap()
+}
+
+fn optimizer(n: usize, max_iterations: usize) -> (Pronto<CraneVI, 8, 2>, Vec<SVector<f64, 2>>) {
+    let (q, r) = weights();
+    let xr: Vec<_> = (0..=n).map(x_ref).collect();
+    let ur: Vec<_> = (0..n).map(u_ref).collect();
+    let mut c = TrackingCost::new(q, r, q, n).unwrap();
+    c.set_reference(&xr, &ur).unwrap();
+    let s = Settings {
+        tolerance: 1e-6,
+        max_iterations,
+        ..Settings::default()
+    };
+    (Pronto::new(vi(), c, s).unwrap(), ur)
+}
+
+const HORIZONS: [usize; 6] = [10, 20, 30, 100, 300, 1000];
+
+fn bench_iteration(c: &mut Criterion) {
+    let mut g = c.benchmark_group("iteration");
+    for n in HORIZONS {
+        let (mut p, ur) = optimizer(n, 1);
+        let x0 = x_ref(0);
+        // Second iteration (newton) from the iterate after the steepest one, as in a solve.
+        p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+            .unwrap();
+        let u1 = p.u().to_vec();
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    black_box(
+                        p.solve(&x0, InitialGuess::Inputs(&u1), Budget::Unlimited)
+                            .unwrap(),
+                    );
+                    let full = t.elapsed();
+                    let t = Instant::now();
+                    black_box(
+                        p.solve(&x0, InitialGuess::Inputs(&u1), Budget::Time(Duration::ZERO))
+                            .unwrap(),
+                    );
+                    total += full.saturating_sub(t.elapsed());
+                }
+                total
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_solve(c: &mut Criterion) {
+    let mut g = c.benchmark_group("solve");
+    for n in HORIZONS {
+        let (mut p, ur) = optimizer(n, 50);
+        let x0 = x_ref(0);
+        let info = p
+            .solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+            .unwrap();
+        eprintln!(
+            "solve N={n}: {:?}, {} iterations",
+            info.status, info.iterations
+        );
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                black_box(
+                    p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+                        .unwrap(),
+                )
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_rhc(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rhc_warm");
+    let (q, r) = weights();
+    for n in HORIZONS {
+        let cfg = RhcConfig {
+            horizon: n,
+            budget: None,
+            warm_start: true,
+            settings: Settings {
+                tolerance: 1e-6,
+                max_iterations: 100,
+                ..Settings::default()
+            },
+            ..RhcConfig::default()
+        };
+        let plant = vi();
+        let mut ctrl = RecedingHorizonController::new(vi(), q, r, q, cfg).unwrap();
+        let xr: Vec<_> = (0..100 + n + 2).map(x_ref).collect();
+        let ur: Vec<_> = (0..100 + n + 2).map(u_ref).collect();
+        let mut x = x_ref(0);
+        let mut u = u_ref(0);
+        let mut k = 0usize;
+        let mut iters_total = 0usize;
+        let mut steps = 0usize;
+        let mut not_converged = 0usize;
+        let mut step = |ctrl: &mut RecedingHorizonController<CraneVI, 8, 2>| {
+            // The reference is periodic with 100 steps: window k starts at stage k + 1.
+            let kk = k % 100;
+            let un = ctrl
+                .step(
+                    &x,
+                    &xr[kk + 1..kk + 2 + n],
+                    &ur[kk + 1..kk + 1 + n],
+                    Some(&u),
+                )
+                .unwrap();
+            x = plant.step(&x, &u, &mut Default::default()).unwrap();
+            u = un;
+            k += 1;
+            un
+        };
+        for _ in 0..20 {
+            step(&mut ctrl);
+        }
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    black_box(step(&mut ctrl));
+                    total += t.elapsed();
+                    let info = ctrl.last_solution().unwrap();
+                    iters_total += info.iterations;
+                    steps += 1;
+                    if info.status != SolveStatus::Converged {
+                        not_converged += 1;
+                    }
+                }
+                total
+            })
+        });
+        eprintln!(
+            "rhc_warm N={n}: mean iterations {:.2} per step, {not_converged} of {steps} steps not converged",
+            iters_total as f64 / steps.max(1) as f64
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_iteration, bench_solve, bench_rhc);
+criterion_main!(benches);
