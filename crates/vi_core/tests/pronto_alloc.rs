@@ -143,7 +143,7 @@ fn solves_and_controller_steps_allocate_nothing() {
         },
         ..RhcConfig::default()
     };
-    let mut ctrl = RecedingHorizonController::new(vi.clone(), qc, rc, qc, cfg).unwrap();
+    let mut ctrl = RecedingHorizonController::new(vi, qc, rc, qc, cfg).unwrap();
     let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     let mut u = uref[0];
     let mut total = 0;

@@ -171,7 +171,7 @@ fn optimizer(
     r: SMatrix<f64, 2, 2>,
     max_iterations: usize,
 ) -> Pronto<CraneVI, 8, 2> {
-    optimizer_with(case.vi.clone(), case, q, r, max_iterations)
+    optimizer_with(case.vi, case, q, r, max_iterations)
 }
 
 fn trep_optimizer(
@@ -181,7 +181,7 @@ fn trep_optimizer(
     max_iterations: usize,
 ) -> Pronto<TrepGuessCrane, 8, 2> {
     let sys = TrepGuessCrane {
-        vi: case.vi.clone(),
+        vi: case.vi,
         x0: case.x0,
         last_lambda: Cell::new(SVector::zeros()),
     };

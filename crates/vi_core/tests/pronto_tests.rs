@@ -180,8 +180,8 @@ fn converges_with_monotone_decrease_and_quadratic_newton_tail() {
     )
     .unwrap();
     assert!(info.has_gains);
-    for k in 0..n {
-        assert!((k_ref[k] - p.gains()[k]).amax() < 1e-12);
+    for (kr, kg) in k_ref.iter().zip(p.gains()) {
+        assert!((kr - kg).amax() < 1e-12);
     }
 }
 
@@ -252,8 +252,8 @@ fn one_iteration_cap_returns_feasible_step_and_gains_before_it() {
         &mut k_ref,
     )
     .unwrap();
-    for k in 0..n {
-        assert!((k_ref[k] - p.gains()[k]).amax() < 1e-12);
+    for (kr, kg) in k_ref.iter().zip(p.gains()) {
+        assert!((kr - kg).amax() < 1e-12);
     }
 }
 

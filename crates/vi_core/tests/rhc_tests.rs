@@ -284,7 +284,7 @@ fn crane_closed_loop_tracks_the_reference() {
             },
             ..RhcConfig::default()
         };
-        let mut ctrl = RecedingHorizonController::new(vi.clone(), q, r, q, cfg).unwrap();
+        let mut ctrl = RecedingHorizonController::new(vi, q, r, q, cfg).unwrap();
         let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
         let mut u = uref[0];
         let mut iters = 0;

@@ -128,8 +128,7 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
     fn lagrangian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64;
 
     /// The gradient `(∂L/∂q, ∂L/∂q̇)`.
-    fn lagrangian_gradient(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
-    -> PhaseGradient<NQ>;
+    fn lagrangian_gradient(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseGradient<NQ>;
 
     /// The Hessian of `L` over `(q, q̇)`.
     fn lagrangian_hessian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseHessian<NQ>;
@@ -148,8 +147,7 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
     fn force(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> SVector<f64, ND>;
 
     /// The Jacobian of the generalized force.
-    fn force_jacobian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
-    -> PhaseJacobian<ND, NQ>;
+    fn force_jacobian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseJacobian<ND, NQ>;
 
     /// The second derivative of the force contracted with a covector `w ∈ R^ND`:
     /// the Hessian of `w · F(q, q̇)` over `(q, q̇)`.

@@ -32,8 +32,15 @@ struct Sensitivity<const NQ: usize, const ND: usize, const NK: usize, const NC: 
     q1: SVector<f64, NQ>,
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -55,10 +62,10 @@ where
         let hl1 = mech.constraint_hessian(&q1, &data.lambda);
         let dh2 = mech.constraint_jacobian(&q2);
 
-        let top_q: SMatrix<f64, ND, NQ> =
-            m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
-        let top_r: SMatrix<f64, ND, NK> =
-            (m.b12.fixed_rows::<ND>(0) + g2).fixed_columns::<NK>(ND).into_owned();
+        let top_q: SMatrix<f64, ND, NQ> = m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
+        let top_r: SMatrix<f64, ND, NK> = (m.b12.fixed_rows::<ND>(0) + g2)
+            .fixed_columns::<NK>(ND)
+            .into_owned();
         let jd = data.jac_inv.fixed_columns::<ND>(0);
         let jc = data.jac_inv.fixed_columns::<NC>(ND);
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
@@ -92,8 +99,7 @@ where
         let inv_dt = 1.0 / self.dt;
         let m22_dd = s.m.b22.fixed_view::<ND, ND>(0, 0);
         let m22_dk = s.m.b22.fixed_view::<ND, NK>(0, ND);
-        let pq: SMatrix<f64, ND, NQ> =
-            s.m.b12.transpose().fixed_rows::<ND>(0) + m22_dd * s.xq;
+        let pq: SMatrix<f64, ND, NQ> = s.m.b12.transpose().fixed_rows::<ND>(0) + m22_dd * s.xq;
         let pp: SMatrix<f64, ND, ND> = m22_dd * s.xp;
         let pr: SMatrix<f64, ND, NK> = m22_dd * s.xr + m22_dk;
 
@@ -176,7 +182,8 @@ where
         let w22r = w22 * q2r;
         let ctl_q = c.transpose() * s.lq;
         let w12q = w12 * q2q;
-        let phi_qq = w11 + w12q + w12q.transpose() + q2q.transpose() * w22q + ctl_q + ctl_q.transpose();
+        let phi_qq =
+            w11 + w12q + w12q.transpose() + q2q.transpose() * w22q + ctl_q + ctl_q.transpose();
         let phi_qp = w12 * q2p + q2q.transpose() * w22p + c.transpose() * s.lp;
         let phi_pp = q2p.transpose() * w22p;
         let phi_qr = w12 * q2r + q2q.transpose() * w22r + c.transpose() * s.lr;

@@ -77,9 +77,7 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> 
     pub(crate) jac_inv: SMatrix<f64, NS, NS>,
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> Default
-    for MidpointStageData<NQ, NC, NS>
-{
+impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStageData<NQ, NC, NS> {
     fn default() -> Self {
         Self {
             q2: SVector::zeros(),
@@ -128,8 +126,15 @@ pub(crate) fn endpoint_blocks<const NQ: usize>(
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -299,7 +304,11 @@ where
     #[inline(always)]
     fn invert(j: &SMatrix<f64, NS, NS>) -> Option<SMatrix<f64, NS, NS>> {
         let mut inv = *j;
-        if inv.try_inverse_mut() { Some(inv) } else { None }
+        if inv.try_inverse_mut() {
+            Some(inv)
+        } else {
+            None
+        }
     }
 
     /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
@@ -466,8 +475,15 @@ where
     }
 }
 
-impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
-    crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<
+    M,
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+    const NX: usize,
+> crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {

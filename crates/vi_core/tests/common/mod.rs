@@ -29,7 +29,7 @@ pub struct PendulumChain<const NX: usize, const NU: usize> {
 
 impl<const NX: usize, const NU: usize> PendulumChain<NX, NU> {
     pub fn new(h: f64) -> Self {
-        assert!(NX % 2 == 0);
+        assert!(NX.is_multiple_of(2));
         Self {
             h,
             a: 9.81,
