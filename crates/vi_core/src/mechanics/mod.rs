@@ -128,10 +128,28 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
     fn lagrangian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64;
 
     /// The gradient `(∂L/∂q, ∂L/∂q̇)`.
-    fn lagrangian_gradient(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseGradient<NQ>;
+    fn lagrangian_gradient(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
+    -> PhaseGradient<NQ>;
 
     /// The Hessian of `L` over `(q, q̇)`.
     fn lagrangian_hessian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseHessian<NQ>;
+
+    /// The dynamic–dynamic part of [`Mechanics::lagrangian_hessian`]: the three blocks
+    /// restricted to rows and columns `0..ND`. The Newton iteration needs only these. The
+    /// default extracts them from the full Hessian; override it when that is cheaper.
+    #[inline]
+    fn lagrangian_hessian_dynamic(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+    ) -> PhaseHessian<ND> {
+        let h = self.lagrangian_hessian(q, v);
+        PhaseHessian {
+            qq: h.qq.fixed_view::<ND, ND>(0, 0).into_owned(),
+            qv: h.qv.fixed_view::<ND, ND>(0, 0).into_owned(),
+            vv: h.vv.fixed_view::<ND, ND>(0, 0).into_owned(),
+        }
+    }
 
     /// The third derivative of `L` contracted with one phase vector `c = (cq, cv)`:
     /// the matrix `Σ_a c_a ∂³L/∂y_a ∂y_b ∂y_c` over `y = (q, q̇)`.
@@ -147,7 +165,24 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
     fn force(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> SVector<f64, ND>;
 
     /// The Jacobian of the generalized force.
-    fn force_jacobian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseJacobian<ND, NQ>;
+    fn force_jacobian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>)
+    -> PhaseJacobian<ND, NQ>;
+
+    /// The columns `0..ND` of [`Mechanics::force_jacobian`] (derivatives with respect to the
+    /// dynamic configurations and velocities), as needed by the Newton iteration. The
+    /// default extracts them from the full Jacobian.
+    #[inline]
+    fn force_jacobian_dynamic(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+    ) -> PhaseJacobian<ND, ND> {
+        let j = self.force_jacobian(q, v);
+        PhaseJacobian {
+            q: j.q.fixed_view::<ND, ND>(0, 0).into_owned(),
+            v: j.v.fixed_view::<ND, ND>(0, 0).into_owned(),
+        }
+    }
 
     /// The second derivative of the force contracted with a covector `w ∈ R^ND`:
     /// the Hessian of `w · F(q, q̇)` over `(q, q̇)`.

@@ -123,6 +123,19 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     }
 
     #[inline(always)]
+    fn lagrangian_hessian_dynamic(
+        &self,
+        _q: &SVector<f64, 4>,
+        _v: &SVector<f64, 4>,
+    ) -> PhaseHessian<2> {
+        PhaseHessian {
+            qq: SMatrix::zeros(),
+            qv: SMatrix::zeros(),
+            vv: SMatrix::<f64, 2, 2>::new(self.mass, 0.0, 0.0, self.mass),
+        }
+    }
+
+    #[inline(always)]
     fn lagrangian_third(
         &self,
         _q: &SVector<f64, 4>,
@@ -146,6 +159,18 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         PhaseJacobian {
             q: SMatrix::zeros(),
             v: dv,
+        }
+    }
+
+    #[inline(always)]
+    fn force_jacobian_dynamic(
+        &self,
+        _q: &SVector<f64, 4>,
+        _v: &SVector<f64, 4>,
+    ) -> PhaseJacobian<2, 2> {
+        PhaseJacobian {
+            q: SMatrix::zeros(),
+            v: SMatrix::<f64, 2, 2>::new(-self.damping, 0.0, 0.0, -self.damping),
         }
     }
 

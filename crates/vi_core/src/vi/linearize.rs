@@ -32,15 +32,8 @@ struct Sensitivity<const NQ: usize, const ND: usize, const NK: usize, const NC: 
     q1: SVector<f64, NQ>,
 }
 
-impl<
-    M,
-    const NQ: usize,
-    const ND: usize,
-    const NK: usize,
-    const NC: usize,
-    const NS: usize,
-    const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
+    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -62,10 +55,10 @@ where
         let hl1 = mech.constraint_hessian(&q1, &data.lambda);
         let dh2 = mech.constraint_jacobian(&q2);
 
-        let top_q: SMatrix<f64, ND, NQ> = m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
-        let top_r: SMatrix<f64, ND, NK> = (m.b12.fixed_rows::<ND>(0) + g2)
-            .fixed_columns::<NK>(ND)
-            .into_owned();
+        let top_q: SMatrix<f64, ND, NQ> =
+            m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
+        let top_r: SMatrix<f64, ND, NK> =
+            (m.b12.fixed_rows::<ND>(0) + g2).fixed_columns::<NK>(ND).into_owned();
         let jd = data.jac_inv.fixed_columns::<ND>(0);
         let jc = data.jac_inv.fixed_columns::<NC>(ND);
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
@@ -99,11 +92,12 @@ where
         let inv_dt = 1.0 / self.dt;
         let m22_dd = s.m.b22.fixed_view::<ND, ND>(0, 0);
         let m22_dk = s.m.b22.fixed_view::<ND, NK>(0, ND);
-        let pq: SMatrix<f64, ND, NQ> = s.m.b12.transpose().fixed_rows::<ND>(0) + m22_dd * s.xq;
+        let pq: SMatrix<f64, ND, NQ> =
+            s.m.b12.transpose().fixed_rows::<ND>(0) + m22_dd * s.xq;
         let pp: SMatrix<f64, ND, ND> = m22_dd * s.xp;
         let pr: SMatrix<f64, ND, NK> = m22_dd * s.xr + m22_dk;
 
-        a.fill(0.0);
+        *a = SMatrix::zeros();
         a.fixed_view_mut::<ND, NQ>(0, 0).copy_from(&s.xq);
         a.fixed_view_mut::<ND, ND>(0, NQ).copy_from(&s.xp);
         a.fixed_view_mut::<ND, NQ>(NQ, 0).copy_from(&pq);
@@ -112,7 +106,7 @@ where
             a[(NQ + ND + i, ND + i)] = -inv_dt;
         }
 
-        b.fill(0.0);
+        *b = SMatrix::zeros();
         b.fixed_view_mut::<ND, NK>(0, 0).copy_from(&s.xr);
         b.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&pr);
         for i in 0..NK {
@@ -182,15 +176,14 @@ where
         let w22r = w22 * q2r;
         let ctl_q = c.transpose() * s.lq;
         let w12q = w12 * q2q;
-        let phi_qq =
-            w11 + w12q + w12q.transpose() + q2q.transpose() * w22q + ctl_q + ctl_q.transpose();
+        let phi_qq = w11 + w12q + w12q.transpose() + q2q.transpose() * w22q + ctl_q + ctl_q.transpose();
         let phi_qp = w12 * q2p + q2q.transpose() * w22p + c.transpose() * s.lp;
         let phi_pp = q2p.transpose() * w22p;
         let phi_qr = w12 * q2r + q2q.transpose() * w22r + c.transpose() * s.lr;
         let phi_pr = q2p.transpose() * w22r;
         let phi_rr = q2r.transpose() * w22r;
 
-        fxx.fill(0.0);
+        *fxx = SMatrix::zeros();
         fxx.fixed_view_mut::<NQ, NQ>(0, 0)
             .copy_from(&((phi_qq + phi_qq.transpose()) * 0.5));
         fxx.fixed_view_mut::<NQ, ND>(0, NQ).copy_from(&phi_qp);
@@ -198,7 +191,7 @@ where
             .copy_from(&phi_qp.transpose());
         fxx.fixed_view_mut::<ND, ND>(NQ, NQ)
             .copy_from(&((phi_pp + phi_pp.transpose()) * 0.5));
-        fxu.fill(0.0);
+        *fxu = SMatrix::zeros();
         fxu.fixed_view_mut::<NQ, NK>(0, 0).copy_from(&phi_qr);
         fxu.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&phi_pr);
         *fuu = (phi_rr + phi_rr.transpose()) * 0.5;

@@ -77,7 +77,9 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> 
     pub(crate) jac_inv: SMatrix<f64, NS, NS>,
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStageData<NQ, NC, NS> {
+impl<const NQ: usize, const NC: usize, const NS: usize> Default
+    for MidpointStageData<NQ, NC, NS>
+{
     fn default() -> Self {
         Self {
             q2: SVector::zeros(),
@@ -126,15 +128,8 @@ pub(crate) fn endpoint_blocks<const NQ: usize>(
     }
 }
 
-impl<
-    M,
-    const NQ: usize,
-    const ND: usize,
-    const NK: usize,
-    const NC: usize,
-    const NS: usize,
-    const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
+    MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
@@ -304,11 +299,7 @@ where
     #[inline(always)]
     fn invert(j: &SMatrix<f64, NS, NS>) -> Option<SMatrix<f64, NS, NS>> {
         let mut inv = *j;
-        if inv.try_inverse_mut() {
-            Some(inv)
-        } else {
-            None
-        }
+        if inv.try_inverse_mut() { Some(inv) } else { None }
     }
 
     /// The DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at `(q1, q2)`.
@@ -321,16 +312,13 @@ where
     ) -> SMatrix<f64, NS, NS> {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
-        let hl = self.mechanics.lagrangian_hessian(&qm, &vm);
-        let df = self.mechanics.force_jacobian(&qm, &vm);
+        let hl = self.mechanics.lagrangian_hessian_dynamic(&qm, &vm);
+        let df = self.mechanics.force_jacobian_dynamic(&qm, &vm);
         let dh2 = self.mechanics.constraint_jacobian(q2);
         // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2, dynamic block only.
-        let qq = hl.qq.fixed_view::<ND, ND>(0, 0);
-        let qv = hl.qv.fixed_view::<ND, ND>(0, 0);
-        let vv = hl.vv.fixed_view::<ND, ND>(0, 0);
-        let k = qq * (0.25 * dt) + (qv - qv.transpose()) * 0.5 - vv * self.inv_dt
-            + df.q.fixed_view::<ND, ND>(0, 0) * (0.5 * dt)
-            + df.v.fixed_view::<ND, ND>(0, 0);
+        let k = hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
+            + df.q * (0.5 * dt)
+            + df.v;
         let mut j = SMatrix::<f64, NS, NS>::zeros();
         j.fixed_view_mut::<ND, ND>(0, 0).copy_from(&k);
         j.fixed_view_mut::<ND, NC>(0, ND)
@@ -378,13 +366,13 @@ where
     ) -> Result<SVector<f64, NX>, StepError> {
         let () = Self::DIMENSIONS_OK;
         data.valid = false;
-        if !x.iter().all(|v| v.is_finite()) {
+        if !x.as_slice().iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite("state"));
         }
-        if !u.iter().all(|v| v.is_finite()) {
+        if !u.as_slice().iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite("input"));
         }
-        if !(qd2_guess.iter().all(|v| v.is_finite()) && lambda_guess.iter().all(|v| v.is_finite()))
+        if !(qd2_guess.as_slice().iter().all(|v| v.is_finite()) && lambda_guess.as_slice().iter().all(|v| v.is_finite()))
         {
             return Err(StepError::NonFinite("initial guess"));
         }
@@ -427,7 +415,7 @@ where
         };
         // Exact Jacobian at the root, for the derivatives.
         let jinv = Self::invert(&self.del_jacobian(&q1, &q2, &dh1))
-            .filter(|m| m.iter().all(|v| v.is_finite()))
+            .filter(|m| m.as_slice().iter().all(|v| v.is_finite()))
             .ok_or(StepError::SingularJacobian {
                 residual: residual_norm,
             })?;
@@ -441,7 +429,7 @@ where
             .copy_from(&d2.fixed_rows::<ND>(0));
         let vk = (u - q1.fixed_rows::<NK>(ND)) / self.dt;
         out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
-        if !out.iter().all(|v| v.is_finite()) {
+        if !out.as_slice().iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite("next state"));
         }
         data.q2 = q2;
@@ -475,15 +463,8 @@ where
     }
 }
 
-impl<
-    M,
-    const NQ: usize,
-    const ND: usize,
-    const NK: usize,
-    const NC: usize,
-    const NS: usize,
-    const NX: usize,
-> crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+impl<M, const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const NS: usize, const NX: usize>
+    crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
