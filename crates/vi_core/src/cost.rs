@@ -179,7 +179,7 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
     }
 
     /// Stage cost `l(x, u, k)`.
-    #[inline]
+    #[inline(always)]
     pub fn stage(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
         let ex = x - self.x_ref[k];
         let eu = u - self.u_ref[k];
@@ -187,7 +187,7 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
     }
 
     /// Terminal cost `m(x_N)`.
-    #[inline]
+    #[inline(always)]
     pub fn terminal(&self, x: &SVector<f64, NX>) -> f64 {
         let ex = x - self.x_ref[self.horizon()];
         0.5 * ex.dot(&(self.qf * ex))
@@ -211,7 +211,7 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
     }
 
     /// Stage gradients `(l_x, l_u)` at `(x, u)`.
-    #[inline]
+    #[inline(always)]
     pub fn stage_gradient(
         &self,
         k: usize,
@@ -222,7 +222,7 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
     }
 
     /// Terminal gradient `m_x` at `x_N`.
-    #[inline]
+    #[inline(always)]
     pub fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX> {
         self.qf * (x - self.x_ref[self.horizon()])
     }

@@ -36,16 +36,15 @@ pub fn riccati_step<const NX: usize, const NU: usize>(
     r: &SMatrix<f64, NU, NU>,
     p: &mut SMatrix<f64, NX, NX>,
 ) -> Option<SMatrix<f64, NU, NX>> {
+    let at = a.transpose();
     let pa = mul(p, a);
     let pb = mul(p, b);
-    let bt = b.transpose();
-    let bpa = mul(&bt, &pa);
-    let gamma = r + mul(&bt, &pb);
+    // (BᵀPA)ᵀ = AᵀPB for symmetric P (the long inner dimension vectorises better).
+    let bpa_t = mul(&at, &pb);
+    let gamma = r + mul(&b.transpose(), &pb);
     let chol = Cholesky::new(gamma)?;
-    let k = chol.solve(&bpa);
-    // Q + AᵀPA − (BᵀPA)ᵀK = Q + Aᵀ(PA − PB K), since (BᵀPA)ᵀ = AᵀPB for symmetric P.
-    let m = pa - mul(&pb, &k);
-    let mut pn = q + mul(&a.transpose(), &m);
+    let k = chol.solve(&bpa_t.transpose());
+    let mut pn = q + mul(&at, &pa) - mul(&bpa_t, &k);
     symmetrize(&mut pn);
     *p = pn;
     Some(k)
@@ -356,24 +355,26 @@ fn tv_lq_kernel<const NX: usize, const NU: usize>(
         let a = &prob.a[k];
         let b = &prob.b[k];
         let s = &prob.s_xu[k];
+        let at = a.transpose();
+        let bt = b.transpose();
         let pa = mul(&p, a);
         let pb = mul(&p, b);
-        let bt = b.transpose();
-        let m = mul(&bt, &pa) + s.transpose();
+        // Mᵀ = (BᵀPA + Sᵀ)ᵀ = AᵀPB + S for symmetric P.
+        let m_t = mul(&at, &pb) + s;
         let gamma = prob.r_uu[k] + mul(&bt, &pb);
-        let mut kk: SMatrix<f64, NU, NX> = m;
-        let mut cc: SVector<f64, NU> = mul(&bt, &bv) + prob.r_u[k];
+        let mut kk: SMatrix<f64, NU, NX> = m_t.transpose();
+        let rhs = mul(&bt, &bv) + prob.r_u[k];
+        let mut cc: SVector<f64, NU> = rhs;
         if !lu_solve2(gamma, &mut kk, &mut cc)
             || !kk.iter().all(|v| v.is_finite())
             || !cc.iter().all(|v| v.is_finite())
         {
             return Err(LqrError::Singular { stage: k });
         }
-        let at = a.transpose();
-        let acl_t = at - mul(&kk.transpose(), &bt);
-        bv = prob.q_x[k] - mul(&kk.transpose(), &prob.r_u[k]) + mul(&acl_t, &bv);
-        // Q + AᵀPA − (BᵀPA + Sᵀ)ᵀK = Q + Aᵀ(PA − PB K) − S K.
-        let mut pn = prob.q_xx[k] + mul(&at, &(pa - mul(&pb, &kk))) - mul(s, &kk);
+        // b ← q − Kᵀr + (A − BK)ᵀb = q + Aᵀb − Kᵀ(r + Bᵀb).
+        bv = prob.q_x[k] + mul(&at, &bv) - mul(&kk.transpose(), &rhs);
+        // P ← Q + AᵀPA − MᵀK.
+        let mut pn = prob.q_xx[k] + mul(&at, &pa) - mul(&m_t, &kk);
         symmetrize(&mut pn);
         p = pn;
         k_out[k] = kk;
@@ -387,6 +388,7 @@ fn tv_lq_kernel<const NX: usize, const NU: usize>(
 ///
 /// # Panics
 /// When the slice lengths are inconsistent.
+#[inline(always)]
 pub fn lq_forward<const NX: usize, const NU: usize>(
     a: &[SMatrix<f64, NX, NX>],
     b: &[SMatrix<f64, NX, NU>],
