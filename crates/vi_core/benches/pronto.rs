@@ -1,8 +1,9 @@
 //! The optimizer on the crane VI (10 Hz, seed crane, superellipse reference, seed weights):
 //!
-//! * `iteration/N`: one optimizer iteration (linearize, projection gains, Newton model, LQ,
-//!   Armijo projections) measured as a solve capped at one accepted step minus a solve
-//!   capped by a zero budget (initial rollout only); divide by N for the per-stage cost.
+//! * `iteration/N`: one newton iteration (linearize, projection gains, Newton model, LQ,
+//!   Armijo projections; here one trial) at the iterate after the first steepest step,
+//!   measured as a solve capped at one accepted step minus a solve stopped by a zero budget
+//!   (initial rollout only); divide by N for the per-stage cost.
 //! * `solve/N`: a converged window solve (tolerance 1e-6, steepest then newton) from the
 //!   reference rollout, the paper's initial iterate.
 //! * `rhc_warm/N`: one receding-horizon step (prediction, warm start, converged solve at
@@ -15,7 +16,7 @@ use std::time::{Duration, Instant};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
-use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
+use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::rhc::{RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
 
@@ -54,7 +55,11 @@ fn vi() -> CraneVI {
     CraneVI::new(PlanarCrane::SEED, DT).unwrap()
 }
 
-fn optimizer(n: usize, max_iterations: usize) -> (Pronto<CraneVI, 8, 2>, Vec<SVector<f64, 2>>) {
+fn optimizer(
+    n: usize,
+    max_iterations: usize,
+    first_method: Method,
+) -> (Pronto<CraneVI, 8, 2>, Vec<SVector<f64, 2>>) {
     let (q, r) = weights();
     let xr: Vec<_> = (0..=n).map(x_ref).collect();
     let ur: Vec<_> = (0..n).map(u_ref).collect();
@@ -63,6 +68,7 @@ fn optimizer(n: usize, max_iterations: usize) -> (Pronto<CraneVI, 8, 2>, Vec<SVe
     let s = Settings {
         tolerance: 1e-6,
         max_iterations,
+        first_method,
         ..Settings::default()
     };
     (Pronto::new(vi(), c, s).unwrap(), ur)
@@ -73,12 +79,13 @@ const HORIZONS: [usize; 6] = [10, 20, 30, 100, 300, 1000];
 fn bench_iteration(c: &mut Criterion) {
     let mut g = c.benchmark_group("iteration");
     for n in HORIZONS {
-        let (mut p, ur) = optimizer(n, 1);
+        // A newton iteration from the iterate after the first (steepest) one, as in a solve.
+        let (mut p0, ur) = optimizer(n, 1, Method::Steepest);
         let x0 = x_ref(0);
-        // Second iteration (newton) from the iterate after the steepest one, as in a solve.
-        p.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
+        p0.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
             .unwrap();
-        let u1 = p.u().to_vec();
+        let u1 = p0.u().to_vec();
+        let (mut p, _) = optimizer(n, 1, Method::Newton);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
@@ -106,7 +113,7 @@ fn bench_iteration(c: &mut Criterion) {
 fn bench_solve(c: &mut Criterion) {
     let mut g = c.benchmark_group("solve");
     for n in HORIZONS {
-        let (mut p, ur) = optimizer(n, 50);
+        let (mut p, ur) = optimizer(n, 50, Method::Steepest);
         let x0 = x_ref(0);
         let info = p
             .solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)

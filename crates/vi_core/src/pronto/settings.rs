@@ -87,8 +87,9 @@ pub struct Settings<const NX: usize, const NU: usize> {
     /// Predictor of the next unit's duration. Default [`Predictor::Max`].
     pub predictor: Predictor,
     /// Before any direction unit was measured in a solve, its duration is predicted as
-    /// `first_direction_factor ×` the duration of the initial projection. Default `5.0`.
-    /// Must be finite and `≥ 0`. (Trials are predicted as one initial projection.)
+    /// `first_direction_factor ×` the duration of the initial projection. Default `10.0`
+    /// (a newton direction of the crane VI costs about 10 rollouts). Must be finite and
+    /// `≥ 0`. (Trials are predicted as one initial projection.)
     pub first_direction_factor: f64,
 }
 
@@ -106,7 +107,7 @@ impl<const NX: usize, const NU: usize> Default for Settings<NX, NU> {
             armijo_beta: 0.7,
             armijo_max_steps: 30,
             predictor: Predictor::Max,
-            first_direction_factor: 5.0,
+            first_direction_factor: 10.0,
         }
     }
 }
