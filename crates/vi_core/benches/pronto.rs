@@ -135,9 +135,15 @@ fn bench_solve(c: &mut Criterion) {
 }
 
 fn bench_rhc(c: &mut Criterion) {
-    let mut g = c.benchmark_group("rhc_warm");
+    rhc_group(c, "rhc_warm", 1, &HORIZONS);
+    // The same with newton from the first iteration (`first_method_iterations = 0`).
+    rhc_group(c, "rhc_warm_newton", 0, &[10, 20, 30, 100]);
+}
+
+fn rhc_group(c: &mut Criterion, name: &str, first_method_iterations: usize, horizons: &[usize]) {
+    let mut g = c.benchmark_group(name);
     let (q, r) = weights();
-    for n in HORIZONS {
+    for &n in horizons {
         let cfg = RhcConfig {
             horizon: n,
             budget: None,
@@ -145,6 +151,7 @@ fn bench_rhc(c: &mut Criterion) {
             settings: Settings {
                 tolerance: 1e-6,
                 max_iterations: 100,
+                first_method_iterations,
                 ..Settings::default()
             },
             ..RhcConfig::default()
@@ -196,7 +203,7 @@ fn bench_rhc(c: &mut Criterion) {
             })
         });
         eprintln!(
-            "rhc_warm N={n}: mean iterations {:.2} per step, {not_converged} of {steps} steps not converged",
+            "{name} N={n}: mean iterations {:.2} per step, {not_converged} of {steps} steps not converged",
             iters_total as f64 / steps.max(1) as f64
         );
     }

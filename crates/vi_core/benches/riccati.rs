@@ -1,28 +1,30 @@
-//! One time-varying LQR backward pass and one LQ-subproblem pass (NX = 8, NU = 2, N = 100);
-//! divide the reported time by 100 for the per-stage cost.
+//! One time-varying LQR backward pass and one LQ-subproblem pass (NX = 8, NU = 2, N = 100,
+//! crane VI linearizations); divide the reported time by 100 for the per-stage cost.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::lqr::{LqProblem, lq_forward, solve_tv_lq, tv_lqr, tv_lqr_gains};
+use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
 
 const NX: usize = 8;
 const NU: usize = 2;
 const N: usize = 100;
 
+/// Linearizations of the crane VI (10 Hz) along the rollout of a smooth lateral input.
 fn data() -> (Vec<SMatrix<f64, NX, NX>>, Vec<SMatrix<f64, NX, NU>>) {
-    let mut s = 0x9e37_79b9_7f4a_7c15u64;
-    let mut rnd = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let a = (0..N)
-        .map(|_| SMatrix::<f64, NX, NX>::identity() + SMatrix::from_fn(|_, _| 0.1 * rnd()))
-        .collect();
-    let b = (0..N).map(|_| SMatrix::from_fn(|_, _| rnd())).collect();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut x = SVector::<f64, NX>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let mut a = vec![SMatrix::zeros(); N];
+    let mut b = vec![SMatrix::zeros(); N];
+    for k in 0..N {
+        let u = SVector::<f64, NU>::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
+        let mut d = Default::default();
+        let xn = vi.step(&x, &u, &mut d).unwrap();
+        vi.linearize(&x, &u, &d, &mut a[k], &mut b[k]);
+        x = xn;
+    }
     (a, b)
 }
 
