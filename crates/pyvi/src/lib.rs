@@ -1,4 +1,6 @@
 //! Python bindings of `vi_core`: the `craneopt._core` extension module.
+// Methods return tuples of numpy arrays, which clippy counts as complex types.
+#![allow(clippy::type_complexity)]
 use pyo3::prelude::*;
 
 mod convert;

@@ -1,10 +1,12 @@
-//! A solve and a controller step allocate nothing: a counting global allocator (this test
-//! binary only) checks the heap is untouched after construction.
+//! The hot path allocates nothing: the VI's step and derivatives, a solve and a controller
+//! step. A counting global allocator (this test binary only) checks the heap is untouched
+//! after construction.
 
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use common::{PendulumChain, reference};
@@ -12,16 +14,24 @@ use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
 use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
 use vi_core::rhc::{RecedingHorizonController, RhcConfig};
-use vi_core::{CraneVI, PlanarCrane};
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Only allocations of the measuring thread count (the harness's own threads may allocate).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::SeqCst) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::SeqCst);
         }
         unsafe { System.alloc(layout) }
@@ -30,7 +40,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::SeqCst) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::SeqCst);
         }
         unsafe { System.realloc(ptr, layout, new_size) }
@@ -40,13 +50,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by `f` (the test harness runs tests of this binary one at a time:
-/// there is a single test function).
+/// Allocations made by `f` on this thread.
 fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
     ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     let r = f();
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     (r, ALLOCS.load(Ordering::SeqCst))
 }
 
@@ -143,7 +152,7 @@ fn solves_and_controller_steps_allocate_nothing() {
         },
         ..RhcConfig::default()
     };
-    let mut ctrl = RecedingHorizonController::new(vi.clone(), qc, rc, qc, cfg).unwrap();
+    let mut ctrl = RecedingHorizonController::new(vi, qc, rc, qc, cfg).unwrap();
     let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     let mut u = uref[0];
     let mut total = 0;
@@ -170,4 +179,30 @@ fn solves_and_controller_steps_allocate_nothing() {
         u = un;
     }
     assert_eq!(total, 0, "controller steps allocated");
+}
+
+#[test]
+fn vi_step_and_derivatives_allocate_nothing() {
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let x = SVector::<f64, 8>::from_column_slice(&[0.3, 0.05, 0.1, 0.97, 0.06, 0.02, 0.2, -0.1]);
+    let u = SVector::<f64, 2>::new(0.12, 0.96);
+    let z = SVector::<f64, 8>::repeat(0.5);
+    let mut data = MidpointStageData::default();
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SMatrix::<f64, 8, 2>::zeros();
+    let mut fxx = SMatrix::<f64, 8, 8>::zeros();
+    let mut fxu = SMatrix::<f64, 8, 2>::zeros();
+    let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+    let ((), allocs) = count(|| {
+        for _ in 0..100 {
+            let xn = vi.step(&x, &u, &mut data).unwrap();
+            vi.linearize(&x, &u, &data, &mut a, &mut b);
+            vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+            std::hint::black_box((&xn, &a, &b, &fxx, &fxu, &fuu));
+        }
+        // Failure paths do not allocate either.
+        let far = SVector::<f64, 2>::new(5.0, 1.0);
+        assert!(vi.step(&x, &far, &mut data).is_err());
+    });
+    assert_eq!(allocs, 0, "heap allocations in the VI hot path");
 }

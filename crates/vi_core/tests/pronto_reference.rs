@@ -1,15 +1,11 @@
 //! The optimizer on the crane VI against trep's `DOptimizer` runs in
 //! `tests/data/window_opt.json` (MODEL_SPEC §6).
-
-use std::cell::Cell;
-
 use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
+use vi_core::DiscreteSystem;
 use vi_core::cost::TrackingCost;
-use vi_core::error::StepError;
 use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::{CraneVI, PlanarCrane};
-use vi_core::{DiscreteSystem, MidpointStageData};
 
 fn load(name: &str) -> Value {
     let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -87,105 +83,13 @@ fn cases() -> (Vec<Case>, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>) {
     (out, q, r)
 }
 
-/// The crane VI with trep's Newton initial guesses (MODEL_SPEC §2): the first step of a
-/// rollout from `q_d(k+1) = q_d(k)`, `λ = 0` (`DSystem.set`), later steps from
-/// `q_d(k+1) = q_d(k)`, `λ = λ_{k−1}` (`DSystem.step`), and derivatives re-solved from the
-/// hint `q_d(k+1) = X[k+1]`, `λ = 0` (`linearize_trajectory`). The roots then coincide
-/// with trep's to round-off instead of only to the 1e-10 DEL tolerance.
-struct TrepGuessCrane {
-    vi: CraneVI,
-    x0: SVector<f64, 8>,
-    last_lambda: Cell<SVector<f64, 1>>,
-}
-
-#[derive(Clone, Default)]
-struct TrepData {
-    x_next: SVector<f64, 8>,
-}
-
-impl TrepGuessCrane {
-    fn resolve(
-        &self,
-        x: &SVector<f64, 8>,
-        u: &SVector<f64, 2>,
-        d: &TrepData,
-    ) -> MidpointStageData<4, 1, 3> {
-        let mut md = MidpointStageData::default();
-        let hint = d.x_next.fixed_rows::<2>(0).into_owned();
-        self.vi
-            .step_from_guess(x, u, &hint, &SVector::zeros(), &mut md)
-            .unwrap();
-        md
-    }
-}
-
-impl DiscreteSystem<8, 2> for TrepGuessCrane {
-    type StageData = TrepData;
-    fn step(
-        &self,
-        x: &SVector<f64, 8>,
-        u: &SVector<f64, 2>,
-        data: &mut TrepData,
-    ) -> Result<SVector<f64, 8>, StepError> {
-        let lam = if *x == self.x0 {
-            SVector::zeros()
-        } else {
-            self.last_lambda.get()
-        };
-        let mut md = MidpointStageData::default();
-        let qd = x.fixed_rows::<2>(0).into_owned();
-        let xn = self.vi.step_from_guess(x, u, &qd, &lam, &mut md)?;
-        self.last_lambda.set(md.lambda);
-        data.x_next = xn;
-        Ok(xn)
-    }
-    fn linearize(
-        &self,
-        x: &SVector<f64, 8>,
-        u: &SVector<f64, 2>,
-        data: &TrepData,
-        a: &mut SMatrix<f64, 8, 8>,
-        b: &mut SMatrix<f64, 8, 2>,
-    ) {
-        let md = self.resolve(x, u, data);
-        self.vi.linearize(x, u, &md, a, b);
-    }
-    fn second_order(
-        &self,
-        x: &SVector<f64, 8>,
-        u: &SVector<f64, 2>,
-        data: &TrepData,
-        z: &SVector<f64, 8>,
-        fxx: &mut SMatrix<f64, 8, 8>,
-        fxu: &mut SMatrix<f64, 8, 2>,
-        fuu: &mut SMatrix<f64, 2, 2>,
-    ) {
-        let md = self.resolve(x, u, data);
-        self.vi.second_order(x, u, &md, z, fxx, fxu, fuu);
-    }
-}
-
 fn optimizer(
     case: &Case,
     q: SMatrix<f64, 8, 8>,
     r: SMatrix<f64, 2, 2>,
     max_iterations: usize,
 ) -> Pronto<CraneVI, 8, 2> {
-    optimizer_with(case.vi.clone(), case, q, r, max_iterations)
-}
-
-fn trep_optimizer(
-    case: &Case,
-    q: SMatrix<f64, 8, 8>,
-    r: SMatrix<f64, 2, 2>,
-    max_iterations: usize,
-) -> Pronto<TrepGuessCrane, 8, 2> {
-    let sys = TrepGuessCrane {
-        vi: case.vi.clone(),
-        x0: case.x0,
-        last_lambda: Cell::new(SVector::zeros()),
-    };
-    optimizer_with(sys, case, q, r, max_iterations)
+    optimizer_with(case.vi, case, q, r, max_iterations)
 }
 
 fn optimizer_with<S: DiscreteSystem<8, 2>>(
@@ -385,39 +289,21 @@ fn check_detail<S: DiscreteSystem<8, 2>>(
     assert_eq!(checked, 6);
 }
 
-/// trep's guesses: the roots agree to round-off, so everything matches to 1e-8 relative.
+/// The VI follows the reference's Newton starting points (`StepGuess`: rollouts continue
+/// from the previous stage's multiplier, linearizations re-solve from the known next
+/// state), so the roots agree to round-off and everything matches to 1e-8 relative.
 const STRICT: Tol = Tol {
     rel: 1e-8,
     final_dcost_abs: 1e-10,
     detail: 1e-8,
 };
 
-/// The VI as it is (every step from `q_d(k+1) = q_d(k)`, `λ = 0`; derivatives at the
-/// rollout's own roots). Its roots differ from trep's within the 1e-10 DEL tolerance,
-/// which at 30 Hz moves small dcosts by ~1e-11 absolute (1.5e-8 relative on a dcost of
-/// 5e-4) and the second-order terms by ~5e-8 relative.
-const AS_IS: Tol = Tol {
-    rel: 3e-8,
-    final_dcost_abs: 1e-10,
-    detail: 1e-7,
-};
-
-#[test]
-fn window_opt_history_matches_trep_with_trep_guesses() {
-    check_history(trep_optimizer, &STRICT);
-}
-
-#[test]
-fn window_opt_descent_detail_matches_trep_with_trep_guesses() {
-    check_detail(trep_optimizer, &STRICT);
-}
-
 #[test]
 fn window_opt_history_matches_trep() {
-    check_history(optimizer, &AS_IS);
+    check_history(optimizer, &STRICT);
 }
 
 #[test]
 fn window_opt_descent_detail_matches_trep() {
-    check_detail(optimizer, &AS_IS);
+    check_detail(optimizer, &STRICT);
 }
