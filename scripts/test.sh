@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# All checks and tests: rustfmt, clippy, cargo test, the benches compile, the Python
-# package built in release mode, pytest, and the .pyi stubs against the extension.
+# All checks and tests: rustfmt, clippy, ruff, mypy, cargo test, the benches compile, the
+# Python package built in release mode, pytest, and the .pyi stubs against the extension.
 set -euo pipefail
 . "$(dirname "$0")/env.sh"
 
 cargo fmt --all --check
 cargo clippy --workspace --all-targets -- -D warnings
 ruff check python tests benches
+mypy python/craneopt
 cargo test -p vi_core --release
 cargo bench -p vi_core --no-run
 maturin develop --release -q

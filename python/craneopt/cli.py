@@ -302,7 +302,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     if not args.no_animation:
         anim = animate_crane(run0, out / "crane.gif", max_frames=40 if quick else 120)
-        written.append(anim.saved_path)
+        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
 
     summary = {
         "command": "demo", "quick": quick, "plant": args.plant, "t_final": t_final,
@@ -386,7 +386,7 @@ def _write_stream_outputs(args: argparse.Namespace, run: Any, out: Path, tag: st
     plotting.plot_path(run, path=files[-1], title="Drawn path (reference) and mass path")
     if animate:
         anim = animate_crane(run, out / f"{tag}.gif", max_frames=80)
-        files.append(anim.saved_path)
+        files.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
     files.append(_write_json(out / f"{tag}_run.json", run.to_json_dict()))
     timing = {"solve_times_s": run.solve_times_s.tolist(),
               "mean_s": float(np.mean(run.solve_times_s)) if len(run.solve_times_s) else None,
