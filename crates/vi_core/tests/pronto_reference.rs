@@ -2,7 +2,6 @@
 //! `tests/data/window_opt.json` (MODEL_SPEC §6).
 use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
-use vi_core::DiscreteSystem;
 use vi_core::cost::TrackingCost;
 use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::{CraneVI, PlanarCrane};
@@ -89,16 +88,6 @@ fn optimizer(
     r: SMatrix<f64, 2, 2>,
     max_iterations: usize,
 ) -> Pronto<CraneVI, 8, 2> {
-    optimizer_with(case.vi, case, q, r, max_iterations)
-}
-
-fn optimizer_with<S: DiscreteSystem<8, 2>>(
-    sys: S,
-    case: &Case,
-    q: SMatrix<f64, 8, 8>,
-    r: SMatrix<f64, 2, 2>,
-    max_iterations: usize,
-) -> Pronto<S, 8, 2> {
     let n = case.uref.len();
     let mut cost = TrackingCost::new(q, r, q, n).unwrap();
     cost.set_reference(&case.xref, &case.uref).unwrap();
@@ -114,7 +103,7 @@ fn optimizer_with<S: DiscreteSystem<8, 2>>(
         max_iterations,
         ..Settings::default()
     };
-    Pronto::new(sys, cost, s).unwrap()
+    Pronto::new(case.vi, cost, s).unwrap()
 }
 
 /// Tolerances of one comparison run.
@@ -127,15 +116,12 @@ struct Tol {
     detail: f64,
 }
 
-fn check_history<S: DiscreteSystem<8, 2>>(
-    make: impl Fn(&Case, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>, usize) -> Pronto<S, 8, 2>,
-    tol: &Tol,
-) {
+fn check_history(tol: &Tol) {
     let (cases, q, r) = cases();
     assert_eq!(cases.len(), 4);
     for case in &cases {
         let c = &case.c;
-        let mut p = make(case, q, r, 50);
+        let mut p = optimizer(case, q, r, 50);
         let info = p
             .solve(
                 &case.x0,
@@ -232,10 +218,7 @@ fn check_history<S: DiscreteSystem<8, 2>>(
     }
 }
 
-fn check_detail<S: DiscreteSystem<8, 2>>(
-    make: impl Fn(&Case, SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>, usize) -> Pronto<S, 8, 2>,
-    tol: &Tol,
-) {
+fn check_detail(tol: &Tol) {
     let (cases, q, r) = cases();
     let mut checked = 0;
     for case in &cases {
@@ -245,7 +228,7 @@ fn check_detail<S: DiscreteSystem<8, 2>>(
         for dd in details {
             let it = dd["iteration"].as_u64().unwrap() as usize;
             // With a cap of `it + 1` accepted steps, the direction buffers hold direction `it`.
-            let mut p = make(case, q, r, it + 1);
+            let mut p = optimizer(case, q, r, it + 1);
             let info = p
                 .solve(
                     &case.x0,
@@ -300,10 +283,10 @@ const STRICT: Tol = Tol {
 
 #[test]
 fn window_opt_history_matches_trep() {
-    check_history(optimizer, &STRICT);
+    check_history(&STRICT);
 }
 
 #[test]
 fn window_opt_descent_detail_matches_trep() {
-    check_detail(optimizer, &STRICT);
+    check_detail(&STRICT);
 }
