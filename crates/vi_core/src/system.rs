@@ -87,6 +87,18 @@ impl<const NX: usize, D> Clone for StepGuess<'_, NX, D> {
 }
 impl<const NX: usize, D> Copy for StepGuess<'_, NX, D> {}
 
+/// Stage `k` of a rollout: the guess that continues from stage `k − 1` (cold at `k = 0`)
+/// and stage `k`'s data to fill.
+#[inline]
+pub(crate) fn rollout_stage<const NX: usize, D>(
+    data: &mut [D],
+    k: usize,
+) -> (StepGuess<'_, NX, D>, &mut D) {
+    let (done, rest) = data.split_at_mut(k);
+    let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
+    (guess, &mut rest[0])
+}
+
 /// Rolls out `us` from `x0` with [`StepGuess::Continue`] from the second step on:
 /// `xs[0] = x0`, `xs[k+1] = f(xs[k], us[k])`, filling `data[k]`.
 ///
@@ -109,10 +121,9 @@ where
     assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
     xs[0] = *x0;
     for k in 0..n {
-        let (done, rest) = data.split_at_mut(k);
-        let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
+        let (guess, stage) = rollout_stage(data, k);
         let xn = system
-            .step_guessed(&xs[k], &us[k], guess, &mut rest[0])
+            .step_guessed(&xs[k], &us[k], guess, stage)
             .map_err(|e| (k, e))?;
         if !xn.iter().all(|v| v.is_finite()) {
             return Err((k, StepError::NonFinite("state")));

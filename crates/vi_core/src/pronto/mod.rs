@@ -31,7 +31,7 @@ pub use settings::{Method, Settings};
 use crate::cost::{TrackingCost, check_finite, check_len};
 use crate::error::{InputError, StepError};
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
-use crate::system::{DiscreteSystem, StepGuess};
+use crate::system::{DiscreteSystem, StepGuess, rollout_stage};
 
 /// How a solve ended. Every variant comes with a feasible iterate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -291,10 +291,9 @@ where
         if !u.iter().all(|v| v.is_finite()) {
             return Err((i, StepError::NonFinite("input")));
         }
-        let (done, rest) = data.split_at_mut(i);
-        let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
+        let (guess, stage) = rollout_stage(data, i);
         let xn = system
-            .step_guessed(&xo[i], &u, guess, &mut rest[0])
+            .step_guessed(&xo[i], &u, guess, stage)
             .map_err(|e| (i, e))?;
         if !xn.iter().all(|v| v.is_finite()) {
             return Err((i, StepError::NonFinite("state")));
