@@ -251,7 +251,7 @@ impl PyMidpointVI {
                 vi.step(&x, &u, &mut data)?;
                 let mut a = SMatrix::<f64, NX, NX>::zeros();
                 let mut b = SMatrix::<f64, NX, NU>::zeros();
-                vi.linearize(&x, &u, &data, &mut a, &mut b);
+                vi.linearize(&x, &u, &data, &mut a, &mut b)?;
                 Ok((a, b))
             })
             .map_err(step_error)?;
@@ -280,7 +280,7 @@ impl PyMidpointVI {
                 let mut fxx = SMatrix::<f64, NX, NX>::zeros();
                 let mut fxu = SMatrix::<f64, NX, NU>::zeros();
                 let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-                vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+                vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)?;
                 Ok((fxx, fxu, fuu))
             })
             .map_err(step_error)?;

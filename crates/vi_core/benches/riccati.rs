@@ -22,7 +22,7 @@ fn data() -> (Vec<SMatrix<f64, NX, NX>>, Vec<SMatrix<f64, NX, NU>>) {
         let u = SVector::<f64, NU>::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
         let mut d = Default::default();
         let xn = vi.step(&x, &u, &mut d).unwrap();
-        vi.linearize(&x, &u, &d, &mut a[k], &mut b[k]);
+        vi.linearize(&x, &u, &d, &mut a[k], &mut b[k]).unwrap();
         x = xn;
     }
     (a, b)

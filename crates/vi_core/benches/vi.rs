@@ -25,12 +25,34 @@ fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
     (x, u, z)
 }
 
+#[path = "floor/mod.rs"]
+mod floor;
+
 fn bench(c: &mut Criterion) {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
     let (x, u, z) = swinging();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
     println!("bench state: {} Newton iterations", data.iterations);
+    let seed = PlanarCrane::SEED;
+    let cr = floor::Crane {
+        m: seed.mass(),
+        g: seed.gravity(),
+        c: seed.damping(),
+        h0: seed.robot_height(),
+        dt: vi.dt(),
+    };
+    let xa: [f64; 8] = x.as_slice().try_into().unwrap();
+    let ua: [f64; 2] = u.as_slice().try_into().unwrap();
+    // The floor is only a floor if it computes the same step.
+    let (xf, itf) = floor::step(&cr, &xa, &ua).unwrap();
+    let xn = vi.step(&x, &u, &mut data).unwrap();
+    assert_eq!(itf, data.iterations);
+    assert!(xn.iter().zip(xf).all(|(a, b)| (a - b).abs() < 1e-12));
+
+    c.bench_function("step_floor_plain_rust", |b| {
+        b.iter(|| floor::step(&cr, black_box(&xa), black_box(&ua)).unwrap())
+    });
 
     c.bench_function("step", |b| {
         let mut d = MidpointStageData::default();
@@ -48,7 +70,7 @@ fn bench(c: &mut Criterion) {
         let mut bm = SMatrix::<f64, 8, 2>::zeros();
         b.iter(|| {
             let xn = vi.step(black_box(&x), black_box(&u), &mut d).unwrap();
-            vi.linearize(&x, &u, &d, &mut a, &mut bm);
+            vi.linearize(&x, &u, &d, &mut a, &mut bm).unwrap();
             black_box((&xn, &a, &bm));
         })
     });
@@ -62,7 +84,8 @@ fn bench(c: &mut Criterion) {
                 black_box(&data),
                 &mut a,
                 &mut bm,
-            );
+            )
+            .unwrap();
             black_box((&a, &bm));
         })
     });
@@ -79,7 +102,8 @@ fn bench(c: &mut Criterion) {
                 &mut fxx,
                 &mut fxu,
                 &mut fuu,
-            );
+            )
+            .unwrap();
             black_box((&fxx, &fxu, &fuu));
         })
     });

@@ -19,6 +19,10 @@ pub enum StepError {
         /// Norm of the DEL residual when the singular Jacobian was met.
         residual: f64,
     },
+    /// Derivatives were asked of stage data that holds no converged root (its step failed
+    /// or was never taken).
+    #[error("no converged step in the stage data (the step failed or was not taken)")]
+    NoRoot,
     /// A state, input or intermediate value is NaN or infinite.
     #[error("non-finite value in {0}")]
     NonFinite(&'static str),

@@ -43,7 +43,13 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
     }
 
     /// First derivatives `A = ∂f/∂x` and `B = ∂f/∂u` at `(x, u)`, where `data` was filled
-    /// by `step(x, u, data)`.
+    /// by a successful `step(x, u, data)`.
+    ///
+    /// # Errors
+    /// When the derivatives do not exist there (for the midpoint VI: the DEL Jacobian is
+    /// singular at the root; it is factored here, not in `step`, which needs only the
+    /// Newton iterates' Jacobians) or `data` holds no root. `a` and `b` are then
+    /// unspecified.
     fn linearize(
         &self,
         x: &SVector<f64, NX>,
@@ -51,11 +57,14 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
         data: &Self::StageData,
         a: &mut SMatrix<f64, NX, NX>,
         b: &mut SMatrix<f64, NX, NU>,
-    );
+    ) -> Result<(), StepError>;
 
     /// Second derivatives of the scalar `z · f(x, u)`: `fxx = ∂²(z·f)/∂x²`,
-    /// `fxu = ∂²(z·f)/∂x∂u`, `fuu = ∂²(z·f)/∂u²`, where `data` was filled by
+    /// `fxu = ∂²(z·f)/∂x∂u`, `fuu = ∂²(z·f)/∂u²`, where `data` was filled by a successful
     /// `step(x, u, data)`.
+    ///
+    /// # Errors
+    /// As [`DiscreteSystem::linearize`].
     #[allow(clippy::too_many_arguments)]
     fn second_order(
         &self,
@@ -66,7 +75,7 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
         fxx: &mut SMatrix<f64, NX, NX>,
         fxu: &mut SMatrix<f64, NX, NU>,
         fuu: &mut SMatrix<f64, NU, NU>,
-    );
+    ) -> Result<(), StepError>;
 }
 
 /// Where the solver of an implicit step starts.

@@ -196,8 +196,9 @@ fn vi_step_and_derivatives_allocate_nothing() {
     let ((), allocs) = count(|| {
         for _ in 0..100 {
             let xn = vi.step(&x, &u, &mut data).unwrap();
-            vi.linearize(&x, &u, &data, &mut a, &mut b);
-            vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+            vi.linearize(&x, &u, &data, &mut a, &mut b).unwrap();
+            vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)
+                .unwrap();
             std::hint::black_box((&xn, &a, &b, &fxx, &fxu, &fuu));
         }
         // Failure paths do not allocate either.

@@ -67,7 +67,7 @@ fn test_system_derivatives_match_finite_differences() {
     let z = SVector::<f64, NX>::from_fn(|i, _| (i as f64 * 0.7).cos());
     let mut a = SMatrix::zeros();
     let mut b = SMatrix::zeros();
-    sys.linearize(&x, &u, &(), &mut a, &mut b);
+    sys.linearize(&x, &u, &(), &mut a, &mut b).unwrap();
     let eps = 1e-6;
     let f = |x: &SVector<f64, NX>, u: &SVector<f64, NU>| sys.step(x, u, &mut ()).unwrap();
     for j in 0..NX {
@@ -84,11 +84,12 @@ fn test_system_derivatives_match_finite_differences() {
     }
     // Second order: derivatives of z'A and z'B.
     let (mut fxx, mut fxu, mut fuu) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
-    sys.second_order(&x, &u, &(), &z, &mut fxx, &mut fxu, &mut fuu);
+    sys.second_order(&x, &u, &(), &z, &mut fxx, &mut fxu, &mut fuu)
+        .unwrap();
     let lin = |x: &SVector<f64, NX>, u: &SVector<f64, NU>| {
         let mut a = SMatrix::<f64, NX, NX>::zeros();
         let mut b = SMatrix::<f64, NX, NU>::zeros();
-        sys.linearize(x, u, &(), &mut a, &mut b);
+        sys.linearize(x, u, &(), &mut a, &mut b).unwrap();
         (a.tr_mul(&z), b.tr_mul(&z))
     };
     for j in 0..NX {
@@ -167,7 +168,8 @@ fn converges_with_monotone_decrease_and_quadratic_newton_tail() {
     let mut b = vec![SMatrix::zeros(); n];
     for k in 0..n {
         p.system()
-            .linearize(&p.x()[k], &p.u()[k], &(), &mut a[k], &mut b[k]);
+            .linearize(&p.x()[k], &p.u()[k], &(), &mut a[k], &mut b[k])
+            .unwrap();
     }
     let mut k_ref = vec![SMatrix::zeros(); n];
     tv_lqr_gains(
@@ -240,7 +242,8 @@ fn one_iteration_cap_returns_feasible_step_and_gains_before_it() {
     let mut b = vec![SMatrix::zeros(); n];
     for k in 0..n {
         p.system()
-            .linearize(&xs0[k], &uinit[k], &(), &mut a[k], &mut b[k]);
+            .linearize(&xs0[k], &uinit[k], &(), &mut a[k], &mut b[k])
+            .unwrap();
     }
     let mut k_ref = vec![SMatrix::zeros(); n];
     tv_lqr_gains(
@@ -476,6 +479,29 @@ fn fail_then_succeed_reports_own_status() {
         .unwrap();
     assert_eq!(info.status, SolveStatus::Converged);
     assert_feasible(&p, &x0());
+}
+
+#[test]
+fn failed_derivatives_end_the_solve_with_the_feasible_iterate() {
+    let n = 15;
+    let uinit = cost(n).u_ref().to_vec();
+    let mut sys = Sys::new(H);
+    sys.derivatives_fail = true;
+    let mut p = Pronto::new(sys, cost(n), settings()).unwrap();
+    let info = p
+        .solve(&x0(), InitialGuess::Inputs(&uinit), Budget::Unlimited)
+        .unwrap();
+    assert_eq!(info.status, SolveStatus::LineSearchFailed);
+    assert_eq!((info.iterations, info.directions), (0, 1));
+    assert!(p.history()[0].dcost.is_nan());
+    assert!(!info.has_gains);
+    assert_eq!(p.u(), &uinit[..]);
+    assert_feasible(&p, &x0());
+    p.system_mut().derivatives_fail = false;
+    let info = p
+        .solve(&x0(), InitialGuess::Inputs(&uinit), Budget::Unlimited)
+        .unwrap();
+    assert_eq!(info.status, SolveStatus::Converged);
 }
 
 #[test]

@@ -1,6 +1,6 @@
-//! Constructor validation and Newton failure modes.
+//! Constructor validation, Newton failure modes and the derivatives' failure modes.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane, StepError};
 
 #[test]
@@ -156,4 +156,66 @@ fn non_finite_arguments_are_reported() {
             .iter()
             .all(|v| v.is_finite())
     );
+}
+
+#[test]
+fn root_jacobian_inverse_inverts_the_del_jacobian() {
+    let (x, u) = swing_state();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    let qd2 = data.q2.fixed_rows::<2>(0).into_owned();
+    let j = vi.del_jacobian(&x, &u, &qd2);
+    let jinv = vi.del_jacobian_inverse(&x, &data).unwrap();
+    let err = (j * jinv - SMatrix::<f64, 3, 3>::identity()).amax();
+    assert!(err < 1e-12, "J J^-1 - I = {err:e}");
+}
+
+#[test]
+fn derivatives_of_a_failed_or_missing_step_are_errors() {
+    let (x, u) = swing_state();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SMatrix::<f64, 8, 2>::zeros();
+    let (mut fxx, mut fxu, mut fuu) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
+    let never = MidpointStageData::default();
+    assert_eq!(
+        vi.linearize(&x, &u, &never, &mut a, &mut b),
+        Err(StepError::NoRoot)
+    );
+    // A failed step leaves its data marked invalid, even after an earlier success.
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    let far = SVector::<f64, 2>::new(5.0, 1.0);
+    assert!(vi.step(&x, &far, &mut data).is_err());
+    assert_eq!(
+        vi.second_order(&x, &u, &data, &x, &mut fxx, &mut fxu, &mut fuu),
+        Err(StepError::NoRoot)
+    );
+}
+
+#[test]
+fn singular_jacobian_at_the_root_fails_the_derivatives() {
+    // A root whose string direction is perpendicular to the one at q(k): then
+    // ∂h/∂q_d(q(k+1)) K⁻¹ ∂h/∂q_d(q(k))ᵀ = 0 (K is a multiple of the identity for the
+    // crane), so the DEL Jacobian is singular there. The step itself never factors it.
+    let (x, u) = swing_state();
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let th: f64 = 0.4;
+    let (dx, dy) = (th.sin(), -th.cos()); // string direction at q(k), robot at (0, 1)
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    data.q2[0] = u[0] - dy * u[1];
+    data.q2[1] = 1.0 + dx * u[1];
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SMatrix::<f64, 8, 2>::zeros();
+    let r = vi.linearize(&x, &u, &data, &mut a, &mut b);
+    assert!(
+        matches!(r, Err(StepError::SingularJacobian { .. })),
+        "{r:?}"
+    );
+    assert!(matches!(
+        vi.del_jacobian_inverse(&x, &data),
+        Err(StepError::SingularJacobian { .. })
+    ));
 }

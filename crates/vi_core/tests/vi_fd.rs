@@ -30,7 +30,7 @@ fn lin<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     let f = s.step(x, u, &mut d).expect("step");
     let mut a = SMatrix::zeros();
     let mut b = SMatrix::zeros();
-    s.linearize(x, u, &d, &mut a, &mut b);
+    s.linearize(x, u, &d, &mut a, &mut b).unwrap();
     (f, a, b, d)
 }
 
@@ -46,7 +46,8 @@ fn fd_errors<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     let mut fxx = SMatrix::<f64, NX, NX>::zeros();
     let mut fxu = SMatrix::<f64, NX, NU>::zeros();
     let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-    s.second_order(x, u, &d, z, &mut fxx, &mut fxu, &mut fuu);
+    s.second_order(x, u, &d, z, &mut fxx, &mut fxu, &mut fuu)
+        .unwrap();
 
     let h1 = 1e-6;
     let h2 = 1e-5;

@@ -5,7 +5,7 @@ use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
-type Data = MidpointStageData<4, 1, 3>;
+type Data = MidpointStageData<4, 1>;
 
 fn load(name: &str) -> Value {
     let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -56,11 +56,12 @@ fn vi_steps_match_trep() {
         let f = vi.step(&x, &u, &mut data).unwrap();
         let mut a = SMatrix::<f64, 8, 8>::zeros();
         let mut b = SMatrix::<f64, 8, 2>::zeros();
-        vi.linearize(&x, &u, &data, &mut a, &mut b);
+        vi.linearize(&x, &u, &data, &mut a, &mut b).unwrap();
         let mut fxx = SMatrix::<f64, 8, 8>::zeros();
         let mut fxu = SMatrix::<f64, 8, 2>::zeros();
         let mut fuu = SMatrix::<f64, 2, 2>::zeros();
-        vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu);
+        vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)
+            .unwrap();
 
         let errs = [
             rel_err(&f, &vecn(&t["f"])),

@@ -29,7 +29,7 @@ pub use budget::{Budget, Clock, FakeClock, Predictor, StdClock};
 pub use settings::{Method, Settings};
 
 use crate::cost::{TrackingCost, check_finite, check_len};
-use crate::error::{InputError, StepError};
+use crate::error::{InputError, LqrError, StepError};
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::{DiscreteSystem, StepGuess, rollout_stage};
 
@@ -755,7 +755,13 @@ where
         {
             ws.data[k] = fresh;
         }
-        system.linearize(&ws.x[k], &ws.u[k], &ws.data[k], &mut ws.a[k], &mut ws.b[k]);
+        // No derivatives at this root (singular DEL Jacobian): no direction.
+        if system
+            .linearize(&ws.x[k], &ws.u[k], &ws.data[k], &mut ws.a[k], &mut ws.b[k])
+            .is_err()
+        {
+            return Err(f64::NAN);
+        }
     }
     // Projection gains.
     if tv_lqr_gains(
@@ -782,6 +788,7 @@ where
 
     let mut method = requested;
     loop {
+        let mut model_ok = true;
         // 3. Quadratic model.
         match method {
             Method::Steepest => {
@@ -802,15 +809,23 @@ where
                 let mut fxu = SMatrix::<f64, NX, NU>::zeros();
                 let mut fuu = SMatrix::<f64, NU, NU>::zeros();
                 for k in (0..n).rev() {
-                    system.second_order(
-                        &ws.x[k],
-                        &ws.u[k],
-                        &ws.data[k],
-                        &z,
-                        &mut fxx,
-                        &mut fxu,
-                        &mut fuu,
-                    );
+                    // Cannot fail where `linearize` succeeded (same root Jacobian); if it
+                    // does, fall back as from a non-descent model.
+                    if system
+                        .second_order(
+                            &ws.x[k],
+                            &ws.u[k],
+                            &ws.data[k],
+                            &z,
+                            &mut fxx,
+                            &mut fxu,
+                            &mut fuu,
+                        )
+                        .is_err()
+                    {
+                        model_ok = false;
+                        break;
+                    }
                     ws.qxx[k] = cost.q() + fxx;
                     ws.sxu[k] = fxu;
                     ws.ruu[k] = cost.r() + fuu;
@@ -830,7 +845,12 @@ where
             q_x: &ws.qx,
             r_u: &ws.ru,
         };
-        let dcost = match solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq) {
+        let lq = if model_ok {
+            solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq)
+        } else {
+            Err(LqrError::NonFinite("second-order model"))
+        };
+        let dcost = match lq {
             Ok(()) => {
                 lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
                 // 5. dcost = DJ·(dX, dU) with the linear terms already computed.

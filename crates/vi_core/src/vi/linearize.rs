@@ -15,10 +15,19 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::midpoint::{EndpointBlocks, MidpointStageData, MidpointVI, endpoint_blocks};
+use crate::error::StepError;
 use crate::mechanics::{Mechanics, PhaseHessian};
 
 /// Sensitivities of the root with respect to `(q(k), p(k), ρ)`.
-struct Sensitivity<const NQ: usize, const ND: usize, const NK: usize, const NC: usize> {
+struct Sensitivity<
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NS: usize,
+> {
+    /// The DEL Jacobian's inverse at the root.
+    jinv: SMatrix<f64, NS, NS>,
     xq: SMatrix<f64, ND, NQ>,
     xp: SMatrix<f64, ND, ND>,
     xr: SMatrix<f64, ND, NK>,
@@ -48,10 +57,11 @@ where
     fn sensitivity(
         &self,
         x: &SVector<f64, NX>,
-        data: &MidpointStageData<NQ, NC, NS>,
-    ) -> Sensitivity<NQ, ND, NK, NC> {
+        data: &MidpointStageData<NQ, NC>,
+    ) -> Result<Sensitivity<NQ, ND, NK, NC, NS>, StepError> {
         let dt = self.dt;
         let (q1, _) = Self::split_state(x);
+        let jinv = self.root_jacobian_inverse(&q1, data)?;
         let q2 = data.q2;
         let (qm, vm) = self.midpoint(&q1, &q2);
         let mech = &self.mechanics;
@@ -66,12 +76,13 @@ where
         let top_r: SMatrix<f64, ND, NK> = (m.b12.fixed_rows::<ND>(0) + g2)
             .fixed_columns::<NK>(ND)
             .into_owned();
-        let jd = data.jac_inv.fixed_columns::<ND>(0);
-        let jc = data.jac_inv.fixed_columns::<NC>(ND);
+        let jd = jinv.fixed_columns::<ND>(0);
+        let jc = jinv.fixed_columns::<NC>(ND);
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
         let sp: SMatrix<f64, NS, ND> = -jd;
         let sr: SMatrix<f64, NS, NK> = -(jd * top_r + jc * dh2.fixed_columns::<NK>(ND));
-        Sensitivity {
+        Ok(Sensitivity {
+            jinv,
             xq: sq.fixed_rows::<ND>(0).into_owned(),
             xp: sp.fixed_rows::<ND>(0).into_owned(),
             xr: sr.fixed_rows::<ND>(0).into_owned(),
@@ -82,20 +93,23 @@ where
             qm,
             vm,
             q1,
-        }
+        })
     }
 
     /// `A = ∂f/∂x`, `B = ∂f/∂u` at the root stored in `data` (see the module docs).
+    ///
+    /// # Errors
+    /// As [`MidpointVI::del_jacobian_inverse`].
     #[inline]
     pub(crate) fn linearize_impl(
         &self,
         x: &SVector<f64, NX>,
         _u: &SVector<f64, NK>,
-        data: &MidpointStageData<NQ, NC, NS>,
+        data: &MidpointStageData<NQ, NC>,
         a: &mut SMatrix<f64, NX, NX>,
         b: &mut SMatrix<f64, NX, NK>,
-    ) {
-        let s = self.sensitivity(x, data);
+    ) -> Result<(), StepError> {
+        let s = self.sensitivity(x, data)?;
         let inv_dt = 1.0 / self.dt;
         let m22_dd = s.m.b22.fixed_view::<ND, ND>(0, 0);
         let m22_dk = s.m.b22.fixed_view::<ND, NK>(0, ND);
@@ -119,30 +133,34 @@ where
             b[(ND + i, i)] = 1.0;
             b[(NQ + ND + i, i)] = inv_dt;
         }
+        Ok(())
     }
 
     /// Hessians of `z · f(x, u)` at the root stored in `data` (see the module docs).
+    ///
+    /// # Errors
+    /// As [`MidpointVI::del_jacobian_inverse`].
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(crate) fn second_order_impl(
         &self,
         x: &SVector<f64, NX>,
         _u: &SVector<f64, NK>,
-        data: &MidpointStageData<NQ, NC, NS>,
+        data: &MidpointStageData<NQ, NC>,
         z: &SVector<f64, NX>,
         fxx: &mut SMatrix<f64, NX, NX>,
         fxu: &mut SMatrix<f64, NX, NK>,
         fuu: &mut SMatrix<f64, NK, NK>,
-    ) {
+    ) -> Result<(), StepError> {
         let dt = self.dt;
-        let s = self.sensitivity(x, data);
+        let s = self.sensitivity(x, data)?;
         let mech = &self.mechanics;
         let zd = z.fixed_rows::<ND>(0);
         let zp = z.fixed_rows::<ND>(NQ);
 
         // Adjoint: J_sᵀ μ = ∇_s Φ = [z_d + (∂p2/∂q_d2)ᵀ z_p; 0].
         let gs: SVector<f64, ND> = zd + s.m.b22.fixed_view::<ND, ND>(0, 0).transpose() * zp;
-        let mu: SVector<f64, NS> = data.jac_inv.fixed_rows::<ND>(0).transpose() * gs;
+        let mu: SVector<f64, NS> = s.jinv.fixed_rows::<ND>(0).transpose() * gs;
         let mu_d: SVector<f64, ND> = mu.fixed_rows::<ND>(0).into_owned();
         let mu_c: SVector<f64, NC> = mu.fixed_rows::<NC>(ND).into_owned();
         let mut mu_q = SVector::<f64, NQ>::zeros();
@@ -202,5 +220,6 @@ where
         fxu.fixed_view_mut::<NQ, NK>(0, 0).copy_from(&phi_qr);
         fxu.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&phi_pr);
         *fuu = (phi_rr + phi_rr.transpose()) * 0.5;
+        Ok(())
     }
 }

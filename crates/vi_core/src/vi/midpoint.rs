@@ -22,7 +22,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::StepError;
-use crate::mechanics::{InvalidParameter, Mechanics, PhaseHessian, PlanarCrane};
+use crate::mechanics::{InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PlanarCrane};
 use crate::system::StepGuess;
 
 /// Default Newton tolerance on `‖F_d‖₂`.
@@ -60,10 +60,10 @@ pub struct MidpointVI<
 /// input `[xr(k+1), r(k+1)]`.
 pub type CraneVI = MidpointVI<PlanarCrane, 4, 2, 2, 1, 3, 8>;
 
-/// The per-stage data of a midpoint VI step: the converged root and what the derivatives
-/// need.
+/// The per-stage data of a midpoint VI step: the converged root, which the derivatives
+/// start from.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> {
+pub struct MidpointStageData<const NQ: usize, const NC: usize> {
     /// The converged configuration `q(k+1)` (all configurations, dynamic first).
     pub q2: SVector<f64, NQ>,
     /// The constraint multipliers `λ_k` of the step.
@@ -74,11 +74,9 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize, const NS: usize> 
     pub residual_norm: f64,
     /// `true` once a step has succeeded and filled this value.
     pub valid: bool,
-    /// Inverse of the DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at the root.
-    pub(crate) jac_inv: SMatrix<f64, NS, NS>,
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStageData<NQ, NC, NS> {
+impl<const NQ: usize, const NC: usize> Default for MidpointStageData<NQ, NC> {
     fn default() -> Self {
         Self {
             q2: SVector::zeros(),
@@ -86,24 +84,14 @@ impl<const NQ: usize, const NC: usize, const NS: usize> Default for MidpointStag
             iterations: 0,
             residual_norm: 0.0,
             valid: false,
-            jac_inv: SMatrix::zeros(),
         }
     }
 }
 
-impl<const NQ: usize, const NC: usize, const NS: usize> MidpointStageData<NQ, NC, NS> {
-    /// The inverse of the DEL Jacobian at the converged root (rows/columns ordered
-    /// `(q_d(k+1), λ)`).
-    #[inline(always)]
-    pub fn del_jacobian_inverse(&self) -> &SMatrix<f64, NS, NS> {
-        &self.jac_inv
-    }
-}
-
-/// `true` if every value is finite (branch-free: `v · 0` is `NaN` exactly for `±∞`/`NaN`).
+/// `true` if every value is finite (branch-free, so it vectorizes).
 #[inline(always)]
 fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(0.0, |acc, v| acc + v * 0.0) == 0.0
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
 }
 
 /// Blocks `dt · T_aᵀ H T_b` of a phase Hessian mapped to the endpoint configurations
@@ -303,7 +291,8 @@ where
         ((q1 + q2) * 0.5, (q2 - q1) * self.inv_dt)
     }
 
-    /// The dynamic part `F_d` of the DEL residual and the constraint `h(q2)`.
+    /// The dynamic part `F_d` of the DEL residual, the constraint `h(q2)`, and the gradient
+    /// of `L` at the midpoint (from which the step's `p(k+1)` follows at the root).
     #[inline(always)]
     fn residual_parts(
         &self,
@@ -312,15 +301,18 @@ where
         q2: &SVector<f64, NQ>,
         lambda: &SVector<f64, NC>,
         dh1: &SMatrix<f64, NC, NQ>,
-    ) -> (SVector<f64, ND>, SVector<f64, NC>) {
+    ) -> (SVector<f64, ND>, SVector<f64, NC>, PhaseGradient<NQ>) {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let g = self.mechanics.lagrangian_gradient(&qm, &vm);
-        let d1 = g.q * (0.5 * dt) - g.v;
         let force = self.mechanics.force(&qm, &vm);
         let ct = dh1.transpose() * lambda;
-        let fd = p1 + d1.fixed_rows::<ND>(0) + force * dt - ct.fixed_rows::<ND>(0);
-        (fd, self.mechanics.constraint(q2))
+        // F_d = p1 + D1 L_d + Δt F − G1ᵀλ, summed as two halves: the velocity-dependent
+        // terms, which carry Newton's critical path, join last.
+        let slow = p1 + g.q.fixed_rows::<ND>(0) * (0.5 * dt) - ct.fixed_rows::<ND>(0);
+        let fast = force * dt - g.v.fixed_rows::<ND>(0);
+        let fd = slow + fast;
+        (fd, self.mechanics.constraint(q2), g)
     }
 
     /// Inverts a small square matrix (closed form up to `4 × 4`, LU beyond); `None` if its
@@ -403,7 +395,7 @@ where
     }
 
     /// `J⁻¹` from the blocks (see [`Self::solve_del`]); `None` if `J` is singular.
-    #[inline]
+    #[inline(always)]
     fn inverse_del(
         k: &SMatrix<f64, ND, ND>,
         g1: &SMatrix<f64, NC, ND>,
@@ -455,7 +447,7 @@ where
         let (q1, p1) = Self::split_state(x);
         let q2 = Self::join_q(qd2, u);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
-        let (fd, h) = self.residual_parts(&q1, &p1, &q2, lambda, &dh1);
+        let (fd, h, _) = self.residual_parts(&q1, &p1, &q2, lambda, &dh1);
         let mut r = SVector::<f64, NS>::zeros();
         r.fixed_rows_mut::<ND>(0).copy_from(&fd);
         r.fixed_rows_mut::<NC>(ND).copy_from(&h);
@@ -466,9 +458,14 @@ where
     /// [`crate::DiscreteSystem::step`] is this with `qd2_guess = q_d(k)`, `lambda_guess = 0`;
     /// trep's `DSystem.step` warm-starts `λ` from the previous step.
     ///
+    /// Only the Newton iterates' Jacobians are factored; the derivative calls factor the
+    /// one at the root ([`Self::del_jacobian_inverse`]), so a step that is not linearized
+    /// (a line-search rollout, a simulation) does not pay for it.
+    ///
     /// # Errors
-    /// [`StepError::NonFinite`] for non-finite arguments or residuals,
-    /// [`StepError::SingularJacobian`] if the DEL Jacobian cannot be factored,
+    /// [`StepError::NonFinite`] for a non-finite state or input, or a non-finite residual
+    /// (which is also what a non-finite guess gives), [`StepError::SingularJacobian`] if a
+    /// Newton iterate's DEL Jacobian cannot be factored,
     /// [`StepError::NewtonDidNotConverge`] after `max_iterations` updates. `data` is left
     /// with `valid = false` on failure.
     pub fn step_from_guess(
@@ -477,7 +474,7 @@ where
         u: &SVector<f64, NK>,
         qd2_guess: &SVector<f64, ND>,
         lambda_guess: &SVector<f64, NC>,
-        data: &mut MidpointStageData<NQ, NC, NS>,
+        data: &mut MidpointStageData<NQ, NC>,
     ) -> Result<SVector<f64, NX>, StepError> {
         let () = Self::DIMENSIONS_OK;
         data.valid = false;
@@ -487,9 +484,6 @@ where
         if !all_finite(u.as_slice()) {
             return Err(StepError::NonFinite("input"));
         }
-        if !(all_finite(qd2_guess.as_slice()) && all_finite(lambda_guess.as_slice())) {
-            return Err(StepError::NonFinite("initial guess"));
-        }
         let (q1, p1) = Self::split_state(x);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
         let g1 = dh1.fixed_view::<NC, ND>(0, 0).into_owned();
@@ -497,9 +491,9 @@ where
         let mut lambda = *lambda_guess;
         let mut iterations = 0usize;
         let tol2 = self.tolerance * self.tolerance;
-        let (q2, residual_norm) = loop {
+        let (q2, residual_norm, grad) = loop {
             let q2 = Self::join_q(&qd2, u);
-            let (fd, h) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
+            let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
             let fd_norm2 = fd.norm_squared();
             let residual_norm2 = fd_norm2 + h.norm_squared();
             if !residual_norm2.is_finite() {
@@ -507,7 +501,7 @@ where
             }
             // ‖F_d‖₂ < tol, compared on squares (sqrt is monotone).
             if fd_norm2 < tol2 && h.amax() < self.constraint_tolerance {
-                break (q2, residual_norm2.sqrt());
+                break (q2, residual_norm2.sqrt(), grad);
             }
             if iterations >= self.max_iterations {
                 return Err(StepError::NewtonDidNotConverge {
@@ -525,22 +519,13 @@ where
             lambda -= dl;
             iterations += 1;
         };
-        // Exact Jacobian at the root, for the derivatives.
-        let (k, g2) = self.del_blocks(&q1, &q2);
-        let jinv = Self::inverse_del(&k, &g1, &g2)
-            .filter(|m| all_finite(m.as_slice()))
-            .ok_or(StepError::SingularJacobian {
-                residual: residual_norm,
-            })?;
-        let (_, vm) = self.midpoint(&q1, &q2);
-        let (qm, _) = self.midpoint(&q1, &q2);
-        let g = self.mechanics.lagrangian_gradient(&qm, &vm);
-        let d2 = g.q * (0.5 * self.dt) + g.v;
+        // Discrete Legendre transform p(k+1) = D2 L_d, from the last residual's gradient.
+        let d2 = grad.q * (0.5 * self.dt) + grad.v;
         let mut out = SVector::<f64, NX>::zeros();
         out.fixed_rows_mut::<NQ>(0).copy_from(&q2);
         out.fixed_rows_mut::<ND>(NQ)
             .copy_from(&d2.fixed_rows::<ND>(0));
-        let vk = (u - q1.fixed_rows::<NK>(ND)) / self.dt;
+        let vk = (u - q1.fixed_rows::<NK>(ND)) * self.inv_dt;
         out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
         if !all_finite(out.as_slice()) {
             return Err(StepError::NonFinite("next state"));
@@ -549,9 +534,46 @@ where
         data.lambda = lambda;
         data.iterations = iterations;
         data.residual_norm = residual_norm;
-        data.jac_inv = jinv;
         data.valid = true;
         Ok(out)
+    }
+
+    /// The inverse of the DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at the root of the step
+    /// from `x` stored in `data` (rows and columns ordered `(q_d(k+1), λ)`), as the
+    /// implicit-function theorem needs it.
+    ///
+    /// # Errors
+    /// [`StepError::NoRoot`] if `data` holds no converged step,
+    /// [`StepError::SingularJacobian`] if the Jacobian is singular at the root.
+    pub fn del_jacobian_inverse(
+        &self,
+        x: &SVector<f64, NX>,
+        data: &MidpointStageData<NQ, NC>,
+    ) -> Result<SMatrix<f64, NS, NS>, StepError> {
+        self.root_jacobian_inverse(&Self::split_state(x).0, data)
+    }
+
+    /// [`Self::del_jacobian_inverse`] from `q(k)`, inlined into the derivatives.
+    #[inline(always)]
+    pub(crate) fn root_jacobian_inverse(
+        &self,
+        q1: &SVector<f64, NQ>,
+        data: &MidpointStageData<NQ, NC>,
+    ) -> Result<SMatrix<f64, NS, NS>, StepError> {
+        if !data.valid {
+            return Err(StepError::NoRoot);
+        }
+        let g1 = self
+            .mechanics
+            .constraint_jacobian(q1)
+            .fixed_view::<NC, ND>(0, 0)
+            .into_owned();
+        let (k, g2) = self.del_blocks(q1, &data.q2);
+        Self::inverse_del(&k, &g1, &g2)
+            .filter(|m| all_finite(m.as_slice()))
+            .ok_or(StepError::SingularJacobian {
+                residual: data.residual_norm,
+            })
     }
 
     /// Simulates `x_{k+1} = f(x_k, u_k)` for all inputs ([`crate::system::rollout`]: each
@@ -583,7 +605,7 @@ impl<
 where
     M: Mechanics<NQ, ND, NK, NC>,
 {
-    type StageData = MidpointStageData<NQ, NC, NS>;
+    type StageData = MidpointStageData<NQ, NC>;
 
     #[inline]
     fn step(
@@ -625,8 +647,8 @@ where
         data: &Self::StageData,
         a: &mut SMatrix<f64, NX, NX>,
         b: &mut SMatrix<f64, NX, NK>,
-    ) {
-        self.linearize_impl(x, u, data, a, b);
+    ) -> Result<(), StepError> {
+        self.linearize_impl(x, u, data, a, b)
     }
 
     #[inline]
@@ -639,7 +661,7 @@ where
         fxx: &mut SMatrix<f64, NX, NX>,
         fxu: &mut SMatrix<f64, NX, NK>,
         fuu: &mut SMatrix<f64, NK, NK>,
-    ) {
-        self.second_order_impl(x, u, data, z, fxx, fxu, fuu);
+    ) -> Result<(), StepError> {
+        self.second_order_impl(x, u, data, z, fxx, fxu, fuu)
     }
 }

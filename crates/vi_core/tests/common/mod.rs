@@ -22,6 +22,8 @@ pub struct PendulumChain<const NX: usize, const NU: usize> {
     pub kappa: f64,
     /// `step` fails with `NewtonDidNotConverge` when some `|u_j|` exceeds this.
     pub fail_above: f64,
+    /// `linearize` and `second_order` fail (as at a singular root) while this is set.
+    pub derivatives_fail: bool,
     /// When set, each `step` advances this fake clock (a unit's fake duration is then
     /// proportional to its work).
     pub clock: Option<(FakeClock, Duration)>,
@@ -36,11 +38,19 @@ impl<const NX: usize, const NU: usize> PendulumChain<NX, NU> {
             c: 0.1,
             kappa: 2.0,
             fail_above: f64::INFINITY,
+            derivatives_fail: false,
             clock: None,
         }
     }
     fn p(&self) -> usize {
         NX / 2
+    }
+    fn check_derivatives(&self) -> Result<(), StepError> {
+        if self.derivatives_fail {
+            Err(StepError::SingularJacobian { residual: 0.0 })
+        } else {
+            Ok(())
+        }
     }
     fn acc_and_derivs(
         &self,
@@ -111,7 +121,8 @@ impl<const NX: usize, const NU: usize> DiscreteSystem<NX, NU> for PendulumChain<
         _data: &(),
         a: &mut SMatrix<f64, NX, NX>,
         b: &mut SMatrix<f64, NX, NU>,
-    ) {
+    ) -> Result<(), StepError> {
+        self.check_derivatives()?;
         let p = self.p();
         let h = self.h;
         let (_, jx, ju) = self.acc_and_derivs(x, u);
@@ -128,6 +139,7 @@ impl<const NX: usize, const NU: usize> DiscreteSystem<NX, NU> for PendulumChain<
                 b[(i, col)] = h * h * ju[(i, col)];
             }
         }
+        Ok(())
     }
 
     fn second_order(
@@ -139,7 +151,8 @@ impl<const NX: usize, const NU: usize> DiscreteSystem<NX, NU> for PendulumChain<
         fxx: &mut SMatrix<f64, NX, NX>,
         fxu: &mut SMatrix<f64, NX, NU>,
         fuu: &mut SMatrix<f64, NU, NU>,
-    ) {
+    ) -> Result<(), StepError> {
+        self.check_derivatives()?;
         let p = self.p();
         let h = self.h;
         fxx.fill(0.0);
@@ -154,6 +167,7 @@ impl<const NX: usize, const NU: usize> DiscreteSystem<NX, NU> for PendulumChain<
             fxu[(i, j)] += w * (-0.3 * th.sin());
             fuu[(j, j)] += w * 0.6 * uj;
         }
+        Ok(())
     }
 }
 

@@ -1,0 +1,202 @@
+//! The VI's hot functions next to the bare-metal floor (`benches/floor`), measured two
+//! ways that survive the shared machine's load swings:
+//!
+//! * `hot_path` (no argument) makes `REPS` calls of each inside its own `count_*`
+//!   function, for callgrind's instruction counts (`scripts/callgrind.sh` runs it and
+//!   divides);
+//! * `hot_path ratio` times `step` and the floor in alternating batches and prints the
+//!   median of the per-round ratios `step / floor` (load slows both alike within a round).
+#![allow(missing_docs)]
+
+#[path = "../benches/floor/mod.rs"]
+mod floor;
+
+use std::hint::black_box;
+
+use nalgebra::{SMatrix, SVector};
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+
+const REPS: usize = 1000;
+
+type X = SVector<f64, 8>;
+type U = SVector<f64, 2>;
+
+/// The swinging state of the criterion benches (3 Newton updates at 10 Hz).
+fn swinging() -> (X, U) {
+    let (th, r, xr) = (0.35f64, 0.9, 0.1);
+    let x = X::from_column_slice(&[
+        xr + r * th.sin(),
+        1.0 - r * th.cos(),
+        xr,
+        r,
+        0.06,
+        0.02,
+        0.2,
+        -0.1,
+    ]);
+    (x, U::new(xr + 0.02, r - 0.01))
+}
+
+// Each operation sits behind a call boundary, as in real use, so that a benchmark loop
+// cannot hoist the per-call setup (which depends only on the integrator) out of its calls.
+
+#[inline(never)]
+fn op_step(vi: &CraneVI, x: &X, u: &U, d: &mut MidpointStageData<4, 1>) -> X {
+    vi.step(x, u, d).unwrap()
+}
+
+#[inline(never)]
+fn op_linearize(
+    vi: &CraneVI,
+    x: &X,
+    u: &U,
+    d: &MidpointStageData<4, 1>,
+    a: &mut SMatrix<f64, 8, 8>,
+    b: &mut SMatrix<f64, 8, 2>,
+) {
+    vi.linearize(x, u, d, a, b).unwrap();
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn op_second_order(
+    vi: &CraneVI,
+    x: &X,
+    u: &U,
+    d: &MidpointStageData<4, 1>,
+    z: &X,
+    fxx: &mut SMatrix<f64, 8, 8>,
+    fxu: &mut SMatrix<f64, 8, 2>,
+    fuu: &mut SMatrix<f64, 2, 2>,
+) {
+    vi.second_order(x, u, d, z, fxx, fxu, fuu).unwrap();
+}
+
+#[inline(never)]
+fn count_step(vi: &CraneVI, x: &X, u: &U, d: &mut MidpointStageData<4, 1>) {
+    for _ in 0..REPS {
+        black_box(op_step(vi, black_box(x), black_box(u), d));
+    }
+}
+
+#[inline(never)]
+fn count_floor(cr: &floor::Crane, x: &[f64; 8], u: &[f64; 2]) {
+    for _ in 0..REPS {
+        black_box(floor::step(cr, black_box(x), black_box(u)).unwrap());
+    }
+}
+
+#[inline(never)]
+fn count_linearize(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>) {
+    let mut a = SMatrix::<f64, 8, 8>::zeros();
+    let mut b = SMatrix::<f64, 8, 2>::zeros();
+    for _ in 0..REPS {
+        op_linearize(vi, black_box(x), black_box(u), black_box(d), &mut a, &mut b);
+        black_box((&a, &b));
+    }
+}
+
+#[inline(never)]
+fn count_second_order(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>, z: &X) {
+    let mut fxx = SMatrix::<f64, 8, 8>::zeros();
+    let mut fxu = SMatrix::<f64, 8, 2>::zeros();
+    let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+    for _ in 0..REPS {
+        op_second_order(
+            vi,
+            black_box(x),
+            black_box(u),
+            black_box(d),
+            black_box(z),
+            &mut fxx,
+            &mut fxu,
+            &mut fuu,
+        );
+        black_box((&fxx, &fxu, &fuu));
+    }
+}
+
+/// Nanoseconds per call of `f` over a batch of `n` calls.
+fn batch_ns(n: usize, mut f: impl FnMut()) -> f64 {
+    let t = std::time::Instant::now();
+    for _ in 0..n {
+        f();
+    }
+    t.elapsed().as_nanos() as f64 / n as f64
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+    let (x, u) = swinging();
+    let z = X::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
+    let mut d = MidpointStageData::default();
+    vi.step(&x, &u, &mut d).unwrap();
+    let s = PlanarCrane::SEED;
+    let cr = floor::Crane {
+        m: s.mass(),
+        g: s.gravity(),
+        c: s.damping(),
+        h0: s.robot_height(),
+        dt: vi.dt(),
+    };
+    let xa: [f64; 8] = x.as_slice().try_into().unwrap();
+    let ua: [f64; 2] = u.as_slice().try_into().unwrap();
+    if std::env::args().nth(1).as_deref() == Some("ratio") {
+        let mut a = SMatrix::<f64, 8, 8>::zeros();
+        let mut b = SMatrix::<f64, 8, 2>::zeros();
+        let mut fxx = SMatrix::<f64, 8, 8>::zeros();
+        let mut fxu = SMatrix::<f64, 8, 2>::zeros();
+        let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+        let mut d2 = d;
+        let names = ["floor", "step", "step+linearize", "second_order"];
+        let mut times: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+        let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+        let n = 20_000;
+        for _ in 0..201 {
+            let t = [
+                batch_ns(n, || {
+                    black_box(floor::step(&cr, black_box(&xa), black_box(&ua)).unwrap());
+                }),
+                batch_ns(n, || {
+                    black_box(op_step(&vi, black_box(&x), black_box(&u), &mut d));
+                }),
+                batch_ns(n, || {
+                    let xn = op_step(&vi, black_box(&x), black_box(&u), &mut d2);
+                    op_linearize(&vi, &x, &u, &d2, &mut a, &mut b);
+                    black_box((&xn, &a, &b));
+                }),
+                batch_ns(n, || {
+                    let d = black_box(&d);
+                    op_second_order(&vi, &x, &u, d, &z, &mut fxx, &mut fxu, &mut fuu);
+                    black_box((&fxx, &fxu, &fuu));
+                }),
+            ];
+            for (i, ti) in t.iter().enumerate() {
+                times[i].push(*ti);
+                ratios[i].push(ti / t[0]);
+            }
+        }
+        println!("medians of 201 rounds of {n} calls each (ratio: to the floor, same round)");
+        for (i, name) in names.iter().enumerate() {
+            println!(
+                "{name:<16} {:7.1} ns   ratio {:.3}",
+                median(times[i].clone()),
+                median(ratios[i].clone())
+            );
+        }
+        return;
+    }
+    count_step(&vi, &x, &u, &mut d);
+    count_floor(&cr, &xa, &ua);
+    count_linearize(&vi, &x, &u, &d);
+    count_second_order(&vi, &x, &u, &d, &z);
+    println!(
+        "{REPS} calls each; {} Newton updates per step",
+        d.iterations
+    );
+}
