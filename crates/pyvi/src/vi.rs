@@ -231,7 +231,7 @@ impl PyMidpointVI {
         let info = PyStepInfo {
             multipliers: data.lambda,
             iterations: data.iterations,
-            residual: data.residual_norm,
+            residual: data.residual_norm(),
         };
         Ok((vector_out(py, &xn), info))
     }

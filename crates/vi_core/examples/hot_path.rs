@@ -14,6 +14,7 @@ mod floor;
 use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector};
+use vi_core::lqr::tv_lqr;
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
 const REPS: usize = 1000;
@@ -153,7 +154,37 @@ fn main() {
         let mut fxu = SMatrix::<f64, 8, 2>::zeros();
         let mut fuu = SMatrix::<f64, 2, 2>::zeros();
         let mut d2 = d;
-        let names = ["floor", "step", "step+linearize", "second_order"];
+        // tv_lqr over N = 100 crane linearizations along a lateral move, per stage.
+        const N: usize = 100;
+        let (mut la, mut lb) = (vec![a; N], vec![b; N]);
+        let mut xk = X::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        for k in 0..N {
+            let uk = U::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
+            let xn = op_step(&vi, &xk, &uk, &mut d2);
+            op_linearize(&vi, &xk, &uk, &d2, &mut la[k], &mut lb[k]);
+            xk = xn;
+        }
+        let (q, r) = (
+            SMatrix::<f64, 8, 8>::identity(),
+            SMatrix::<f64, 2, 2>::identity(),
+        );
+        let mut gains = vec![SMatrix::<f64, 2, 8>::zeros(); N];
+        let mut cost_to_go = vec![SMatrix::<f64, 8, 8>::zeros(); N + 1];
+        // At rest the step takes a single Newton update: the per-call overhead.
+        let (x_rest, u_rest) = (
+            X::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
+            U::new(0.0, 1.0),
+        );
+        let (xa_rest, ua_rest) = ([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0]);
+        let names = [
+            "floor",
+            "step",
+            "step+linearize",
+            "second_order",
+            "tv_lqr stage",
+            "floor, at rest",
+            "step, at rest",
+        ];
         let mut times: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
         let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
         let n = 20_000;
@@ -175,18 +206,40 @@ fn main() {
                     op_second_order(&vi, &x, &u, d, &z, &mut fxx, &mut fxu, &mut fuu);
                     black_box((&fxx, &fxu, &fuu));
                 }),
+                batch_ns(n / N, || {
+                    let (a, b) = (black_box(&la), black_box(&lb));
+                    tv_lqr(a, b, &q, &r, &q, &mut gains, &mut cost_to_go).unwrap();
+                    black_box(&gains);
+                }) / N as f64,
+                batch_ns(n, || {
+                    black_box(floor::step(&cr, black_box(&xa_rest), black_box(&ua_rest)).unwrap());
+                }),
+                batch_ns(n, || {
+                    black_box(op_step(&vi, black_box(&x_rest), black_box(&u_rest), &mut d));
+                }),
             ];
             for (i, ti) in t.iter().enumerate() {
                 times[i].push(*ti);
                 ratios[i].push(ti / t[0]);
             }
         }
-        println!("medians of 201 rounds of {n} calls each (ratio: to the floor, same round)");
+        // The targets, in ns on the machine where its floor step took 55 ns.
+        let targets = [55.0, 90.0, 200.0, 400.0, 650.0, f64::NAN, f64::NAN];
+        println!("medians of 201 rounds of {n} calls each; ratio: to the floor in the same round");
+        println!(
+            "{:<16} {:>9} {:>8} {:>16}",
+            "", "ns", "ratio", "target ratio"
+        );
         for (i, name) in names.iter().enumerate() {
             println!(
-                "{name:<16} {:7.1} ns   ratio {:.3}",
+                "{name:<16} {:9.1} {:8.3} {:>16}",
                 median(times[i].clone()),
-                median(ratios[i].clone())
+                median(ratios[i].clone()),
+                if targets[i].is_nan() {
+                    String::new()
+                } else {
+                    format!("<= {:.2}", targets[i] / targets[0])
+                },
             );
         }
         return;

@@ -70,10 +70,19 @@ pub struct MidpointStageData<const NQ: usize, const NC: usize> {
     pub lambda: SVector<f64, NC>,
     /// Newton updates taken.
     pub iterations: usize,
-    /// `‖(F_d, h)‖₂` of the DEL residual at the returned root.
-    pub residual_norm: f64,
+    /// `‖(F_d, h)‖₂²` of the DEL residual at the returned root (squared: the square root
+    /// is taken only when asked for, by [`MidpointStageData::residual_norm`]).
+    residual_norm2: f64,
     /// `true` once a step has succeeded and filled this value.
     pub valid: bool,
+}
+
+impl<const NQ: usize, const NC: usize> MidpointStageData<NQ, NC> {
+    /// `‖(F_d, h)‖₂` of the DEL residual at the returned root.
+    #[inline]
+    pub fn residual_norm(&self) -> f64 {
+        self.residual_norm2.sqrt()
+    }
 }
 
 impl<const NQ: usize, const NC: usize> Default for MidpointStageData<NQ, NC> {
@@ -82,7 +91,7 @@ impl<const NQ: usize, const NC: usize> Default for MidpointStageData<NQ, NC> {
             q2: SVector::zeros(),
             lambda: SVector::zeros(),
             iterations: 0,
-            residual_norm: 0.0,
+            residual_norm2: 0.0,
             valid: false,
         }
     }
@@ -463,8 +472,9 @@ where
     /// (a line-search rollout, a simulation) does not pay for it.
     ///
     /// # Errors
-    /// [`StepError::NonFinite`] for a non-finite state or input, or a non-finite residual
-    /// (which is also what a non-finite guess gives), [`StepError::SingularJacobian`] if a
+    /// [`StepError::NonFinite`] for a non-finite state (`q(k)`, `p(k)`; the kinematic
+    /// velocities in `x` are not read) or input, or a non-finite residual (which is also
+    /// what a non-finite guess gives), [`StepError::SingularJacobian`] if a
     /// Newton iterate's DEL Jacobian cannot be factored,
     /// [`StepError::NewtonDidNotConverge`] after `max_iterations` updates. `data` is left
     /// with `valid = false` on failure.
@@ -478,12 +488,8 @@ where
     ) -> Result<SVector<f64, NX>, StepError> {
         let () = Self::DIMENSIONS_OK;
         data.valid = false;
-        if !all_finite(x.as_slice()) {
-            return Err(StepError::NonFinite("state"));
-        }
-        if !all_finite(u.as_slice()) {
-            return Err(StepError::NonFinite("input"));
-        }
+        // Every entry of q(k), p(k) and u enters the residual, so non-finite arguments are
+        // caught by its check below and named there, off the hot path.
         let (q1, p1) = Self::split_state(x);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
         let g1 = dh1.fixed_view::<NC, ND>(0, 0).into_owned();
@@ -491,17 +497,23 @@ where
         let mut lambda = *lambda_guess;
         let mut iterations = 0usize;
         let tol2 = self.tolerance * self.tolerance;
-        let (q2, residual_norm, grad) = loop {
+        let (q2, residual_norm2, grad) = loop {
             let q2 = Self::join_q(&qd2, u);
             let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
             let fd_norm2 = fd.norm_squared();
             let residual_norm2 = fd_norm2 + h.norm_squared();
             if !residual_norm2.is_finite() {
-                return Err(StepError::NonFinite("DEL residual"));
+                return Err(StepError::NonFinite(if !all_finite(x.as_slice()) {
+                    "state"
+                } else if !all_finite(u.as_slice()) {
+                    "input"
+                } else {
+                    "DEL residual"
+                }));
             }
             // ‖F_d‖₂ < tol, compared on squares (sqrt is monotone).
             if fd_norm2 < tol2 && h.amax() < self.constraint_tolerance {
-                break (q2, residual_norm2.sqrt(), grad);
+                break (q2, residual_norm2, grad);
             }
             if iterations >= self.max_iterations {
                 return Err(StepError::NewtonDidNotConverge {
@@ -533,7 +545,7 @@ where
         data.q2 = q2;
         data.lambda = lambda;
         data.iterations = iterations;
-        data.residual_norm = residual_norm;
+        data.residual_norm2 = residual_norm2;
         data.valid = true;
         Ok(out)
     }
@@ -572,7 +584,7 @@ where
         Self::inverse_del(&k, &g1, &g2)
             .filter(|m| all_finite(m.as_slice()))
             .ok_or(StepError::SingularJacobian {
-                residual: data.residual_norm,
+                residual: data.residual_norm(),
             })
     }
 
