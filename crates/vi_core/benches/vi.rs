@@ -1,5 +1,7 @@
 //! Criterion benches of the midpoint VI for the planar crane at a typical swinging state
-//! (10 Hz): `step`, `step + linearize`, `second_order`.
+//! (10 Hz): `step`, `step + linearize`, `second_order`, and the bare-metal floor of the
+//! step (`floor/mod.rs`) for the ratio. `examples/hot_path.rs` times the same calls in
+//! alternation, which is steadier on a loaded machine.
 #![allow(missing_docs)]
 
 use std::hint::black_box;
@@ -8,47 +10,17 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
-fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
-    let (th, r, xr) = (0.35f64, 0.9, 0.1);
-    let x = SVector::<f64, 8>::from_column_slice(&[
-        xr + r * th.sin(),
-        1.0 - r * th.cos(),
-        xr,
-        r,
-        0.06,
-        0.02,
-        0.2,
-        -0.1,
-    ]);
-    let u = SVector::<f64, 2>::new(xr + 0.02, r - 0.01);
-    let z = SVector::<f64, 8>::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
-    (x, u, z)
-}
-
 #[path = "floor/mod.rs"]
 mod floor;
 
 fn bench(c: &mut Criterion) {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
-    let (x, u, z) = swinging();
+    let (x, u, z) = floor::swinging();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
     println!("bench state: {} Newton iterations", data.iterations);
-    let seed = PlanarCrane::SEED;
-    let cr = floor::Crane {
-        m: seed.mass(),
-        g: seed.gravity(),
-        c: seed.damping(),
-        h0: seed.robot_height(),
-        dt: vi.dt(),
-    };
-    let xa: [f64; 8] = x.as_slice().try_into().unwrap();
-    let ua: [f64; 2] = u.as_slice().try_into().unwrap();
-    // The floor is only a floor if it computes the same step.
-    let (xf, itf) = floor::step(&cr, &xa, &ua).unwrap();
-    let xn = vi.step(&x, &u, &mut data).unwrap();
-    assert_eq!(itf, data.iterations);
-    assert!(xn.iter().zip(xf).all(|(a, b)| (a - b).abs() < 1e-12));
+    let cr = floor::matching(&vi, &x, &u);
+    let (xa, ua) = (floor::arr(&x), floor::arr(&u));
 
     c.bench_function("step_floor_plain_rust", |b| {
         b.iter(|| floor::step(&cr, black_box(&xa), black_box(&ua)).unwrap())

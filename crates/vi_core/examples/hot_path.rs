@@ -22,22 +22,6 @@ const REPS: usize = 1000;
 type X = SVector<f64, 8>;
 type U = SVector<f64, 2>;
 
-/// The swinging state of the criterion benches (3 Newton updates at 10 Hz).
-fn swinging() -> (X, U) {
-    let (th, r, xr) = (0.35f64, 0.9, 0.1);
-    let x = X::from_column_slice(&[
-        xr + r * th.sin(),
-        1.0 - r * th.cos(),
-        xr,
-        r,
-        0.06,
-        0.02,
-        0.2,
-        -0.1,
-    ]);
-    (x, U::new(xr + 0.02, r - 0.01))
-}
-
 // Each operation sits behind a call boundary, as in real use, so that a benchmark loop
 // cannot hoist the per-call setup (which depends only on the integrator) out of its calls.
 
@@ -133,20 +117,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
-    let (x, u) = swinging();
-    let z = X::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
+    let (x, u, z) = floor::swinging();
     let mut d = MidpointStageData::default();
     vi.step(&x, &u, &mut d).unwrap();
-    let s = PlanarCrane::SEED;
-    let cr = floor::Crane {
-        m: s.mass(),
-        g: s.gravity(),
-        c: s.damping(),
-        h0: s.robot_height(),
-        dt: vi.dt(),
-    };
-    let xa: [f64; 8] = x.as_slice().try_into().unwrap();
-    let ua: [f64; 2] = u.as_slice().try_into().unwrap();
+    let cr = floor::matching(&vi, &x, &u);
+    let (xa, ua) = (floor::arr(&x), floor::arr(&u));
     if std::env::args().nth(1).as_deref() == Some("ratio") {
         let mut a = SMatrix::<f64, 8, 8>::zeros();
         let mut b = SMatrix::<f64, 8, 2>::zeros();

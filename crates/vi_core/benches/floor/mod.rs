@@ -4,6 +4,56 @@
 //! rule, the Legendre transform), with no traits and no generic code. Timed in the same
 //! run as `step` (criterion) or counted next to it (callgrind), it gives the ratio the
 //! targets are stated in (≤ 1.5x), which survives the shared machine's load swings.
+//!
+//! Also the benchmark state shared by `benches/vi.rs` and `examples/hot_path.rs`.
+
+use nalgebra::SVector;
+use vi_core::{CraneVI, DiscreteSystem, MidpointStageData};
+
+/// The benchmarks' swinging state at 10 Hz (3 Newton updates), its input and a covector
+/// `z` for the second-order terms.
+pub fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
+    let (th, r, xr) = (0.35f64, 0.9, 0.1);
+    let x = SVector::<f64, 8>::from_column_slice(&[
+        xr + r * th.sin(),
+        1.0 - r * th.cos(),
+        xr,
+        r,
+        0.06,
+        0.02,
+        0.2,
+        -0.1,
+    ]);
+    let u = SVector::<f64, 2>::new(xr + 0.02, r - 0.01);
+    let z = SVector::<f64, 8>::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
+    (x, u, z)
+}
+
+/// The floor for `vi`'s crane and time step, after checking that it computes the same step
+/// as `vi` from `(x, u)` (the same state to 1e-12 with the same Newton updates): a floor
+/// is only a floor if it does the same work.
+pub fn matching(vi: &CraneVI, x: &SVector<f64, 8>, u: &SVector<f64, 2>) -> Crane {
+    let c = vi.mechanics();
+    let cr = Crane {
+        m: c.mass(),
+        g: c.gravity(),
+        c: c.damping(),
+        h0: c.robot_height(),
+        dt: vi.dt(),
+    };
+    let mut data = MidpointStageData::default();
+    let xn = vi.step(x, u, &mut data).unwrap();
+    let (xf, iterations) = step(&cr, &arr(x), &arr(u)).unwrap();
+    assert_eq!(iterations, data.iterations);
+    assert!(xn.iter().zip(xf).all(|(a, b)| (a - b).abs() < 1e-12));
+    cr
+}
+
+/// A vector's entries as an array.
+pub fn arr<const N: usize>(v: &SVector<f64, N>) -> [f64; N] {
+    v.as_slice().try_into().unwrap()
+}
+
 /// The crane's parameters and the time step.
 pub struct Crane {
     pub m: f64,
