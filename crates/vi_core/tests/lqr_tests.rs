@@ -1,6 +1,10 @@
 //! Integration tests of `vi_core::lqr`: TV-LQR → DARE, the LQ subproblem against a dense
 //! KKT solve, and LQ optimality.
 
+mod common;
+
+use common::{amax, worst};
+
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use vi_core::lqr::{
     self, DARE_DEFAULT_MAX_ITERATIONS, DARE_DEFAULT_TOLERANCE, LqProblem, dare, lq_forward,
@@ -56,8 +60,8 @@ fn tv_lqr_long_horizon_converges_to_dare() {
         DARE_DEFAULT_MAX_ITERATIONS,
     )
     .unwrap();
-    let perr = (p[0] - d.p).amax() / d.p.amax();
-    let kerr = (k[0] - d.k).amax() / d.k.amax();
+    let perr = amax(&(p[0] - d.p)) / d.p.amax();
+    let kerr = amax(&(k[0] - d.k)) / d.k.amax();
     println!(
         "DARE iterations {}, |P0 - P| {perr:e}, |K0 - K| {kerr:e}",
         d.iterations
@@ -70,14 +74,14 @@ fn tv_lqr_long_horizon_converges_to_dare() {
             * (r + b.transpose() * d.p * b).try_inverse().unwrap()
             * (b.transpose() * pa)
         - d.p;
-    assert!(res.amax() < 1e-9 * d.p.amax());
+    assert!(amax(&res) < 1e-9 * d.p.amax());
     // The closed loop is stable: spectral radius < 1 (power iteration on A - BK).
     let acl = a - b * d.k;
     let mut m = acl;
     for _ in 0..8 {
         m = m * m;
     }
-    assert!(m.amax() < 1e-3, "closed loop not stable");
+    assert!(amax(&m) < 1e-3, "closed loop not stable");
     // P symmetric.
     for pk in &p {
         assert_eq!(*pk, pk.transpose());
@@ -199,13 +203,13 @@ fn lq_matches_dense_kkt() {
     let mut scale: f64 = 0.0;
     for k in 0..=n {
         for i in 0..NX {
-            err = err.max((sol[xo(k) + i] - dx[k][i]).abs());
+            err = worst(err, (sol[xo(k) + i] - dx[k][i]).abs());
             scale = scale.max(dx[k][i].abs());
         }
     }
     for k in 0..n {
         for i in 0..NU {
-            err = err.max((sol[uo(k) + i] - du[k][i]).abs());
+            err = worst(err, (sol[uo(k) + i] - du[k][i]).abs());
             scale = scale.max(du[k][i].abs());
         }
     }
@@ -277,6 +281,6 @@ fn lq_without_linear_terms_reduces_to_lqr_gains() {
     let p0 = lqr::tv_lqr_gains(&lq.a, &lq.b, &q, &r, &qf, &mut k2.clone()).unwrap();
     assert_eq!(p0, p2[0]);
     for k in 0..n {
-        assert!((k1[k] - k2[k]).amax() < 1e-10 * k2[k].amax().max(1.0));
+        assert!(amax(&(k1[k] - k2[k])) < 1e-10 * k2[k].amax().max(1.0));
     }
 }

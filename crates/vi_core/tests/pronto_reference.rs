@@ -1,50 +1,22 @@
 //! The optimizer on the crane VI against trep's `DOptimizer` runs in
 //! `tests/data/window_opt.json` (MODEL_SPEC §6).
+mod common;
+
+use common::data::{load, mats, vecn, vecs};
+use common::{amax, rel_err, worst};
 use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
 use vi_core::cost::TrackingCost;
 use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::{CraneVI, PlanarCrane};
 
-fn load(name: &str) -> Value {
-    let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn vecn<const N: usize>(v: &Value) -> SVector<f64, N> {
-    let a = v.as_array().unwrap();
-    assert_eq!(a.len(), N);
-    SVector::<f64, N>::from_fn(|i, _| a[i].as_f64().unwrap())
-}
-
-fn matn<const R: usize, const C: usize>(v: &Value) -> SMatrix<f64, R, C> {
-    let a = v.as_array().unwrap();
-    assert_eq!(a.len(), R);
-    SMatrix::<f64, R, C>::from_fn(|i, j| a[i].as_array().unwrap()[j].as_f64().unwrap())
-}
-
-fn vecs<const N: usize>(v: &Value) -> Vec<SVector<f64, N>> {
-    v.as_array().unwrap().iter().map(vecn::<N>).collect()
-}
-
-fn mats<const R: usize, const C: usize>(v: &Value) -> Vec<SMatrix<f64, R, C>> {
-    v.as_array().unwrap().iter().map(matn::<R, C>).collect()
-}
-
-/// max over entries of |a − b| / max(1, |b|)
+/// max over entries of |a − b| / max(1, |b|), NaN if any is NaN
 fn err_mats<const R: usize, const C: usize>(
     a: &[SMatrix<f64, R, C>],
     b: &[SMatrix<f64, R, C>],
 ) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .flat_map(|(x, y)| {
-            x.iter()
-                .zip(y.iter())
-                .map(|(p, q)| (p - q).abs() / q.abs().max(1.0))
-        })
-        .fold(0.0, f64::max)
+    a.iter().zip(b).map(|(x, y)| rel_err(x, y)).fold(0.0, worst)
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -205,14 +177,14 @@ fn check_history(tol: &Tol) {
             .x()
             .iter()
             .zip(&xf)
-            .map(|(a, b)| (a - b).amax())
-            .fold(0.0, f64::max);
+            .map(|(a, b)| amax(&(a - b)))
+            .fold(0.0, worst);
         let du = p
             .u()
             .iter()
             .zip(&uf)
-            .map(|(a, b)| (a - b).amax())
-            .fold(0.0, f64::max);
+            .map(|(a, b)| amax(&(a - b)))
+            .fold(0.0, worst);
         println!("  |X - X_final| {dx:e}, |U - U_final| {du:e}");
         assert!(dx < 1e-7 && du < 1e-7);
     }

@@ -2,6 +2,8 @@
 
 mod common;
 
+use common::{amax, worst};
+
 use std::time::Duration;
 
 use common::{PendulumChain, max_diff, reference, reroll};
@@ -74,13 +76,13 @@ fn test_system_derivatives_match_finite_differences() {
         let mut e = SVector::<f64, NX>::zeros();
         e[j] = eps;
         let col = (f(&(x + e), &u) - f(&(x - e), &u)) / (2.0 * eps);
-        assert!((col - a.column(j)).amax() < 1e-8);
+        assert!(amax(&(col - a.column(j))) < 1e-8);
     }
     for j in 0..NU {
         let mut e = SVector::<f64, NU>::zeros();
         e[j] = eps;
         let col = (f(&x, &(u + e)) - f(&x, &(u - e))) / (2.0 * eps);
-        assert!((col - b.column(j)).amax() < 1e-8);
+        assert!(amax(&(col - b.column(j))) < 1e-8);
     }
     // Second order: derivatives of z'A and z'B.
     let (mut fxx, mut fxu, mut fuu) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
@@ -97,15 +99,15 @@ fn test_system_derivatives_match_finite_differences() {
         e[j] = eps;
         let (ap, bp) = lin(&(x + e), &u);
         let (am, bm) = lin(&(x - e), &u);
-        assert!(((ap - am) / (2.0 * eps) - fxx.column(j)).amax() < 1e-7);
-        assert!(((bp - bm).transpose() / (2.0 * eps) - fxu.row(j)).amax() < 1e-7);
+        assert!(amax(&((ap - am) / (2.0 * eps) - fxx.column(j))) < 1e-7);
+        assert!(amax(&((bp - bm).transpose() / (2.0 * eps) - fxu.row(j))) < 1e-7);
     }
     for j in 0..NU {
         let mut e = SVector::<f64, NU>::zeros();
         e[j] = eps;
         let (_, bp) = lin(&x, &(u + e));
         let (_, bm) = lin(&x, &(u - e));
-        assert!(((bp - bm) / (2.0 * eps) - fuu.column(j)).amax() < 1e-7);
+        assert!(amax(&((bp - bm) / (2.0 * eps) - fuu.column(j))) < 1e-7);
     }
 }
 
@@ -183,7 +185,7 @@ fn converges_with_monotone_decrease_and_quadratic_newton_tail() {
     .unwrap();
     assert!(info.has_gains);
     for (kr, kg) in k_ref.iter().zip(p.gains()) {
-        assert!((kr - kg).amax() < 1e-12);
+        assert!(amax(&(kr - kg)) < 1e-12);
     }
 }
 
@@ -256,7 +258,7 @@ fn one_iteration_cap_returns_feasible_step_and_gains_before_it() {
     )
     .unwrap();
     for (kr, kg) in k_ref.iter().zip(p.gains()) {
-        assert!((kr - kg).amax() < 1e-12);
+        assert!(amax(&(kr - kg)) < 1e-12);
     }
 }
 
@@ -518,8 +520,8 @@ fn failed_trials_are_skipped() {
         .unwrap();
     let e0 = p.history()[0].armijo_exponent.unwrap();
     // The accepted trial's inputs: forbid slightly smaller magnitudes, so that exponent fails.
-    let umax_acc = p.u().iter().map(|u| u.amax()).fold(0.0, f64::max);
-    let umax0 = uinit.iter().map(|u| u.amax()).fold(0.0, f64::max);
+    let umax_acc = p.u().iter().map(|u| u.amax()).fold(0.0, worst);
+    let umax0 = uinit.iter().map(|u| u.amax()).fold(0.0, worst);
     assert!(umax_acc > umax0, "test premise");
     let mut sys = Sys::new(H);
     sys.fail_above = umax_acc - 1e-9;

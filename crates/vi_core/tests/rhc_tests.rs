@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::{amax, worst};
+
 use common::{PendulumChain, reference};
 use nalgebra::{SMatrix, SVector};
 use vi_core::DiscreteSystem;
@@ -191,8 +193,8 @@ fn warm_start_needs_fewer_iterations_and_gives_the_same_inputs() {
     let d = u_cold
         .iter()
         .zip(&u_warm)
-        .map(|(a, b)| (a - b).amax())
-        .fold(0.0, f64::max);
+        .map(|(a, b)| amax(&(a - b)))
+        .fold(0.0, worst);
     println!("max |u_cold - u_warm| = {d:e}");
     assert!(d < 1e-3);
 }

@@ -1,6 +1,10 @@
 //! Structural test: the midpoint VI has no secular energy drift on the undamped pendulum
 //! (robot at rest), while an explicit RK4 at the same step does.
 
+mod common;
+
+use common::worst;
+
 use nalgebra::SVector;
 use vi_core::{CraneVI, DiscreteSystem, Mechanics, MidpointStageData, PlanarCrane};
 
@@ -11,7 +15,7 @@ const THETA0: f64 = 0.5;
 /// (max |E − E0| over the first 10 %, over the last 10 %) of an energy series.
 fn window_errors(e: &[f64], e0: f64) -> (f64, f64) {
     let w = e.len() / 10;
-    let max_err = |s: &[f64]| s.iter().map(|v| (v - e0).abs()).fold(0.0, f64::max);
+    let max_err = |s: &[f64]| s.iter().map(|v| (v - e0).abs()).fold(0.0, worst);
     (max_err(&e[..w]), max_err(&e[e.len() - w..]))
 }
 
@@ -41,9 +45,9 @@ fn vi_energy_is_bounded_rk4_drifts() {
         let q2 = xn.fixed_rows::<4>(0).into_owned();
         // Energy at the step midpoint with the difference-quotient velocity.
         e_vi.push(crane.energy(&((q1 + q2) * 0.5), &((q2 - q1) / DT)));
-        max_h = max_h.max(crane.constraint(&q2)[0].abs());
+        max_h = worst(max_h, crane.constraint(&q2)[0].abs());
         let r = vi.del_residual(&x, &rho, &xn.fixed_rows::<2>(0).into_owned(), &data.lambda);
-        max_res = max_res.max(r.fixed_rows::<2>(0).norm());
+        max_res = worst(max_res, r.fixed_rows::<2>(0).norm());
         x = xn;
     }
     assert!(max_h <= 1e-10, "|h| {max_h:e}");

@@ -1,5 +1,9 @@
 //! Constructor validation, Newton failure modes and the derivatives' failure modes.
 
+mod common;
+
+use common::amax;
+
 use nalgebra::{SMatrix, SVector};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane, StepError};
 
@@ -167,7 +171,7 @@ fn root_jacobian_inverse_inverts_the_del_jacobian() {
     let qd2 = data.q2.fixed_rows::<2>(0).into_owned();
     let j = vi.del_jacobian(&x, &u, &qd2);
     let jinv = vi.del_jacobian_inverse(&x, &data).unwrap();
-    let err = (j * jinv - SMatrix::<f64, 3, 3>::identity()).amax();
+    let err = amax(&(j * jinv - SMatrix::<f64, 3, 3>::identity()));
     assert!(err < 1e-12, "J J^-1 - I = {err:e}");
 }
 

@@ -3,19 +3,16 @@
 //! force and constraint have non-vanishing third derivatives (so every term of the general
 //! second-order formula is exercised).
 
+mod common;
+
+use common::{amax, rel_err, worst};
+
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 use vi_core::mechanics::{Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
 use vi_core::{DiscreteSystem, MidpointVI, PlanarCrane};
 
 /// Max over entries of |a − b| / max(1, |b|).
-fn rel_err<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
-    a.iter()
-        .zip(b.iter())
-        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
-        .fold(0.0, f64::max)
-}
-
 fn lin<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     s: &S,
     x: &SVector<f64, NX>,
@@ -28,8 +25,9 @@ fn lin<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
 ) {
     let mut d = S::StageData::default();
     let f = s.step(x, u, &mut d).expect("step");
-    let mut a = SMatrix::zeros();
-    let mut b = SMatrix::zeros();
+    // NaN-filled outputs: every entry must be written, structural zeros included.
+    let mut a = SMatrix::repeat(f64::NAN);
+    let mut b = SMatrix::repeat(f64::NAN);
     s.linearize(x, u, &d, &mut a, &mut b).unwrap();
     (f, a, b, d)
 }
@@ -43,9 +41,9 @@ fn fd_errors<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     z: &SVector<f64, NX>,
 ) -> (f64, f64) {
     let (_, a, b, d) = lin(s, x, u);
-    let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-    let mut fxu = SMatrix::<f64, NX, NU>::zeros();
-    let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+    let mut fxx = SMatrix::<f64, NX, NX>::repeat(f64::NAN);
+    let mut fxu = SMatrix::<f64, NX, NU>::repeat(f64::NAN);
+    let mut fuu = SMatrix::<f64, NU, NU>::repeat(f64::NAN);
     s.second_order(x, u, &d, z, &mut fxx, &mut fxu, &mut fuu)
         .unwrap();
 
@@ -81,13 +79,16 @@ fn fd_errors<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
         fxu_fd.set_column(j, &((ap - am).transpose() * z / (2.0 * h2)));
         fuu_fd.set_column(j, &((bp - bm).transpose() * z / (2.0 * h2)));
     }
-    let e1 = rel_err(&a, &a_fd).max(rel_err(&b, &b_fd));
-    let e2 = rel_err(&fxx, &fxx_fd)
-        .max(rel_err(&fxu, &fxu_fd))
-        .max(rel_err(&fxu, &fux_fd))
-        .max(rel_err(&fuu, &fuu_fd))
-        .max(rel_err(&fxx, &fxx.transpose()))
-        .max(rel_err(&fuu, &fuu.transpose()));
+    let e1 = worst(rel_err(&a, &a_fd), rel_err(&b, &b_fd));
+    let e2 = [
+        rel_err(&fxu, &fxu_fd),
+        rel_err(&fxu, &fux_fd),
+        rel_err(&fuu, &fuu_fd),
+        rel_err(&fxx, &fxx.transpose()),
+        rel_err(&fuu, &fuu.transpose()),
+    ]
+    .into_iter()
+    .fold(rel_err(&fxx, &fxx_fd), worst);
     (e1, e2)
 }
 
@@ -307,9 +308,9 @@ fn general_system_energy_and_gradient_consistency() {
     // Third derivative contraction: directional derivative of the Hessian along (cq, cv).
     let hp = s.lagrangian_hessian(&(q + cq * h), &(v + cv * h));
     let hm = s.lagrangian_hessian(&(q - cq * h), &(v - cv * h));
-    assert!(((hp.qq - hm.qq) / (2.0 * h) - t.qq).amax() < 1e-7);
-    assert!(((hp.qv - hm.qv) / (2.0 * h) - t.qv).amax() < 1e-7);
-    assert!(((hp.vv - hm.vv) / (2.0 * h) - t.vv).amax() < 1e-7);
+    assert!(amax(&((hp.qq - hm.qq) / (2.0 * h) - t.qq)) < 1e-7);
+    assert!(amax(&((hp.qv - hm.qv) / (2.0 * h) - t.qv)) < 1e-7);
+    assert!(amax(&((hp.vv - hm.vv) / (2.0 * h) - t.vv)) < 1e-7);
     // Force Hessian contraction.
     let w = SVector::<f64, 2>::new(0.7, -1.3);
     let fh = s.force_hessian(&q, &v, &w);
@@ -330,7 +331,7 @@ fn general_system_energy_and_gradient_consistency() {
         }
         let fp = s.force(&(q + e), &v);
         let fm = s.force(&(q - e), &v);
-        assert!(((fp - fm) / (2.0 * h) - s.force_jacobian(&q, &v).q.column(i)).amax() < 1e-7);
+        assert!(amax(&((fp - fm) / (2.0 * h) - s.force_jacobian(&q, &v).q.column(i))) < 1e-7);
         // Constraint derivatives.
         let l = SVector::<f64, 1>::new(0.8);
         let dh = (s.constraint(&(q + e)) - s.constraint(&(q - e)))[0] / (2.0 * h);
@@ -345,7 +346,7 @@ fn general_system_energy_and_gradient_consistency() {
     let l = SVector::<f64, 1>::new(0.8);
     let d3 = (s.constraint_hessian(&(q + wq * h), &l) - s.constraint_hessian(&(q - wq * h), &l))
         / (2.0 * h);
-    assert!((d3 - s.constraint_third(&q, &l, &wq)).amax() < 1e-7);
+    assert!(amax(&(d3 - s.constraint_third(&q, &l, &wq))) < 1e-7);
 }
 
 /// Prints the largest finite-difference discrepancies over a deterministic sample of
@@ -385,8 +386,8 @@ fn crane_fd_error_summary() {
         let u = SVector::<f64, 2>::new(xr + rnd(-0.05, 0.05), r + rnd(-0.03, 0.03));
         let z = SVector::<f64, 8>::from_fn(|_, _| rnd(-1.0, 1.0));
         let (e1, e2) = fd_errors(&vi, &x, &u, &z);
-        w1 = w1.max(e1);
-        w2 = w2.max(e2);
+        w1 = worst(w1, e1);
+        w2 = worst(w2, e2);
     }
     println!(
         "crane FD check over 150 random cases: A/B {w1:.3e}, second order {w2:.3e} (bound 2e-6)"

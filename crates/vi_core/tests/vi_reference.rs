@@ -1,40 +1,14 @@
 //! The midpoint VI against trep's reference data (`tests/data/vi_steps.json`,
 //! `tests/data/open_loop.json`).
 
+mod common;
+
+use common::data::{load, matn, vecn};
+use common::{rel_err, worst};
 use nalgebra::{SMatrix, SVector};
-use serde_json::Value;
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
 type Data = MidpointStageData<4, 1>;
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/../../tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn vecn<const N: usize>(v: &Value) -> SVector<f64, N> {
-    let a = v.as_array().unwrap();
-    assert_eq!(a.len(), N);
-    SVector::<f64, N>::from_fn(|i, _| a[i].as_f64().unwrap())
-}
-
-fn matn<const R: usize, const C: usize>(v: &Value) -> SMatrix<f64, R, C> {
-    let a = v.as_array().unwrap();
-    assert_eq!(a.len(), R);
-    SMatrix::<f64, R, C>::from_fn(|i, j| {
-        let row = a[i].as_array().unwrap();
-        assert_eq!(row.len(), C);
-        row[j].as_f64().unwrap()
-    })
-}
-
-/// Max over entries of |a − b| / max(1, |b|).
-fn rel_err<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>, b: &SMatrix<f64, R, C>) -> f64 {
-    a.iter()
-        .zip(b.iter())
-        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
-        .fold(0.0, f64::max)
-}
 
 #[test]
 fn vi_steps_match_trep() {
@@ -42,7 +16,7 @@ fn vi_steps_match_trep() {
     let z: SVector<f64, 8> = vecn(&d["z"]);
     let cases = d["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 60);
-    let mut worst = [0.0f64; 8];
+    let mut worst_seen = [0.0f64; 8];
     let names = ["f", "A", "B", "fxx", "fxu", "fuu", "lambda", "f_default"];
     let mut mismatched_iterations = Vec::new();
     for c in cases {
@@ -73,8 +47,8 @@ fn vi_steps_match_trep() {
             rel_err(&data.lambda, &vecn(&t["lambda1"])),
             rel_err(&f, &vecn(&c["f"])),
         ];
-        for (w, e) in worst.iter_mut().zip(errs) {
-            *w = w.max(e);
+        for (w, e) in worst_seen.iter_mut().zip(errs) {
+            *w = worst(*w, e);
         }
         let tols = [1e-9, 1e-8, 1e-8, 1e-7, 1e-7, 1e-7, 1e-9, 1e-9];
         for ((e, tol), n) in errs.iter().zip(tols).zip(names) {
@@ -91,7 +65,7 @@ fn vi_steps_match_trep() {
             ));
         }
     }
-    for (n, w) in names.iter().zip(worst) {
+    for (n, w) in names.iter().zip(worst_seen) {
         println!("max relative error {n:>9}: {w:.3e}");
     }
     println!("Newton iteration mismatches: {mismatched_iterations:?}");
@@ -127,21 +101,21 @@ fn open_loop_rollouts_match_trep() {
         let base = CraneVI::new(PlanarCrane::SEED, t[1] - t[0]).unwrap();
         let mut data = Data::default();
         let mut x = xs[0];
-        let mut worst = 0.0f64;
+        let mut worst_x = 0.0f64;
         let mut worst_lambda = 0.0f64;
         let mut worst_h = 0.0f64;
         for k in 0..us.len() {
             let vi = base.with_dt(t[k + 1] - t[k]).unwrap();
             x = vi.step(&x, &us[k], &mut data).unwrap();
             let h = (x[0] - x[2]).powi(2) + (x[1] - 1.0).powi(2) - x[3] * x[3];
-            worst_h = worst_h.max(h.abs());
-            worst = worst.max(rel_err(&x, &xs[k + 1]));
-            worst_lambda = worst_lambda.max((data.lambda[0] - lambdas[k]).abs());
+            worst_h = worst(worst_h, h.abs());
+            worst_x = worst(worst_x, rel_err(&x, &xs[k + 1]));
+            worst_lambda = worst(worst_lambda, (data.lambda[0] - lambdas[k]).abs());
         }
         println!(
-            "open loop {freq} Hz: max state error {worst:.3e}, max λ error {worst_lambda:.3e}, max |h| {worst_h:.3e}"
+            "open loop {freq} Hz: max state error {worst_x:.3e}, max λ error {worst_lambda:.3e}, max |h| {worst_h:.3e}"
         );
-        assert!(worst < 1e-8, "{freq} Hz: {worst:e}");
+        assert!(worst_x < 1e-8, "{freq} Hz: {worst_x:e}");
         assert!(worst_h <= 1e-10);
         // The rollout helper is the same thing with a constant dt.
         let roll = base.rollout(&xs[0], &us).unwrap();
@@ -149,7 +123,7 @@ fn open_loop_rollouts_match_trep() {
             .iter()
             .zip(&xs)
             .map(|(a, b)| rel_err(a, b))
-            .fold(0.0, f64::max);
+            .fold(0.0, worst);
         assert!(worst_roll < 1e-8, "{freq} Hz rollout: {worst_roll:e}");
     }
 }

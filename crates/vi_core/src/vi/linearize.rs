@@ -117,7 +117,13 @@ where
         let pp: SMatrix<f64, ND, ND> = m22_dd * s.xp;
         let pr: SMatrix<f64, ND, NK> = m22_dd * s.xr + m22_dk;
 
-        *a = SMatrix::zeros();
+        // Only the structural zeros are written (clearing all of `a` first compiles to a
+        // `memset` call): the rows of q_k(k+1) = u, the columns of the kinematic
+        // velocities (the map does not read them), and the velocity rows.
+        a.fixed_view_mut::<NK, NX>(ND, 0).fill(0.0);
+        a.fixed_view_mut::<NX, NK>(0, NQ + ND).fill(0.0);
+        a.fixed_view_mut::<NK, NQ>(NQ + ND, 0).fill(0.0);
+        a.fixed_view_mut::<NK, ND>(NQ + ND, NQ).fill(0.0);
         a.fixed_view_mut::<ND, NQ>(0, 0).copy_from(&s.xq);
         a.fixed_view_mut::<ND, ND>(0, NQ).copy_from(&s.xp);
         a.fixed_view_mut::<ND, NQ>(NQ, 0).copy_from(&pq);

@@ -7,9 +7,11 @@
 //! + (1 + 0.3 cos θ_i) u_j + 0.1 u_j³`; `ω' = ω + h acc`, `θ' = θ + h ω'`.
 #![allow(dead_code)]
 
+pub mod data;
+
 use std::time::Duration;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Dim, Matrix, RawStorage, SMatrix, SVector};
 use vi_core::DiscreteSystem;
 use vi_core::error::StepError;
 use vi_core::pronto::FakeClock;
@@ -186,13 +188,39 @@ pub fn reroll<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     xs
 }
 
-/// max_k |a_k - b_k|_inf
+/// max_k |a_k - b_k|_inf (NaN if any entry is NaN).
 pub fn max_diff<const R: usize>(a: &[SVector<f64, R>], b: &[SVector<f64, R>]) -> f64 {
     assert_eq!(a.len(), b.len());
     a.iter()
         .zip(b)
-        .map(|(x, y)| (x - y).amax())
-        .fold(0.0, f64::max)
+        .map(|(x, y)| amax(&(x - y)))
+        .fold(0.0, worst)
+}
+
+/// The larger of two errors, NaN if either is NaN. `f64::max` (and nalgebra's `amax`)
+/// drop NaN, so an error bound checked with them passes on NaN output.
+pub fn worst(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// The largest absolute entry, NaN if any entry is NaN (see [`worst`]).
+pub fn amax<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>) -> f64 {
+    m.iter().fold(0.0, |acc, v| worst(acc, v.abs()))
+}
+
+/// Max over entries of |a − b| / max(1, |b|), NaN if any entry is NaN.
+pub fn rel_err<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    b: &SMatrix<f64, R, C>,
+) -> f64 {
+    a.iter()
+        .zip(b.iter())
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, worst)
 }
 
 /// A swing-up-like tracking problem: references that move the pendulums.
