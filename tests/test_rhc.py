@@ -65,7 +65,8 @@ def test_closed_loop_tracks_with_warm_and_cold_starts(vi) -> None:  # type: igno
             u = u_next
             errs.append(abs(x[0] - reference(np.array([DT * (k + 1)]))[0][0, 0]))
             iters.append(ctrl.last_solution.iterations)
-        assert max(errs[10:]) < 0.02, f"warm={warm}: tracking error {max(errs[10:])}"
+        worst = np.max(errs[10:])  # NaN-propagating, unlike max()
+        assert worst < 0.02, f"warm={warm}: tracking error {worst}"
         results[warm] = (errs, iters)
         assert ctrl.last_start_was_cold is (not warm)
     # Warm starts need no more iterations in total than the paper's cold starts.
