@@ -124,6 +124,16 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
         "Mechanics: NQ must equal ND + NK (dynamic + kinematic configurations)"
     );
 
+    /// `true` if the dynamic–dynamic blocks of the Lagrangian's Hessian
+    /// ([`Mechanics::lagrangian_hessian_dynamic`]) and the dynamic columns of the force
+    /// Jacobian ([`Mechanics::force_jacobian_dynamic`]) are the same at every `(q, q̇)`:
+    /// a constant mass matrix on the dynamic configurations, no velocity–configuration
+    /// coupling among them, and linear damping, as for point masses in Cartesian
+    /// coordinates. The midpoint VI then factors its Newton matrix's dynamic block once per
+    /// time step instead of at every Newton iterate. Declaring it for a system where it
+    /// does not hold gives wrong Newton steps (a test should check the declaration).
+    const CONSTANT_DYNAMIC_HESSIAN: bool = false;
+
     /// The Lagrangian `L(q, q̇)`.
     fn lagrangian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64;
 

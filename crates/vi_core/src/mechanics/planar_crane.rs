@@ -101,6 +101,9 @@ impl Default for PlanarCrane {
 }
 
 impl Mechanics<4, 2, 2, 1> for PlanarCrane {
+    /// The mass matrix is `m I` and the damping linear.
+    const CONSTANT_DYNAMIC_HESSIAN: bool = true;
+
     #[inline(always)]
     fn lagrangian(&self, q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> f64 {
         0.5 * self.mass * (v[0] * v[0] + v[1] * v[1]) - self.mass * self.gravity * q[1]

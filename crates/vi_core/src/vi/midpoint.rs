@@ -54,6 +54,9 @@ pub struct MidpointVI<
     pub(crate) tolerance: f64,
     pub(crate) constraint_tolerance: f64,
     pub(crate) max_iterations: usize,
+    /// `K⁻¹` factored once, when the mechanics declares `K` constant
+    /// ([`Mechanics::CONSTANT_DYNAMIC_HESSIAN`]) and it is invertible.
+    pub(crate) constant_k_inverse: Option<SMatrix<f64, ND, ND>>,
 }
 
 /// The midpoint VI of the planar crane: state `[xm, ym, xr, r, pxm, pym, vxr, vr]`,
@@ -101,6 +104,16 @@ impl<const NQ: usize, const NC: usize> Default for MidpointStageData<NQ, NC> {
 #[inline(always)]
 fn all_finite(values: &[f64]) -> bool {
     values.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+/// What Newton's method returns: the root, its multipliers, the updates taken, the squared
+/// residual norm and the gradient of `L` at the root's midpoint.
+struct NewtonRoot<const NQ: usize, const NC: usize> {
+    q2: SVector<f64, NQ>,
+    lambda: SVector<f64, NC>,
+    iterations: usize,
+    residual_norm2: f64,
+    grad: PhaseGradient<NQ>,
 }
 
 /// Blocks `dt · T_aᵀ H T_b` of a phase Hessian mapped to the endpoint configurations
@@ -165,7 +178,20 @@ where
             tolerance: DEFAULT_TOLERANCE,
             constraint_tolerance: DEFAULT_CONSTRAINT_TOLERANCE,
             max_iterations: DEFAULT_MAX_ITERATIONS,
-        })
+            constant_k_inverse: None,
+        }
+        .with_constant_blocks())
+    }
+
+    /// Factors `K` once if it is constant (it depends on `Δt`).
+    fn with_constant_blocks(mut self) -> Self {
+        self.constant_k_inverse = if M::CONSTANT_DYNAMIC_HESSIAN {
+            let zero = SVector::zeros();
+            Self::invert_small(&self.newton_block(&zero, &zero))
+        } else {
+            None
+        };
+        self
     }
 
     /// A midpoint VI with all settings given (the binding-friendly constructor).
@@ -239,7 +265,7 @@ where
         InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
         self.dt = dt;
         self.inv_dt = 1.0 / dt;
-        Ok(self)
+        Ok(self.with_constant_blocks())
     }
 
     /// The mechanical system.
@@ -337,25 +363,44 @@ where
         }
     }
 
-    /// The blocks of the DEL Jacobian at `(q1, q2)`:
-    /// `J = [[K, −G1ᵀ], [G2, 0]]` with `K = ∂F_d/∂q_d(k+1)` (`ND × ND`) and
-    /// `G2 = ∂h/∂q_d(q2)` (`NC × ND`); `G1 = ∂h/∂q_d(q1)` is fixed over a step.
+    /// `K = ∂F_d/∂q_d(k+1)` (`ND × ND`) at `(q1, q2)`, the dynamic block of the DEL
+    /// Jacobian `J = [[K, −G1ᵀ], [G2, 0]]` (`G1 = ∂h/∂q_d(q1)`, fixed over a step, and
+    /// `G2 = ∂h/∂q_d(q2)`).
     #[inline(always)]
-    fn del_blocks(
-        &self,
-        q1: &SVector<f64, NQ>,
-        q2: &SVector<f64, NQ>,
-    ) -> (SMatrix<f64, ND, ND>, SMatrix<f64, NC, ND>) {
+    fn newton_block(&self, q1: &SVector<f64, NQ>, q2: &SVector<f64, NQ>) -> SMatrix<f64, ND, ND> {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let hl = self.mechanics.lagrangian_hessian_dynamic(&qm, &vm);
         let df = self.mechanics.force_jacobian_dynamic(&qm, &vm);
-        let dh2 = self.mechanics.constraint_jacobian(q2);
         // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2.
-        let k = hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
+        hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
             + df.q * (0.5 * dt)
-            + df.v;
-        (k, dh2.fixed_view::<NC, ND>(0, 0).into_owned())
+            + df.v
+    }
+
+    /// `G = ∂h/∂q_d(q)` (`NC × ND`).
+    #[inline(always)]
+    fn constraint_block(&self, q: &SVector<f64, NQ>) -> SMatrix<f64, NC, ND> {
+        self.mechanics
+            .constraint_jacobian(q)
+            .fixed_view::<NC, ND>(0, 0)
+            .into_owned()
+    }
+
+    /// `K⁻¹` at `(q1, q2)`: the one factored at construction when `K` is constant;
+    /// `None` if `K` is singular there.
+    #[inline(always)]
+    fn newton_block_inverse(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+    ) -> Option<SMatrix<f64, ND, ND>> {
+        if M::CONSTANT_DYNAMIC_HESSIAN
+            && let Some(kinv) = self.constant_k_inverse
+        {
+            return Some(kinv);
+        }
+        Self::invert_small(&self.newton_block(q1, q2))
     }
 
     /// Assembles `J = [[K, −G1ᵀ], [G2, 0]]`.
@@ -373,25 +418,40 @@ where
         j
     }
 
-    /// Solves `J δ = r` by block elimination on `K` (Schur complement
-    /// `S = G2 K⁻¹ G1ᵀ`, so `det J = det K · det S`); falls back to inverting the assembled
-    /// `J` if `K` is singular. `None` if `J` is singular.
+    /// Solves `J δ = r` given `K⁻¹`, `Y = K⁻¹ G1ᵀ` and `G2` (Schur complement
+    /// `S = G2 Y`); `None` if `S`, hence `J`, is singular.
     #[inline(always)]
-    fn solve_del(
-        k: &SMatrix<f64, ND, ND>,
-        g1: &SMatrix<f64, NC, ND>,
+    fn schur_solve(
+        kinv: &SMatrix<f64, ND, ND>,
+        y: &SMatrix<f64, ND, NC>,
         g2: &SMatrix<f64, NC, ND>,
         r1: &SVector<f64, ND>,
         r2: &SVector<f64, NC>,
     ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)> {
-        if let Some(kinv) = Self::invert_small(k) {
-            let y = kinv * g1.transpose();
-            let sinv = Self::invert_small(&(g2 * y))?;
-            let yr = kinv * r1;
-            let dl = sinv * (r2 - g2 * yr);
-            Some((yr + y * dl, dl))
+        let sinv = Self::invert_small(&(g2 * y))?;
+        let yr = kinv * r1;
+        let dl = sinv * (r2 - g2 * yr);
+        Some((yr + y * dl, dl))
+    }
+
+    /// Solves `J δ = r` at `(q1, q2)` by block elimination on `K` (Schur complement
+    /// `S = G2 K⁻¹ G1ᵀ`, so `det J = det K · det S`); falls back to inverting the assembled
+    /// `J` if `K` is singular. `None` if `J` is singular.
+    #[inline(always)]
+    fn solve_del(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+        g1: &SMatrix<f64, NC, ND>,
+        r1: &SVector<f64, ND>,
+        r2: &SVector<f64, NC>,
+    ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)> {
+        let g2 = self.constraint_block(q2);
+        if let Some(kinv) = Self::invert_small(&self.newton_block(q1, q2)) {
+            Self::schur_solve(&kinv, &(kinv * g1.transpose()), &g2, r1, r2)
         } else {
-            let jinv = Self::invert_small(&Self::assemble(k, g1, g2))?;
+            let k = self.newton_block(q1, q2);
+            let jinv = Self::invert_small(&Self::assemble(&k, g1, &g2))?;
             let mut r = SVector::<f64, NS>::zeros();
             r.fixed_rows_mut::<ND>(0).copy_from(r1);
             r.fixed_rows_mut::<NC>(ND).copy_from(r2);
@@ -403,15 +463,17 @@ where
         }
     }
 
-    /// `J⁻¹` from the blocks (see [`Self::solve_del`]); `None` if `J` is singular.
+    /// `J⁻¹` at `(q1, q2)` (see [`Self::solve_del`]); `None` if `J` is singular.
     #[inline(always)]
     fn inverse_del(
-        k: &SMatrix<f64, ND, ND>,
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
         g1: &SMatrix<f64, NC, ND>,
-        g2: &SMatrix<f64, NC, ND>,
     ) -> Option<SMatrix<f64, NS, NS>> {
-        let Some(kinv) = Self::invert_small(k) else {
-            return Self::invert_small(&Self::assemble(k, g1, g2));
+        let g2 = self.constraint_block(q2);
+        let Some(kinv) = self.newton_block_inverse(q1, q2) else {
+            return Self::invert_small(&Self::assemble(&self.newton_block(q1, q2), g1, &g2));
         };
         let y = kinv * g1.transpose();
         let sinv = Self::invert_small(&(g2 * y))?;
@@ -435,13 +497,11 @@ where
     ) -> SMatrix<f64, NS, NS> {
         let (q1, _) = Self::split_state(x);
         let q2 = Self::join_q(qd2, u);
-        let g1 = self
-            .mechanics
-            .constraint_jacobian(&q1)
-            .fixed_view::<NC, ND>(0, 0)
-            .into_owned();
-        let (k, g2) = self.del_blocks(&q1, &q2);
-        Self::assemble(&k, &g1, &g2)
+        Self::assemble(
+            &self.newton_block(&q1, &q2),
+            &self.constraint_block(&q1),
+            &self.constraint_block(&q2),
+        )
     }
 
     /// The DEL residual `(F_d, h(q(k+1)))` (length `NS`) of the step from state `x` with
@@ -461,6 +521,67 @@ where
         r.fixed_rows_mut::<ND>(0).copy_from(&fd);
         r.fixed_rows_mut::<NC>(ND).copy_from(&h);
         r
+    }
+
+    /// Newton's method on the DEL equations from `start = (q_d(k+1), λ)`, with `solve`
+    /// giving the update `(δq_d, δλ)` from `J δ = (F_d, h)` at an iterate `q(k+1)`. The
+    /// stopping rule is checked before each update (see the module docs).
+    #[inline(always)]
+    fn newton(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        dh1: &SMatrix<f64, NC, NQ>,
+        start: (SVector<f64, ND>, SVector<f64, NC>),
+        solve: impl Fn(
+            &SVector<f64, NQ>,
+            &SVector<f64, ND>,
+            &SVector<f64, NC>,
+        ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)>,
+    ) -> Result<NewtonRoot<NQ, NC>, StepError> {
+        let (q1, p1) = Self::split_state(x);
+        let (mut qd2, mut lambda) = start;
+        let mut iterations = 0usize;
+        let tol2 = self.tolerance * self.tolerance;
+        loop {
+            let q2 = Self::join_q(&qd2, u);
+            let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, dh1);
+            let fd_norm2 = fd.norm_squared();
+            let residual_norm2 = fd_norm2 + h.norm_squared();
+            if !residual_norm2.is_finite() {
+                return Err(StepError::NonFinite(if !all_finite(x.as_slice()) {
+                    "state"
+                } else if !all_finite(u.as_slice()) {
+                    "input"
+                } else {
+                    "DEL residual"
+                }));
+            }
+            // ‖F_d‖₂ < tol, compared on squares (sqrt is monotone).
+            if fd_norm2 < tol2 && h.amax() < self.constraint_tolerance {
+                return Ok(NewtonRoot {
+                    q2,
+                    lambda,
+                    iterations,
+                    residual_norm2,
+                    grad,
+                });
+            }
+            if iterations >= self.max_iterations {
+                return Err(StepError::NewtonDidNotConverge {
+                    iterations,
+                    residual: residual_norm2.sqrt(),
+                });
+            }
+            let Some((dq, dl)) = solve(&q2, &fd, &h) else {
+                return Err(StepError::SingularJacobian {
+                    residual: residual_norm2.sqrt(),
+                });
+            };
+            qd2 -= dq;
+            lambda -= dl;
+            iterations += 1;
+        }
     }
 
     /// One step from an explicit Newton initial guess `(qd2_guess, lambda_guess)`.
@@ -487,50 +608,49 @@ where
         data: &mut MidpointStageData<NQ, NC>,
     ) -> Result<SVector<f64, NX>, StepError> {
         let () = Self::DIMENSIONS_OK;
+        let start = (*qd2_guess, *lambda_guess);
+        // A constant K is factored once; each case gets a Newton loop of its own (a
+        // separate instance, not a branch inside a shared one, which would cost the
+        // constant case the general case's registers).
+        if M::CONSTANT_DYNAMIC_HESSIAN
+            && let Some(kinv) = self.constant_k_inverse
+        {
+            return self.step_impl::<true>(x, u, start, &kinv, data);
+        }
+        self.step_impl::<false>(x, u, start, &SMatrix::zeros(), data)
+    }
+
+    /// [`Self::step_from_guess`]; with `CONSTANT_K`, `kinv` is the constant `K⁻¹`.
+    #[inline(always)]
+    fn step_impl<const CONSTANT_K: bool>(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NK>,
+        start: (SVector<f64, ND>, SVector<f64, NC>),
+        kinv: &SMatrix<f64, ND, ND>,
+        data: &mut MidpointStageData<NQ, NC>,
+    ) -> Result<SVector<f64, NX>, StepError> {
         data.valid = false;
         // Every entry of q(k), p(k) and u enters the residual, so non-finite arguments are
-        // caught by its check below and named there, off the hot path.
-        let (q1, p1) = Self::split_state(x);
+        // caught by its check in `newton` and named there, off the hot path.
+        let (q1, _) = Self::split_state(x);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
         let g1 = dh1.fixed_view::<NC, ND>(0, 0).into_owned();
-        let mut qd2 = *qd2_guess;
-        let mut lambda = *lambda_guess;
-        let mut iterations = 0usize;
-        let tol2 = self.tolerance * self.tolerance;
-        let (q2, residual_norm2, grad) = loop {
-            let q2 = Self::join_q(&qd2, u);
-            let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, &dh1);
-            let fd_norm2 = fd.norm_squared();
-            let residual_norm2 = fd_norm2 + h.norm_squared();
-            if !residual_norm2.is_finite() {
-                return Err(StepError::NonFinite(if !all_finite(x.as_slice()) {
-                    "state"
-                } else if !all_finite(u.as_slice()) {
-                    "input"
-                } else {
-                    "DEL residual"
-                }));
+        let y = kinv * g1.transpose();
+        let NewtonRoot {
+            q2,
+            lambda,
+            iterations,
+            residual_norm2,
+            grad,
+        } = self.newton(x, u, &dh1, start, |q2, fd, h| {
+            if CONSTANT_K {
+                // K⁻¹ and K⁻¹G1ᵀ are the same for every iterate.
+                Self::schur_solve(kinv, &y, &self.constraint_block(q2), fd, h)
+            } else {
+                self.solve_del(&q1, q2, &g1, fd, h)
             }
-            // ‖F_d‖₂ < tol, compared on squares (sqrt is monotone).
-            if fd_norm2 < tol2 && h.amax() < self.constraint_tolerance {
-                break (q2, residual_norm2, grad);
-            }
-            if iterations >= self.max_iterations {
-                return Err(StepError::NewtonDidNotConverge {
-                    iterations,
-                    residual: residual_norm2.sqrt(),
-                });
-            }
-            let (k, g2) = self.del_blocks(&q1, &q2);
-            let Some((dq, dl)) = Self::solve_del(&k, &g1, &g2, &fd, &h) else {
-                return Err(StepError::SingularJacobian {
-                    residual: residual_norm2.sqrt(),
-                });
-            };
-            qd2 -= dq;
-            lambda -= dl;
-            iterations += 1;
-        };
+        })?;
         // Discrete Legendre transform p(k+1) = D2 L_d, from the last residual's gradient.
         let d2 = grad.q * (0.5 * self.dt) + grad.v;
         let mut out = SVector::<f64, NX>::zeros();
@@ -575,13 +695,7 @@ where
         if !data.valid {
             return Err(StepError::NoRoot);
         }
-        let g1 = self
-            .mechanics
-            .constraint_jacobian(q1)
-            .fixed_view::<NC, ND>(0, 0)
-            .into_owned();
-        let (k, g2) = self.del_blocks(q1, &data.q2);
-        Self::inverse_del(&k, &g1, &g2)
+        self.inverse_del(q1, &data.q2, &self.constraint_block(q1))
             .filter(|m| all_finite(m.as_slice()))
             .ok_or(StepError::SingularJacobian {
                 residual: data.residual_norm(),
