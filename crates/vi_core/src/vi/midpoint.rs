@@ -387,20 +387,15 @@ where
             .into_owned()
     }
 
-    /// `K⁻¹` at `(q1, q2)`: the one factored at construction when `K` is constant;
-    /// `None` if `K` is singular there.
+    /// The constant `K⁻¹` factored at construction, if the mechanics declares `K` constant
+    /// and it is invertible (the `const` test lets the other case compile away).
     #[inline(always)]
-    fn newton_block_inverse(
-        &self,
-        q1: &SVector<f64, NQ>,
-        q2: &SVector<f64, NQ>,
-    ) -> Option<SMatrix<f64, ND, ND>> {
-        if M::CONSTANT_DYNAMIC_HESSIAN
-            && let Some(kinv) = self.constant_k_inverse
-        {
-            return Some(kinv);
+    fn constant_newton_block_inverse(&self) -> Option<SMatrix<f64, ND, ND>> {
+        if M::CONSTANT_DYNAMIC_HESSIAN {
+            self.constant_k_inverse
+        } else {
+            None
         }
-        Self::invert_small(&self.newton_block(q1, q2))
     }
 
     /// Assembles `J = [[K, −G1ᵀ], [G2, 0]]`.
@@ -447,10 +442,10 @@ where
         r2: &SVector<f64, NC>,
     ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)> {
         let g2 = self.constraint_block(q2);
-        if let Some(kinv) = Self::invert_small(&self.newton_block(q1, q2)) {
+        let k = self.newton_block(q1, q2);
+        if let Some(kinv) = Self::invert_small(&k) {
             Self::schur_solve(&kinv, &(kinv * g1.transpose()), &g2, r1, r2)
         } else {
-            let k = self.newton_block(q1, q2);
             let jinv = Self::invert_small(&Self::assemble(&k, g1, &g2))?;
             let mut r = SVector::<f64, NS>::zeros();
             r.fixed_rows_mut::<ND>(0).copy_from(r1);
@@ -472,8 +467,15 @@ where
         g1: &SMatrix<f64, NC, ND>,
     ) -> Option<SMatrix<f64, NS, NS>> {
         let g2 = self.constraint_block(q2);
-        let Some(kinv) = self.newton_block_inverse(q1, q2) else {
-            return Self::invert_small(&Self::assemble(&self.newton_block(q1, q2), g1, &g2));
+        let kinv = match self.constant_newton_block_inverse() {
+            Some(kinv) => kinv,
+            None => {
+                let k = self.newton_block(q1, q2);
+                let Some(kinv) = Self::invert_small(&k) else {
+                    return Self::invert_small(&Self::assemble(&k, g1, &g2));
+                };
+                kinv
+            }
         };
         let y = kinv * g1.transpose();
         let sinv = Self::invert_small(&(g2 * y))?;
@@ -612,9 +614,7 @@ where
         // A constant K is factored once; each case gets a Newton loop of its own (a
         // separate instance, not a branch inside a shared one, which would cost the
         // constant case the general case's registers).
-        if M::CONSTANT_DYNAMIC_HESSIAN
-            && let Some(kinv) = self.constant_k_inverse
-        {
+        if let Some(kinv) = self.constant_newton_block_inverse() {
             return self.step_impl::<true>(x, u, start, &kinv, data);
         }
         self.step_impl::<false>(x, u, start, &SMatrix::zeros(), data)
