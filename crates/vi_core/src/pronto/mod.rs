@@ -29,7 +29,7 @@ pub use budget::{Budget, Clock, FakeClock, Predictor, StdClock};
 pub use settings::{Method, Settings};
 
 use crate::cost::{TrackingCost, check_finite, check_len};
-use crate::error::{InputError, LqrError, StepError};
+use crate::error::{InputError, StepError};
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::{DiscreteSystem, StepGuess, rollout_stage};
 
@@ -845,22 +845,17 @@ where
             q_x: &ws.qx,
             r_u: &ws.ru,
         };
-        let lq = if model_ok {
-            solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq)
-        } else {
-            Err(LqrError::NonFinite("second-order model"))
-        };
-        let dcost = match lq {
-            Ok(()) => {
-                lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
-                // 5. dcost = DJ·(dX, dU) with the linear terms already computed.
-                let mut d = ws.qx[n].dot(&ws.dx[n]);
-                for k in 0..n {
-                    d += ws.qx[k].dot(&ws.dx[k]) + ws.ru[k].dot(&ws.du[k]);
-                }
-                d
+        let solved = model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok();
+        let dcost = if solved {
+            lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
+            // 5. dcost = DJ·(dX, dU) with the linear terms already computed.
+            let mut d = ws.qx[n].dot(&ws.dx[n]);
+            for k in 0..n {
+                d += ws.qx[k].dot(&ws.dx[k]) + ws.ru[k].dot(&ws.du[k]);
             }
-            Err(_) => f64::NAN,
+            d
+        } else {
+            f64::NAN
         };
         // 6. Fallback on non-descent.
         if dcost > 0.0 || dcost.is_nan() {
