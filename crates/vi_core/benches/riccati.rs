@@ -6,30 +6,17 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::lqr::{LqProblem, lq_forward, solve_tv_lq, tv_lqr, tv_lqr_gains};
-use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
+use vi_core::{CraneVI, PlanarCrane};
 
 const NX: usize = 8;
 const NU: usize = 2;
 const N: usize = 100;
 
-/// Linearizations of the crane VI (10 Hz) along the rollout of a smooth lateral input.
-fn data() -> (Vec<SMatrix<f64, NX, NX>>, Vec<SMatrix<f64, NX, NU>>) {
-    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
-    let mut x = SVector::<f64, NX>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-    let mut a = vec![SMatrix::zeros(); N];
-    let mut b = vec![SMatrix::zeros(); N];
-    for k in 0..N {
-        let u = SVector::<f64, NU>::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
-        let mut d = Default::default();
-        let xn = vi.step(&x, &u, &mut d).unwrap();
-        vi.linearize(&x, &u, &d, &mut a[k], &mut b[k]).unwrap();
-        x = xn;
-    }
-    (a, b)
-}
+#[path = "floor/mod.rs"]
+mod floor;
 
 fn bench(c: &mut Criterion) {
-    let (a, b) = data();
+    let (a, b) = floor::lateral_linearizations(&CraneVI::new(PlanarCrane::SEED, 0.1).unwrap(), N);
     let q = SMatrix::<f64, NX, NX>::identity();
     let r = SMatrix::<f64, NU, NU>::identity();
     let mut k = vec![SMatrix::<f64, NU, NX>::zeros(); N];

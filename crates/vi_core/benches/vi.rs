@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
 #[path = "floor/mod.rs"]
@@ -32,8 +32,7 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("step_rest_1_iteration", |b| {
         let mut d = MidpointStageData::default();
-        let x0 = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-        let u0 = SVector::<f64, 2>::new(0.0, 1.0);
+        let (x0, u0) = floor::at_rest();
         b.iter(|| vi.step(black_box(&x0), black_box(&u0), &mut d).unwrap())
     });
     c.bench_function("step+linearize", |b| {

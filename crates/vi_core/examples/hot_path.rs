@@ -131,14 +131,7 @@ fn main() {
         let mut d2 = d;
         // tv_lqr over N = 100 crane linearizations along a lateral move, per stage.
         const N: usize = 100;
-        let (mut la, mut lb) = (vec![a; N], vec![b; N]);
-        let mut xk = X::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-        for k in 0..N {
-            let uk = U::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
-            let xn = op_step(&vi, &xk, &uk, &mut d2);
-            op_linearize(&vi, &xk, &uk, &d2, &mut la[k], &mut lb[k]);
-            xk = xn;
-        }
+        let (la, lb) = floor::lateral_linearizations(&vi, N);
         let (q, r) = (
             SMatrix::<f64, 8, 8>::identity(),
             SMatrix::<f64, 2, 2>::identity(),
@@ -146,11 +139,8 @@ fn main() {
         let mut gains = vec![SMatrix::<f64, 2, 8>::zeros(); N];
         let mut cost_to_go = vec![SMatrix::<f64, 8, 8>::zeros(); N + 1];
         // At rest the step takes a single Newton update: the per-call overhead.
-        let (x_rest, u_rest) = (
-            X::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
-            U::new(0.0, 1.0),
-        );
-        let (xa_rest, ua_rest) = ([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 1.0]);
+        let (x_rest, u_rest) = floor::at_rest();
+        let (xa_rest, ua_rest) = (floor::arr(&x_rest), floor::arr(&u_rest));
         let names = [
             "floor",
             "step",

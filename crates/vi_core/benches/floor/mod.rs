@@ -5,9 +5,11 @@
 //! run as `step` (criterion) or counted next to it (callgrind), it gives the ratio the
 //! targets are stated in (≤ 1.5x), which survives the shared machine's load swings.
 //!
-//! Also the benchmark state shared by `benches/vi.rs` and `examples/hot_path.rs`.
+//! Also the benchmark states and data shared by `benches/vi.rs`, `benches/riccati.rs` and
+//! `examples/hot_path.rs`.
+#![allow(dead_code)] // each bench uses part of it
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData};
 
 /// The benchmarks' swinging state at 10 Hz (3 Newton updates), its input and a covector
@@ -27,6 +29,35 @@ pub fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
     let u = SVector::<f64, 2>::new(xr + 0.02, r - 0.01);
     let z = SVector::<f64, 8>::from_column_slice(&[0.3, -0.7, 0.2, 0.5, 1.1, -0.4, 0.25, -0.6]);
     (x, u, z)
+}
+
+/// The crane at rest below the robot, with its input: the step takes a single Newton
+/// update (the per-call overhead).
+pub fn at_rest() -> (SVector<f64, 8>, SVector<f64, 2>) {
+    (
+        SVector::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
+        SVector::<f64, 2>::new(0.0, 1.0),
+    )
+}
+
+/// `vi`'s linearizations `(A_k, B_k)` along the rollout of `n` steps of a smooth lateral
+/// input from rest: the Riccati benchmarks' data.
+#[allow(clippy::type_complexity)]
+pub fn lateral_linearizations(
+    vi: &CraneVI,
+    n: usize,
+) -> (Vec<SMatrix<f64, 8, 8>>, Vec<SMatrix<f64, 8, 2>>) {
+    let mut x = at_rest().0;
+    let mut a = vec![SMatrix::zeros(); n];
+    let mut b = vec![SMatrix::zeros(); n];
+    for k in 0..n {
+        let u = SVector::<f64, 2>::new(0.3 * (0.2 * (k + 1) as f64).sin(), 1.0);
+        let mut d = MidpointStageData::default();
+        let xn = vi.step(&x, &u, &mut d).unwrap();
+        vi.linearize(&x, &u, &d, &mut a[k], &mut b[k]).unwrap();
+        x = xn;
+    }
+    (a, b)
 }
 
 /// The floor for `vi`'s crane and time step, after checking that it computes the same step
