@@ -1,17 +1,33 @@
-//! numpy <-> nalgebra conversions with validation.
+//! numpy <-> nalgebra conversions with validation, in one place.
 //!
-//! Every array argument is read through `PyArrayLike` (lists and any float-convertible
-//! dtype are accepted; C- or Fortran-ordered arrays are both read by logical index), its
-//! shape is checked exactly and its values finite, and it is copied into Rust-owned
-//! fixed-size storage before the GIL is released.
+//! Array arguments: numpy arrays of a real dtype (kind `f`, `i` or `u`) and sequences that
+//! numpy turns into one are read as float64 (C- or Fortran-ordered arrays are both read by
+//! logical index); bool, complex, object and string dtypes and masked arrays are refused
+//! with `TypeError` naming the argument (before any conversion, so no imaginary part or
+//! mask is dropped silently). The shape is checked exactly, the values finite, and the
+//! data copied into Rust-owned storage (fallibly: `MemoryError`, never an abort) before the
+//! GIL is released.
+//!
+//! Scalar arguments are read through [`Arg`], which never fails on its own: the body asks
+//! for the value with the argument's name, so a wrong type is a `TypeError` that names it
+//! (pyo3 only attaches the name as a note).
 
 use nalgebra::{SMatrix, SVector};
 use numpy::ndarray::{Array2, Array3, ArrayViewD};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLikeDyn};
-use pyo3::exceptions::PyTypeError;
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDescrMethods,
+    PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyMemoryError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBool, PyFloat, PyInt, PyType};
 
 use crate::errors::value_error;
+
+/// The most stages (rows) an array argument may have: 10 million (a rollout of that many
+/// steps returns 640 MB of states). Longer arrays are refused before anything is copied.
+pub const MAX_ARRAY_STAGES: usize = 10_000_000;
 
 fn shape_str(s: &[usize]) -> String {
     match s {
@@ -23,21 +39,246 @@ fn shape_str(s: &[usize]) -> String {
     }
 }
 
+/// A scalar argument as extracted: its value, or why it has the wrong type.
+pub struct Arg<T>(Result<T, String>);
+
+impl<T> Arg<T> {
+    /// A default value.
+    pub const fn of(v: T) -> Self {
+        Self(Ok(v))
+    }
+    /// The value, or a `TypeError` naming the argument.
+    pub fn get(self, name: &str) -> PyResult<T> {
+        self.0
+            .map_err(|m| PyTypeError::new_err(format!("{name}: {m}")))
+    }
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".to_string())
+}
+
+/// The dtype kind of a numpy scalar (`np.float32(1)`, `np.int8(1)`, ...), if `obj` is one.
+fn numpy_scalar_kind(obj: &Bound<'_, PyAny>) -> Option<u8> {
+    let module = obj.get_type().module().ok()?;
+    if module.to_str().ok()? != "numpy" || obj.is_instance_of::<PyUntypedArray>() {
+        return None;
+    }
+    let kind = obj.getattr("dtype").ok()?.getattr("kind").ok()?;
+    kind.extract::<String>().ok()?.bytes().next()
+}
+
+/// A real number: a Python `float` or `int` or a numpy real scalar; never a `bool`, a
+/// complex number, a string or an array. An `int` too large for a float reads as ±inf (so
+/// range checks refuse it by name).
+impl<'py> FromPyObject<'_, 'py> for Arg<f64> {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        let not_real = || {
+            Arg(Err(format!(
+                "must be a real number, not {}",
+                type_name(&obj)
+            )))
+        };
+        if obj.is_instance_of::<PyBool>() {
+            return Ok(not_real());
+        }
+        if obj.is_instance_of::<PyFloat>() {
+            return Ok(Arg(Ok(obj.extract::<f64>()?)));
+        }
+        if obj.is_instance_of::<PyInt>() {
+            return Ok(Arg(Ok(obj.extract::<f64>().unwrap_or_else(|_| {
+                if obj.lt(0).unwrap_or(false) {
+                    f64::NEG_INFINITY
+                } else {
+                    f64::INFINITY
+                }
+            }))));
+        }
+        match numpy_scalar_kind(&obj) {
+            Some(b'f' | b'i' | b'u') => Ok(Arg(Ok(obj.call_method0("__float__")?.extract()?))),
+            _ => Ok(not_real()),
+        }
+    }
+}
+
+/// An integer: a Python `int` (not `bool`) or a numpy integer scalar. Values beyond the
+/// `i128` range saturate (range checks refuse them by name).
+impl<'py> FromPyObject<'_, 'py> for Arg<i128> {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        let int = if obj.is_instance_of::<PyBool>() {
+            None
+        } else if obj.is_instance_of::<PyInt>() {
+            Some(obj.clone())
+        } else if matches!(numpy_scalar_kind(&obj), Some(b'i' | b'u')) {
+            Some(obj.call_method0("__index__")?)
+        } else {
+            None
+        };
+        Ok(Arg(match int {
+            Some(i) => Ok(i.extract::<i128>().unwrap_or_else(|_| {
+                if i.lt(0).unwrap_or(false) {
+                    i128::MIN
+                } else {
+                    i128::MAX
+                }
+            })),
+            None => Err(format!("must be an integer, not {}", type_name(&obj))),
+        }))
+    }
+}
+
+/// A `bool` (Python or numpy); integers are refused.
+impl<'py> FromPyObject<'_, 'py> for Arg<bool> {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        Ok(Arg(if obj.is_instance_of::<PyBool>() {
+            Ok(obj.extract::<bool>()?)
+        } else if numpy_scalar_kind(&obj) == Some(b'b') {
+            Ok(obj.is_truthy()?)
+        } else {
+            Err(format!("must be a bool, not {}", type_name(&obj)))
+        }))
+    }
+}
+
+/// A pair of strings.
+impl<'py> FromPyObject<'_, 'py> for Arg<(String, String)> {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'_, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        Ok(Arg(obj.extract::<(String, String)>().map_err(|_| {
+            format!(
+                "must be a tuple of two method names, not {}",
+                type_name(&obj)
+            )
+        })))
+    }
+}
+
+/// An integer argument in `lo..=hi` (`ValueError` naming it otherwise).
+pub fn count(name: &str, arg: Arg<i128>, lo: usize, hi: usize) -> PyResult<usize> {
+    let v = arg.get(name)?;
+    let got = if v == i128::MAX || v == i128::MIN {
+        "an integer beyond the 128-bit range".to_string()
+    } else {
+        v.to_string()
+    };
+    usize::try_from(v)
+        .ok()
+        .filter(|n| (lo..=hi).contains(n))
+        .ok_or_else(|| value_error(name, format!("must be >= {lo} and <= {hi}, got {got}")))
+}
+
+/// A real argument (any value, range checked by the caller).
+pub fn real(name: &str, arg: Arg<f64>) -> PyResult<f64> {
+    arg.get(name)
+}
+
+fn is_masked(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    static MASKED: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+    let ty = MASKED.import(obj.py(), "numpy.ma", "MaskedArray")?;
+    obj.is_instance(ty)
+}
+
+/// `obj` as a numpy array of a real dtype (itself when it is one), or a `TypeError` /
+/// `ValueError` naming `name`.
+fn real_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyUntypedArray>> {
+    if is_masked(obj)? {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: masked arrays are not accepted (the mask would be ignored); \
+             pass a plain array, e.g. arr.filled(value)"
+        )));
+    }
+    let arr = match obj.cast::<PyUntypedArray>() {
+        Ok(a) => a.clone(),
+        Err(_) => {
+            static ASARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+            let asarray = ASARRAY.import(obj.py(), "numpy", "asarray")?;
+            let converted = asarray.call1((obj,)).map_err(|e| {
+                let py = obj.py();
+                if e.is_instance_of::<PyMemoryError>(py) {
+                    e
+                } else if e.is_instance_of::<PyValueError>(py) {
+                    value_error(name, format!("cannot be read as an array: {e}"))
+                } else {
+                    PyTypeError::new_err(format!(
+                        "{name}: expected an array of real numbers, got {}",
+                        type_name(obj)
+                    ))
+                }
+            })?;
+            converted.cast_into::<PyUntypedArray>().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "{name}: expected an array of real numbers, got {}",
+                    type_name(obj)
+                ))
+            })?
+        }
+    };
+    let kind = arr.dtype().kind();
+    if !matches!(kind, b'f' | b'i' | b'u') {
+        let what = match kind {
+            b'b' => "bool",
+            b'c' => "complex",
+            b'O' => "object",
+            b'U' | b'S' => "string",
+            _ => "non-numeric",
+        };
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an array of real numbers, got dtype {} ({what})",
+            arr.dtype()
+        )));
+    }
+    Ok(arr)
+}
+
+/// `n` elements from `f`, allocated fallibly.
+fn try_collect<T>(name: &str, n: usize, f: impl FnMut(usize) -> T) -> PyResult<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| {
+        PyMemoryError::new_err(format!(
+            "{name}: could not allocate {} bytes",
+            n.saturating_mul(size_of::<T>())
+        ))
+    })?;
+    v.extend((0..n).map(f));
+    Ok(v)
+}
+
+/// A zero-filled vector of `n` elements, allocated fallibly.
+pub fn try_filled<T: Clone>(name: &str, n: usize, value: T) -> PyResult<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| {
+        PyMemoryError::new_err(format!(
+            "{name}: could not allocate {} bytes",
+            n.saturating_mul(size_of::<T>())
+        ))
+    })?;
+    v.resize(n, value);
+    Ok(v)
+}
+
 /// Reads `obj` as a float64 array of exactly `shape` (`None` entries are free) with finite
 /// values, and hands the view to `f`.
 fn with_array<T>(
     name: &str,
     obj: &Bound<'_, PyAny>,
     shape: &[Option<usize>],
-    f: impl FnOnce(ArrayViewD<'_, f64>) -> T,
+    f: impl FnOnce(ArrayViewD<'_, f64>) -> PyResult<T>,
 ) -> PyResult<T> {
-    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|_| {
+    let arr = real_array(name, obj)?;
+    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = arr.extract().map_err(|_| {
         PyTypeError::new_err(format!(
-            "{name}: expected an array of floats, got {}",
-            obj.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_default()
+            "{name}: expected an array of real numbers, got {}",
+            type_name(obj)
         ))
     })?;
     let view = arr.as_array();
@@ -62,19 +303,28 @@ fn with_array<T>(
             format!("expected shape {expected}, got {}", shape_str(view.shape())),
         ));
     }
+    if view.ndim() > 1 && view.shape()[0] > MAX_ARRAY_STAGES {
+        return Err(value_error(
+            name,
+            format!(
+                "expected at most {MAX_ARRAY_STAGES} rows, got {}",
+                view.shape()[0]
+            ),
+        ));
+    }
     if let Some((i, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(value_error(
             name,
             format!("all values must be finite, got {v} at flat index {i}"),
         ));
     }
-    Ok(f(view))
+    f(view)
 }
 
 /// Reads a vector of exactly `N` finite values.
 pub fn vector<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<SVector<f64, N>> {
     with_array(name, obj, &[Some(N)], |v| {
-        SVector::from_iterator(v.iter().copied())
+        Ok(SVector::from_iterator(v.iter().copied()))
     })
 }
 
@@ -84,7 +334,7 @@ pub fn matrix<const R: usize, const C: usize>(
     obj: &Bound<'_, PyAny>,
 ) -> PyResult<SMatrix<f64, R, C>> {
     with_array(name, obj, &[Some(R), Some(C)], |v| {
-        SMatrix::from_fn(|i, j| v[[i, j]])
+        Ok(SMatrix::from_fn(|i, j| v[[i, j]]))
     })
 }
 
@@ -95,9 +345,7 @@ pub fn vectors<const N: usize>(
     len: Option<usize>,
 ) -> PyResult<Vec<SVector<f64, N>>> {
     with_array(name, obj, &[len, Some(N)], |v| {
-        (0..v.shape()[0])
-            .map(|t| SVector::from_fn(|i, _| v[[t, i]]))
-            .collect()
+        try_collect(name, v.shape()[0], |t| SVector::from_fn(|i, _| v[[t, i]]))
     })
 }
 
@@ -108,9 +356,9 @@ pub fn matrices<const R: usize, const C: usize>(
     len: Option<usize>,
 ) -> PyResult<Vec<SMatrix<f64, R, C>>> {
     with_array(name, obj, &[len, Some(R), Some(C)], |v| {
-        (0..v.shape()[0])
-            .map(|t| SMatrix::from_fn(|i, j| v[[t, i, j]]))
-            .collect()
+        try_collect(name, v.shape()[0], |t| {
+            SMatrix::from_fn(|i, j| v[[t, i, j]])
+        })
     })
 }
 
@@ -199,4 +447,9 @@ pub fn pd_weight<const N: usize>(
         ));
     }
     Ok(m)
+}
+
+/// Whether every entry is finite.
+pub fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
+    values.into_iter().all(|v| v.is_finite())
 }

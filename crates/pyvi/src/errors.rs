@@ -4,7 +4,7 @@
 //! implemented between them (orphan rule); conversions are plain functions instead.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 
 create_exception!(
@@ -45,4 +45,40 @@ pub fn step_error(e: vi_core::StepError) -> PyErr {
 /// An invalid model or integrator parameter as `ValueError` naming it.
 pub fn invalid_parameter(e: vi_core::InvalidParameter) -> PyErr {
     value_error(e.name, format!("must be {}, got {}", e.expected, e.value))
+}
+
+/// A core input error: `ValueError` naming the argument, `MemoryError` when its storage
+/// could not be allocated.
+pub fn input_error(e: vi_core::InputError) -> PyErr {
+    match e {
+        vi_core::InputError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A computation whose inputs were valid but whose result overflowed: `what` (for example
+/// "second_order") produced a non-finite `output`.
+pub fn non_finite_output(what: &str, output: &str) -> PyErr {
+    ConvergenceError::new_err(format!(
+        "{what}: the result {output} is not finite (the inputs are too large for float64)"
+    ))
+}
+
+/// Runs a binding's body; a Rust panic (a bug: arguments are validated before the core
+/// runs) becomes `CraneoptError` instead of pyo3's `PanicException`, which derives from
+/// `BaseException` and so escapes `except Exception`.
+pub fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            Err(CraneoptError::new_err(format!(
+                "internal error (please report it): {msg}"
+            )))
+        }
+    }
 }

@@ -3,11 +3,31 @@
 use nalgebra::SMatrix;
 use numpy::{PyArray2, PyArray3};
 use pyo3::prelude::*;
+use vi_core::cost::MAX_HORIZON;
+use vi_core::error::LqrError;
 use vi_core::lqr;
 
-use crate::convert::{matrices, matrices_out, matrix, matrix_out, pd_weight, psd_weight};
-use crate::errors::{lqr_error, value_error};
+use crate::convert::{
+    Arg, all_finite, count, matrices, matrices_out, matrix, matrix_out, pd_weight, psd_weight,
+    real, try_filled,
+};
+use crate::errors::{guard, lqr_error, value_error};
+use crate::interrupt;
 use crate::{NU, NX};
+
+/// The largest `max_iterations` of `dare`.
+pub const MAX_DARE_ITERATIONS: usize = 1_000_000;
+
+/// Stages of the backward recursion between two Ctrl-C polls.
+const LQR_CHUNK: usize = 64;
+
+/// `LqrError` for a result that overflowed.
+fn lqr_overflow(what: &str) -> PyErr {
+    lqr_error(LqrError::NonFinite(match what {
+        "tv_lqr" => "the result (K, P) of tv_lqr: the inputs are too large for float64",
+        _ => "the result (K, P) of dare: the inputs are too large for float64",
+    }))
+}
 
 /// Time-varying discrete LQR by the backward Riccati recursion.
 ///
@@ -21,6 +41,9 @@ use crate::{NU, NX};
 /// Returns:
 ///     (K, P): gains (N, 2, 8) for the feedback u = u_bar - K (x - x_bar), and the
 ///     cost-to-go matrices (N+1, 8, 8) with P[N] = Qf.
+///
+/// N is at most 1_000_000. Raises LqrError when R + B'PB is not positive definite or the
+/// result overflows float64; Ctrl-C stops it (KeyboardInterrupt).
 #[pyfunction]
 #[pyo3(name = "tv_lqr", signature = (A, B, Q, R, Qf))]
 #[allow(non_snake_case)]
@@ -32,27 +55,69 @@ pub fn py_tv_lqr<'py>(
     R: &Bound<'py, PyAny>,
     Qf: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)> {
-    let a = matrices::<NX, NX>("A", A, None)?;
-    let b = matrices::<NX, NU>("B", B, None)?;
-    if b.len() != a.len() {
-        return Err(value_error(
-            "B",
-            format!(
-                "expected shape ({}, {NX}, {NU}) to match A's horizon, got horizon {}",
-                a.len(),
-                b.len()
-            ),
-        ));
-    }
-    let q = psd_weight::<NX>("Q", Q)?;
-    let r = pd_weight::<NU>("R", R)?;
-    let qf = psd_weight::<NX>("Qf", Qf)?;
-    let n = a.len();
-    let mut k = vec![SMatrix::<f64, NU, NX>::zeros(); n];
-    let mut p = vec![SMatrix::<f64, NX, NX>::zeros(); n + 1];
-    py.detach(|| lqr::tv_lqr(&a, &b, &q, &r, &qf, &mut k, &mut p))
+    guard(|| {
+        let a = matrices::<NX, NX>("A", A, None)?;
+        if a.len() > MAX_HORIZON {
+            return Err(value_error(
+                "A",
+                format!("expected a horizon N <= {MAX_HORIZON}, got {}", a.len()),
+            ));
+        }
+        let b = matrices::<NX, NU>("B", B, None)?;
+        if b.len() != a.len() {
+            return Err(value_error(
+                "B",
+                format!(
+                    "expected shape ({}, {NX}, {NU}) to match A's horizon, got horizon {}",
+                    a.len(),
+                    b.len()
+                ),
+            ));
+        }
+        let q = psd_weight::<NX>("Q", Q)?;
+        let r = pd_weight::<NU>("R", R)?;
+        let qf = psd_weight::<NX>("Qf", Qf)?;
+        let n = a.len();
+        let mut k = try_filled("A", n, SMatrix::<f64, NU, NX>::zeros())?;
+        let mut p = try_filled("A", n + 1, SMatrix::<f64, NX, NX>::zeros())?;
+        // The recursion runs backward in chunks, each from the cost-to-go its successor ended
+        // on (the same arithmetic as one pass), polling for Ctrl-C in between.
+        interrupt::run(py, || -> Result<(), LqrError> {
+            p[n] = qf;
+            let mut end = n;
+            while end > 0 {
+                if interrupt::poll() {
+                    return Ok(());
+                }
+                let start = end.saturating_sub(LQR_CHUNK);
+                let pn = p[end];
+                lqr::tv_lqr(
+                    &a[start..end],
+                    &b[start..end],
+                    &q,
+                    &r,
+                    &pn,
+                    &mut k[start..end],
+                    &mut p[start..=end],
+                )
+                .map_err(|e| match e {
+                    LqrError::NotPositiveDefinite { stage } => LqrError::NotPositiveDefinite {
+                        stage: stage + start,
+                    },
+                    e => e,
+                })?;
+                end = start;
+            }
+            Ok(())
+        })?
         .map_err(lqr_error)?;
-    Ok((matrices_out(py, &k), matrices_out(py, &p)))
+        if !all_finite(k.iter().flat_map(|m| m.iter()))
+            || !all_finite(p.iter().flat_map(|m| m.iter()))
+        {
+            return Err(lqr_overflow("tv_lqr"));
+        }
+        Ok((matrices_out(py, &k), matrices_out(py, &p)))
+    })
 }
 
 /// Infinite-horizon discrete LQR: the stabilizing solution of the DARE by Riccati iteration.
@@ -60,14 +125,18 @@ pub fn py_tv_lqr<'py>(
 /// Args:
 ///     A: (8, 8), B: (8, 2), Q: (8, 8) symmetric PSD, R: (2, 2) symmetric PD.
 ///     tolerance: relative change of P at which the iteration has converged.
-///     max_iterations: iteration cap; reaching it raises LqrError.
+///     max_iterations: iteration cap (1 to 1_000_000); reaching it raises LqrError.
 ///
 /// Returns:
 ///     (K, P): the stationary gain (2, 8) and cost-to-go (8, 8).
 #[pyfunction]
 // The defaults are vi_core's DARE_DEFAULT_TOLERANCE and DARE_DEFAULT_MAX_ITERATIONS, written
 // as literals so that the Python signature shows them.
-#[pyo3(name = "dare", signature = (A, B, Q, R, tolerance = 1e-12, max_iterations = 100_000))]
+#[pyo3(
+    name = "dare",
+    signature = (A, B, Q, R, tolerance = Arg::of(1e-12), max_iterations = Arg::of(100_000)),
+    text_signature = "(A, B, Q, R, tolerance=1e-12, max_iterations=100000)"
+)]
 #[allow(non_snake_case)]
 pub fn py_dare<'py>(
     py: Python<'py>,
@@ -75,24 +144,28 @@ pub fn py_dare<'py>(
     B: &Bound<'py, PyAny>,
     Q: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
-    tolerance: f64,
-    max_iterations: usize,
+    tolerance: Arg<f64>,
+    max_iterations: Arg<i128>,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
-    let a = matrix::<NX, NX>("A", A)?;
-    let b = matrix::<NX, NU>("B", B)?;
-    let q = psd_weight::<NX>("Q", Q)?;
-    let r = pd_weight::<NU>("R", R)?;
-    if !(tolerance.is_finite() && tolerance > 0.0) {
-        return Err(value_error(
-            "tolerance",
-            format!("must be > 0, got {tolerance}"),
-        ));
-    }
-    if max_iterations < 1 {
-        return Err(value_error("max_iterations", "must be >= 1, got 0"));
-    }
-    let sol = py
-        .detach(|| lqr::dare(&a, &b, &q, &r, tolerance, max_iterations))
-        .map_err(lqr_error)?;
-    Ok((matrix_out(py, &sol.k), matrix_out(py, &sol.p)))
+    guard(|| {
+        let tolerance = real("tolerance", tolerance)?;
+        let max_iterations = count("max_iterations", max_iterations, 1, MAX_DARE_ITERATIONS)?;
+        let a = matrix::<NX, NX>("A", A)?;
+        let b = matrix::<NX, NU>("B", B)?;
+        let q = psd_weight::<NX>("Q", Q)?;
+        let r = pd_weight::<NU>("R", R)?;
+        if !(tolerance.is_finite() && tolerance > 0.0) {
+            return Err(value_error(
+                "tolerance",
+                format!("must be > 0, got {tolerance}"),
+            ));
+        }
+        let sol = py
+            .detach(|| lqr::dare(&a, &b, &q, &r, tolerance, max_iterations))
+            .map_err(lqr_error)?;
+        if !all_finite(sol.k.iter()) || !all_finite(sol.p.iter()) {
+            return Err(lqr_overflow("dare"));
+        }
+        Ok((matrix_out(py, &sol.k), matrix_out(py, &sol.p)))
+    })
 }

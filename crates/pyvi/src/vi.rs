@@ -2,12 +2,20 @@
 
 use nalgebra::{SMatrix, SVector};
 use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::types::{PyTuple, PyType};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
-use crate::convert::{matrix_out, vector, vector_out, vectors, vectors_out};
-use crate::errors::{invalid_parameter, step_error, value_error};
+use crate::convert::{
+    Arg, all_finite, count, matrix_out, real, try_filled, vector, vector_out, vectors, vectors_out,
+};
+use crate::errors::{guard, invalid_parameter, non_finite_output, step_error, value_error};
+use crate::interrupt::{self, Watched};
 use crate::{NU, NX};
+
+/// The largest `max_iterations` of a `MidpointVI` (Newton updates per step).
+pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
 /// Per-stage data of the crane VI.
 pub type CraneStageData = <CraneVI as DiscreteSystem<NX, NU>>::StageData;
@@ -18,6 +26,8 @@ pub type CraneStageData = <CraneVI as DiscreteSystem<NX, NU>>::StageData;
 /// and the string length (m, kinematic: set directly by the inputs). The robot rail is at
 /// height `robot_height` (m); gravity (m/s^2) pulls along -y; `damping` (N s/m) is a
 /// viscous force on the mass velocity.
+///
+/// Immutable, so safe to share between threads; pickles and copies.
 #[pyclass(name = "PlanarCrane", module = "craneopt._core", frozen)]
 #[derive(Clone)]
 pub struct PyPlanarCrane {
@@ -27,11 +37,32 @@ pub struct PyPlanarCrane {
 #[pymethods]
 impl PyPlanarCrane {
     #[new]
-    #[pyo3(signature = (mass = 0.1244, gravity = 9.81, damping = 0.05, robot_height = 1.0))]
-    fn new(mass: f64, gravity: f64, damping: f64, robot_height: f64) -> PyResult<Self> {
-        let inner =
-            PlanarCrane::new(mass, gravity, damping, robot_height).map_err(invalid_parameter)?;
-        Ok(Self { inner })
+    #[pyo3(
+        signature = (mass = Arg::of(0.1244), gravity = Arg::of(9.81), damping = Arg::of(0.05), robot_height = Arg::of(1.0)),
+        text_signature = "(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)"
+    )]
+    fn new(
+        mass: Arg<f64>,
+        gravity: Arg<f64>,
+        damping: Arg<f64>,
+        robot_height: Arg<f64>,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let inner = PlanarCrane::new(
+                real("mass", mass)?,
+                real("gravity", gravity)?,
+                real("damping", damping)?,
+                real("robot_height", robot_height)?,
+            )
+            .map_err(invalid_parameter)?;
+            Ok(Self { inner })
+        })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let c = &slf.get().inner;
+        let args = (c.mass(), c.gravity(), c.damping(), c.robot_height());
+        (slf.as_any().get_type(), args).into_pyobject(slf.py())
     }
 
     /// Mass of the suspended load (kg).
@@ -77,7 +108,7 @@ impl PyPlanarCrane {
 }
 
 /// What one DEL Newton solve found: the constraint multipliers, the Newton updates taken
-/// and the final residual norm.
+/// and the final residual norm. Immutable; pickles and copies.
 #[pyclass(name = "StepInfo", module = "craneopt._core", frozen)]
 pub struct PyStepInfo {
     multipliers: SVector<f64, 1>,
@@ -94,6 +125,20 @@ impl PyStepInfo {
     fn multipliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector_out(py, &self.multipliers)
     }
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let s = slf.get();
+        let state = (s.multipliers[0], s.iterations, s.residual);
+        (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+    }
+    /// Rebuilds a StepInfo from `__reduce__`'s state (for pickle).
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: (f64, usize, f64)) -> Self {
+        Self {
+            multipliers: SVector::<f64, 1>::new(state.0),
+            iterations: state.1,
+            residual: state.2,
+        }
+    }
     fn __repr__(&self) -> String {
         format!(
             "StepInfo(multipliers=[{:e}], iterations={}, residual={:e})",
@@ -108,7 +153,11 @@ impl PyStepInfo {
 /// the mass in kg m/s, kinematic velocities in m/s); input u = [xr, r] at the next step (m).
 /// Each step solves the discrete Euler-Lagrange equations by Newton's method to `tolerance`
 /// (on the residual norm, and on |h| for the string constraint) within `max_iterations`
-/// updates, or raises ConvergenceError.
+/// updates (at most 10000), or raises ConvergenceError. A result that overflows float64
+/// (absurdly large inputs) raises ConvergenceError too.
+///
+/// Immutable, so safe to share between threads (each call has its own scratch); pickles
+/// and copies. `rollout` stops on Ctrl-C (KeyboardInterrupt) within about 0.1 s.
 #[pyclass(name = "MidpointVI", module = "craneopt._core", frozen)]
 pub struct PyMidpointVI {
     pub inner: CraneVI,
@@ -156,34 +205,68 @@ impl PyMidpointVI {
         u: &SVector<f64, NU>,
     ) -> PyResult<(SVector<f64, NX>, CraneStageData)> {
         let vi = self.inner;
-        py.detach(|| {
-            let mut data = MidpointStageData::default();
-            vi.step(x, u, &mut data).map(|xn| (xn, data))
-        })
-        .map_err(step_error)
+        let (xn, data) = py
+            .detach(|| {
+                let mut data = MidpointStageData::default();
+                vi.step(x, u, &mut data).map(|xn| (xn, data))
+            })
+            .map_err(step_error)?;
+        if !all_finite(xn.iter()) {
+            return Err(non_finite_output("step", "x_next"));
+        }
+        Ok((xn, data))
     }
 }
 
 #[pymethods]
 impl PyMidpointVI {
     #[new]
-    #[pyo3(signature = (system, dt, tolerance = 1e-10, max_iterations = 50))]
+    #[pyo3(
+        signature = (system, dt, tolerance = Arg::of(1e-10), max_iterations = Arg::of(50)),
+        text_signature = "(system, dt, tolerance=1e-10, max_iterations=50)"
+    )]
     fn new(
-        system: Bound<'_, PyPlanarCrane>,
-        dt: f64,
-        tolerance: f64,
-        max_iterations: usize,
+        system: &Bound<'_, PyAny>,
+        dt: Arg<f64>,
+        tolerance: Arg<f64>,
+        max_iterations: Arg<i128>,
     ) -> PyResult<Self> {
-        let crane = system.get().inner;
-        let inner = CraneVI::new(crane, dt)
-            .and_then(|vi| vi.with_tolerance(tolerance))
-            .and_then(|vi| vi.with_constraint_tolerance(tolerance))
-            .and_then(|vi| vi.with_max_iterations(max_iterations))
-            .map_err(invalid_parameter)?;
-        Ok(Self {
-            inner,
-            system: system.unbind(),
+        guard(|| {
+            let system = system.cast::<PyPlanarCrane>().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "system: must be a PlanarCrane, not {}",
+                    system
+                        .get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
+                ))
+            })?;
+            let crane = system.get().inner;
+            let dt = real("dt", dt)?;
+            let tolerance = real("tolerance", tolerance)?;
+            let max_iterations = count("max_iterations", max_iterations, 1, MAX_NEWTON_ITERATIONS)?;
+            let inner = CraneVI::new(crane, dt)
+                .and_then(|vi| vi.with_tolerance(tolerance))
+                .and_then(|vi| vi.with_constraint_tolerance(tolerance))
+                .and_then(|vi| vi.with_max_iterations(max_iterations))
+                .map_err(invalid_parameter)?;
+            Ok(Self {
+                inner,
+                system: system.clone().unbind(),
+            })
         })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let s = slf.get();
+        let args = (
+            s.system.clone_ref(slf.py()),
+            s.inner.dt(),
+            s.inner.tolerance(),
+            s.inner.max_iterations(),
+        );
+        (slf.as_any().get_type(), args).into_pyobject(slf.py())
     }
 
     /// The mechanical system integrated.
@@ -214,9 +297,11 @@ impl PyMidpointVI {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (x, u) = Self::read_xu(x, u)?;
-        let (xn, _) = self.solve(py, &x, &u)?;
-        Ok(vector_out(py, &xn))
+        guard(|| {
+            let (x, u) = Self::read_xu(x, u)?;
+            let (xn, _) = self.solve(py, &x, &u)?;
+            Ok(vector_out(py, &xn))
+        })
     }
 
     /// One step and what its Newton solve found: (x_next (8,), StepInfo).
@@ -226,14 +311,16 @@ impl PyMidpointVI {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, PyStepInfo)> {
-        let (x, u) = Self::read_xu(x, u)?;
-        let (xn, data) = self.solve(py, &x, &u)?;
-        let info = PyStepInfo {
-            multipliers: data.lambda,
-            iterations: data.iterations,
-            residual: data.residual_norm(),
-        };
-        Ok((vector_out(py, &xn), info))
+        guard(|| {
+            let (x, u) = Self::read_xu(x, u)?;
+            let (xn, data) = self.solve(py, &x, &u)?;
+            let info = PyStepInfo {
+                multipliers: data.lambda,
+                iterations: data.iterations,
+                residual: data.residual_norm(),
+            };
+            Ok((vector_out(py, &xn), info))
+        })
     }
 
     /// Exact first derivatives of the step: (A (8, 8), B (8, 2)) = (df/dx, df/du).
@@ -243,19 +330,24 @@ impl PyMidpointVI {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
-        let (x, u) = Self::read_xu(x, u)?;
-        let vi = self.inner;
-        let (a, b) = py
-            .detach(|| {
-                let mut data = MidpointStageData::default();
-                vi.step(&x, &u, &mut data)?;
-                let mut a = SMatrix::<f64, NX, NX>::zeros();
-                let mut b = SMatrix::<f64, NX, NU>::zeros();
-                vi.linearize(&x, &u, &data, &mut a, &mut b)?;
-                Ok((a, b))
-            })
-            .map_err(step_error)?;
-        Ok((matrix_out(py, &a), matrix_out(py, &b)))
+        guard(|| {
+            let (x, u) = Self::read_xu(x, u)?;
+            let vi = self.inner;
+            let (a, b) = py
+                .detach(|| {
+                    let mut data = MidpointStageData::default();
+                    vi.step(&x, &u, &mut data)?;
+                    let mut a = SMatrix::<f64, NX, NX>::zeros();
+                    let mut b = SMatrix::<f64, NX, NU>::zeros();
+                    vi.linearize(&x, &u, &data, &mut a, &mut b)?;
+                    Ok((a, b))
+                })
+                .map_err(step_error)?;
+            if !all_finite(a.iter()) || !all_finite(b.iter()) {
+                return Err(non_finite_output("linearize", "(A, B)"));
+            }
+            Ok((matrix_out(py, &a), matrix_out(py, &b)))
+        })
     }
 
     /// Exact Hessians of the scalar z . f(x, u): (fxx (8, 8), fxu (8, 2), fuu (2, 2)).
@@ -270,28 +362,34 @@ impl PyMidpointVI {
         Bound<'py, PyArray2<f64>>,
         Bound<'py, PyArray2<f64>>,
     )> {
-        let (x, u) = Self::read_xu(x, u)?;
-        let z = vector::<NX>("z", z)?;
-        let vi = self.inner;
-        let (fxx, fxu, fuu) = py
-            .detach(|| {
-                let mut data = MidpointStageData::default();
-                vi.step(&x, &u, &mut data)?;
-                let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-                let mut fxu = SMatrix::<f64, NX, NU>::zeros();
-                let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-                vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)?;
-                Ok((fxx, fxu, fuu))
-            })
-            .map_err(step_error)?;
-        Ok((
-            matrix_out(py, &fxx),
-            matrix_out(py, &fxu),
-            matrix_out(py, &fuu),
-        ))
+        guard(|| {
+            let (x, u) = Self::read_xu(x, u)?;
+            let z = vector::<NX>("z", z)?;
+            let vi = self.inner;
+            let (fxx, fxu, fuu) = py
+                .detach(|| {
+                    let mut data = MidpointStageData::default();
+                    vi.step(&x, &u, &mut data)?;
+                    let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+                    let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+                    let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+                    vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)?;
+                    Ok((fxx, fxu, fuu))
+                })
+                .map_err(step_error)?;
+            if !all_finite(fxx.iter().chain(fxu.iter()).chain(fuu.iter())) {
+                return Err(non_finite_output("second_order", "(fxx, fxu, fuu)"));
+            }
+            Ok((
+                matrix_out(py, &fxx),
+                matrix_out(py, &fxu),
+                matrix_out(py, &fuu),
+            ))
+        })
     }
 
     /// Simulates the inputs U (N, 2) from x0 (8,): returns the states (N+1, 8).
+    /// N is at most 10_000_000. Ctrl-C stops it (KeyboardInterrupt).
     #[allow(non_snake_case)]
     fn rollout<'py>(
         &self,
@@ -299,15 +397,22 @@ impl PyMidpointVI {
         x0: &Bound<'py, PyAny>,
         U: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let x0 = vector::<NX>("x0", x0)?;
-        check_state("x0", &x0)?;
-        let us = vectors::<NU>("U", U, None)?;
-        for (k, u) in us.iter().enumerate() {
-            check_input(&format!("U[{k}]"), u)?;
-        }
-        let vi = self.inner;
-        let xs = py.detach(|| vi.rollout(&x0, &us)).map_err(step_error)?;
-        Ok(vectors_out(py, &xs))
+        guard(|| {
+            let x0 = vector::<NX>("x0", x0)?;
+            check_state("x0", &x0)?;
+            let us = vectors::<NU>("U", U, None)?;
+            for (k, u) in us.iter().enumerate() {
+                check_input(&format!("U[{k}]"), u)?;
+            }
+            let mut xs = try_filled("U", us.len() + 1, x0)?;
+            let mut data = try_filled("U", us.len(), CraneStageData::default())?;
+            let vi = Watched(self.inner);
+            interrupt::run(py, || {
+                vi_core::system::rollout(&vi, &x0, &us, &mut xs, &mut data)
+            })?
+            .map_err(|(_, e)| step_error(e))?;
+            Ok(vectors_out(py, &xs))
+        })
     }
 
     /// The DEL residual [F_xm, F_ym, h(q_next)] (3,) of the step from x (8,) with input u
@@ -320,13 +425,16 @@ impl PyMidpointVI {
         q_next: &Bound<'py, PyAny>,
         multipliers: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (x, u) = Self::read_xu(x, u)?;
-        let qd2 = vector::<2>("q_next", q_next)?;
-        let lambda = vector::<1>("multipliers", multipliers)?;
-        Ok(vector_out(
-            py,
-            &self.inner.del_residual(&x, &u, &qd2, &lambda),
-        ))
+        guard(|| {
+            let (x, u) = Self::read_xu(x, u)?;
+            let qd2 = vector::<2>("q_next", q_next)?;
+            let lambda = vector::<1>("multipliers", multipliers)?;
+            let r = self.inner.del_residual(&x, &u, &qd2, &lambda);
+            if !all_finite(r.iter()) {
+                return Err(non_finite_output("del_residual", "residual"));
+            }
+            Ok(vector_out(py, &r))
+        })
     }
 
     fn __repr__(&self) -> String {

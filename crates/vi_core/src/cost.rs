@@ -93,6 +93,23 @@ pub(crate) fn check_finite<const R: usize>(
     }
 }
 
+/// The largest horizon `N` (stages) of a [`TrackingCost`] and so of an optimizer or a
+/// receding-horizon controller: about 2 GB of optimizer workspace for the crane.
+pub const MAX_HORIZON: usize = 1_000_000;
+
+/// `n` copies of `value`, or [`InputError::OutOfMemory`] naming `name` when the storage
+/// cannot be allocated (instead of aborting the process).
+pub fn try_vec<T: Clone>(name: &'static str, n: usize, value: T) -> Result<Vec<T>, InputError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)
+        .map_err(|_| InputError::OutOfMemory {
+            name,
+            bytes: n.saturating_mul(std::mem::size_of::<T>()),
+        })?;
+    v.resize(n, value);
+    Ok(v)
+}
+
 /// Quadratic tracking cost over a horizon of `N` stages. The reference storage is allocated
 /// once by [`TrackingCost::new`]; [`TrackingCost::set_reference`] copies into it.
 #[derive(Debug, Clone)]
@@ -109,7 +126,9 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
     ///
     /// # Errors
     /// [`InputError`] unless `Q`, `Q_f` are symmetric positive semidefinite, `R` is
-    /// symmetric positive definite (symmetry to 1e-12 relative), all finite, and `n ≥ 1`.
+    /// symmetric positive definite (symmetry to 1e-12 relative), all finite, and
+    /// `1 ≤ n ≤` [`MAX_HORIZON`]; [`InputError::OutOfMemory`] when the references cannot be
+    /// allocated.
     pub fn new(
         q: SMatrix<f64, NX, NX>,
         r: SMatrix<f64, NU, NU>,
@@ -126,12 +145,19 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
                 got: "0".into(),
             });
         }
+        if n > MAX_HORIZON {
+            return Err(InputError::TooLarge {
+                name: "horizon",
+                limit: MAX_HORIZON,
+                got: n,
+            });
+        }
         Ok(Self {
             q,
             r,
             qf,
-            x_ref: vec![SVector::zeros(); n + 1],
-            u_ref: vec![SVector::zeros(); n],
+            x_ref: try_vec("horizon", n + 1, SVector::zeros())?,
+            u_ref: try_vec("horizon", n, SVector::zeros())?,
         })
     }
 

@@ -26,6 +26,10 @@ pub enum StepError {
     /// A state, input or intermediate value is NaN or infinite.
     #[error("non-finite value in {0}")]
     NonFinite(&'static str),
+    /// The caller asked the computation to stop (for example Ctrl-C in the Python
+    /// bindings, which wrap the system to report it from inside long loops).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// Why a Riccati recursion (time-varying LQR, the LQ subproblem or the DARE) failed.
@@ -95,4 +99,22 @@ pub enum InputError {
     /// A NaN or infinite entry.
     #[error("{0}: expected finite values, got NaN or infinity")]
     NonFinite(&'static str),
+    /// A size above its documented limit (rejected before anything is allocated).
+    #[error("{name}: expected at most {limit}, got {got}")]
+    TooLarge {
+        /// The argument or setting.
+        name: &'static str,
+        /// The largest value allowed.
+        limit: usize,
+        /// What was given.
+        got: usize,
+    },
+    /// A size within its limit whose storage could not be allocated.
+    #[error("{name}: could not allocate {bytes} bytes")]
+    OutOfMemory {
+        /// The argument whose size asked for the storage.
+        name: &'static str,
+        /// Bytes requested.
+        bytes: usize,
+    },
 }

@@ -290,3 +290,105 @@ where
         self.pronto.reset_warm_start();
     }
 }
+
+/// Everything a controller carries from one step to the next (its warm-start state), for
+/// checkpoints: [`RecedingHorizonController::snapshot`] exports it and
+/// [`RecedingHorizonController::restore`] imports it into a controller of the same
+/// configuration, whose next step then equals the original's bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerState<const NX: usize, const NU: usize> {
+    /// States of the stored solution (`N + 1`).
+    pub x: Vec<SVector<f64, NX>>,
+    /// Inputs of the stored solution (`N`).
+    pub u: Vec<SVector<f64, NU>>,
+    /// Projection gains of the stored solution (`N`).
+    pub k: Vec<SMatrix<f64, NU, NX>>,
+    /// Whether a solution is stored (warm starts need one).
+    pub has_solution: bool,
+    /// Whether `k` holds gains of its solve.
+    pub has_gains: bool,
+    /// Summary of the last solve.
+    pub info: Option<SolveInfo>,
+    /// History of the last solve.
+    pub history: Vec<crate::pronto::HistoryEntry>,
+    /// The input the last step returned (the default `u_now`).
+    pub u_prev: Option<SVector<f64, NU>>,
+    /// Consecutive solves that ended in `LineSearchFailed`.
+    pub failures: usize,
+    /// The state the last step optimized from.
+    pub x_pred: SVector<f64, NX>,
+    /// Whether the last solve started cold.
+    pub last_cold: bool,
+    /// Successful steps since construction or reset.
+    pub steps: usize,
+}
+
+impl<S, const NX: usize, const NU: usize, C> RecedingHorizonController<S, NX, NU, C>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    /// The warm-start state (allocates its copy of the stored solution).
+    pub fn snapshot(&self) -> ControllerState<NX, NU> {
+        let p = &self.pronto;
+        ControllerState {
+            x: p.x().to_vec(),
+            u: p.u().to_vec(),
+            k: p.gains().to_vec(),
+            has_solution: p.has_solution(),
+            has_gains: p.has_gains(),
+            info: p.info().copied(),
+            history: p.history().to_vec(),
+            u_prev: self.u_prev,
+            failures: self.failures,
+            x_pred: self.x_pred,
+            last_cold: self.last_cold,
+            steps: self.steps,
+        }
+    }
+
+    /// Imports a warm-start state exported by [`RecedingHorizonController::snapshot`].
+    ///
+    /// # Errors
+    /// [`InputError`] when its lengths do not match this controller's horizon or a value
+    /// is not finite (the controller is then unchanged).
+    pub fn restore(&mut self, s: &ControllerState<NX, NU>) -> Result<(), InputError> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !finite(s.x_pred.as_slice()) {
+            return Err(InputError::NonFinite("x_pred"));
+        }
+        if let Some(u) = &s.u_prev
+            && !finite(u.as_slice())
+        {
+            return Err(InputError::NonFinite("u_prev"));
+        }
+        self.pronto.restore_solution(
+            &s.x,
+            &s.u,
+            &s.k,
+            s.has_solution,
+            s.has_gains,
+            s.info,
+            &s.history,
+        )?;
+        self.u_prev = s.u_prev;
+        self.failures = s.failures;
+        self.x_pred = s.x_pred;
+        self.last_cold = s.last_cold;
+        self.steps = s.steps;
+        Ok(())
+    }
+
+    /// Whether the controller warm-starts, its cold-start threshold and a copy of its
+    /// optimizer settings: with the weights ([`Pronto::cost`]), horizon and budget, the
+    /// configuration it was built with.
+    pub fn config(&self) -> RhcConfig<NX, NU> {
+        RhcConfig {
+            horizon: self.horizon(),
+            budget: self.budget,
+            warm_start: self.warm_start,
+            cold_start_after_failures: self.cold_after,
+            settings: self.pronto.settings().clone(),
+        }
+    }
+}

@@ -70,6 +70,19 @@ impl Clock for FakeClock {
     }
 }
 
+/// The longest budget accepted from seconds (about 31.7 years): instants this far ahead of
+/// any monotonic clock stay representable, so deadline arithmetic never overflows.
+pub const MAX_BUDGET_SECS: f64 = 1e9;
+
+/// `secs` as a [`Duration`], or `None` unless `0 ≤ secs ≤` [`MAX_BUDGET_SECS`] (NaN included).
+pub fn duration_from_secs(secs: f64) -> Option<Duration> {
+    if (0.0..=MAX_BUDGET_SECS).contains(&secs) {
+        Duration::try_from_secs_f64(secs).ok()
+    } else {
+        None
+    }
+}
+
 /// How long a solve may take. The clock starts when the solve is entered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Budget {
@@ -84,12 +97,11 @@ pub enum Budget {
 
 impl Budget {
     /// `None` → [`Budget::Unlimited`], `Some(s)` → [`Budget::Time`] of `s` seconds.
-    /// Returns `None` when `s` is not finite or is negative.
+    /// Returns `None` when `s` is not finite, is negative or is above [`MAX_BUDGET_SECS`].
     pub fn from_secs(secs: Option<f64>) -> Option<Self> {
         match secs {
             None => Some(Budget::Unlimited),
-            Some(s) if s.is_finite() && s >= 0.0 => Some(Budget::Time(Duration::from_secs_f64(s))),
-            Some(_) => None,
+            Some(s) => duration_from_secs(s).map(Budget::Time),
         }
     }
 
@@ -183,5 +195,19 @@ mod tests {
         assert_eq!(c.now() - t1, Duration::from_micros(1010));
         assert_eq!(Budget::from_secs(Some(-1.0)), None);
         assert_eq!(Budget::from_secs(None), Some(Budget::Unlimited));
+        // Sizes that overflowed `Duration::from_secs_f64` (a panic) are refused.
+        for s in [
+            1.85e19,
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+            MAX_BUDGET_SECS * 1.001,
+        ] {
+            assert_eq!(Budget::from_secs(Some(s)), None, "{s}");
+        }
+        assert_eq!(
+            Budget::from_secs(Some(MAX_BUDGET_SECS)),
+            Some(Budget::Time(Duration::from_secs(1_000_000_000)))
+        );
     }
 }

@@ -25,10 +25,14 @@ use std::time::{Duration, Instant};
 use nalgebra::{SMatrix, SVector};
 
 use budget::UnitStats;
-pub use budget::{Budget, Clock, FakeClock, Predictor, StdClock};
-pub use settings::{Method, Settings};
+pub use budget::{
+    Budget, Clock, FakeClock, MAX_BUDGET_SECS, Predictor, StdClock, duration_from_secs,
+};
+pub use settings::{
+    MAX_ARMIJO_STEPS, MAX_FIRST_DIRECTION_FACTOR, MAX_ITERATIONS, Method, Settings,
+};
 
-use crate::cost::{TrackingCost, check_finite, check_len};
+use crate::cost::{TrackingCost, check_finite, check_len, try_vec};
 use crate::error::{InputError, StepError};
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::{DiscreteSystem, StepGuess, rollout_stage};
@@ -175,6 +179,10 @@ pub struct DirectionView<'a, const NX: usize, const NU: usize> {
     pub du: &'a [SVector<f64, NU>],
 }
 
+/// The byte budget of one optimizer's workspace (4 GiB): a horizon that needs more is
+/// refused with [`InputError::TooLarge`] before anything is allocated.
+pub const MAX_WORKSPACE_BYTES: usize = 1 << 32;
+
 struct Workspace<D, const NX: usize, const NU: usize> {
     x: Vec<SVector<f64, NX>>,
     u: Vec<SVector<f64, NU>>,
@@ -197,27 +205,49 @@ struct Workspace<D, const NX: usize, const NU: usize> {
 }
 
 impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> {
-    fn new(n: usize) -> Self {
-        Self {
-            x: vec![SVector::zeros(); n + 1],
-            u: vec![SVector::zeros(); n],
-            data: vec![D::default(); n],
-            xt: vec![SVector::zeros(); n + 1],
-            ut: vec![SVector::zeros(); n],
-            datat: vec![D::default(); n],
-            a: vec![SMatrix::zeros(); n],
-            b: vec![SMatrix::zeros(); n],
-            kproj: vec![SMatrix::zeros(); n],
-            qx: vec![SVector::zeros(); n + 1],
-            ru: vec![SVector::zeros(); n],
-            qxx: vec![SMatrix::zeros(); n + 1],
-            sxu: vec![SMatrix::zeros(); n],
-            ruu: vec![SMatrix::zeros(); n],
-            klq: vec![SMatrix::zeros(); n],
-            clq: vec![SVector::zeros(); n],
-            dx: vec![SVector::zeros(); n + 1],
-            du: vec![SVector::zeros(); n],
+    /// Bytes of workspace per stage (the `+ 1` terminal entries are covered by
+    /// [`MAX_WORKSPACE_BYTES`]' slack).
+    const STAGE_BYTES: usize = 4 * size_of::<SVector<f64, NX>>()
+        + 5 * size_of::<SVector<f64, NU>>()
+        + 2 * size_of::<D>()
+        + 2 * size_of::<SMatrix<f64, NX, NX>>()
+        + 2 * size_of::<SMatrix<f64, NX, NU>>()
+        + 2 * size_of::<SMatrix<f64, NU, NX>>()
+        + size_of::<SMatrix<f64, NU, NU>>();
+
+    /// The workspace of horizon `n`, allocated fallibly: [`InputError::TooLarge`] above the
+    /// byte budget (before anything is allocated), [`InputError::OutOfMemory`] when the
+    /// allocator refuses.
+    fn new(n: usize) -> Result<Self, InputError> {
+        let limit = MAX_WORKSPACE_BYTES / Self::STAGE_BYTES.max(1);
+        if n > limit {
+            return Err(InputError::TooLarge {
+                name: "horizon",
+                limit,
+                got: n,
+            });
         }
+        let h = "horizon";
+        Ok(Self {
+            x: try_vec(h, n + 1, SVector::zeros())?,
+            u: try_vec(h, n, SVector::zeros())?,
+            data: try_vec(h, n, D::default())?,
+            xt: try_vec(h, n + 1, SVector::zeros())?,
+            ut: try_vec(h, n, SVector::zeros())?,
+            datat: try_vec(h, n, D::default())?,
+            a: try_vec(h, n, SMatrix::zeros())?,
+            b: try_vec(h, n, SMatrix::zeros())?,
+            kproj: try_vec(h, n, SMatrix::zeros())?,
+            qx: try_vec(h, n + 1, SVector::zeros())?,
+            ru: try_vec(h, n, SVector::zeros())?,
+            qxx: try_vec(h, n + 1, SMatrix::zeros())?,
+            sxu: try_vec(h, n, SMatrix::zeros())?,
+            ruu: try_vec(h, n, SMatrix::zeros())?,
+            klq: try_vec(h, n, SMatrix::zeros())?,
+            clq: try_vec(h, n, SVector::zeros())?,
+            dx: try_vec(h, n + 1, SVector::zeros())?,
+            du: try_vec(h, n, SVector::zeros())?,
+        })
     }
 
     /// Makes the trial buffers the current iterate.
@@ -229,6 +259,18 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
 }
 
 pub use crate::system::rollout;
+
+/// Makes room for the history of a solve of `max_iterations` steps (one entry per
+/// direction: at most `max_iterations + 1`), fallibly.
+fn reserve_history(h: &mut Vec<HistoryEntry>, max_iterations: usize) -> Result<(), InputError> {
+    let need = max_iterations.saturating_add(1);
+    let more = need.saturating_sub(h.len());
+    h.try_reserve_exact(more)
+        .map_err(|_| InputError::OutOfMemory {
+            name: "max_iterations",
+            bytes: need.saturating_mul(size_of::<HistoryEntry>()),
+        })
+}
 
 /// `(dX, dU, λ)` of an Armijo trial, or `None` to project `(x̄, ū)` itself.
 type TrialStep<'a, const NX: usize, const NU: usize> =
@@ -350,7 +392,9 @@ where
     /// An optimizer with an injected clock (for example a [`FakeClock`]).
     ///
     /// # Errors
-    /// [`InputError`] when the settings are invalid.
+    /// [`InputError`] when the settings are invalid, [`InputError::TooLarge`] when the
+    /// workspace of the horizon exceeds [`MAX_WORKSPACE_BYTES`],
+    /// [`InputError::OutOfMemory`] when it cannot be allocated.
     pub fn with_clock(
         system: S,
         cost: TrackingCost<NX, NU>,
@@ -359,10 +403,13 @@ where
     ) -> Result<Self, InputError> {
         settings.validate()?;
         let n = cost.horizon();
+        let ws = Workspace::new(n)?;
+        let mut history = Vec::new();
+        reserve_history(&mut history, settings.max_iterations)?;
         Ok(Self {
             system,
-            ws: Workspace::new(n),
-            history: Vec::with_capacity(settings.max_iterations + 1),
+            ws,
+            history,
             cost,
             settings,
             clock,
@@ -403,10 +450,7 @@ where
     /// [`InputError`] when the settings are invalid (the old ones are kept).
     pub fn set_settings(&mut self, settings: Settings<NX, NU>) -> Result<(), InputError> {
         settings.validate()?;
-        let need = settings.max_iterations + 1;
-        if self.history.capacity() < need {
-            self.history.reserve(need - self.history.len());
-        }
+        reserve_history(&mut self.history, settings.max_iterations)?;
         self.settings = settings;
         Ok(())
     }
@@ -866,5 +910,64 @@ where
         } else {
             return Ok((dcost, method));
         }
+    }
+}
+
+/// Export and import of the stored solution (for checkpoints: the Python bindings pickle a
+/// controller's warm-start state with these).
+impl<S, const NX: usize, const NU: usize, C> Pronto<S, NX, NU, C>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    /// Whether the stored solution has projection gains of its solve (the warm start
+    /// projects with them; zero gains otherwise).
+    pub fn has_gains(&self) -> bool {
+        self.has_gains
+    }
+
+    /// Replaces the stored solution: states `x` (`N + 1`), inputs `u` (`N`), gains `k`
+    /// (`N`), whether it exists and has gains, the summary and the history of its solve.
+    /// The per-stage data is not part of a solution (every solve rebuilds it by its initial
+    /// projection), so the next warm-started solve equals the one the exporting optimizer
+    /// would have run. Allocates only when `history` is longer than the reserved capacity.
+    ///
+    /// # Errors
+    /// [`InputError`] on wrong lengths or non-finite trajectories (nothing is changed).
+    #[allow(clippy::too_many_arguments)]
+    pub fn restore_solution(
+        &mut self,
+        x: &[SVector<f64, NX>],
+        u: &[SVector<f64, NU>],
+        k: &[SMatrix<f64, NU, NX>],
+        has_solution: bool,
+        has_gains: bool,
+        info: Option<SolveInfo>,
+        history: &[HistoryEntry],
+    ) -> Result<(), InputError> {
+        let n = self.horizon();
+        check_len("X", n + 1, x.len())?;
+        check_len("U", n, u.len())?;
+        check_len("K", n, k.len())?;
+        check_finite("X", x)?;
+        check_finite("U", u)?;
+        if !k.iter().all(|m| m.iter().all(|v| v.is_finite())) {
+            return Err(InputError::NonFinite("K"));
+        }
+        self.history.clear();
+        self.history
+            .try_reserve(history.len())
+            .map_err(|_| InputError::OutOfMemory {
+                name: "history",
+                bytes: history.len().saturating_mul(size_of::<HistoryEntry>()),
+            })?;
+        self.history.extend_from_slice(history);
+        self.ws.x.copy_from_slice(x);
+        self.ws.u.copy_from_slice(u);
+        self.ws.kproj.copy_from_slice(k);
+        self.has_solution = has_solution;
+        self.has_gains = has_gains;
+        self.info = info;
+        Ok(())
     }
 }

@@ -57,13 +57,20 @@ impl fmt::Display for Method {
     }
 }
 
+/// The largest `max_iterations` (its history is reserved up front: about 50 MB at the cap).
+pub const MAX_ITERATIONS: usize = 1_000_000;
+/// The largest `armijo_max_steps` (`β^i` underflows long before it for any useful `β`).
+pub const MAX_ARMIJO_STEPS: usize = 1_000;
+/// The largest `first_direction_factor` (keeps the predicted duration representable).
+pub const MAX_FIRST_DIRECTION_FACTOR: f64 = 1e6;
+
 /// Settings of [`Pronto`](super::Pronto). Build with [`Settings::default`] and change
 /// fields; [`Settings::validate`] is run by the optimizer's constructor and setter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings<const NX: usize, const NU: usize> {
     /// Stop (Converged) when `|DJ·(dX, dU)| < tolerance`. Default `1e-6`. Must be `> 0`.
     pub tolerance: f64,
-    /// Maximum number of accepted steps (`sol.iterations`). Default `50`. Must be `≥ 1`.
+    /// Maximum number of accepted steps (`sol.iterations`). Default `50`. Must be in `1..=`[`MAX_ITERATIONS`].
     /// After this many accepted steps the solve stops with `MaxIterations` without a
     /// further direction computation (trep's cap on `step` calls gives the same iterate).
     pub max_iterations: usize,
@@ -82,14 +89,15 @@ pub struct Settings<const NX: usize, const NU: usize> {
     pub armijo_alpha: f64,
     /// Armijo step factor β ∈ (0, 1): trial steps are `β^i`. Default `0.7`.
     pub armijo_beta: f64,
-    /// Armijo trials per iteration, `i = 0..armijo_max_steps−1`. Default `30`. Must be `≥ 1`.
+    /// Armijo trials per iteration, `i = 0..armijo_max_steps−1`. Default `30`. Must be in
+    /// `1..=`[`MAX_ARMIJO_STEPS`].
     pub armijo_max_steps: usize,
     /// Predictor of the next unit's duration. Default [`Predictor::Max`].
     pub predictor: Predictor,
     /// Before any direction unit was measured in a solve, its duration is predicted as
     /// `first_direction_factor ×` the duration of the initial projection. Default `10.0`
-    /// (a newton direction of the crane VI costs about 10 rollouts). Must be finite and
-    /// `≥ 0`. (Trials are predicted as one initial projection.)
+    /// (a newton direction of the crane VI costs about 10 rollouts). Must be in
+    /// `[0, `[`MAX_FIRST_DIRECTION_FACTOR`]`]`. (Trials are predicted as one initial projection.)
     pub first_direction_factor: f64,
 }
 
@@ -141,17 +149,17 @@ impl<const NX: usize, const NU: usize> Settings<NX, NU> {
                 format!("{}", self.tolerance),
             ));
         }
-        if self.max_iterations < 1 {
+        if !(1..=MAX_ITERATIONS).contains(&self.max_iterations) {
             return Err(bad(
                 "max_iterations",
-                ">= 1",
+                ">= 1 and <= 1000000",
                 format!("{}", self.max_iterations),
             ));
         }
-        if self.armijo_max_steps < 1 {
+        if !(1..=MAX_ARMIJO_STEPS).contains(&self.armijo_max_steps) {
             return Err(bad(
                 "armijo_max_steps",
-                ">= 1",
+                ">= 1 and <= 1000",
                 format!("{}", self.armijo_max_steps),
             ));
         }
@@ -169,10 +177,12 @@ impl<const NX: usize, const NU: usize> Settings<NX, NU> {
                 format!("{}", self.armijo_alpha),
             ));
         }
-        if !(self.first_direction_factor.is_finite() && self.first_direction_factor >= 0.0) {
+        if !(self.first_direction_factor >= 0.0
+            && self.first_direction_factor <= MAX_FIRST_DIRECTION_FACTOR)
+        {
             return Err(bad(
                 "first_direction_factor",
-                "a finite value >= 0",
+                "a value in [0, 1e6]",
                 format!("{}", self.first_direction_factor),
             ));
         }
@@ -192,7 +202,28 @@ mod tests {
         s.validate().unwrap();
         assert_eq!(s.method_for(0), Method::Steepest);
         assert_eq!(s.method_for(1), Method::Newton);
-        let cases: [(&str, Settings<2, 1>); 6] = [
+        let cases: [(&str, Settings<2, 1>); 9] = [
+            (
+                "max_iterations",
+                Settings {
+                    max_iterations: MAX_ITERATIONS + 1,
+                    ..s.clone()
+                },
+            ),
+            (
+                "armijo_max_steps",
+                Settings {
+                    armijo_max_steps: usize::MAX,
+                    ..s.clone()
+                },
+            ),
+            (
+                "first_direction_factor",
+                Settings {
+                    first_direction_factor: 1e300,
+                    ..s.clone()
+                },
+            ),
             (
                 "tolerance",
                 Settings {
