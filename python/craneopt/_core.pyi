@@ -3,9 +3,29 @@
 Conventions: float64 arrays, C order; states ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]``
 (nx = 8), inputs ``u = [xr, r]`` at the next step (nu = 2); trajectories are ``(N+1, 8)``
 for states and ``(N, 2)`` for inputs. Units are SI.
+
+Validation: array arguments must have a real dtype (float, int or unsigned int; lists are
+read through numpy); bool, complex, object and string arrays and numpy masked arrays raise
+``TypeError`` naming the argument, as do scalars of the wrong type (``bool`` is not a
+number here). Sizes have documented upper bounds, checked before anything is allocated:
+horizons (``optimize``, ``RecedingHorizonController``, ``tv_lqr``) at most 1_000_000
+stages, other arrays (``rollout``) at most 10_000_000 rows; ``max_iterations`` at most
+1_000_000 (10_000 Newton updates for ``MidpointVI``), ``armijo_max_steps`` at most 1000,
+``budget_s`` at most 1e9 s. Beyond a bound: ``ValueError``; storage that cannot be
+allocated: ``MemoryError``. A result that overflows float64 raises ``ConvergenceError``
+(``LqrError`` from ``tv_lqr``/``dare``). An internal error (a bug) raises ``CraneoptError``,
+never ``PanicException``. Ctrl-C during ``rollout``, ``tv_lqr``, ``optimize`` and
+``RecedingHorizonController.step`` raises ``KeyboardInterrupt`` within about 0.1 s (calls
+made from the main thread; ``dare`` and single steps are short and are not polled).
+
+Thread safety: every class except ``RecedingHorizonController`` is immutable and can be
+shared between threads; compiled calls release the GIL. A controller serves one thread at
+a time: a call while another thread's call on it runs raises ``RuntimeError`` naming it.
+Every class pickles and copies (``copy.deepcopy``); a controller keeps its warm-start
+state, so a restored controller's next step equals the original's bit for bit.
 """
 
-from typing import ClassVar, final
+from typing import Any, ClassVar, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +57,7 @@ class PlanarCrane:
     def robot_height(self) -> float: ...
     nx: ClassVar[int]
     nu: ClassVar[int]
+    def __reduce__(self) -> tuple[Any, ...]: ...
 
 @final
 class StepInfo:
@@ -48,6 +69,9 @@ class StepInfo:
     def iterations(self) -> int: ...
     @property
     def residual(self) -> float: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    @classmethod
+    def _from_state(cls, state: tuple[float, int, float]) -> StepInfo: ...
 
 @final
 class MidpointVI:
@@ -80,6 +104,7 @@ class MidpointVI:
     def del_residual(
         self, x: ArrayLike, u: ArrayLike, q_next: ArrayLike, multipliers: ArrayLike
     ) -> NDArray[np.float64]: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
 
 def tv_lqr(
     A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, Qf: ArrayLike
@@ -104,6 +129,7 @@ class Status:
     @property
     def name(self) -> str: ...
     def __int__(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
 
 @final
 class IterationRecord:
@@ -123,6 +149,9 @@ class IterationRecord:
     def cost_after(self) -> float: ...
     @property
     def trials(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    @classmethod
+    def _from_state(cls, state: tuple[Any, ...]) -> IterationRecord: ...
 
 @final
 class Solution:
@@ -152,6 +181,9 @@ class Solution:
     def status(self) -> Status: ...
     @property
     def history(self) -> list[IterationRecord]: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    @classmethod
+    def _from_state(cls, state: tuple[Any, ...]) -> Solution: ...
 
 def optimize(
     vi: MidpointVI,
@@ -216,3 +248,6 @@ class RecedingHorizonController:
     @budget_s.setter
     def budget_s(self, budget_s: float | None) -> None: ...
     def reset(self) -> None: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    @classmethod
+    def _from_state(cls, state: dict[str, Any]) -> RecedingHorizonController: ...

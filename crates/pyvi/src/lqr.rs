@@ -23,10 +23,9 @@ const LQR_CHUNK: usize = 64;
 
 /// `LqrError` for a result that overflowed.
 fn lqr_overflow(what: &str) -> PyErr {
-    lqr_error(LqrError::NonFinite(match what {
-        "tv_lqr" => "the result (K, P) of tv_lqr: the inputs are too large for float64",
-        _ => "the result (K, P) of dare: the inputs are too large for float64",
-    }))
+    crate::errors::LqrError::new_err(format!(
+        "{what}: the result (K, P) is not finite (the inputs are too large for float64)"
+    ))
 }
 
 /// Time-varying discrete LQR by the backward Riccati recursion.
