@@ -144,3 +144,150 @@ def test_lqr_horizons_must_agree() -> None:
         craneopt.tv_lqr(np.tile(np.eye(8), (3, 1, 1)), np.zeros((4, 8, 2)), np.eye(8), np.eye(2), np.eye(8))
     with pytest.raises(ValueError, match=r"^A: expected shape \(N, 8, 8\)"):
         craneopt.tv_lqr(np.eye(8), np.zeros((1, 8, 2)), np.eye(8), np.eye(2), np.eye(8))
+
+
+# --- Hardening (issue 8): the probes that used to abort, panic, or drop data silently. ---
+
+Q8 = np.eye(8)
+R2 = np.eye(2)
+XW = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], (11, 1))
+UW = np.tile([0.0, 1.0], (10, 1))
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        # Used to abort the process (SIGABRT, "memory allocation failed").
+        (lambda vi: craneopt.optimize(vi, X, XW, UW, Q8, R2, max_iterations=10**9), "max_iterations"),
+        (lambda vi: craneopt.RecedingHorizonController(vi, Q8, R2, horizon_steps=10**9), "horizon_steps"),
+        # Used to raise PanicException (a BaseException).
+        (lambda vi: craneopt.optimize(vi, X, XW, UW, Q8, R2, budget_s=1.85e19), "budget_s"),
+        (lambda vi: craneopt.optimize(vi, X, XW, UW, Q8, R2, max_iterations=2**62), "max_iterations"),
+        (lambda vi: craneopt.RecedingHorizonController(vi, Q8, R2, budget_s=1e300), "budget_s"),
+        (lambda vi: craneopt.RecedingHorizonController(vi, Q8, R2, max_iterations=2**64), "max_iterations"),
+        # Used to raise OverflowError.
+        (lambda vi: craneopt.optimize(vi, X, XW, UW, Q8, R2, armijo_max_steps=2**80), "armijo_max_steps"),
+        (lambda vi: craneopt.MidpointVI(vi.system, dt=0.1, max_iterations=-1), "max_iterations"),
+        (lambda vi: craneopt.dare(Q8 * 0.5, np.zeros((8, 2)), Q8, R2, max_iterations=10**30), "max_iterations"),
+        (lambda vi: craneopt.PlanarCrane(mass=10**400), "mass"),
+    ],
+)
+def test_absurd_sizes_raise_value_error(vi, call, name: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(ValueError, match=f"^{name}: "):
+        call(vi)
+
+
+def test_budget_setter_is_bounded(vi) -> None:  # type: ignore[no-untyped-def]
+    ctrl = craneopt.RecedingHorizonController(vi, Q8, R2)
+    for b in (1.85e19, float("inf"), float("nan"), 0.0, -1.0):
+        with pytest.raises(ValueError, match="^budget_s: "):
+            ctrl.budget_s = b
+    with pytest.raises(TypeError, match="^budget_s: must be a real number, not str"):
+        ctrl.budget_s = "1"  # type: ignore[assignment]
+    assert ctrl.budget_s == 0.1
+    ctrl.budget_s = 1e9
+    assert ctrl.budget_s == 1e9
+    ctrl.budget_s = None
+    assert ctrl.budget_s is None
+
+
+@pytest.mark.parametrize(
+    "value, what",
+    [
+        ("0.1", "str"),
+        (True, "bool"),
+        (1 + 0j, "complex"),
+        (np.complex128(0.1), "complex128"),
+        (None, "NoneType"),
+        (np.array([0.1]), "ndarray"),
+        (object(), "object"),
+    ],
+)
+def test_wrong_scalar_types_name_the_argument(crane, value, what: str) -> None:  # type: ignore[no-untyped-def]
+    msg = f"must be a real number, not {what}$"
+    with pytest.raises(TypeError, match=f"^mass: {msg}"):
+        craneopt.PlanarCrane(mass=value)
+    with pytest.raises(TypeError, match=f"^dt: {msg}"):
+        craneopt.MidpointVI(crane, dt=value)
+    with pytest.raises(TypeError, match=f"^tolerance: {msg}"):
+        craneopt.dare(Q8 * 0.5, np.zeros((8, 2)), Q8, R2, tolerance=value)
+
+
+def test_real_scalars_of_any_real_type_are_accepted(crane) -> None:  # type: ignore[no-untyped-def]
+    for mass in (1, np.int8(1), np.uint16(1), np.float32(1.0), np.float64(1.0), 1.0):
+        assert craneopt.PlanarCrane(mass=mass).mass == 1.0
+    vi = craneopt.MidpointVI(crane, dt=0.1, max_iterations=np.int64(7))
+    assert vi.max_iterations == 7
+    for bad_int, what in ((7.0, "float"), (True, "bool"), ("7", "str")):
+        with pytest.raises(TypeError, match=f"^max_iterations: must be an integer, not {what}$"):
+            craneopt.MidpointVI(crane, dt=0.1, max_iterations=bad_int)
+    with pytest.raises(TypeError, match="^warm_start: must be a bool, not int$"):
+        craneopt.RecedingHorizonController(vi, Q8, R2, warm_start=1)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="^methods: "):
+        craneopt.optimize(vi, X, XW, UW, Q8, R2, methods="newton")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="^vi: must be a MidpointVI, not PlanarCrane$"):
+        craneopt.optimize(crane, X, XW, UW, Q8, R2)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "x, what",
+    [
+        (X + 0j, r"dtype complex128 \(complex\)"),
+        (X.astype(bool), r"dtype bool \(bool\)"),
+        (X.astype(object), r"dtype object \(object\)"),
+        (X.astype(str), r"\(string\)"),
+        ([str(v) for v in X], r"\(string\)"),
+        ([complex(v) for v in X], r"\(complex\)"),
+        ([True] * 8, r"\(bool\)"),
+        (None, r"\(object\)"),
+        (np.ma.masked_array(X, mask=[1, 0, 0, 0, 0, 0, 0, 0]), "masked arrays are not accepted"),
+        (np.ma.masked_array(X), "masked arrays are not accepted"),
+    ],
+)
+def test_non_real_arrays_are_refused(vi, x, what: str) -> None:  # type: ignore[no-untyped-def]
+    # The imaginary part or the mask is never dropped silently (no ComplexWarning either).
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(TypeError, match=f"^x: .*{what}"):
+            vi.step(x, U)
+        with pytest.raises(TypeError, match=f"^x0: .*{what}"):
+            vi.rollout(x, np.array([U]))
+
+
+def test_integer_arrays_and_lists_are_real(vi) -> None:  # type: ignore[no-untyped-def]
+    x = np.array([0, 0, 0, 1, 0, 0, 0, 0])
+    for xi in (x, x.astype(np.int8), x.astype(np.uint64), [0, 0, 0, 1, 0, 0, 0, 0]):
+        np.testing.assert_array_equal(vi.step(xi, [0, 1]), vi.step(x.astype(float), [0.0, 1.0]))
+    with pytest.raises(ValueError, match="^x: cannot be read as an array"):
+        vi.step([[0.0, 1.0], [2.0]], U)
+
+
+def test_overflowing_inputs_raise_instead_of_returning_inf(vi) -> None:  # type: ignore[no-untyped-def]
+    A = np.tile(np.eye(8), (4, 1, 1))
+    A[1, 0, 0] = 1.7e308
+    B = np.tile(np.vstack([np.zeros((6, 2)), np.eye(2)]), (4, 1, 1))
+    with pytest.raises(craneopt.LqrError):
+        craneopt.tv_lqr(A, B, Q8, R2, Q8)
+    with pytest.raises(craneopt.ConvergenceError):
+        vi.second_order(X, np.array([0.05, 1e154]), np.ones(8))
+    with pytest.raises(craneopt.ConvergenceError):
+        vi.linearize(X, np.array([1e200, 1.0]))
+    # The tracking cost of a 1e300 reference overflows: an error, not cost = inf.
+    Xr = XW.copy()
+    Xr[:, 0] = 1e300
+    with pytest.raises(craneopt.ConvergenceError, match="not finite"):
+        craneopt.optimize(vi, X, Xr, UW, Q8, R2, max_iterations=2)
+
+
+def test_controller_validates_the_input_window_like_optimize(vi) -> None:  # type: ignore[no-untyped-def]
+    ctrl = craneopt.RecedingHorizonController(vi, Q8, R2, horizon_steps=10)
+    for r in (-1.0, 0.0):
+        Ub = UW.copy()
+        Ub[3, 1] = r
+        with pytest.raises(ValueError, match=r"^U_ref_window\[3\]: string length"):
+            ctrl.step(X, XW, Ub, u_now=U)
+        with pytest.raises(ValueError, match=r"^U_ref\[3\]: string length"):
+            craneopt.optimize(vi, X, XW, Ub, Q8, R2)
+
