@@ -3,12 +3,25 @@
 from __future__ import annotations
 
 import json
+import os
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Hypothesis profiles: "ci" (the default) is derandomized, so every run draws the same
+# examples; "long" (CRANEOPT_FUZZ=long) draws fresh random examples, many more of them, for
+# the opt-in fuzz run of tests/test_fuzz_api.py. Tests that set max_examples keep theirs.
+settings.register_profile(
+    "ci", derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile(
+    "long", max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("CRANEOPT_FUZZ", "ci"))
 
 DATA = Path(__file__).parent / "data"
 

@@ -11,7 +11,7 @@ number here). Sizes have documented upper bounds, checked before anything is all
 horizons (``optimize``, ``RecedingHorizonController``, ``tv_lqr``) at most 1_000_000
 stages, other arrays (``rollout``) at most 10_000_000 rows; ``max_iterations`` at most
 1_000_000 (10_000 Newton updates for ``MidpointVI``), ``armijo_max_steps`` at most 1000,
-``budget_s`` at most 1e9 s. Beyond a bound: ``ValueError``; storage that cannot be
+``budget_s`` (when not None) from 1e-9 s to 1e9 s. Beyond a bound: ``ValueError``; storage that cannot be
 allocated: ``MemoryError``. A result that overflows float64 raises ``ConvergenceError``
 (``LqrError`` from ``tv_lqr``/``dare``). An internal error (a bug) raises ``CraneoptError``,
 never ``PanicException``. Ctrl-C during ``rollout``, ``tv_lqr``, ``optimize`` and

@@ -414,17 +414,18 @@ fn rhc_error(e: RhcError) -> PyErr {
     }
 }
 
-/// Reads `budget_s`: None, or seconds in (0, 1e9] (so deadline arithmetic cannot overflow).
+/// Reads `budget_s`: None, or seconds in [1e-9, 1e9] (at least one nanosecond of the
+/// clock; at most 1e9 s so that deadline arithmetic cannot overflow).
 fn parse_budget(budget_s: Option<Arg<f64>>) -> PyResult<Option<Duration>> {
     let Some(s) = budget_s else {
         return Ok(None);
     };
     let s = real("budget_s", s)?;
     match duration_from_secs(s) {
-        Some(d) if s > 0.0 => Ok(Some(d)),
+        Some(d) if !d.is_zero() => Ok(Some(d)),
         _ => Err(value_error(
             "budget_s",
-            format!("must be None or a number of seconds > 0 and <= 1e9, got {s}"),
+            format!("must be None or a number of seconds >= 1e-9 and <= 1e9, got {s}"),
         )),
     }
 }
@@ -548,7 +549,7 @@ fn midpoint_vi<'a, 'py>(vi: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, Py
 ///     X_ref: (N+1, 8) state reference. U_ref: (N, 2) input reference; 1 <= N <= 1_000_000.
 ///     Q, R: stage weights (8, 8) PSD and (2, 2) PD. Qf: terminal weight, default Q.
 ///     U_init: (N, 2) inputs of the initial iterate (its rollout from x0), default U_ref.
-///     budget_s: hard wall-clock budget (s, at most 1e9), or None.
+///     budget_s: hard wall-clock budget (s, 1e-9 to 1e9), or None.
 ///     max_iterations: cap on accepted steps (1 to 1_000_000). tolerance: stop when
 ///         |dcost| < tolerance.
 ///     methods: (first iteration, later iterations), each "steepest", "quasi" or "newton".
@@ -649,7 +650,7 @@ struct Ctrl {
 /// (last input held); otherwise from the rollout of U_ref_window. After 3 consecutive
 /// solves that end in LINE_SEARCH_FAILED the next solve starts cold.
 ///
-/// Limits: 1 <= horizon_steps <= 1_000_000, budget_s None or in (0, 1e9] s,
+/// Limits: 1 <= horizon_steps <= 1_000_000, budget_s None or in [1e-9, 1e9] s,
 /// 1 <= max_iterations <= 1_000_000, 1 <= armijo_max_steps <= 1000.
 ///
 /// Thread safety: a controller has state and serves one thread at a time. A call made
@@ -974,7 +975,7 @@ impl PyRecedingHorizonController {
     fn horizon_steps(&self) -> PyResult<usize> {
         Ok(self.lock()?.inner.horizon())
     }
-    /// Wall-clock budget of one step (s), or None. Set to None or seconds in (0, 1e9].
+    /// Wall-clock budget of one step (s), or None. Set to None or seconds in [1e-9, 1e9].
     #[getter]
     fn get_budget_s(&self) -> PyResult<Option<f64>> {
         Ok(self.lock()?.inner.budget().map(|d| d.as_secs_f64()))
