@@ -10,7 +10,6 @@ from typing import Any
 import craneopt
 import numpy as np
 import pytest
-
 from conftest import Q_SEED, R_SEED
 
 X0 = np.array([0.02, -0.01, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])

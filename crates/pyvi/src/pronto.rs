@@ -147,7 +147,7 @@ fn unflat<const R: usize, const C: usize>(
     name: &str,
     v: &[f64],
 ) -> PyResult<Vec<SMatrix<f64, R, C>>> {
-    if v.len() % (R * C) != 0 {
+    if !v.len().is_multiple_of(R * C) {
         return Err(value_error(name, "pickled state has a wrong length"));
     }
     Ok(v.chunks_exact(R * C)

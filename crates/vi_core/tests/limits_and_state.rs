@@ -53,7 +53,7 @@ fn absurd_horizons_and_caps_are_refused_by_name() {
     };
     assert!(Pronto::new(Sys::new(H), cost, s).is_ok());
     // The horizon cap keeps the crane-sized workspace within the byte budget.
-    assert!(MAX_HORIZON * 2048 < MAX_WORKSPACE_BYTES);
+    const { assert!(MAX_HORIZON * 2048 < MAX_WORKSPACE_BYTES) };
 }
 
 #[test]
@@ -100,8 +100,7 @@ fn controller_snapshot_restores_the_next_step_bit_for_bit() {
     for k in 0..4 {
         let (xw, uw) = win(k);
         let un = a.step(&x, xw, uw, Some(&u)).unwrap();
-        let mut d = Default::default();
-        x = vi_core::DiscreteSystem::step(&sys, &x, &u, &mut d).unwrap();
+        x = vi_core::DiscreteSystem::step(&sys, &x, &u, &mut Default::default()).unwrap();
         u = un;
     }
     assert!(!a.last_start_was_cold());
@@ -123,8 +122,7 @@ fn controller_snapshot_restores_the_next_step_bit_for_bit() {
             let uc = cold.step(&x, xw, uw, Some(&u)).unwrap();
             assert_ne!(uc, ua);
         }
-        let mut d = Default::default();
-        x = vi_core::DiscreteSystem::step(&sys, &x, &u, &mut d).unwrap();
+        x = vi_core::DiscreteSystem::step(&sys, &x, &u, &mut Default::default()).unwrap();
         u = ua;
     }
     // A state of another horizon is refused and leaves the controller unchanged.
