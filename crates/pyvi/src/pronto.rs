@@ -29,6 +29,7 @@ use crate::{NU, NX};
 type Sys = Watched<CraneVI>;
 
 /// How an optimization ended. Every status comes with a dynamically feasible trajectory.
+/// Immutable; pickles and copies.
 #[pyclass(name = "Status", module = "craneopt._core", eq, eq_int, frozen)]
 #[derive(Clone, Copy, PartialEq, Eq)]
 #[allow(non_camel_case_types, clippy::upper_case_acronyms)]
@@ -54,9 +55,11 @@ impl PyStatus {
         self.name()
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let py = slf.py();
-        let getattr = py.import("builtins")?.getattr("getattr")?;
-        (getattr, (slf.as_any().get_type(), slf.get().name())).into_pyobject(py)
+        guard(|| {
+            let py = slf.py();
+            let getattr = py.import("builtins")?.getattr("getattr")?;
+            (getattr, (slf.as_any().get_type(), slf.get().name())).into_pyobject(py)
+        })
     }
 }
 
@@ -220,13 +223,15 @@ impl PyIterationRecord {
         self.0.trials
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let state = history_state(&slf.get().0);
-        (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        guard(|| {
+            let state = history_state(&slf.get().0);
+            (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        })
     }
     /// Rebuilds an IterationRecord from `__reduce__`'s state (for pickle).
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: HistoryState) -> PyResult<Self> {
-        Ok(Self(history_from_state(state)?))
+        guard(|| Ok(Self(history_from_state(state)?)))
     }
     fn __repr__(&self) -> String {
         format!(
@@ -354,35 +359,39 @@ impl PySolution {
             .collect()
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let s = slf.get();
-        let state: SolutionState = (
-            flat(&s.x),
-            flat(&s.u),
-            flat(&s.k),
-            info_state(&s.info),
-            s.history.iter().map(history_state).collect(),
-        );
-        (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        guard(|| {
+            let s = slf.get();
+            let state: SolutionState = (
+                flat(&s.x),
+                flat(&s.u),
+                flat(&s.k),
+                info_state(&s.info),
+                s.history.iter().map(history_state).collect(),
+            );
+            (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        })
     }
     /// Rebuilds a Solution from `__reduce__`'s state (for pickle).
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: SolutionState) -> PyResult<Self> {
-        let x = unflat::<NX, 1>("X", &state.0)?;
-        let u = unflat::<NU, 1>("U", &state.1)?;
-        let k = unflat::<NU, NX>("K", &state.2)?;
-        if x.len() != u.len() + 1 || k.len() != u.len() {
-            return Err(value_error("state", "inconsistent trajectory lengths"));
-        }
-        Ok(Self {
-            x,
-            u,
-            k,
-            info: info_from_state(state.3)?,
-            history: state
-                .4
-                .into_iter()
-                .map(history_from_state)
-                .collect::<PyResult<_>>()?,
+        guard(|| {
+            let x = unflat::<NX, 1>("X", &state.0)?;
+            let u = unflat::<NU, 1>("U", &state.1)?;
+            let k = unflat::<NU, NX>("K", &state.2)?;
+            if x.len() != u.len() + 1 || k.len() != u.len() {
+                return Err(value_error("state", "inconsistent trajectory lengths"));
+            }
+            Ok(Self {
+                x,
+                u,
+                k,
+                info: info_from_state(state.3)?,
+                history: state
+                    .4
+                    .into_iter()
+                    .map(history_from_state)
+                    .collect::<PyResult<_>>()?,
+            })
         })
     }
     fn __repr__(&self) -> String {
@@ -997,29 +1006,31 @@ impl PyRecedingHorizonController {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let py = slf.py();
-        let g = slf.get().lock()?;
-        let d = PyDict::new(py);
-        let config = g.inner.config();
-        let cost = g.inner.optimizer().cost();
-        d.set_item("vi", g.vi.clone_ref(py))?;
-        d.set_item("q", cost.q().as_slice().to_vec())?;
-        d.set_item("r", cost.r().as_slice().to_vec())?;
-        d.set_item("qf", cost.qf().as_slice().to_vec())?;
-        d.set_item("horizon", config.horizon)?;
-        d.set_item(
-            "budget",
-            config.budget.map(|b| (b.as_secs(), b.subsec_nanos())),
-        )?;
-        d.set_item("warm_start", config.warm_start)?;
-        d.set_item(
-            "cold_start_after_failures",
-            config.cold_start_after_failures,
-        )?;
-        d.set_item("settings", settings_state(py, &config.settings)?)?;
-        d.set_item("state", controller_state(py, &g.inner.snapshot())?)?;
-        d.set_item("last", g.last.as_ref().map(|s| s.clone_ref(py)))?;
-        (slf.as_any().get_type().getattr("_from_state")?, (d,)).into_pyobject(py)
+        guard(|| {
+            let py = slf.py();
+            let g = slf.get().lock()?;
+            let d = PyDict::new(py);
+            let config = g.inner.config();
+            let cost = g.inner.optimizer().cost();
+            d.set_item("vi", g.vi.clone_ref(py))?;
+            d.set_item("q", cost.q().as_slice().to_vec())?;
+            d.set_item("r", cost.r().as_slice().to_vec())?;
+            d.set_item("qf", cost.qf().as_slice().to_vec())?;
+            d.set_item("horizon", config.horizon)?;
+            d.set_item(
+                "budget",
+                config.budget.map(|b| (b.as_secs(), b.subsec_nanos())),
+            )?;
+            d.set_item("warm_start", config.warm_start)?;
+            d.set_item(
+                "cold_start_after_failures",
+                config.cold_start_after_failures,
+            )?;
+            d.set_item("settings", settings_state(py, &config.settings)?)?;
+            d.set_item("state", controller_state(py, &g.inner.snapshot())?)?;
+            d.set_item("last", g.last.as_ref().map(|s| s.clone_ref(py)))?;
+            (slf.as_any().get_type().getattr("_from_state")?, (d,)).into_pyobject(py)
+        })
     }
 
     /// Rebuilds a controller, warm-start state included, from `__reduce__`'s state.

@@ -60,9 +60,11 @@ impl PyPlanarCrane {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let c = &slf.get().inner;
-        let args = (c.mass(), c.gravity(), c.damping(), c.robot_height());
-        (slf.as_any().get_type(), args).into_pyobject(slf.py())
+        guard(|| {
+            let c = &slf.get().inner;
+            let args = (c.mass(), c.gravity(), c.damping(), c.robot_height());
+            (slf.as_any().get_type(), args).into_pyobject(slf.py())
+        })
     }
 
     /// Mass of the suspended load (kg).
@@ -126,9 +128,11 @@ impl PyStepInfo {
         vector_out(py, &self.multipliers)
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let s = slf.get();
-        let state = (s.multipliers[0], s.iterations, s.residual);
-        (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        guard(|| {
+            let s = slf.get();
+            let state = (s.multipliers[0], s.iterations, s.residual);
+            (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+        })
     }
     /// Rebuilds a StepInfo from `__reduce__`'s state (for pickle).
     #[classmethod]
@@ -259,14 +263,16 @@ impl PyMidpointVI {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        let s = slf.get();
-        let args = (
-            s.system.clone_ref(slf.py()),
-            s.inner.dt(),
-            s.inner.tolerance(),
-            s.inner.max_iterations(),
-        );
-        (slf.as_any().get_type(), args).into_pyobject(slf.py())
+        guard(|| {
+            let s = slf.get();
+            let args = (
+                s.system.clone_ref(slf.py()),
+                s.inner.dt(),
+                s.inner.tolerance(),
+                s.inner.max_iterations(),
+            );
+            (slf.as_any().get_type(), args).into_pyobject(slf.py())
+        })
     }
 
     /// The mechanical system integrated.
