@@ -283,8 +283,9 @@ def test_real_convergence_history(tmp_path: Path) -> None:
 def test_real_sweep_rows(tmp_path: Path) -> None:
     import craneopt
 
-    rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(), freqs=(10,),
-                     horizons_s=(0.2, 0.6), t_final=10.0)
+    rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(targets="paper"), freqs=(10,),
+                     horizons_s=(0.2, 0.6), t_final=10.0, warm_start=False,
+                     first_input="reference")  # the paper's protocol
     ref = {r.horizon_steps: r for r in rows_from_reference_runs(REF_RUNS) if r.freq == 10}
     for r in rows:  # the closed loop reproduces the trep reference runs (MODEL_SPEC §7)
         assert r.J_norm == pytest.approx(ref[r.horizon_steps].J_norm, rel=1e-6)

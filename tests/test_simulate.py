@@ -24,6 +24,14 @@ from pysim_vi_double import PyMidpointVI, seed_crane
 
 DATA = Path(__file__).parent / "data"
 
+# The paper's protocol (MODEL_SPEC §5 and §7), which the reference data was made with: zero
+# momentum/velocity targets, reference inputs in the first two periods, cold starts.
+PAPER = {"warm_start": False, "first_input": "reference"}
+
+
+def paper_ref() -> Superellipse:
+    return Superellipse(targets="paper")
+
 
 @cache
 def _rhc_runs() -> list[dict[str, Any]]:
@@ -53,7 +61,10 @@ def test_bookkeeping_reproduces_open_loop() -> None:
     data = json.loads((DATA / "open_loop.json").read_text())
     run = next(r for r in data["runs"] if len(r["U"]) == 100)
     ctrl = OpenLoop()
-    res = run_closed_loop(seed_crane(), Superellipse(), PyMidpointVI(seed_crane(), 0.1), ctrl, freq=10.0, horizon_steps=5)
+    res = run_closed_loop(
+        seed_crane(), paper_ref(), PyMidpointVI(seed_crane(), 0.1), ctrl, freq=10.0, horizon_steps=5,
+        first_input="reference",
+    )
     assert isinstance(res, SimulationResult)
     L = 102
     assert res.t.shape == (L + 1,) and res.X.shape == (L + 1, 8) and res.U.shape == (L, 2)
@@ -68,7 +79,7 @@ def test_bookkeeping_reproduces_open_loop() -> None:
     x1, Xw, Uw, u_now = ctrl.calls[0]
     np.testing.assert_array_equal(x1, res.X[1])
     assert Xw.shape == (6, 8) and Uw.shape == (5, 2)
-    X_exp, U_exp = Superellipse().window(np.arange(6) * 0.1 + 2 * 0.1)
+    X_exp, U_exp = paper_ref().window(np.arange(6) * 0.1 + 2 * 0.1)
     np.testing.assert_array_equal(Xw, X_exp)
     np.testing.assert_array_equal(Uw, U_exp)
     np.testing.assert_array_equal(u_now, res.U[1])
@@ -78,7 +89,7 @@ def test_bookkeeping_reproduces_open_loop() -> None:
 
 
 def test_closed_loop_cost_matches_reference_data() -> None:
-    ref = Superellipse()
+    ref = paper_ref()
     for run in _rhc_runs():
         X = np.asarray(run["X"])
         U = np.asarray(run["U"])
@@ -89,10 +100,13 @@ def test_closed_loop_cost_matches_reference_data() -> None:
 
 
 def test_noise_and_streaming_reference_plumbing() -> None:
-    ref = Superellipse()
+    ref = paper_ref()
     pts = np.column_stack([np.arange(0, 12, 0.05), ref.mass_position(np.arange(0, 12, 0.05))])
-    sref = StreamingReference.from_points(pts, hold=True)
-    res = run_closed_loop(seed_crane(), sref, PyMidpointVI(seed_crane(), 0.1), OpenLoop(), noise_std=1e-3, seed=4)
+    sref = StreamingReference.from_points(pts, hold=True, targets="paper")
+    res = run_closed_loop(
+        seed_crane(), sref, PyMidpointVI(seed_crane(), 0.1), OpenLoop(), noise_std=1e-3, seed=4,
+        first_input="reference",
+    )
     assert np.max(np.abs(res.Z - res.X[:, :4])) > 1e-4
     np.testing.assert_array_equal(res.X_est[:, :4], res.Z)
     np.testing.assert_array_equal(res.X_est[:, 4:], res.X[:, 4:])
@@ -138,10 +152,13 @@ _RUN_KEYS = [(r["freq"], r["nsteps"]) for r in _rhc_runs()]
 
 @pytest.mark.parametrize("freq, nsteps", _RUN_KEYS, ids=[f"{f:g}Hz-N{n}" for f, n in _RUN_KEYS])
 def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
-    """simulate_rhc(plant="vi", budget_s=None, tolerance=1e-6) reproduces every 10 and 30 Hz
-    run of rhc_runs.json with descent_tolerance 1e-6 (measured: states to ~1e-14)."""
+    """The paper's protocol, simulate_rhc(Superellipse(targets="paper"), plant="vi",
+    budget_s=None, tolerance=1e-6, warm_start=False, first_input="reference"), reproduces
+    every 10 and 30 Hz run of rhc_runs.json with descent_tolerance 1e-6 (measured: states to ~1e-14)."""
     run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
-    res = simulate_rhc(_crane(), Superellipse(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6)
+    res = simulate_rhc(
+        _crane(), paper_ref(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6, **PAPER
+    )
     assert res.X.shape == (run["M"] + 1, 8)
     np.testing.assert_allclose(res.t, np.asarray(run["t"]), rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
@@ -155,16 +172,16 @@ def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
 
 
 def _run(kind: str, **kw: Any) -> SimulationResult:
-    """simulate_rhc with the compiled controller ("core"), or the same loop with the Python
-    optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
+    """The paper's protocol with the compiled controller ("core"), or the same loop with the
+    Python optimizer double ("double", MODEL_SPEC §6 on the core VI)."""
     if kind == "core":
-        return simulate_rhc(_crane(), Superellipse(), tolerance=1e-6, **kw)
+        return simulate_rhc(_crane(), paper_ref(), tolerance=1e-6, **PAPER, **kw)
     from pysim_opt_double import PyController
 
     freq = kw.pop("freq", 10.0)
     vi = _core.MidpointVI(_crane(), dt=1.0 / freq)
     ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
-    return run_closed_loop(_crane(), Superellipse(), vi, ctrl, freq=freq, **kw)
+    return run_closed_loop(_crane(), paper_ref(), vi, ctrl, freq=freq, first_input="reference", **kw)
 
 
 @pytest.mark.parametrize("kind", ["double", "core"])
@@ -194,7 +211,9 @@ def test_noisy_closed_loop_with_ekf_tracks(kind: str) -> None:
 
 
 def test_realtime_budget() -> None:
-    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime")
+    res = simulate_rhc(
+        _crane(), paper_ref(), freq=10.0, horizon_steps=10, tolerance=1e-6, budget_s="realtime", **PAPER
+    )
     assert res.budget_s == pytest.approx(0.1)
     # the budget is honoured (percentile: robust to preemption on a loaded machine)
     assert float(np.percentile(res.solve_times_s, 95)) < 0.1 + 0.01
@@ -203,20 +222,24 @@ def test_realtime_budget() -> None:
 
 
 def test_warm_start_runs() -> None:
-    res = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6, warm_start=True)
+    kw: dict[str, Any] = {"freq": 10.0, "horizon_steps": 10, "tolerance": 1e-6, "first_input": "reference"}
+    res = simulate_rhc(_crane(), paper_ref(), warm_start=True, **kw)
     assert res.warm_start is True
-    cold = simulate_rhc(_crane(), Superellipse(), freq=10.0, horizon_steps=10, tolerance=1e-6)
+    cold = simulate_rhc(_crane(), paper_ref(), warm_start=False, **kw)
     # both converge every window to the same optimum, so the closed loops agree closely
     assert res.J_norm == pytest.approx(cold.J_norm, rel=1e-3)
 
 
 def test_python_overhead_below_optimizer_time() -> None:
-    res = simulate_rhc(_crane(), Superellipse(), freq=30.0, horizon_steps=30, tolerance=1e-6)
+    res = simulate_rhc(_crane(), paper_ref(), freq=30.0, horizon_steps=30, tolerance=1e-6, **PAPER)
     assert float(np.median(res.overhead_s)) < float(np.median(res.solve_times_s))
 
 
 def test_to_dict_is_json() -> None:
-    res = run_closed_loop(seed_crane(), Superellipse(), PyMidpointVI(seed_crane(), 0.1), OpenLoop(), t_final=1.0)
+    res = run_closed_loop(
+        seed_crane(), paper_ref(), PyMidpointVI(seed_crane(), 0.1), OpenLoop(), t_final=1.0,
+        first_input="reference",
+    )
     d = json.loads(json.dumps(res.to_dict()))
     assert d["plant"] == "vi" and len(d["X"]) == res.L + 1 and len(d["statuses"]) == res.L
     assert "J_norm" in res.summary()
@@ -233,7 +256,7 @@ def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nste
     crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
     vi = _core.MidpointVI(crane, dt=1.0 / freq)
     ctrl = PyController(vi, _core.tv_lqr, np.array(DEFAULT_Q), np.array(DEFAULT_R), tolerance=1e-6)
-    res = run_closed_loop(crane, Superellipse(), vi, ctrl, freq=freq, horizon_steps=nsteps)
+    res = run_closed_loop(crane, paper_ref(), vi, ctrl, freq=freq, horizon_steps=nsteps, first_input="reference")
     np.testing.assert_allclose(res.X, np.asarray(run["X"]), rtol=0, atol=1e-7)
     np.testing.assert_allclose(res.U, np.asarray(run["U"]), rtol=0, atol=1e-7)
     assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
@@ -244,17 +267,19 @@ def test_loop_with_python_optimizer_double_reproduces_rhc_runs(freq: float, nste
 def test_streaming_reference_replay_closed_loop(tmp_path: Path) -> None:
     """A recorded (sampled) superellipse replayed through StreamingReference tracks like the
     parametric reference; with the paper's delay w = N dt it tracks the same path w late."""
-    ref = Superellipse()
+    ref = paper_ref()
     ts = np.arange(0.0, 10.0 + 1e-9, 0.01)
     pts = np.column_stack([ts, ref.mass_position(ts)])
     path = tmp_path / "drawn.json"
     StreamingReference.from_points(pts).save(path)
-    base = simulate_rhc(_crane(), ref, horizon_steps=10, tolerance=1e-6)
-    replay = simulate_rhc(_crane(), StreamingReference.load(path), horizon_steps=10, tolerance=1e-6)
+    base = simulate_rhc(_crane(), ref, horizon_steps=10, tolerance=1e-6, **PAPER)
+    replay = simulate_rhc(
+        _crane(), StreamingReference.load(path, targets="paper"), horizon_steps=10, tolerance=1e-6, **PAPER
+    )
     assert replay.J_norm == pytest.approx(base.J_norm, rel=0.02)
     np.testing.assert_allclose(replay.X[:, :2], base.X[:, :2], atol=2e-3)
-    delayed = StreamingReference.load(path, delay=10 * 0.1)
-    res = simulate_rhc(_crane(), delayed, horizon_steps=10, tolerance=1e-6, t_final=11.0)
+    delayed = StreamingReference.load(path, delay=10 * 0.1, targets="paper")
+    res = simulate_rhc(_crane(), delayed, horizon_steps=10, tolerance=1e-6, t_final=11.0, **PAPER)
     # the delayed run holds the start for w = 1 s, then tracks the path shifted by w
     np.testing.assert_allclose(res.X_ref[:10, :2], 0.0, atol=1e-12)
     k = np.arange(10, 100)
@@ -264,8 +289,8 @@ def test_streaming_reference_replay_closed_loop(tmp_path: Path) -> None:
 
 def test_continuous_plant_with_noise_and_ekf_runs() -> None:
     res = simulate_rhc(
-        _crane(), Superellipse(), horizon_steps=10, tolerance=1e-6, plant="continuous",
-        noise_std=2e-3, estimator="ekf", seed=2, budget_s="realtime",
+        _crane(), paper_ref(), horizon_steps=10, tolerance=1e-6, plant="continuous",
+        noise_std=2e-3, estimator="ekf", seed=2, budget_s="realtime", **PAPER,
     )
     assert res.plant == "continuous" and res.estimator == "ekf" and res.budget_s == pytest.approx(0.1)
     assert res.rms_error_m < 0.035, res.rms_error_m
@@ -278,7 +303,7 @@ def test_live_stream_causal_feed() -> None:
     window point is one period ahead of the drawing."""
     N, dt = 10, 0.1
     path = Superellipse()
-    stream = StreamingReference((N + 1) * dt, hold=False)
+    stream = StreamingReference((N + 1) * dt, hold=False, targets="paper")
     drawn_to = [0.0]
 
     def draw_until(t_now: float) -> None:
@@ -296,8 +321,12 @@ def test_live_stream_causal_feed() -> None:
 
     draw_until(0.0)
     vi = _core.MidpointVI(_crane(), dt=dt)
-    ctrl = _core.RecedingHorizonController(vi, DEFAULT_Q, DEFAULT_R, horizon_steps=N, budget_s=None, tolerance=1e-6)
-    res = run_closed_loop(_crane(), LiveWindows(), vi, ctrl, freq=1 / dt, horizon_steps=N, t_final=9.0)
+    ctrl = _core.RecedingHorizonController(
+        vi, DEFAULT_Q, DEFAULT_R, horizon_steps=N, budget_s=None, tolerance=1e-6, warm_start=False
+    )
+    res = run_closed_loop(
+        _crane(), LiveWindows(), vi, ctrl, freq=1 / dt, horizon_steps=N, t_final=9.0, first_input="reference"
+    )
     assert all(s == "CONVERGED" for s in res.statuses)
     kk = np.arange(12, 80)  # tracks the drawn path (N+1)·dt late
     np.testing.assert_allclose(res.X_ref[kk, :2], path.mass_position(kk * dt - (N + 1) * dt), atol=2e-3)

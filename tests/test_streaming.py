@@ -10,8 +10,8 @@ import pytest
 from craneopt.reference import ReferenceUnavailableError, StreamingReference
 
 
-def _line() -> StreamingReference:
-    ref = StreamingReference(delay=0.0, robot_height=1.0)
+def _line(targets: str = "paper") -> StreamingReference:
+    ref = StreamingReference(delay=0.0, robot_height=1.0, targets=targets)
     ref.add_point(0.0, 0.0, 0.0)
     ref.add_point(1.0, 1.0, -0.5)
     ref.add_point(2.0, 1.0, -0.5)
@@ -190,3 +190,21 @@ def test_time_slack_for_rounding() -> None:
     np.testing.assert_allclose(strict.mass_position(0.1 * 17), [0.1, 0.0])
     with pytest.raises(ReferenceUnavailableError):
         strict.mass_position(1.7 + 1e-6)
+
+
+def test_consistent_targets_follow_the_served_path() -> None:
+    from craneopt.reference import consistent_window
+
+    ref = _line("consistent")
+    assert StreamingReference().targets == "consistent"
+    times = np.array([0.5, 0.75, 1.0, 1.25])
+    X, U = ref.window(times, mass=0.2, gravity=10.0)
+    te = np.array([0.25, 0.5, 0.75, 1.0, 1.25])
+    Xc, Uc = consistent_window(te, ref.configuration(te), 0.2, 10.0)
+    np.testing.assert_array_equal(X, Xc)
+    # on the first segment the mass moves at (1, -0.5) m/s; after t = 1 it holds
+    np.testing.assert_allclose(X[1, 4:], [0.2, -0.1 - 0.5 * 0.25 * 0.2 * 10.0, 1.0, 0.5])
+    np.testing.assert_allclose(X[3, 4:], [0.0, -0.5 * 0.25 * 0.2 * 10.0, 0.0, 0.0], atol=1e-15)
+    with pytest.raises(ValueError, match="targets"):
+        StreamingReference(targets="p=0")
+    assert StreamingReference.for_horizon(3, 0.1, targets="paper").targets == "paper"

@@ -8,10 +8,29 @@ Two references are provided, both with the same interface (``window``, ``configu
 * :class:`StreamingReference` -- timestamped target points for the mass that arrive while the
   controller runs (mouse, file, code), interpolated linearly in time and served with a delay.
 
-State layout of a reference window row: ``[xm, ym, xr, r, pxm, pym, vxr, vr]`` with the
-momenta and kinematic velocities set to zero (``p_ref = v_ref = 0``). Input rows are
-``[xr, r]``; ``U_ref[i]`` is the kinematic configuration at ``times[i + 1]``. Units: seconds
-and metres.
+State layout of a reference window row: ``[xm, ym, xr, r, pxm, pym, vxr, vr]``. Input rows
+are ``[xr, r]``; ``U_ref[i]`` is the kinematic configuration at ``times[i + 1]``. Units:
+seconds, metres, kg·m/s.
+
+Momentum and velocity targets (``targets=``):
+
+* ``"consistent"`` (default): the momenta and kinematic velocities that the reference path
+  itself has in the midpoint VI's conventions (``docs/model_spec.md`` §3 and §9). With
+  ``t_{-1} = t_0 − (t_1 − t_0)`` and ``Δ_i = t_i − t_{i−1}``, row i carries the discrete
+  momentum *arriving* at ``t_i``, the right discrete Legendre transform of the two
+  configurations ``q_{i−1}, q_i`` of the path (the VI applies all forcing on the ``p_k``
+  side of a step, ``f⁺ = 0``, so it has no force term)::
+
+      p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_y
+      v_i = (q_k(i) − q_k(i−1)) / Δ_i          (the kinematic velocity arriving at t_i)
+
+  For a path that is a VI trajectory these are exactly the VI's own ``p`` and ``v`` rows.
+  At rest the momentum is ``(0, −½ Δ m g)``, the VI's rest momentum. ``m`` and ``g`` are the
+  reference's ``mass`` and ``gravity``; ``None`` (default) takes them from the crane in
+  :func:`craneopt.simulate_rhc` and from ``PlanarCrane()``'s defaults (0.1244 kg,
+  9.81 m/s²) when :meth:`window` is called directly.
+* ``"paper"``: ``p_ref = v_ref = 0`` (MODEL_SPEC §5, the seed's rows) -- a moving path with
+  zero momentum targets, which pulls the controller towards stopping the mass.
 """
 
 from __future__ import annotations
@@ -33,6 +52,7 @@ __all__ = [
     "Superellipse",
     "StreamingReference",
     "ReferenceUnavailableError",
+    "consistent_window",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -97,6 +117,26 @@ def _scalar_or_vector(t: ArrayLike, name: str = "t") -> tuple[FloatArray, bool]:
     return np.atleast_1d(arr), arr.ndim == 0
 
 
+#: ``PlanarCrane()``'s mass [kg] and gravity [m/s²]: the consistent targets' defaults when a
+#: reference is used on its own (:func:`craneopt.simulate_rhc` uses the crane's values).
+DEFAULT_MASS: float = 0.1244
+DEFAULT_GRAVITY: float = 9.81
+
+TARGETS = ("consistent", "paper")
+
+
+def _targets(value: object) -> str:
+    if value not in TARGETS:
+        raise ValueError(f"targets must be 'consistent' or 'paper', got {value!r}")
+    return str(value)
+
+
+def _optional_mass(mass: object, gravity: object) -> tuple[float | None, float | None]:
+    m = None if mass is None else _positive_float("mass", mass)
+    g = None if gravity is None else _finite_float("gravity", gravity)
+    return m, g
+
+
 def _window_from_mass(
     xm: FloatArray, ym: FloatArray, robot_height: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -110,6 +150,70 @@ def _window_from_mass(
     np.subtract(robot_height, ym, out=X[:, 3])
     U = X[1:, 2:4].copy()
     return X, U
+
+
+def _dynamics(ref: object, mass: float | None, gravity: float | None) -> tuple[float, float]:
+    """The (mass, gravity) of a consistent window: the override, else the reference's own, else
+    ``PlanarCrane()``'s defaults."""
+    m = mass if mass is not None else getattr(ref, "mass", None)
+    g = gravity if gravity is not None else getattr(ref, "gravity", None)
+    return (DEFAULT_MASS if m is None else float(m), DEFAULT_GRAVITY if g is None else float(g))
+
+
+def _extended_times(t: FloatArray) -> FloatArray:
+    """``[t_{-1}, t_0, ..., t_N]`` with ``t_{-1} = t_0 − (t_1 − t_0)``."""
+    te = np.empty(t.shape[0] + 1)
+    te[0] = t[0] - (t[1] - t[0])
+    te[1:] = t
+    return te
+
+
+def consistent_window(
+    times: ArrayLike, configurations: ArrayLike, mass: float, gravity: float
+) -> tuple[FloatArray, FloatArray]:
+    """Reference rows whose momenta and kinematic velocities are those of a path.
+
+    ``times (N+2,)`` [s] strictly increasing, ``t_{-1}, t_0, ..., t_N``, and
+    ``configurations (N+2, 4)`` ``[xm, ym, xr, r]`` [m] on them -> ``X_ref (N+1, 8)`` on
+    ``t_0..t_N`` and ``U_ref (N, 2)`` (``U_ref[i] = (xr, r)(t_{i+1})``). With
+    ``Δ_i = t_i − t_{i−1}`` (the VI's conventions, ``docs/model_spec.md`` §9)::
+
+        p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_y
+        v_i = (q_k(i) − q_k(i−1)) / Δ_i
+
+    so the rows of a VI trajectory are its own states. ``mass`` [kg] > 0, ``gravity`` [m/s²].
+    """
+    te = np.asarray(times, dtype=np.float64)
+    q = np.asarray(configurations, dtype=np.float64)
+    if te.ndim != 1 or te.shape[0] < 3:
+        raise ValueError(f"times must have shape (N+2,) with N >= 1, got shape {te.shape}")
+    if q.shape != (te.shape[0], 4):
+        raise ValueError(f"configurations must have shape ({te.shape[0]}, 4), got shape {q.shape}")
+    m = _positive_float("mass", mass)
+    g = _finite_float("gravity", gravity)
+    h = np.diff(te)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(te)) and float(h.min()) > 0.0):
+        raise ValueError("times must be finite and strictly increasing, configurations finite")
+    X = np.empty((te.shape[0] - 1, 8))
+    X[:, 0:4] = q[1:]
+    dq = (q[1:] - q[:-1]) / h[:, None]
+    X[:, 4:6] = m * dq[:, 0:2]
+    X[:, 5] -= 0.5 * m * g * h
+    X[:, 6:8] = dq[:, 2:4]
+    U = X[1:, 2:4].copy()
+    return X, U
+
+
+def _consistent_from_mass(
+    te: FloatArray, xm: FloatArray, ym: FloatArray, robot_height: float, mass: float, gravity: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`consistent_window` of the mass targets on ``te`` with the robot above the mass."""
+    q = np.empty((te.shape[0], 4))
+    q[:, 0] = xm
+    q[:, 1] = ym
+    q[:, 2] = xm
+    np.subtract(robot_height, ym, out=q[:, 3])
+    return consistent_window(te, q, mass, gravity)
 
 
 # ---------------------------------------------------------------------------- superellipse
@@ -137,7 +241,10 @@ class Superellipse:
 
     Parameters (metres, seconds): ``rx`` > 0 and ``ry`` > 0 the half-axes, ``power`` > 0 the
     superellipse exponent n, ``period`` > 0, ``r0`` > 0 the string length at the start point,
-    ``robot_height`` finite (h0), ``lead_in`` None or >= 0.
+    ``robot_height`` finite (h0, must equal the crane's), ``lead_in`` None or >= 0.
+    ``targets``: ``"consistent"`` (default) or ``"paper"`` (MODEL_SPEC §5, p = v = 0), see
+    the module doc; ``mass`` [kg] > 0 and ``gravity`` [m/s²] of the consistent momenta, None
+    to follow the crane.
     """
 
     def __init__(
@@ -149,7 +256,13 @@ class Superellipse:
         r0: float = 1.0,
         robot_height: float = 1.0,
         lead_in: float | None = None,
+        *,
+        targets: str = "consistent",
+        mass: float | None = None,
+        gravity: float | None = None,
     ) -> None:
+        self.targets: str = _targets(targets)
+        self.mass, self.gravity = _optional_mass(mass, gravity)
         self.rx: float = _positive_float("rx", rx)
         self.ry: float = _positive_float("ry", ry)
         self.power: float = _positive_float("power", power)
@@ -168,7 +281,8 @@ class Superellipse:
         return (
             f"Superellipse(rx={self.rx!r}, ry={self.ry!r}, power={self.power!r}, "
             f"period={self.period!r}, r0={self.r0!r}, robot_height={self.robot_height!r}, "
-            f"lead_in={self.lead_in!r})"
+            f"lead_in={self.lead_in!r}, targets={self.targets!r}, mass={self.mass!r}, "
+            f"gravity={self.gravity!r})"
         )
 
     def _theta(self, t: FloatArray, increasing: bool = False) -> FloatArray:
@@ -214,15 +328,24 @@ class Superellipse:
         out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
         return out[0] if scalar else out
 
-    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def window(
+        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Reference window on ``times (N+1,)`` [s], strictly increasing.
 
-        Returns ``X_ref (N+1, 8)`` (``[q_ref(t_i), 0, 0, 0, 0]``) and ``U_ref (N, 2)`` with
-        ``U_ref[i] = (xr, r)(times[i+1])``.
+        Returns ``X_ref (N+1, 8)`` and ``U_ref (N, 2)`` with ``U_ref[i] = (xr, r)(times[i+1])``.
+        ``X_ref[i] = [q_ref(t_i), p_i, v_i]`` with the consistent momenta and velocities
+        (module doc), or ``[q_ref(t_i), 0, 0, 0, 0]`` for ``targets="paper"``. ``mass`` and
+        ``gravity`` override the reference's own (used by :func:`craneopt.simulate_rhc`).
         """
         t = _times_array(times)
-        xm, ym = self._mass(t, increasing=True)
-        return _window_from_mass(xm, ym, self.robot_height)
+        if self.targets == "paper":
+            xm, ym = self._mass(t, increasing=True)
+            return _window_from_mass(xm, ym, self.robot_height)
+        te = _extended_times(t)
+        xm, ym = self._mass(te, increasing=True)
+        m, g = _dynamics(self, mass, gravity)
+        return _consistent_from_mass(te, xm, ym, self.robot_height, m, g)
 
 
 # ---------------------------------------------------------------------------- streaming
@@ -269,8 +392,10 @@ class StreamingReference:
     (``clock`` defaults to ``time.monotonic``); :meth:`replay` feeds recorded points in a
     background thread at their (scaled) timestamps.
 
-    Parameters: ``delay`` >= 0 [s]; ``robot_height`` finite [m]; ``min_string_length`` > 0 [m];
-    ``hold`` bool; ``clock`` a callable returning seconds.
+    Parameters: ``delay`` >= 0 [s]; ``robot_height`` finite [m] (must equal the crane's);
+    ``min_string_length`` > 0 [m]; ``hold`` bool; ``clock`` a callable returning seconds;
+    ``targets``, ``mass``, ``gravity`` as for :class:`Superellipse` (the consistent momenta and
+    velocities are those of the served path, delay, interpolation and clipping included).
     """
 
     _INITIAL_CAPACITY = 256
@@ -286,7 +411,12 @@ class StreamingReference:
         min_string_length: float = 0.05,
         hold: bool = True,
         clock: Callable[[], float] = time.monotonic,
+        targets: str = "consistent",
+        mass: float | None = None,
+        gravity: float | None = None,
     ) -> None:
+        self.targets: str = _targets(targets)
+        self.mass, self.gravity = _optional_mass(mass, gravity)
         d = _finite_float("delay", delay)
         if d < 0.0:
             raise ValueError(f"delay must be >= 0 (seconds), got {d!r}")
@@ -311,6 +441,7 @@ class StreamingReference:
         robot_height: float = 1.0,
         min_string_length: float = 0.05,
         hold: bool = True,
+        targets: str = "consistent",
     ) -> StreamingReference:
         """A streaming reference with the paper's delay ``w = horizon_steps · dt`` [s]."""
         if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
@@ -323,6 +454,7 @@ class StreamingReference:
             robot_height=robot_height,
             min_string_length=min_string_length,
             hold=hold,
+            targets=targets,
         )
 
     # -------------------------------------------------------------- writing
@@ -490,15 +622,23 @@ class StreamingReference:
         out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
         return out[0] if scalar else out
 
-    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def window(
+        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Reference window on controller ``times (N+1,)`` [s]: ``X_ref (N+1, 8)``, ``U_ref (N, 2)``.
 
-        Same layout as :meth:`Superellipse.window`. Raises :class:`ReferenceUnavailableError`
-        if the window reaches past the drawn data and ``hold`` is False.
+        Same layout and keywords as :meth:`Superellipse.window`. Raises
+        :class:`ReferenceUnavailableError` if the window reaches past the drawn data and
+        ``hold`` is False.
         """
         t = _times_array(times)
-        xm, ym = self._mass(t)
-        return _window_from_mass(xm, ym, self.robot_height)
+        if self.targets == "paper":
+            xm, ym = self._mass(t)
+            return _window_from_mass(xm, ym, self.robot_height)
+        te = _extended_times(t)
+        xm, ym = self._mass(te)
+        m, g = _dynamics(self, mass, gravity)
+        return _consistent_from_mass(te, xm, ym, self.robot_height, m, g)
 
     # -------------------------------------------------------------- persistence
 
@@ -557,13 +697,18 @@ class StreamingReference:
         robot_height: float = 1.0,
         min_string_length: float = 0.05,
         hold: bool = True,
+        targets: str = "consistent",
     ) -> StreamingReference:
         """A reference pre-filled with ``points (K, 3)``; rows are sorted by time (stable)."""
         P = np.asarray(points, dtype=np.float64)
         if P.ndim != 2 or P.shape[1] != 3:
             raise ValueError(f"points must have shape (K, 3), got shape {P.shape}")
         ref = cls(
-            delay, robot_height=robot_height, min_string_length=min_string_length, hold=hold
+            delay,
+            robot_height=robot_height,
+            min_string_length=min_string_length,
+            hold=hold,
+            targets=targets,
         )
         order = np.argsort(P[:, 0], kind="stable")
         ref.add_points(P[order])
@@ -578,9 +723,10 @@ class StreamingReference:
         robot_height: float | None = None,
         min_string_length: float | None = None,
         hold: bool | None = None,
+        targets: str = "consistent",
     ) -> StreamingReference:
         """Load recorded points (for ``--replay``). Arguments left None come from the JSON
-        header if present, else the constructor defaults."""
+        header if present, else the constructor defaults; ``targets`` as in the constructor."""
         p = os.fspath(path)
         header: dict[str, object] = {}
         if not p.lower().endswith(".csv"):
@@ -600,4 +746,5 @@ class StreamingReference:
             robot_height=float(pick("robot_height", robot_height, 1.0)),  # type: ignore[arg-type]
             min_string_length=float(pick("min_string_length", min_string_length, 0.05)),  # type: ignore[arg-type]
             hold=bool(pick("hold", hold, True)),
+            targets=targets,
         )

@@ -8,9 +8,13 @@ VI and controller (anything with the ``RecedingHorizonController.step`` interfac
 Protocol, with ``dt = 1/freq``, ``N = horizon_steps``, ``L = len(arange(0, dt·(int(t_final/dt)
 +1), dt))`` control periods and ``t_i = i·dt``:
 
-* ``X_0`` is the reference state at t = 0 (configurations of the reference, p = v = 0).
-* Callback 0 sends ``u_0 = q_k,ref(dt)`` (applied on [0, dt]) and keeps
-  ``u_1 = q_k,ref(2 dt)`` as the next input.
+* ``X_0`` is the reference state at t = 0 (configurations of the reference, p = v = 0: the
+  mass at rest).
+* Callback 0 sends ``u_0`` (applied on [0, dt]) and keeps ``u_1`` as the next input. With
+  ``first_input="solve"`` (default) both come from the plan of a setup window optimized
+  from ``X_0`` over ``[0, (N+1)·dt]`` (N+1 steps, before the run starts, no budget); with
+  ``first_input="reference"`` (the paper's code) ``u_0 = q_k,ref(dt)``,
+  ``u_1 = q_k,ref(2 dt)``.
 * Callback k = 1..L (time t_k, state estimate x̂_k): ``u_k`` (computed one period earlier) is
   applied on [t_k, t_{k+1}]; the controller predicts ``x_{k+1} = step(x̂_k, u_k)``,
   optimizes the window at ``twin + (k+1)·dt`` (``twin = i·dt``, i = 0..N: N steps, N+1
@@ -20,6 +24,12 @@ Protocol, with ``dt = 1/freq``, ``N = horizon_steps``, ``L = len(arange(0, dt·(
   ``J_norm = (1/L) Σ_{i<L} l(X_i, u_i) + m(X_L)`` with
   ``l = ½ (x − x_ref)ᵀQ(x − x_ref) + ½ (u − u_ref)ᵀR(u − u_ref)``, ``m = ½ eᵀ Q e``,
   ``u_ref,i = q_k,ref(t_{i+1})``.
+
+The paper's protocol (which reproduces ``tests/data/rhc_runs.json``) is
+``Superellipse(targets="paper")`` with ``simulate_rhc(..., warm_start=False,
+first_input="reference")``; the defaults (consistent targets, a solved first period, warm
+start) track better (``benches/README.md``). Model and protocol: ``docs/model_spec.md`` (in
+the repository; MODEL_SPEC §n refers to its sections).
 """
 
 from __future__ import annotations
@@ -38,6 +48,12 @@ from .plant import ContinuousCrane, crane_parameters
 from .reference import Reference
 
 __all__ = [
+    "RHC_DEFAULTS",
+    "RhcDefaults",
+    "MAX_FREQ",
+    "MAX_PERIODS",
+    "MAX_T_FINAL",
+    "MIN_FREQ",
     "SimulationResult",
     "simulate_rhc",
     "run_closed_loop",
@@ -56,6 +72,39 @@ DEFAULT_Q.setflags(write=False)
 #: Seed weights (MODEL_SPEC §4): R = diag(0.1, 0.1).
 DEFAULT_R: FloatArray = np.diag([0.1, 0.1])
 DEFAULT_R.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class RhcDefaults:
+    """The controller settings shared by :func:`simulate_rhc` and
+    :class:`craneopt.RecedingHorizonController` (one definition; a test checks the compiled
+    controller's signature against it).
+
+    Why these: converged solves track best. On the continuous plant (12 s, 10 Hz/N=10),
+    stopping at ``tolerance=0.1`` (the paper's value) tracks a figure-eight at 33.4 mm
+    instead of 22.9 mm; 1e-6 is where the closed loop stops improving. Warm start (the
+    previous plan shifted) reaches the same optimum in fewer iterations, so a solve takes a
+    small fraction of a period (about 0.03 ms at 10 Hz/N=10, 0.07 ms at 30 Hz/N=30, see
+    ``benches/README.md``); that is also why no budget is imposed by default: it would
+    never bind here, and without one a run is deterministic. ``budget_s="realtime"`` (one
+    period) or seconds restores Algorithm 2's exit rule.
+    """
+
+    budget_s: float | None = None
+    tolerance: float = 1e-6
+    max_iterations: int = 100
+    warm_start: bool = True
+
+
+#: The one set of controller defaults (:class:`RhcDefaults`).
+RHC_DEFAULTS = RhcDefaults()
+
+#: Bounds of a run (checked by :func:`simulate_rhc` and :func:`run_closed_loop`): the
+#: control frequency [Hz], the final time [s] and the number of control periods.
+MIN_FREQ: float = 0.01
+MAX_FREQ: float = 1e5
+MAX_T_FINAL: float = 3600.0
+MAX_PERIODS: int = 1_000_000
 
 
 class Controller(Protocol):
@@ -87,7 +136,8 @@ class SimulationResult:
       ``[xm, ym, xr, r, pxm, pym, vxr, vr]``; for the continuous plant the momentum is
       ``m·(dxm/dt, dym/dt)`` and the kinematic velocities are those of the period just ended).
     * ``U (L, 2)``: inputs ``u_i = (xr, r)(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
-    * ``X_ref (L+1, 8)``, ``U_ref (L, 2)``: the reference at ``t_i`` (p = v = 0) and
+    * ``X_ref (L+1, 8)``, ``U_ref (L, 2)``: the reference rows at ``t_i`` (their momenta and
+      velocities per the reference's ``targets``) and
       ``u_ref,i = q_k,ref(t_{i+1})``.
     * ``X_est (L+1, 8)``: the state estimates the controller used at ``t_i`` (row 0 is the
       initial estimate; callback 0 uses no state). Equal to ``X`` for ideal measurement.
@@ -117,7 +167,8 @@ class SimulationResult:
     Settings echoed: ``freq`` [Hz], ``dt`` [s], ``horizon_steps``, ``plant`` (``"vi"`` or
     ``"continuous"``), ``budget_s`` (the budget actually used, seconds or None),
     ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
-    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``.
+    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``, ``first_input`` (``"solve"`` or
+    ``"reference"``) and ``targets`` (the reference's ``targets``, None if it has none).
     """
 
     t: FloatArray
@@ -151,6 +202,8 @@ class SimulationResult:
     t_final: float
     Q: FloatArray = field(repr=False)
     R: FloatArray = field(repr=False)
+    first_input: str = "solve"
+    targets: str | None = None
 
     @property
     def L(self) -> int:
@@ -185,6 +238,142 @@ def number_of_periods(freq: float, t_final: float) -> int:
     """``L = len(arange(0, dt·(int(t_final/dt)+1), dt))`` with ``dt = 1/freq`` (MODEL_SPEC §7)."""
     dt = 1.0 / freq
     return int(len(np.arange(0.0, dt * (int(t_final / dt) + 1), dt)))
+
+
+def _real(name: str, value: object, unit: str = "") -> float:
+    """A real number (not a bool or a string), finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number{unit}, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite{unit}, got {v!r}")
+    return v
+
+
+def _timing(freq: object, t_final: object) -> tuple[float, float, int]:
+    """Validate ``freq`` [Hz] and ``t_final`` [s]; returns ``(freq, t_final, L)``.
+
+    Bounds (module constants): ``MIN_FREQ <= freq <= MAX_FREQ``, ``0 < t_final <=
+    MAX_T_FINAL`` and ``L <= MAX_PERIODS``, so that a run takes bounded time (a period of
+    1e12 s on the continuous plant would integrate for hours).
+    """
+    f = _real("freq", freq, " (Hz)")
+    if not MIN_FREQ <= f <= MAX_FREQ:
+        raise ValueError(f"freq must be in [{MIN_FREQ:g}, {MAX_FREQ:g}] Hz, got {f!r}")
+    tf = _real("t_final", t_final, " (s)")
+    if not 0.0 < tf <= MAX_T_FINAL:
+        raise ValueError(f"t_final must be in (0, {MAX_T_FINAL:g}] s, got {tf!r}")
+    if f * tf > MAX_PERIODS:
+        raise ValueError(
+            f"freq·t_final must give at most {MAX_PERIODS} control periods, got freq={f!r} Hz "
+            f"and t_final={tf!r} s ({f * tf:.3g} periods)"
+        )
+    return f, tf, number_of_periods(f, tf)
+
+
+def _check_reference(ref: object, crane: Any) -> Reference:
+    """A reference that agrees with the crane, bound to its mass and gravity.
+
+    Raises ``TypeError`` if ``ref`` has no ``window`` method and ``ValueError`` naming both
+    sides if its ``robot_height`` (or an explicit ``mass``/``gravity``) differs from the
+    crane's. A reference with consistent targets and ``mass``/``gravity`` None gets the
+    crane's (see :mod:`craneopt.reference`).
+    """
+    if not callable(getattr(ref, "window", None)):
+        raise TypeError(
+            "ref must be a reference with a window(times) method (e.g. craneopt.Superellipse), "
+            f"got {type(ref).__name__}"
+        )
+    mass, gravity, _, h0 = crane_parameters(crane)
+    for name, mine in (("robot_height", h0), ("mass", mass), ("gravity", gravity)):
+        theirs = getattr(ref, name, None)
+        if isinstance(theirs, (int, float)) and not math.isclose(
+            float(theirs), mine, rel_tol=1e-12, abs_tol=1e-15
+        ):
+            raise ValueError(
+                f"the reference and the crane disagree: ref.{name} = {float(theirs)!r} but "
+                f"crane.{name} = {mine!r} (build both with the same {name})"
+            )
+    if getattr(ref, "targets", None) == "consistent":
+        return _CraneReference(ref, mass, gravity)
+    return ref  # type: ignore[return-value]
+
+
+class _CraneReference:
+    """``ref`` whose consistent momenta use the crane's mass and gravity (attributes forward)."""
+
+    def __init__(self, ref: Any, mass: float, gravity: float) -> None:
+        self._ref = ref
+        self._mass = mass
+        self._gravity = gravity
+
+    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        out: tuple[FloatArray, FloatArray] = self._ref.window(
+            times, mass=self._mass, gravity=self._gravity
+        )
+        return out
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        out: FloatArray = self._ref.configuration(t)
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._ref, name)
+
+
+def _check_parts(vi: Any, controller: Any, dt: float, horizon_steps: int) -> None:
+    """``ValueError`` naming both sides if the integrator's dt or the controller's horizon
+    disagree with the run's."""
+    vdt = getattr(vi, "dt", None)
+    if isinstance(vdt, (int, float)) and not math.isclose(float(vdt), dt, rel_tol=1e-9):
+        raise ValueError(
+            f"the integrator and the run disagree: vi.dt = {float(vdt)!r} s but freq = "
+            f"{1.0 / dt:g} Hz gives dt = 1/freq = {dt!r} s (build MidpointVI(crane, dt=1/freq))"
+        )
+    n = getattr(controller, "horizon_steps", None)
+    if isinstance(n, (int, np.integer)) and int(n) != horizon_steps:
+        raise ValueError(
+            f"the controller and the run disagree: controller.horizon_steps = {int(n)} but "
+            f"horizon_steps = {horizon_steps}"
+        )
+
+
+def _first_inputs(
+    first_input: str,
+    ref: Reference,
+    vi: Any,
+    x0: FloatArray,
+    dt: float,
+    N: int,
+    Qm: FloatArray,
+    Rm: FloatArray,
+    tolerance: float,
+    max_iterations: int,
+) -> tuple[FloatArray, FloatArray]:
+    """``(u_0, u_1)``: the reference's (``"reference"``, the paper's code) or the plan of a
+    setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``)."""
+    if first_input == "reference":
+        _, U3 = ref.window(np.arange(3) * dt)
+        return np.array(U3[0]), np.array(U3[1])
+    Xw, Uw = ref.window(np.arange(N + 2) * dt)
+    sol = _core().optimize(
+        vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations
+    )
+    return np.array(sol.U[0]), np.array(sol.U[1])
+
+
+def _first_input_name(first_input: object) -> str:
+    if first_input not in ("solve", "reference"):
+        raise ValueError(f"first_input must be 'solve' or 'reference', got {first_input!r}")
+    return str(first_input)
+
+
+def _int_at_least(name: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} {value!r}")
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    return int(value)
 
 
 def closed_loop_cost(
@@ -250,31 +439,35 @@ def run_closed_loop(
     estimator: None | str | ExtendedKalmanFilter = None,
     seed: int = 0,
     progress: bool = False,
-    budget_s: float | None = None,
-    tolerance: float = float("nan"),
-    warm_start: bool = False,
+    budget_s: float | None = RHC_DEFAULTS.budget_s,
+    tolerance: float = RHC_DEFAULTS.tolerance,
+    warm_start: bool = RHC_DEFAULTS.warm_start,
+    first_input: str = "solve",
+    max_iterations: int = RHC_DEFAULTS.max_iterations,
 ) -> SimulationResult:
     """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
 
     ``vi`` provides ``step(x, u)`` (and ``linearize`` for the EKF); with ``plant="vi"`` it is
-    also the plant. ``controller.step(x_est, X_ref_window, U_ref_window, u_now)`` returns the
-    next input ``(2,)``; if it has a ``last_solution`` (a Solution) its time, iterations,
-    cost and status are recorded. ``budget_s``, ``tolerance`` and ``warm_start`` are only
-    echoed in the result. Other arguments as in :func:`simulate_rhc`.
+    also the plant; its ``dt`` must be ``1/freq``. ``controller.step(x_est, X_ref_window,
+    U_ref_window, u_now)`` returns the next input ``(2,)``; if it has a ``last_solution``
+    (a Solution) its time, iterations, cost and status are recorded. ``first_input="solve"``
+    optimizes the setup window with ``vi``, ``Q``, ``R``, ``tolerance`` and
+    ``max_iterations``; ``budget_s`` and ``warm_start`` are only echoed in the result. Other
+    arguments as in :func:`simulate_rhc`; parts that disagree (``vi.dt`` and ``freq``, the
+    controller's horizon, the reference's and the crane's ``robot_height``) raise
+    ``ValueError``.
     """
-    freq_f = float(freq)
-    if not (math.isfinite(freq_f) and freq_f > 0.0):
-        raise ValueError(f"freq must be > 0 and finite (Hz), got {freq!r}")
-    if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
-        raise TypeError(f"horizon_steps must be an int, got {type(horizon_steps).__name__}")
-    N = int(horizon_steps)
-    if N < 1:
-        raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps}")
+    freq_f, tf, L = _timing(freq, t_final)
+    N = _int_at_least("horizon_steps", horizon_steps, 1)
     if plant not in ("vi", "continuous"):
         raise ValueError(f"plant must be 'vi' or 'continuous', got {plant!r}")
-    tf = float(t_final)
-    if not (math.isfinite(tf) and tf > 0.0):
-        raise ValueError(f"t_final must be > 0 and finite (s), got {t_final!r}")
+    first = _first_input_name(first_input)
+    tol = _real("tolerance", tolerance)
+    if tol <= 0.0:
+        raise ValueError(f"tolerance must be > 0, got {tol!r}")
+    max_it = _int_at_least("max_iterations", max_iterations, 1)
+    ref = _check_reference(ref, crane)
+    _check_parts(vi, controller, 1.0 / freq_f, N)
     sigma = float(noise_std)
     if not (math.isfinite(sigma) and sigma >= 0.0):
         raise ValueError(f"noise_std must be >= 0 and finite (m), got {noise_std!r}")
@@ -285,7 +478,6 @@ def run_closed_loop(
     mass = crane_parameters(crane)[0]
 
     dt = 1.0 / freq_f
-    L = number_of_periods(freq_f, tf)
     t = np.arange(L + 1) * dt
     twin = np.arange(N + 1) * dt
 
@@ -302,10 +494,9 @@ def run_closed_loop(
     statuses: list[str] = []
     rng = np.random.default_rng(seed)
 
-    # callback 0 reference [0, dt, 2dt]: u_0 = q_k,ref(dt), the next input u_1 = q_k,ref(2 dt)
-    X3, U3 = ref.window(np.arange(3) * dt)
-    # initial state: the reference state at t = 0 (p = v = 0)
-    X[0] = X3[0]
+    # initial state: the reference configuration at t = 0, the mass at rest (p = v = 0)
+    X[0] = 0.0
+    X[0, :4] = ref.window(np.arange(3) * dt)[0][0, :4]
     cplant: ContinuousCrane | None = None
     if plant == "continuous":
         cplant = ContinuousCrane(crane, dt, X[0])
@@ -329,8 +520,8 @@ def run_closed_loop(
         if sigma > 0.0:
             Z[k] += sigma * rng.standard_normal(4)
 
-    U[0] = U3[0]
-    u_key = np.array(U3[1])
+    # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
+    U[0], u_key = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
@@ -415,7 +606,7 @@ def run_closed_loop(
         horizon_steps=N,
         plant=plant,
         budget_s=budget_s,
-        tolerance=float(tolerance),
+        tolerance=tol,
         warm_start=bool(warm_start),
         noise_std=sigma,
         estimator=est_name,
@@ -423,6 +614,8 @@ def run_closed_loop(
         t_final=tf,
         Q=_frozen(Qm),
         R=_frozen(Rm),
+        first_input=first,
+        targets=getattr(ref, "targets", None),
     )
 
 
@@ -431,34 +624,45 @@ def simulate_rhc(
     ref: Reference,
     freq: float = 10.0,
     horizon_steps: int = 10,
-    tolerance: float = 1e-6,
+    tolerance: float = RHC_DEFAULTS.tolerance,
     plant: str = "vi",
-    budget_s: None | float | str = None,
+    budget_s: None | float | str = RHC_DEFAULTS.budget_s,
     t_final: float = 10.0,
     Q: ArrayLike | None = None,
     R: ArrayLike | None = None,
-    warm_start: bool = False,
+    warm_start: bool = RHC_DEFAULTS.warm_start,
     *,
     noise_std: float = 0.0,
     estimator: None | str | ExtendedKalmanFilter = None,
     seed: int = 0,
-    max_iterations: int = 100,
+    max_iterations: int = RHC_DEFAULTS.max_iterations,
     progress: bool = False,
+    first_input: str = "solve",
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
+
+    The defaults are the best practice (consistent reference targets, a solved first
+    period, converged warm-started solves: :data:`RHC_DEFAULTS`, shared with
+    :class:`craneopt.RecedingHorizonController`). The paper's protocol, which reproduces
+    the reference runs exactly, is one argument away::
+
+        simulate_rhc(crane, Superellipse(targets="paper"), ..., warm_start=False,
+                     first_input="reference")
 
     Parameters
     ----------
     crane
         A :class:`craneopt.PlanarCrane` (mass, gravity, damping, robot_height).
     ref
-        A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`).
+        A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`);
+        its ``robot_height`` must be the crane's (``ValueError`` otherwise).
     freq
-        Control (and plant) frequency [Hz], dt = 1/freq.
+        Control (and plant) frequency [Hz], dt = 1/freq, in [MIN_FREQ, MAX_FREQ] =
+        [0.01, 1e5] Hz.
     horizon_steps
         N, the number of VI steps in the window (N+1 points, horizon N·dt).
     tolerance
-        Optimizer stop on |DJ · direction| < tolerance.
+        Optimizer stop on |DJ · direction| < tolerance (a real number > 0).
     plant
         ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
         continuous crane (:class:`craneopt.plant.ContinuousCrane`).
@@ -466,7 +670,8 @@ def simulate_rhc(
         None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
         (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
     t_final
-        The protocol's final time [s]; L = len(arange(0, dt·(int(t_final/dt)+1), dt)) periods.
+        The protocol's final time [s], in (0, MAX_T_FINAL = 3600]; L = len(arange(0,
+        dt·(int(t_final/dt)+1), dt)) periods, at most MAX_PERIODS = 10⁶.
     Q, R
         Weights (8, 8), (2, 2) (diagonal vectors accepted); default MODEL_SPEC §4; Qf = Q.
     warm_start
@@ -487,33 +692,33 @@ def simulate_rhc(
         Optimizer iteration cap per window.
     progress
         Print progress lines to stderr.
+    first_input
+        ``"solve"``: u_0 and u_1 (the inputs of the two periods before the controller's first
+        answer) come from a setup window optimized from the initial state; ``"reference"``:
+        the paper's code, ``u_0 = q_k,ref(dt)``, ``u_1 = q_k,ref(2 dt)``.
     """
+    freq_f, tf, _ = _timing(freq, t_final)
     if isinstance(budget_s, str):
         if budget_s != "realtime":
             raise ValueError(f"budget_s must be None, 'realtime' or a float > 0, got {budget_s!r}")
-        budget: float | None = 1.0 / float(freq)
+        budget: float | None = 1.0 / freq_f
     elif budget_s is None:
         budget = None
     else:
-        budget = float(budget_s)
-        if not (math.isfinite(budget) and budget > 0.0):
+        budget = _real("budget_s", budget_s, " (s)")
+        if budget <= 0.0:
             raise ValueError(f"budget_s must be None, 'realtime' or a float > 0, got {budget_s!r}")
-    tol = float(tolerance)
-    if not (math.isfinite(tol) and tol > 0.0):
-        raise ValueError(f"tolerance must be > 0 and finite, got {tolerance!r}")
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
-        raise TypeError(f"max_iterations must be an int, got {type(max_iterations).__name__}")
-    if max_iterations < 1:
-        raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
-    freq_f = float(freq)
-    if not (math.isfinite(freq_f) and freq_f > 0.0):
-        raise ValueError(f"freq must be > 0 and finite (Hz), got {freq!r}")
-    if isinstance(horizon_steps, bool) or not isinstance(horizon_steps, (int, np.integer)):
-        raise TypeError(f"horizon_steps must be an int, got {type(horizon_steps).__name__}")
-    if horizon_steps < 1:
-        raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps}")
+    tol = _real("tolerance", tolerance)
+    if tol <= 0.0:
+        raise ValueError(f"tolerance must be > 0, got {tol!r}")
+    _int_at_least("max_iterations", max_iterations, 1)
+    _int_at_least("horizon_steps", horizon_steps, 1)
     if plant not in ("vi", "continuous"):
         raise ValueError(f"plant must be 'vi' or 'continuous', got {plant!r}")
+    _first_input_name(first_input)
+    if not isinstance(warm_start, (bool, np.bool_)):
+        raise TypeError(f"warm_start must be a bool, got {type(warm_start).__name__}")
+    _check_reference(ref, crane)
     Qm = _weight("Q", Q, DEFAULT_Q, 8)
     Rm = _weight("R", R, DEFAULT_R, 2)
 
@@ -538,7 +743,7 @@ def simulate_rhc(
         freq=freq_f,
         horizon_steps=int(horizon_steps),
         plant=plant,
-        t_final=t_final,
+        t_final=tf,
         Q=Qm,
         R=Rm,
         noise_std=noise_std,
@@ -547,5 +752,7 @@ def simulate_rhc(
         progress=progress,
         budget_s=budget,
         tolerance=tol,
-        warm_start=warm_start,
+        warm_start=bool(warm_start),
+        first_input=first_input,
+        max_iterations=int(max_iterations),
     )

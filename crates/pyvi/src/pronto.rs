@@ -436,6 +436,10 @@ pub fn optimize(
 /// (last input held); otherwise from the rollout of U_ref_window. After 3 consecutive
 /// solves that end in LINE_SEARCH_FAILED the next solve starts cold. One controller per
 /// thread.
+///
+/// The defaults (no budget, tolerance 1e-6, 100 iterations, warm start) are those of
+/// `craneopt.simulate_rhc` (`craneopt.simulate.RHC_DEFAULTS`, where the choice is explained):
+/// converged solves track best, and warm-started they take a fraction of a period.
 #[pyclass(name = "RecedingHorizonController", module = "craneopt._core")]
 pub struct PyRecedingHorizonController {
     inner: RecedingHorizonController<CraneVI, NX, NU>,
@@ -446,11 +450,11 @@ pub struct PyRecedingHorizonController {
 impl PyRecedingHorizonController {
     #[new]
     #[pyo3(signature = (
-        vi, Q, R, horizon_steps = 10, budget_s = Some(0.1), tolerance = 0.1,
+        vi, Q, R, horizon_steps = 10, budget_s = None, tolerance = 1e-6,
         max_iterations = 100, warm_start = true, *, Qf = None,
         methods = ("steepest".to_string(), "newton".to_string()), projection_Q = None,
         projection_R = None, armijo_alpha = 1e-5, armijo_beta = 0.7, armijo_max_steps = 30,
-    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=0.1, tolerance=0.1, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
+    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         vi: PyRef<'_, PyMidpointVI>,
