@@ -336,3 +336,108 @@ def test_live_stream_causal_feed() -> None:
     strict.window(np.arange(N + 1) * dt + 1.0)  # ends at path time 1.0: drawn
     with pytest.raises(ReferenceUnavailableError):
         strict.window(np.arange(N + 1) * dt + 1.0 + dt)  # callback at t_k = 1.0
+
+
+# ------------------------------------------------------------------ correct by default
+
+
+def test_rhc_defaults_are_one_set() -> None:
+    """The compiled controller and simulate_rhc take their defaults from RHC_DEFAULTS."""
+    import inspect
+
+    from craneopt.simulate import RHC_DEFAULTS
+
+    ctrl = inspect.signature(_core.RecedingHorizonController).parameters
+    sim = inspect.signature(simulate_rhc).parameters
+    for name in ("budget_s", "tolerance", "max_iterations", "warm_start"):
+        want = getattr(RHC_DEFAULTS, name)
+        assert ctrl[name].default == want, name
+        assert sim[name].default == want, name
+    assert sim["first_input"].default == "solve"
+    # and the compiled default really is the one used: no budget
+    vi = _core.MidpointVI(_crane(), dt=0.1)
+    assert _core.RecedingHorizonController(vi, DEFAULT_Q, DEFAULT_R).budget_s is None
+
+
+@pytest.mark.parametrize("freq, nsteps", [(10.0, 10), (30.0, 30)])
+def test_defaults_track_the_true_plant(freq: float, nsteps: int) -> None:
+    """The issue's harness (continuous plant, 12 s, converged solves): the defaults reach
+    <= 23.0 mm RMS (measured 22.18 mm at both; the paper's protocol gives 26.51 / 24.39 mm,
+    acados 22.6 / 22.25 mm in the peers' harness)."""
+    kw: dict[str, Any] = {"freq": freq, "horizon_steps": nsteps, "plant": "continuous", "t_final": 12.0}
+    res = simulate_rhc(_crane(), Superellipse(), **kw)
+    assert res.first_input == "solve" and res.targets == "consistent" and res.warm_start
+    assert all(s == "CONVERGED" for s in res.statuses)
+    assert res.rms_error_m <= 0.0230, res.rms_error_m
+    paper = simulate_rhc(_crane(), paper_ref(), **PAPER, **kw)
+    assert paper.rms_error_m > res.rms_error_m + 0.002, (paper.rms_error_m, res.rms_error_m)
+
+
+def test_first_input_solve_uses_the_setup_plan() -> None:
+    """u_0 and u_1 are the first two inputs of the setup window [0, (N+1) dt] optimized from
+    the initial state (the mass at rest at the reference start)."""
+    N, dt = 5, 0.1
+    ref = Superellipse()
+    res = simulate_rhc(_crane(), ref, horizon_steps=N, t_final=1.0)
+    vi = _core.MidpointVI(_crane(), dt=dt)
+    Xw, Uw = ref.window(np.arange(N + 2) * dt)
+    x0 = np.concatenate([Xw[0, :4], np.zeros(4)])
+    np.testing.assert_array_equal(res.X[0], x0)
+    sol = _core.optimize(vi, x0, Xw, Uw, DEFAULT_Q, DEFAULT_R, tolerance=1e-6, max_iterations=100)
+    np.testing.assert_array_equal(res.U[:2], sol.U[:2])
+    ref_first = simulate_rhc(_crane(), ref, horizon_steps=N, t_final=1.0, first_input="reference")
+    np.testing.assert_array_equal(ref_first.U[:2], Uw[:2])
+    with pytest.raises(ValueError, match="first_input"):
+        simulate_rhc(_crane(), ref, first_input="plan")
+
+
+def test_parts_that_disagree_are_refused() -> None:
+    vi = _core.MidpointVI(_crane(), dt=0.1)
+    ctrl = _core.RecedingHorizonController(vi, DEFAULT_Q, DEFAULT_R, horizon_steps=10)
+    with pytest.raises(ValueError, match=r"vi\.dt = 0\.1 .*freq = 30 Hz"):
+        run_closed_loop(_crane(), Superellipse(), vi, ctrl, freq=30.0, horizon_steps=10)
+    with pytest.raises(ValueError, match=r"controller\.horizon_steps = 10 but horizon_steps = 5"):
+        run_closed_loop(_crane(), Superellipse(), vi, ctrl, freq=10.0, horizon_steps=5)
+    tall = _core.PlanarCrane(robot_height=2.0)
+    with pytest.raises(ValueError, match=r"ref\.robot_height = 1\.0 but crane\.robot_height = 2\.0"):
+        simulate_rhc(tall, Superellipse(robot_height=1.0))
+    with pytest.raises(ValueError, match=r"ref\.robot_height = 1\.0 but crane\.robot_height = 2\.0"):
+        run_closed_loop(tall, Superellipse(), _core.MidpointVI(tall, dt=0.1), ctrl)
+    with pytest.raises(ValueError, match=r"ref\.mass = 0\.2 but crane\.mass = 0\.1244"):
+        simulate_rhc(_crane(), Superellipse(mass=0.2))
+    # matching parts run; a reference without its own mass follows the crane's
+    heavy = _core.PlanarCrane(mass=0.3, robot_height=2.0)
+    res = simulate_rhc(heavy, Superellipse(robot_height=2.0), t_final=1.0)
+    np.testing.assert_array_equal(
+        res.X_ref, Superellipse(robot_height=2.0, mass=0.3).window(res.t)[0]
+    )
+
+
+def test_argument_types_and_bounds() -> None:
+    """Issue 8: named errors instead of ZeroDivisionError/AttributeError, and bounded runs."""
+    crane, ref = _crane(), Superellipse()
+    with pytest.raises(ValueError, match="freq"):
+        simulate_rhc(crane, ref, freq=0, budget_s="realtime")
+    with pytest.raises(TypeError, match="ref"):
+        simulate_rhc(crane, None)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="tolerance"):
+        simulate_rhc(crane, ref, tolerance="1e-6")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="freq"):
+        simulate_rhc(crane, ref, freq="10")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="budget_s"):
+        simulate_rhc(crane, ref, budget_s=[0.1])  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="warm_start"):
+        simulate_rhc(crane, ref, warm_start="yes")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="freq"):
+        simulate_rhc(crane, ref, plant="continuous", freq=1e-12)
+    with pytest.raises(ValueError, match="freq"):
+        simulate_rhc(crane, ref, freq=1e9)
+    with pytest.raises(ValueError, match="t_final"):
+        simulate_rhc(crane, ref, t_final=1e7)
+    with pytest.raises(ValueError, match="control periods"):
+        simulate_rhc(crane, ref, freq=1e4, t_final=3600.0)
+    vi = _core.MidpointVI(crane, dt=0.1)
+    with pytest.raises(TypeError, match="ref"):
+        run_closed_loop(crane, object(), vi, OpenLoop())  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="freq"):
+        run_closed_loop(crane, ref, vi, OpenLoop(), freq=1e-12)
