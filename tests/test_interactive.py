@@ -38,7 +38,8 @@ def circle_points(n: int = 30, t_end: float = 1.5, h0: float = 1.0) -> list[tupl
 
 def test_loop_shapes_and_delay(core: SimpleNamespace) -> None:
     pts = circle_points()
-    run = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=5, settle_s=0.5)
+    run = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=5, settle_s=0.5,
+                        start=(0.0, 0.0))
     n = int(np.ceil((1.5 + 0.5 + 0.5) * 10 - 1e-9))
     assert run.X.shape == (n + 1, 8) and run.U.shape == (n, 2) and run.X_ref.shape == (n + 1, 8)
     assert run.delay_s == pytest.approx(0.5)
@@ -151,3 +152,25 @@ def test_app_timer_and_close(core: SimpleNamespace) -> None:
     assert app.done
     app.on_motion(SimpleNamespace(inaxes=app.ax, xdata=0.1, ydata=-0.1))
     assert app.recorded == []
+
+
+def test_replay_starts_at_the_first_point(tmp_path: Path) -> None:
+    """A recording that does not begin at the default start (a CSV of a circle 10 cm to the
+    side): the crane starts at rest below its first point, and the reference holds there
+    until the path moves, so there is no jump in the first period."""
+    import craneopt
+    from craneopt.reference import StreamingReference
+
+    ts = np.linspace(0.0, 2.0, 41)
+    P = np.column_stack([ts, 0.1 + 0.05 * np.sin(np.pi * ts), -0.2 - 0.05 * (1 - np.cos(np.pi * ts))])
+    StreamingReference.from_points(P).save(tmp_path / "c.csv")
+    rec = ia.load_record(tmp_path / "c.csv")
+    run = ia.run_points(rec["points"], crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=5)
+    np.testing.assert_allclose(run.X[0, :4], [0.1, -0.2, 0.1, 1.2], atol=1e-15)
+    np.testing.assert_allclose(run.X_ref[:6, :2], [[0.1, -0.2]] * 6, atol=1e-15)  # delay w = 0.5 s
+    err = np.hypot(*(run.X[:, :2] - run.X_ref[:, :2]).T)
+    assert float(np.max(err[:5])) < 1e-3  # measured 0.2 mm: the path is followed from its start
+    # the old start (the rail's default point) is 10 cm away and reached by a jump
+    old = ia.run_points(rec["points"], crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=5,
+                        start=(0.0, 0.0))
+    assert float(np.hypot(*(old.X[1, :2] - old.X_ref[1, :2]))) > 0.09

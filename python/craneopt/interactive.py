@@ -204,9 +204,13 @@ class StreamingLoop:
         from .reference import StreamingReference
 
         self.min_string = float(min_string)
-        self.reference = StreamingReference.for_horizon(
-            self.horizon_steps, self.dt, robot_height=self.robot_height,
-            min_string_length=self.min_string, hold=True)
+        mass = getattr(crane, "mass", None)
+        gravity = getattr(crane, "gravity", None)
+        self.reference = StreamingReference(
+            self.horizon_steps * self.dt, robot_height=self.robot_height,
+            min_string_length=self.min_string, hold=True,
+            mass=None if mass is None else float(mass),
+            gravity=None if gravity is None else float(gravity))
         self.start = (float(start[0]), float(start[1]))
         self.reference.add_point(0.0, *self.clamp(*self.start))
         self.delay_s = float(self.reference.delay)
@@ -352,9 +356,13 @@ def run_points(
 
     The loop runs until ``t_final`` (default: the last point's time + the delay w + ``settle_s``)
     and returns the :class:`StreamRun`. With ``budget_s=None`` (the default) the result depends
-    only on the points and the settings.
+    only on the points and the settings. Without a ``start`` the crane starts at rest below
+    the first point, so a recording (a CSV, say) is followed from where it begins instead of
+    being reached by a jump in the first period.
     """
     pts = _as_points(points)
+    if loop_kwargs.get("start") is None and pts:
+        loop_kwargs["start"] = (pts[0].x, pts[0].y)
     loop = StreamingLoop(crane, freq=freq, horizon_steps=horizon_steps, **loop_kwargs)
     for p in pts:
         loop.push(p.t, p.x, p.y)
