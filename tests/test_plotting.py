@@ -313,3 +313,28 @@ def test_save_animation_generic_and_mp4(tmp_path: Path, monkeypatch: pytest.Monk
     monkeypatch.setattr(anim_mod, "ffmpeg_available", lambda: False)
     with pytest.warns(RuntimeWarning):
         assert save_animation(anim, tmp_path / "h.mp4", fps=5).suffix == ".gif"
+
+
+def test_path_is_not_cropped() -> None:
+    """A tall path (a circle spanning y -0.6..-0.2 m) is drawn whole, with the robot panel on
+    the same x range (it used to be drawn as -0.49..-0.31 m)."""
+    from dataclasses import replace
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    base = fake_run(10.0, t_final=6.0)
+    th = np.linspace(0.0, 2 * np.pi, base.X.shape[0])
+    X = base.X.copy()
+    X[:, 0], X[:, 1] = 0.2 * np.sin(th), -0.4 + 0.2 * np.cos(th)
+    X[:, 2], X[:, 3] = X[:, 0], 1.0 - X[:, 1]
+    run = replace(base, X=X, X_ref=X.copy())
+    for show_robot in (True, False):
+        fig = plotting.plot_path(run, show_robot=show_robot)
+        FigureCanvasAgg(fig).draw()
+        ax = fig.axes[-1]
+        y0, y1 = ax.get_ylim()
+        x0, x1 = ax.get_xlim()
+        assert y0 <= -0.6 and y1 >= -0.2, (y0, y1)
+        assert x0 <= -0.2 and x1 >= 0.2, (x0, x1)
+        if show_robot:
+            np.testing.assert_allclose(fig.axes[0].get_xlim(), ax.get_xlim())

@@ -531,8 +531,8 @@ def plot_path(
         raise ValueError("results must contain at least one run, got an empty sequence")
     ax_rob: Axes | None = None
     if show_robot:
-        fig, axs = _new_figure(2, 1, figsize, sharex=True,
-                               gridspec_kw={"height_ratios": [1.0, 1.6]})
+        # not sharex: with a shared x the equal aspect can only shrink y and crops tall paths
+        fig, axs = _new_figure(2, 1, figsize, gridspec_kw={"height_ratios": [1.0, 1.6]})
         ax_rob = axs[0, 0]
         ax: Axes = axs[1, 0]
     else:
@@ -551,12 +551,16 @@ def plot_path(
                         label=f"robot xr {_run_label(run)}")
             ax_rob.plot(X[:, XM], t, ":", color=color, linewidth=1.0,
                         label=f"mass xm {_run_label(run)}")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="datalim")  # expands x or y at draw time, never crops
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.4)
     ax.legend(fontsize="small", loc="best")
     if ax_rob is not None:
+        rob = ax_rob
+        # the robot panel follows the path's x range (also after the aspect adjustment)
+        ax.callbacks.connect("xlim_changed", lambda a: rob.set_xlim(a.get_xlim()))
+        rob.set_xlim(ax.get_xlim())
         h0 = robot_height if robot_height is not None else infer_robot_height(
             np.asarray(runs[0].X))
         ax_rob.set_ylabel("time [s]")
