@@ -338,3 +338,29 @@ def test_path_is_not_cropped() -> None:
         assert x0 <= -0.2 and x1 >= 0.2, (x0, x1)
         if show_robot:
             np.testing.assert_allclose(fig.axes[0].get_xlim(), ax.get_xlim())
+
+
+@real
+def test_titles_and_sweep_csv_record_the_settings(tmp_path: Path) -> None:
+    """Figures and the sweep CSV state the budget, the noise level and the estimator."""
+    import csv
+
+    import craneopt
+
+    crane, ref = craneopt.PlanarCrane(), craneopt.Superellipse()
+    run = craneopt.simulate_rhc(crane, ref, freq=10.0, horizon_steps=4, t_final=1.0,
+                                noise_std=1e-3, estimator="ekf", budget_s=0.05)
+    label = plotting.settings_label(run)
+    assert label == ("vi plant, budget 50 ms, noise 1 mm, estimator EKF, warm start, "
+                     "first input solve, consistent targets")
+    assert label in plotting.plot_tracking(run).axes[0].get_title()
+    assert label in plotting.plot_path(run).get_suptitle()
+    rows = run_sweep(crane, ref, freqs=(10,), horizons_s=(0.2,), t_final=1.0, noise_std=1e-3,
+                     estimator="ekf")
+    assert rows[0].estimator == "ekf" and rows[0].warm_start is True
+    assert rows[0].first_input == "solve" and rows[0].targets == "consistent"
+    fig = plotting.plot_cost_and_time_vs_horizon(rows)
+    assert "no budget, noise 1 mm, estimator EKF" in fig.get_suptitle()
+    with open(write_sweep_csv(rows, tmp_path / "s.csv"), newline="") as fh:
+        (line,) = list(csv.DictReader(fh))
+    assert line["budget_s"] == "none" and line["noise_std"] == "0.001" and line["estimator"] == "ekf"

@@ -35,6 +35,7 @@ __all__ = [
     "history_records",
     "infer_robot_height",
     "save_figure",
+    "settings_label",
     "DEFAULT_DPI",
 ]
 
@@ -139,6 +140,47 @@ def _run_label(run: Any) -> str:
     if n is not None:
         parts.append(f"N={int(n)}")
     return " ".join(parts) if parts else "closed loop"
+
+
+def settings_label(obj: Any) -> str:
+    """The settings a figure must record, from a run or a sweep row: plant, budget, noise,
+    estimator, and (when known) warm start, first input and reference targets.
+
+    For example ``"continuous plant, no budget, no noise, no estimator, warm start, first
+    input solve, consistent targets"``. Fields the object lacks are left out.
+    """
+    parts: list[str] = []
+    plant = _get(obj, "plant")
+    if plant is not None:
+        parts.append(f"{plant} plant")
+    if _get(obj, "budget_s", "absent") != "absent":
+        b = _get(obj, "budget_s")
+        parts.append("no budget" if b is None or (isinstance(b, float) and math.isnan(b))
+                     else f"budget {1e3 * float(b):.3g} ms")
+    noise = _get(obj, "noise_std")
+    if noise is not None:
+        parts.append("no noise" if float(noise) == 0.0 else f"noise {1e3 * float(noise):.3g} mm")
+    if _get(obj, "estimator", "absent") != "absent":
+        est = _get(obj, "estimator")
+        parts.append("no estimator" if not est else f"estimator {str(est).upper()}")
+    warm = _get(obj, "warm_start")
+    if warm is not None:
+        parts.append("warm start" if warm else "cold start")
+    first = _get(obj, "first_input")
+    if first:
+        parts.append(f"first input {first}")
+    targets = _get(obj, "targets")
+    if targets:
+        parts.append(f"{targets} targets")
+    return ", ".join(parts)
+
+
+def _with_settings(title: str, runs: Sequence[Any]) -> str:
+    """``title`` with the settings line of the runs (one line when they share settings)."""
+    labels = [lbl for lbl in dict.fromkeys(settings_label(r) for r in runs) if lbl]
+    if not labels:
+        return title
+    return title + "\n" + "; ".join(labels)
 
 
 def infer_robot_height(X: NDArray[np.float64]) -> float:
@@ -300,8 +342,8 @@ def plot_cost_and_time_vs_horizon(
     ax_time.grid(True, which="both" if log_time else "major", alpha=0.4)
     ax_time.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.02, 1.0),
                    borderaxespad=0.0)
-    if title:
-        fig.suptitle(title)
+    fig.suptitle(_with_settings(title or "Closed-loop cost and compute time vs horizon", rows),
+                 fontsize="medium")
     save_figure(fig, path, dpi=dpi)
     return fig
 
@@ -372,7 +414,8 @@ def plot_tracking(
     for ax in (ax_x, ax_y):
         ax.grid(True, alpha=0.4)
     ax_x.legend(fontsize="small", loc="best")
-    ax_x.set_title(title or "Mass tracking: reference (dashed) and closed loop")
+    ax_x.set_title(_with_settings(title or "Mass tracking: reference (dashed) and closed loop", runs),
+                   fontsize="medium")
     save_figure(fig, path, dpi=dpi)
     return fig
 
@@ -567,6 +610,6 @@ def plot_path(
         ax_rob.set_title(f"Robot track on the rail (y = {h0:.3g} m)", fontsize="medium")
         ax_rob.grid(True, alpha=0.4)
         ax_rob.legend(fontsize="x-small", loc="best")
-    fig.suptitle(title or "Mass path in the plane")
+    fig.suptitle(_with_settings(title or "Mass path in the plane", runs), fontsize="medium")
     save_figure(fig, path, dpi=dpi)
     return fig

@@ -47,7 +47,10 @@ class SweepRow:
     (``solve_times_s``); ``ctrl_time_*`` of the whole controller call (prediction, initial
     rollout and solve; ``controller_times_s``, NaN when the run does not record it).
     ``feasible`` is True when the mean solve time is below the control period 1/f, and
-    ``feasible_max`` when the maximum is.
+    ``feasible_max`` when the maximum is. The settings of the run are recorded with it:
+    ``plant``, ``tolerance``, ``budget_s`` (None: no budget), ``noise_std`` [m],
+    ``estimator`` (None or ``"ekf"``), ``t_final`` [s], ``warm_start``, ``first_input`` and
+    the reference's ``targets``.
     """
 
     freq: float
@@ -73,6 +76,10 @@ class SweepRow:
     budget_s: float | None = None
     noise_std: float = 0.0
     t_final: float = float("nan")
+    estimator: str | None = None
+    warm_start: bool | None = None
+    first_input: str | None = None
+    targets: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The row as a plain dict (JSON-ready)."""
@@ -138,7 +145,8 @@ def summarize_run(run: Any, **extra: Any) -> SweepRow:
     if ctrl is not None and len(ctrl):
         extra.setdefault("ctrl_time_mean_s", float(np.mean(ctrl)))
         extra.setdefault("ctrl_time_max_s", float(np.max(ctrl)))
-    for key in ("plant", "budget_s"):
+    for key in ("plant", "budget_s", "noise_std", "estimator", "warm_start", "first_input",
+                "targets"):
         if key not in extra and hasattr(run, key):
             extra[key] = getattr(run, key)
     return SweepRow(
@@ -265,14 +273,18 @@ _CSV_FIELDS = [f.name for f in dataclasses.fields(SweepRow)]
 
 
 def write_sweep_csv(rows: Iterable[SweepRow], path: str | Path) -> Path:
-    """Write the rows as CSV (one header line, one line per row); returns the path."""
+    """Write the rows as CSV (one header line, one line per row); returns the path.
+
+    A setting that is None is written ``none`` (no budget, no estimator), so every row states
+    its budget, noise level and estimator.
+    """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     with p.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=_CSV_FIELDS)
         w.writeheader()
         for row in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in row.as_dict().items()})
+            w.writerow({k: ("none" if v is None else v) for k, v in row.as_dict().items()})
     return p
 
 
@@ -301,7 +313,7 @@ def _row_from_mapping(d: Mapping[str, Any]) -> SweepRow:
     for f in dataclasses.fields(SweepRow):
         if f.name in d:
             v = d[f.name]
-            if v is None and f.name != "budget_s":
+            if v is None and f.type in ("float", float):  # a non-finite float in the JSON
                 v = float("nan")
             kw[f.name] = v
     return SweepRow(**kw)
