@@ -15,8 +15,10 @@ it can be called from Python and tests. Examples::
 Exit status: 0 success, 2 usage or input error, 3 ``interactive`` without a display (and
 without ``--replay``), 4 numerical failure of the integrator.
 
-Files written: ``demo`` -> ``tracking_<f>hz.png``, ``path.png``, ``fig2_sweep.png``,
-``sweep.csv``, ``sweep.json``, ``convergence.png``, ``crane.gif``, ``demo_summary.json``;
+Files written: ``demo`` -> ``tracking_<f>hz.png``, ``path.png``, ``fig2_sweep.png`` (the
+defaults) and ``tracking_paper_<f>hz.png``, ``path_paper.png``, ``fig2_sweep_paper.png`` (the
+paper's protocol, its Fig. 5 and Fig. 2), ``sweep.csv``, ``sweep.json`` (both protocols),
+``convergence.png``, ``crane.gif``, ``demo_summary.json`` (with the true-plant RMS of both);
 ``sweep`` -> ``sweep.csv``, ``sweep.json``, ``fig2_sweep.png``; ``interactive`` ->
 ``<tag>_tracking.png``, ``<tag>_path.png``, ``<tag>.gif``, ``<tag>_run.json`` (deterministic:
 states, inputs, reference, metrics) and ``<tag>_timing.json`` (solve times), with ``<tag>``
@@ -205,6 +207,40 @@ def _run_to_dict(run: Any) -> dict[str, Any]:
 # -------------------------------------------------------------------------------------------
 # demo
 
+#: The protocols the demo shows: the library's defaults, and the paper's (MODEL_SPEC §5/§7:
+#: p = v = 0 targets, reference inputs in the first two periods, cold starts), which
+#: reproduces the reference runs exactly.
+_PROTOCOLS: dict[str, tuple[str, dict[str, Any]]] = {
+    "default": ("consistent", {}),
+    "paper": ("paper", {"warm_start": False, "first_input": "reference"}),
+}
+_PROTOCOL_TITLES = {
+    "default": "Default protocol (consistent targets, solved first period, warm start)",
+    "paper": "Paper's protocol (p = v = 0 targets, reference first inputs, cold start; "
+             "reproduces rhc_runs.json)",
+}
+
+
+def _protocol(be: Any, name: str) -> tuple[Any, dict[str, Any]]:
+    """The reference and the extra ``simulate_rhc`` keywords of a protocol."""
+    targets, kw = _PROTOCOLS[name]
+    return be.Superellipse(targets=targets), dict(kw)
+
+
+def _true_plant(be: Any, args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
+    """The issue-9 benchmark: RMS mass error on the continuous plant, 12 s, converged solves,
+    at 10 Hz/N=10 and 30 Hz/N=30, per protocol (mm)."""
+    crane = be.PlanarCrane()
+    out: dict[str, Any] = {}
+    for name in names:
+        ref, kw = _protocol(be, name)
+        out[name] = {}
+        for f, n in ((10.0, 10), (30.0, 30)):
+            run = be.simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                                  plant="continuous", t_final=12.0, **kw)
+            out[name][f"{f:g}Hz_N{n}"] = 1e3 * float(run.rms_error_m)
+    return out
+
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from . import plotting
@@ -231,45 +267,43 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
 
     crane = be.PlanarCrane()
-    ref = be.Superellipse()
+    names = list(_PROTOCOLS) if args.protocol == "both" else [args.protocol]
     written: list[Path] = []
-    runs: dict[float, Any] = {}
-    rows = []
+    runs_by: dict[str, dict[float, Any]] = {}
+    rows_by: dict[str, list[Any]] = {}
     freqs = [float(f) for f in args.freqs]
     _say(args, f"craneopt demo: superellipse, plant={args.plant}, horizon {horizon_s:g} s, "
                f"t_final {t_final:g} s, tolerance {args.tolerance:g}, budget {args.budget}")
-    for f in progress_iter(freqs, desc="closed loop", enabled=_progress_enabled(args)):
-        n = horizon_steps_for(horizon_s, f)
-        b = resolve_budget(args.budget, f)
-        run = be.simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
-                              plant=args.plant, budget_s=b, t_final=t_final,
-                              noise_std=args.noise, estimator=_estimator(args))
-        runs[f] = run
-        rows.append(summarize_run(run, freq=f, horizon_steps=n, plant=args.plant,
-                                  tolerance=args.tolerance, budget_s=b, noise_std=args.noise,
-                                  t_final=t_final))
-    _say(args, "\nClosed-loop results (compute time = controller solve per RHC step):")
-    _say(args, _results_table(rows))
+    for name in names:
+        ref, kw = _protocol(be, name)
+        runs_by[name], rows_by[name] = {}, []
+        for f in progress_iter(freqs, desc=f"closed loop ({name})",
+                               enabled=_progress_enabled(args)):
+            n = horizon_steps_for(horizon_s, f)
+            b = resolve_budget(args.budget, f)
+            run = be.simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                                  plant=args.plant, budget_s=b, t_final=t_final,
+                                  noise_std=args.noise, estimator=_estimator(args), **kw)
+            runs_by[name][f] = run
+            rows_by[name].append(summarize_run(
+                run, freq=f, horizon_steps=n, plant=args.plant, tolerance=args.tolerance,
+                budget_s=b, noise_std=args.noise, t_final=t_final))
+        _say(args, f"\n{_PROTOCOL_TITLES[name]}, closed loop (compute time = controller "
+                   "solve per RHC step):")
+        _say(args, _results_table(rows_by[name]))
 
-    for f, run in runs.items():
-        written.append(out / f"tracking_{f:g}hz.{fmt}")
-        plotting.plot_tracking(run, path=written[-1],
-                               title=f"Superellipse tracking at {f:g} Hz (N = {run.horizon_steps})")
-    written.append(out / f"path.{fmt}")
-    plotting.plot_path(list(runs.values()), path=written[-1])
+    for name in names:
+        tag = "" if name == "default" else f"{name}_"
+        what = "" if name == "default" else ", the paper's protocol (its Fig. 5)"
+        for f, run in runs_by[name].items():
+            written.append(out / f"tracking_{tag}{f:g}hz.{fmt}")
+            plotting.plot_tracking(
+                run, path=written[-1],
+                title=f"Superellipse tracking at {f:g} Hz (N = {run.horizon_steps}){what}")
+        written.append(out / f"path{'' if not tag else '_' + name}.{fmt}")
+        plotting.plot_path(list(runs_by[name].values()), path=written[-1])
 
-    # a small Fig. 2 sweep
-    _say(args, f"\nFig. 2 sweep: horizons {sweep_h} s at {freqs} Hz, t_final {sweep_t:g} s")
-    t_sweep = time.perf_counter()
-    srows = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
-                      plant=args.plant, budget_s=args.budget, noise_std=args.noise,
-                      t_final=sweep_t, progress=_progress_enabled(args),
-                      simulate=be.simulate_rhc, estimator=_estimator(args))
-    _say(args, _results_table(srows))
-    _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
-    written.append(write_sweep_csv(srows, out / "sweep.csv"))
-    written.append(write_sweep_json(srows, out / "sweep.json",
-                                    meta={"command": "demo", "plant": args.plant}))
+    # a small Fig. 2 sweep per protocol (the paper's reproduces the reference runs)
     ref_rows = None
     if args.compare_reference:
         from .sweep import rows_from_reference_runs
@@ -278,10 +312,39 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         if not rp.is_file():
             raise CliError(f"--compare-reference: file not found: {str(rp)!r}")
         ref_rows = rows_from_reference_runs(rp, tolerance=args.tolerance)
-    written.append(out / f"fig2_sweep.{fmt}")
-    plotting.plot_cost_and_time_vs_horizon(
-        srows, path=written[-1], reference_rows=ref_rows,
-        title=f"Horizon sweep ({args.plant} plant, t_final {sweep_t:g} s)")
+    srows: list[Any] = []
+    for name in names:
+        ref, kw = _protocol(be, name)
+        _say(args, f"\nFig. 2 sweep, {name} protocol: horizons {sweep_h} s at {freqs} Hz, "
+                   f"t_final {sweep_t:g} s")
+        t_sweep = time.perf_counter()
+        prow = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
+                         plant=args.plant, budget_s=args.budget, noise_std=args.noise,
+                         t_final=sweep_t, progress=_progress_enabled(args),
+                         simulate=be.simulate_rhc, estimator=_estimator(args), **kw)
+        _say(args, _results_table(prow))
+        _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
+        srows.extend(prow)
+        written.append(out / f"fig2_sweep{'' if name == 'default' else '_' + name}.{fmt}")
+        plotting.plot_cost_and_time_vs_horizon(
+            prow, path=written[-1], reference_rows=ref_rows,
+            title=f"Horizon sweep, {name} protocol ({args.plant} plant, t_final {sweep_t:g} s)")
+    written.append(write_sweep_csv(srows, out / "sweep.csv"))
+    written.append(write_sweep_json(srows, out / "sweep.json",
+                                    meta={"command": "demo", "plant": args.plant,
+                                          "protocols": names}))
+
+    # the true-plant benchmark of the defaults (benches/README.md, "Correct by default")
+    true_plant = _true_plant(be, args, names)
+    _say(args, "\nTrue continuous plant, 12 s, converged solves: RMS mass error "
+               "(acados in the same harness: 22.6 mm at 10 Hz/N=10, 22.2 mm at 30 Hz/N=30)")
+    for name, vals in true_plant.items():
+        _say(args, f"  {name:8s} " + "   ".join(f"{k.replace('_', ' ')}: {v:6.2f} mm"
+                                                 for k, v in vals.items()))
+    main_name = names[0]
+    runs = runs_by[main_name]
+    rows = rows_by[main_name]
+    ref, _ = _protocol(be, main_name)
 
     # convergence of one window: 10 Hz (or the first frequency), from the closed-loop state
     f0 = freqs[0]
@@ -308,7 +371,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "command": "demo", "quick": quick, "plant": args.plant, "t_final": t_final,
         "horizon_s": horizon_s, "tolerance": args.tolerance, "budget": args.budget,
         "noise_std": args.noise, "estimator": args.estimator,
+        "protocol": main_name,
         "runs": [r.as_dict() for r in rows],
+        "protocol_runs": {k: [r.as_dict() for r in v] for k, v in rows_by.items()},
+        "true_plant_rms_mm": true_plant,
         "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
                    "status": _status_name(sol.status),
@@ -534,6 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="state estimate from noisy measurements: none (use them as they are) "
                         "or the EKF (default: none)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    d.add_argument("--protocol", default="both", choices=("both", "default", "paper"),
+                   help="the library's defaults, the paper's protocol (which reproduces the "
+                        "reference runs; its figures are tagged _paper), or both (default)")
     d.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("sweep", help="the Fig. 2 sweep: cost and compute time vs horizon",
