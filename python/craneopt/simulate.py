@@ -80,14 +80,21 @@ class RhcDefaults:
     :class:`craneopt.RecedingHorizonController` (one definition; a test checks the compiled
     controller's signature against it).
 
-    Why these: converged solves track best. On the continuous plant (12 s, 10 Hz/N=10),
-    stopping at ``tolerance=0.1`` (the paper's value) tracks a figure-eight at 33.4 mm
-    instead of 22.9 mm; 1e-6 is where the closed loop stops improving. Warm start (the
-    previous plan shifted) reaches the same optimum in fewer iterations, so a solve takes a
-    small fraction of a period (about 0.03 ms at 10 Hz/N=10, 0.07 ms at 30 Hz/N=30, see
-    ``benches/README.md``); that is also why no budget is imposed by default: it would
-    never bind here, and without one a run is deterministic. ``budget_s="realtime"`` (one
-    period) or seconds restores Algorithm 2's exit rule.
+    Why these (``benches/bench_defaults.py``, the true continuous plant, 12 s, 10 Hz/N=10):
+
+    * ``tolerance=1e-6``: converged solves track best. Stopping at 0.1 (the paper's value,
+      and the controller's old default) tracks the superellipse at 23.8 mm instead of
+      22.2 mm and a figure-eight at 11.8 mm instead of 9.9 mm (the issue reports 33.4 mm
+      against 22.9 mm for another figure-eight); from 1e-4 down the RMS changes by less
+      than 0.001 mm, and 1e-6 leaves a margin for harder references.
+    * ``warm_start=True``: the previous plan shifted reaches the same optimum (the same RMS
+      to 0.01 mm) in fewer iterations (2.1 against 2.8 per period), so a solve takes
+      0.025 ms instead of 0.035 ms at 10 Hz/N=10 (0.07 against 0.10 ms at 30 Hz/N=30).
+    * ``budget_s=None``: a converged warm-started solve takes well under a thousandth of the
+      period, so the real-time budget never binds (one period gives the same run), and
+      without one a run is deterministic. ``budget_s="realtime"`` (one period) or seconds
+      restores Algorithm 2's exit rule.
+    * ``max_iterations=100``: a cap that converged solves never reach (2-3 iterations).
     """
 
     budget_s: float | None = None
