@@ -1,7 +1,7 @@
 """Extended Kalman filter on the discrete crane (the midpoint VI as the process model).
 
 State ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]`` (8), input ``u = [xr, r]`` (2) -- the
-discrete-system view of API.md. The process model is ``x_{k+1} = vi.step(x_k, u_k) + w_k``
+discrete-system view of ``docs/model_spec.md`` §3. The process model is ``x_{k+1} = vi.step(x_k, u_k) + w_k``
 with ``w_k ~ N(0, Qn)``; its Jacobian is ``A = vi.linearize(x_k, u_k)[0]`` (the exact
 derivative of the step). The measurement is the four configurations with noise,
 ``z_k = H x_k + v_k``, ``H = [I4 0]``, ``v_k ~ N(0, Rn)``.

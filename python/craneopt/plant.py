@@ -21,7 +21,7 @@ along itself, so the mass velocity *across* the string (``w = ẋr cos θ + r θ
 also ``p_θ / (m r)``) is continuous and θ̇ jumps accordingly:
 ``θ̇⁺ = (w − ẋr⁺ cos θ) / r``. The radial mass velocity follows the new inputs.
 
-Discrete-state view (what the controller sees, API.md): at t_k the state is
+Discrete-state view (what the controller sees, ``docs/model_spec.md`` §3): at t_k the state is
 ``[xm, ym, xr, r, m ẋm, m ẏm, ẋr, ṙ]`` with the mass velocity and the kinematic velocities
 of the period just ended (the left limit at t_k); at t_0 the velocities of the initial
 state are used.

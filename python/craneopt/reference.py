@@ -8,6 +8,9 @@ Two references are provided, both with the same interface (``window``, ``configu
 * :class:`StreamingReference` -- timestamped target points for the mass that arrive while the
   controller runs (mouse, file, code), interpolated linearly in time and served with a delay.
 
+"MODEL_SPEC §n" is a section of the model specification, ``docs/model_spec.md`` in the
+source repository (not shipped in the wheel).
+
 State layout of a reference window row: ``[xm, ym, xr, r, pxm, pym, vxr, vr]``. Input rows
 are ``[xr, r]``; ``U_ref[i]`` is the kinematic configuration at ``times[i + 1]``. Units:
 seconds, metres, kg·m/s.
@@ -15,7 +18,7 @@ seconds, metres, kg·m/s.
 Momentum and velocity targets (``targets=``):
 
 * ``"consistent"`` (default): the momenta and kinematic velocities that the reference path
-  itself has in the midpoint VI's conventions (``docs/model_spec.md`` §3 and §9). With
+  itself has in the midpoint VI's conventions (MODEL_SPEC §3, derivation in §9). With
   ``t_{-1} = t_0 − (t_1 − t_0)`` and ``Δ_i = t_i − t_{i−1}``, row i carries the discrete
   momentum *arriving* at ``t_i``, the right discrete Legendre transform of the two
   configurations ``q_{i−1}, q_i`` of the path (the VI applies all forcing on the ``p_k``
