@@ -327,8 +327,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         srows.extend(prow)
         written.append(out / f"fig2_sweep{'' if name == 'default' else '_' + name}.{fmt}")
         plotting.plot_cost_and_time_vs_horizon(
-            prow, path=written[-1], reference_rows=ref_rows,
-            title=f"Horizon sweep, {name} protocol ({args.plant} plant, t_final {sweep_t:g} s)")
+            prow, path=written[-1], reference_rows=ref_rows if name == "paper" else None,
+            title=f"Horizon sweep, {name} protocol (t_final {sweep_t:g} s)")
     written.append(write_sweep_csv(srows, out / "sweep.csv"))
     written.append(write_sweep_json(srows, out / "sweep.json",
                                     meta={"command": "demo", "plant": args.plant,
@@ -589,7 +589,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--sweep-t-final", type=_positive_float, default=None, metavar="S",
                    help="simulated time of each sweep run (default: 10; quick: 2)")
     d.add_argument("--compare-reference", default=None, metavar="RHC_RUNS_JSON",
-                   help="overlay the trep reference runs (rhc_runs.json) on the sweep figure")
+                   help="overlay the trep reference runs (rhc_runs.json) on the sweep figure "
+                        "of the paper's protocol (the protocol they were made with)")
     d.add_argument("--budget", type=_budget_arg, default="none",
                    help="time budget per solve: realtime (1/f), none, or seconds (default: "
                         "none, so the results do not depend on machine load; the table "
