@@ -154,3 +154,22 @@ def test_progress_fallback_without_tqdm(monkeypatch: pytest.MonkeyPatch,
     err = capsys.readouterr().err
     assert "runs [1/2] 1" in err and "runs [2/2] 2" in err
     assert list(sweep.progress_iter([3], enabled=False)) == [3]
+
+
+@pytest.mark.skipif(not REAL, reason="needs the compiled core")
+def test_demo_shows_both_protocols(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The demo prints and records both protocols and the true-plant RMS of each."""
+    out = tmp_path / "demo"
+    rc = cli.main(["demo", "--quick", "--out", str(out), "--no-progress", "--t-final", "1.0",
+                   "--sweep-t-final", "1.0", "--sweep-horizons", "0.2", "--dpi", "40",
+                   "--no-animation"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "Default protocol" in text and "Paper's protocol" in text and "True continuous plant" in text
+    summary = json.loads((out / "demo_summary.json").read_text())
+    rms = summary["true_plant_rms_mm"]
+    assert set(rms) == {"default", "paper"}
+    for case in ("10Hz_N10", "30Hz_N30"):
+        assert rms["default"][case] <= 23.0 < rms["paper"][case]
+    names = {Path(f).name for f in summary["files"]}
+    assert {"tracking_paper_10hz.png", "fig2_sweep_paper.png", "path_paper.png"} <= names
