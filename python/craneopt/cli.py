@@ -403,20 +403,23 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     crane = be.PlanarCrane()
-    ref = be.Superellipse()
+    ref, kw = _protocol(be, args.protocol)
     _say(args, f"craneopt sweep: freqs {args.freqs} Hz, horizons {args.horizons} s, "
                f"plant={args.plant}, tolerance {args.tolerance:g}, budget {args.budget}, "
-               f"noise {args.noise:g}, t_final {args.t_final:g} s")
+               f"noise {args.noise:g}, t_final {args.t_final:g} s, {args.protocol} protocol")
+    if args.compare_reference and args.protocol != "paper":
+        _say(args, "note: the reference runs were made with the paper's protocol "
+                   "(--protocol paper reproduces them)")
     rows = run_sweep(crane, ref, freqs=args.freqs, horizons_s=args.horizons,
                      tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
                      noise_std=args.noise, t_final=args.t_final,
                      progress=_progress_enabled(args), simulate=be.simulate_rhc,
-                     estimator=_estimator(args))
+                     estimator=_estimator(args), **kw)
     _say(args, _results_table(rows))
     meta = {"command": "sweep", "freqs": args.freqs, "horizons_s": args.horizons,
             "plant": args.plant, "tolerance": args.tolerance, "budget": args.budget,
             "noise_std": args.noise, "estimator": args.estimator, "t_final": args.t_final,
-            "elapsed_s": time.perf_counter() - t_start}
+            "protocol": args.protocol, "elapsed_s": time.perf_counter() - t_start}
     files = [write_sweep_csv(rows, out / "sweep.csv"),
              write_sweep_json(rows, out / "sweep.json", meta=meta)]
     ref_rows = None
@@ -428,7 +431,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     fig_path = out / f"fig2_sweep.{args.format}"
     plotting.plot_cost_and_time_vs_horizon(
         rows, path=fig_path, reference_rows=ref_rows,
-        title=f"Horizon sweep ({args.plant} plant, tolerance {args.tolerance:g})")
+        title=f"Horizon sweep, {args.protocol} protocol (tolerance {args.tolerance:g})")
     files.append(fig_path)
     _say(args, "wrote " + ", ".join(str(p) for p in files))
     _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
@@ -628,6 +631,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="state estimator with --noise (default: none)")
     s.add_argument("--compare-reference", default=None, metavar="RHC_RUNS_JSON",
                    help="overlay the trep reference runs (rhc_runs.json) on the figure")
+    s.add_argument("--protocol", default="default", choices=("default", "paper"),
+                   help="the library's defaults, or the paper's protocol (p = v = 0 targets, "
+                        "reference first inputs, cold starts), which reproduces the reference "
+                        "runs (default: default)")
     s.set_defaults(func=_cmd_sweep)
 
     i = sub.add_parser("interactive", help="draw the mass path with the mouse; the crane follows",
