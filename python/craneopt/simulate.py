@@ -325,6 +325,8 @@ class _CraneReference:
         return out
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "_ref":  # copy/pickle probe before __init__
+            raise AttributeError(name)
         return getattr(self._ref, name)
 
 
