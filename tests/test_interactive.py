@@ -168,6 +168,9 @@ def test_replay_starts_at_the_first_point(tmp_path: Path) -> None:
     run = ia.run_points(rec["points"], crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=5)
     np.testing.assert_allclose(run.X[0, :4], [0.1, -0.2, 0.1, 1.2], atol=1e-15)
     np.testing.assert_allclose(run.X_ref[:6, :2], [[0.1, -0.2]] * 6, atol=1e-15)  # delay w = 0.5 s
+    # the recorded rows carry the path's own (consistent) kinematic velocities
+    np.testing.assert_allclose(run.X_ref[1:, 6:], np.diff(run.X_ref[:, 2:4], axis=0) / 0.1, atol=1e-12)
+    assert np.ptp(run.X_ref[:, 6]) > 0.1
     err = np.hypot(*(run.X[:, :2] - run.X_ref[:, :2]).T)
     assert float(np.max(err[:5])) < 1e-3  # measured 0.2 mm: the path is followed from its start
     # the old start (the rail's default point) is 10 cm away and reached by a jump

@@ -226,7 +226,7 @@ class StreamingLoop:
         self.k = 0
         x0 = self._ref_state(0.0)
         self._X: list[FloatArray] = [x0]
-        self._X_ref: list[FloatArray] = [x0.copy()]
+        self._X_ref: list[FloatArray] = [self._ref_row(0.0)]
         self._U: list[FloatArray] = []
         self._U_ref: list[FloatArray] = []
         self._times: list[float] = []
@@ -244,6 +244,12 @@ class StreamingLoop:
         x = np.zeros(8)
         x[:4] = self.reference.configuration(t)
         return x
+
+    def _ref_row(self, t: float) -> FloatArray:
+        """The reference row at ``t`` as the controller's windows have it (the metrics' row:
+        its momenta and velocities follow the reference's ``targets``)."""
+        X, _ = self.reference.window([t - self.dt, t])
+        return np.asarray(X[1], dtype=float)
 
     def push(self, t: float, x: float, y: float) -> None:
         """Queue a mouse point; it becomes visible at the first period with t_k >= t."""
@@ -305,7 +311,7 @@ class StreamingLoop:
         self.k += 1
         # the reference at t_{k+1} as known at t_{k+1} (needs the points up to then)
         self._release()
-        self._X_ref.append(self._ref_state(self.time))
+        self._X_ref.append(self._ref_row(self.time))
         self._u_now = np.asarray(u_next, dtype=float).copy()
         return x_next
 
