@@ -246,8 +246,6 @@ fn rhc_error(e: RhcError) -> PyErr {
     match e {
         RhcError::MissingInput => PyValueError::new_err(e.to_string()),
         RhcError::Input(e) => input_error(e),
-        RhcError::Predict(_) => ConvergenceError::new_err(e.to_string()),
-        RhcError::Solve(e) => pronto_error(e),
     }
 }
 
@@ -436,6 +434,11 @@ pub fn optimize(
 /// (last input held); otherwise from the rollout of U_ref_window. After 3 consecutive
 /// solves that end in LINE_SEARCH_FAILED the next solve starts cold. One controller per
 /// thread.
+///
+/// A step does not raise on a numerical failure: when the prediction or every initial
+/// iterate of the window cannot be solved, it returns a fallback input inside the domain
+/// (r > 0): the next input of the last optimized plan, or u_now held. `last_fallback` says
+/// which, and `last_solution` is None for that step.
 #[pyclass(name = "RecedingHorizonController", module = "craneopt._core")]
 pub struct PyRecedingHorizonController {
     inner: RecedingHorizonController<CraneVI, NX, NU>,
@@ -528,14 +531,13 @@ impl PyRecedingHorizonController {
         let u_next = py
             .detach(|| inner.step(&x_est, &xs, &us, u_now.as_ref()))
             .map_err(rhc_error)?;
-        let info = *self
-            .inner
-            .last_solution()
-            .expect("a successful controller step stores its solution");
-        self.last = Some(Py::new(
-            py,
-            PySolution::from_pronto(self.inner.optimizer(), info),
-        )?);
+        // A step that degraded to a fallback has no solution of its own.
+        if let Some(info) = self.inner.last_solution().copied() {
+            self.last = Some(Py::new(
+                py,
+                PySolution::from_pronto(self.inner.optimizer(), info),
+            )?);
+        }
         Ok(vector_out(py, &u_next))
     }
 
@@ -543,6 +545,13 @@ impl PyRecedingHorizonController {
     #[getter]
     fn last_solution(&self, py: Python<'_>) -> Option<Py<PySolution>> {
         self.last.as_ref().map(|s| s.clone_ref(py))
+    }
+    /// How the last `step` degraded instead of optimizing, or None: "<cause>:<plan>" with
+    /// cause "prediction_failed" or "solve_failed" and plan "shifted_plan" (the next input
+    /// of the last optimized plan), "hold" (u_now held) or "hold_infeasible".
+    #[getter]
+    fn last_fallback(&self) -> Option<&'static str> {
+        self.inner.last_fallback().map(|f| f.as_str())
     }
     /// The state x_{k+1} predicted by the last `step` (8,).
     #[getter]

@@ -26,6 +26,10 @@ pub enum StepError {
     /// A state, input or intermediate value is NaN or infinite.
     #[error("non-finite value in {0}")]
     NonFinite(&'static str),
+    /// A state or input outside the domain the system declares
+    /// ([`crate::DiscreteSystem::input_in_domain`]; the crane: a string length `r ≤ 0`).
+    #[error("{0} outside the system's domain")]
+    OutOfDomain(&'static str),
 }
 
 /// Why a Riccati recursion (time-varying LQR, the LQ subproblem or the DARE) failed.

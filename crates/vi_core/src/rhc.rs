@@ -5,6 +5,12 @@
 //! The controller predicts `x_{k+1} = f(x_est, u_now)`, optimizes the window from there and
 //! returns `U*[0]`, the input for `[t_{k+1}, t_{k+2}]`. It owns one [`Pronto`] workspace;
 //! a step allocates nothing.
+//!
+//! A step degrades instead of failing: when the prediction or every initial iterate of the
+//! window cannot be solved, it returns a fallback input (the next input of the last
+//! optimized plan, or `u_now` held) and reports it through
+//! [`RecedingHorizonController::last_fallback`]. Every input it returns lies in the
+//! system's domain.
 
 use std::time::Duration;
 
@@ -54,21 +60,53 @@ impl<const NX: usize, const NU: usize> Default for RhcConfig<NX, NU> {
     }
 }
 
-/// Why a controller step produced no input.
+/// Why a controller step produced no input: only bad arguments (numerical failures
+/// degrade to a [`Fallback`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RhcError {
     /// `u_now` was not given on the first call (there is no previous input to default to).
     #[error("u_now: expected an input on the first call (there is no previous input), got None")]
     MissingInput,
-    /// Bad arguments (lengths, non-finite values).
+    /// Bad arguments (lengths, non-finite values, values outside the system's domain).
     #[error(transparent)]
     Input(#[from] InputError),
-    /// The prediction step `x_{k+1} = f(x_est, u_now)` failed.
-    #[error("prediction step failed: {0}")]
-    Predict(StepError),
-    /// The optimizer found no feasible trajectory (the initial rollout failed).
-    #[error(transparent)]
-    Solve(#[from] ProntoError),
+}
+
+/// What could not be solved in a step that degraded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FallbackCause {
+    /// The prediction `x_{k+1} = f(x_est, u_now)` failed.
+    Prediction,
+    /// No initial iterate of the window could be rolled out (warm start and reference).
+    Solve,
+}
+
+/// The input a degraded step returned instead of an optimized one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Fallback {
+    /// The next input of the last optimized plan (it stepped from the predicted state, when
+    /// there was one).
+    ShiftedPlan(FallbackCause),
+    /// `u_now` held: the kinematic configuration stays where it is at `t_{k+1}` (no plan
+    /// left, or the plan's input did not step).
+    Hold(FallbackCause),
+    /// `u_now` held although even it does not step from the predicted state (the plant will
+    /// most likely fail too).
+    HoldInfeasible,
+}
+
+impl Fallback {
+    /// `"<cause>:<plan>"`: `"prediction_failed:shifted_plan"`, `"prediction_failed:hold"`,
+    /// `"solve_failed:shifted_plan"`, `"solve_failed:hold"`, `"solve_failed:hold_infeasible"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Fallback::ShiftedPlan(FallbackCause::Prediction) => "prediction_failed:shifted_plan",
+            Fallback::Hold(FallbackCause::Prediction) => "prediction_failed:hold",
+            Fallback::ShiftedPlan(FallbackCause::Solve) => "solve_failed:shifted_plan",
+            Fallback::Hold(FallbackCause::Solve) => "solve_failed:hold",
+            Fallback::HoldInfeasible => "solve_failed:hold_infeasible",
+        }
+    }
 }
 
 /// The receding-horizon controller. One per thread.
@@ -87,6 +125,12 @@ where
     pred_data: S::StageData,
     last_cold: bool,
     steps: usize,
+    /// Inputs of the last optimized plan (`N`), for fallbacks; `plan[plan_next]` is the
+    /// input for the next period, `plan_next == N` when there is none.
+    plan: Vec<SVector<f64, NU>>,
+    plan_next: usize,
+    fallback: Option<Fallback>,
+    fallback_error: Option<StepError>,
 }
 
 impl<S, const NX: usize, const NU: usize> RecedingHorizonController<S, NX, NU, StdClock>
@@ -135,6 +179,7 @@ where
         }
         let cost = TrackingCost::new(q, r, qf, config.horizon)?;
         let pronto = Pronto::with_clock(system, cost, config.settings, clock)?;
+        let n = config.horizon;
         Ok(Self {
             pronto,
             budget: config.budget,
@@ -146,6 +191,10 @@ where
             pred_data: S::StageData::default(),
             last_cold: true,
             steps: 0,
+            plan: vec![SVector::zeros(); n],
+            plan_next: n,
+            fallback: None,
+            fallback_error: None,
         })
     }
 
@@ -154,12 +203,18 @@ where
     /// Returns `u_next = U*[0]`. The solution stays available through
     /// [`RecedingHorizonController::last_solution`] and [`RecedingHorizonController::optimizer`].
     ///
+    /// When the prediction fails, or no initial iterate of the window can be rolled out
+    /// (the warm start, then the reference rollout), the step degrades: it returns the next
+    /// input of the last optimized plan if that one steps from the predicted state (or
+    /// there is no predicted state), otherwise `u_now` held, and
+    /// [`RecedingHorizonController::last_fallback`] says which (it is `None` after a
+    /// normal step). The next step then starts cold.
+    ///
     /// # Errors
     /// [`RhcError::MissingInput`] when `u_now` is `None` on the first call (or after
-    /// [`RecedingHorizonController::reset`]); [`RhcError::Input`] on bad lengths or
-    /// non-finite values; [`RhcError::Predict`] when the prediction step fails;
-    /// [`RhcError::Solve`] when no feasible window trajectory exists. On error the
-    /// controller's previous input is kept.
+    /// [`RecedingHorizonController::reset`]); [`RhcError::Input`] on bad lengths,
+    /// non-finite values, or `x_est`, `u_now` or `u_ref` outside the system's domain. On
+    /// error the controller's previous input is kept.
     pub fn step(
         &mut self,
         x_est: &SVector<f64, NX>,
@@ -179,15 +234,39 @@ where
         if !u_now.iter().all(|v| v.is_finite()) {
             return Err(InputError::NonFinite("u_now").into());
         }
+        let system = self.pronto.system();
+        let outside = |name| InputError::Invalid {
+            name,
+            expected: S::DOMAIN,
+            got: "a value outside the system's domain".into(),
+        };
+        if !system.state_in_domain(x_est) {
+            return Err(outside("x_est").into());
+        }
+        if !system.input_in_domain(&u_now) {
+            return Err(outside("u_now").into());
+        }
+        if !u_ref.iter().all(|u| system.input_in_domain(u)) {
+            return Err(outside("u_ref").into());
+        }
         self.pronto.set_reference(x_ref, u_ref)?;
-        let x_pred = self
+        self.fallback = None;
+        self.fallback_error = None;
+        let predicted = self
             .pronto
             .system()
             .step(x_est, &u_now, &mut self.pred_data)
-            .map_err(RhcError::Predict)?;
-        if !x_pred.iter().all(|v| v.is_finite()) {
-            return Err(RhcError::Predict(StepError::NonFinite("predicted state")));
-        }
+            .and_then(|x| {
+                if x.iter().all(|v| v.is_finite()) {
+                    Ok(x)
+                } else {
+                    Err(StepError::NonFinite("predicted state"))
+                }
+            });
+        let x_pred = match predicted {
+            Ok(x) => x,
+            Err(e) => return Ok(self.degrade(FallbackCause::Prediction, e, &u_now)),
+        };
         self.x_pred = x_pred;
         let budget = match self.budget {
             Some(d) => Budget::Deadline(t_entry + d),
@@ -195,18 +274,29 @@ where
         };
         let cold =
             !self.warm_start || !self.pronto.has_solution() || self.failures >= self.cold_after;
-        let info = if cold {
-            self.solve_cold(u_ref, budget)?
+        let solved = if cold {
+            self.solve_cold(u_ref, budget)
         } else {
             self.last_cold = false;
             match self
                 .pronto
                 .solve(&x_pred, InitialGuess::Previous { shift: 1 }, budget)
             {
-                Ok(info) => info,
                 // The projected warm start is infeasible: fall back to the reference rollout.
-                Err(ProntoError::InitialRollout { .. }) => self.solve_cold(u_ref, budget)?,
-                Err(e) => return Err(e.into()),
+                Err(ProntoError::InitialRollout { .. }) => self.solve_cold(u_ref, budget),
+                res => res,
+            }
+        };
+        let info = match solved {
+            Ok(info) => info,
+            Err(ProntoError::Input(e)) => return Err(e.into()),
+            Err(ProntoError::InitialRollout { source, .. }) => {
+                return Ok(self.degrade(FallbackCause::Solve, source, &u_now));
+            }
+            // Unreachable (a warm start is only asked for with a stored solution); degrade
+            // all the same.
+            Err(ProntoError::NoPreviousSolution) => {
+                return Ok(self.degrade(FallbackCause::Solve, StepError::NoRoot, &u_now));
             }
         };
         if info.status == SolveStatus::LineSearchFailed {
@@ -214,10 +304,45 @@ where
         } else {
             self.failures = 0;
         }
-        let u_next = self.pronto.u()[0];
+        self.plan.copy_from_slice(self.pronto.u());
+        self.plan_next = 1;
+        let u_next = self.plan[0];
         self.u_prev = Some(u_next);
         self.steps += 1;
         Ok(u_next)
+    }
+
+    /// The fallback input after `cause` failed with `error` (see [`Self::step`]). Candidates
+    /// are tried from the predicted state when there is one (`cause == Solve`).
+    fn degrade(
+        &mut self,
+        cause: FallbackCause,
+        error: StepError,
+        u_now: &SVector<f64, NU>,
+    ) -> SVector<f64, NU> {
+        let n = self.plan.len();
+        let have_pred = cause == FallbackCause::Solve;
+        let system = self.pronto.system();
+        let x_pred = self.x_pred;
+        let mut steps_ok = |u: &SVector<f64, NU>| {
+            !have_pred || system.step(&x_pred, u, &mut self.pred_data).is_ok()
+        };
+        let shifted = (self.plan_next < n).then(|| self.plan[self.plan_next]);
+        let (u_next, fallback) = match shifted {
+            Some(u) if steps_ok(&u) => (u, Fallback::ShiftedPlan(cause)),
+            _ if steps_ok(u_now) => (*u_now, Fallback::Hold(cause)),
+            _ => (*u_now, Fallback::HoldInfeasible),
+        };
+        // The plan is indexed by period: a held period uses up its input too.
+        self.plan_next = (self.plan_next + 1).min(n);
+        // The next solve starts cold (the stored solution, if any, is off by a period).
+        self.pronto.reset_warm_start();
+        self.failures = 0;
+        self.fallback = Some(fallback);
+        self.fallback_error = Some(error);
+        self.u_prev = Some(u_next);
+        self.steps += 1;
+        u_next
     }
 
     fn solve_cold(
@@ -232,9 +357,21 @@ where
             .solve(&x_pred, InitialGuess::Inputs(u_ref), budget)
     }
 
-    /// Summary of the last successful step's solve.
+    /// Summary of the last step's solve (`None` before the first step and after a step
+    /// that degraded to a [`Fallback`]).
     pub fn last_solution(&self) -> Option<&SolveInfo> {
+        if self.fallback.is_some() {
+            return None;
+        }
         self.pronto.info()
+    }
+    /// How the last step degraded, `None` if it returned an optimized input.
+    pub fn last_fallback(&self) -> Option<Fallback> {
+        self.fallback
+    }
+    /// The failure that made the last step degrade.
+    pub fn last_fallback_error(&self) -> Option<&StepError> {
+        self.fallback_error.as_ref()
     }
     /// The optimizer: `x()`, `u()`, `gains()`, `history()` of the last solve.
     pub fn optimizer(&self) -> &Pronto<S, NX, NU, C> {
@@ -261,7 +398,7 @@ where
     pub fn consecutive_line_search_failures(&self) -> usize {
         self.failures
     }
-    /// Successful steps since construction or [`RecedingHorizonController::reset`].
+    /// Steps that returned an input (fallbacks included) since construction or [`RecedingHorizonController::reset`].
     pub fn steps(&self) -> usize {
         self.steps
     }
@@ -287,6 +424,9 @@ where
         self.failures = 0;
         self.steps = 0;
         self.last_cold = true;
+        self.plan_next = self.plan.len();
+        self.fallback = None;
+        self.fallback_error = None;
         self.pronto.reset_warm_start();
     }
 }

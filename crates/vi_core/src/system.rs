@@ -16,6 +16,28 @@ pub trait DiscreteSystem<const NX: usize, const NU: usize> {
     /// Per-stage cache written by [`DiscreteSystem::step`] and read by the derivatives.
     type StageData: Clone + Default + Send;
 
+    /// The system's domain in words, for error messages (the crane: `r > 0`).
+    const DOMAIN: &'static str = "any state and input";
+
+    /// Whether `u` lies in the domain of the inputs. Rollouts, projections and the
+    /// optimizer's line search treat an input outside it as a failed step, so no trajectory
+    /// they return leaves it. Called once per stage: keep it to a few comparisons. Default:
+    /// every input.
+    #[inline(always)]
+    fn input_in_domain(&self, u: &SVector<f64, NU>) -> bool {
+        let _ = u;
+        true
+    }
+
+    /// Whether `x` lies in the domain of the states (checked on initial states; a step
+    /// from a state in the domain with an input in the domain must stay in it). Default:
+    /// every state.
+    #[inline(always)]
+    fn state_in_domain(&self, x: &SVector<f64, NX>) -> bool {
+        let _ = x;
+        true
+    }
+
     /// Computes `x_next = f(x, u)` and fills `data` for later derivative calls.
     fn step(
         &self,
@@ -112,7 +134,9 @@ pub(crate) fn rollout_stage<const NX: usize, D>(
 /// `xs[0] = x0`, `xs[k+1] = f(xs[k], us[k])`, filling `data[k]`.
 ///
 /// # Errors
-/// `(k, e)` when the step from stage `k` fails or produces a non-finite state.
+/// `(k, e)` when the step from stage `k` fails or produces a non-finite state, and
+/// [`StepError::OutOfDomain`] at stage 0 for `x0` or at stage `k` for `us[k]` outside the
+/// system's domain.
 ///
 /// # Panics
 /// When `xs.len() != us.len() + 1` or `data.len() != us.len()`.
@@ -128,8 +152,14 @@ where
 {
     let n = us.len();
     assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
+    if !system.state_in_domain(x0) {
+        return Err((0, StepError::OutOfDomain("state")));
+    }
     xs[0] = *x0;
     for k in 0..n {
+        if !system.input_in_domain(&us[k]) {
+            return Err((k, StepError::OutOfDomain("input")));
+        }
         let (guess, stage) = rollout_stage(data, k);
         let xn = system
             .step_guessed(&xs[k], &us[k], guess, stage)

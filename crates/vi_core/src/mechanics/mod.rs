@@ -134,6 +134,21 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
     /// does not hold gives wrong Newton steps (a test should check the declaration).
     const CONSTANT_DYNAMIC_HESSIAN: bool = false;
 
+    /// Where the model holds, as a condition on the kinematic configurations (the crane:
+    /// `r > 0`), for error messages.
+    const KINEMATIC_DOMAIN: &'static str = "any kinematic configuration";
+
+    /// Whether the kinematic configurations `qk ∈ R^NK` lie in the model's domain (the
+    /// crane: a positive string length). The discrete system's inputs are kinematic
+    /// configurations, so this is the domain of its inputs, and of its states through their
+    /// kinematic part. It is checked once per stage of every rollout, so it must be cheap.
+    /// The default allows everything.
+    #[inline(always)]
+    fn kinematic_in_domain(&self, qk: &SVector<f64, NK>) -> bool {
+        let _ = qk;
+        true
+    }
+
     /// The Lagrangian `L(q, q̇)`.
     fn lagrangian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> f64;
 

@@ -104,6 +104,14 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     /// The mass matrix is `m I` and the damping linear.
     const CONSTANT_DYNAMIC_HESSIAN: bool = true;
 
+    const KINEMATIC_DOMAIN: &'static str = "a string length r > 0";
+
+    /// A string of length `r ≤ 0` is no crane (the constraint only sees `r²`).
+    #[inline(always)]
+    fn kinematic_in_domain(&self, qk: &SVector<f64, 2>) -> bool {
+        qk[1] > 0.0
+    }
+
     #[inline(always)]
     fn lagrangian(&self, q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> f64 {
         0.5 * self.mass * (v[0] * v[0] + v[1] * v[1]) - self.mass * self.gravity * q[1]

@@ -15,7 +15,9 @@
 //!
 //! On every `Ok` path the stored iterate ([`Pronto::x`], [`Pronto::u`]) is the best
 //! feasible one found: a projected trajectory, `x_{k+1} = f(x_k, u_k)` exactly as
-//! computed by the system's `step` (accepted steps strictly decrease the cost).
+//! computed by the system's `step` (accepted steps strictly decrease the cost), inside the
+//! system's domain ([`DiscreteSystem::input_in_domain`]): `x0` and the initial inputs are
+//! validated, and a projection that leaves the domain fails like a failed step.
 
 mod budget;
 mod settings;
@@ -291,6 +293,10 @@ where
         if !u.iter().all(|v| v.is_finite()) {
             return Err((i, StepError::NonFinite("input")));
         }
+        // A trial that leaves the domain is infeasible: the line search shrinks the step.
+        if !system.input_in_domain(&u) {
+            return Err((i, StepError::OutOfDomain("input")));
+        }
         let (guess, stage) = rollout_stage(data, i);
         let xn = system
             .step_guessed(&xo[i], &u, guess, stage)
@@ -477,10 +483,26 @@ where
         if !x0.iter().all(|v| v.is_finite()) {
             return Err(InputError::NonFinite("x0").into());
         }
+        if !self.system.state_in_domain(x0) {
+            return Err(InputError::Invalid {
+                name: "x0",
+                expected: S::DOMAIN,
+                got: "a state outside the system's domain".into(),
+            }
+            .into());
+        }
         match *init {
             InitialGuess::Inputs(u) => {
                 check_len("U_init", n, u.len())?;
                 check_finite("U_init", u)?;
+                if let Some(k) = u.iter().position(|u| !self.system.input_in_domain(u)) {
+                    return Err(InputError::Invalid {
+                        name: "U_init",
+                        expected: S::DOMAIN,
+                        got: format!("an input outside the system's domain at stage {k}"),
+                    }
+                    .into());
+                }
             }
             InitialGuess::Project { x, u, k } => {
                 check_len("X_init", n + 1, x.len())?;

@@ -733,6 +733,21 @@ where
 {
     type StageData = MidpointStageData<NQ, NC>;
 
+    const DOMAIN: &'static str = M::KINEMATIC_DOMAIN;
+
+    /// The inputs are the kinematic configurations at the next step.
+    #[inline(always)]
+    fn input_in_domain(&self, u: &SVector<f64, NK>) -> bool {
+        self.mechanics.kinematic_in_domain(u)
+    }
+
+    /// The kinematic configurations in `q(k)`.
+    #[inline(always)]
+    fn state_in_domain(&self, x: &SVector<f64, NX>) -> bool {
+        self.mechanics
+            .kinematic_in_domain(&x.fixed_rows::<NK>(ND).into_owned())
+    }
+
     #[inline]
     fn step(
         &self,
