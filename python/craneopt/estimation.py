@@ -21,6 +21,7 @@ the string constraint: a state slightly off the manifold is valid input for ``vi
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -116,10 +117,15 @@ class ExtendedKalmanFilter:
     P0
         Initial covariance ``(8, 8)`` (or ``(8,)``); default ``Qn + diag(Rn, 0)`` made
         positive definite with a 1e-12 floor.
+    max_delay_steps
+        How many periods back a delayed measurement may have been taken
+        (:meth:`update_delayed`); the filter keeps that many past estimates and inputs.
 
     Use: ``predict(u)`` over a period, then ``update(z)`` with the configuration measurement
-    at the period's end; ``filter(z, u_prev)`` does both. ``x`` (8,) and ``P`` (8, 8) are the
-    current estimate and covariance (read-only views are returned by the properties).
+    at the period's end; ``filter(z, u_prev)`` does both (``z = None``: the measurement was
+    lost, only predict). A measurement taken ``d`` periods ago goes to
+    ``update_delayed(z, d)``. ``x`` (8,) and ``P`` (8, 8) are the current estimate and
+    covariance (read-only views are returned by the properties).
     """
 
     def __init__(
@@ -129,6 +135,8 @@ class ExtendedKalmanFilter:
         Rn: ArrayLike,
         x0: ArrayLike,
         P0: ArrayLike | None = None,
+        *,
+        max_delay_steps: int = 0,
     ) -> None:
         if not (hasattr(vi, "step") and hasattr(vi, "linearize")):
             raise TypeError("vi must provide step(x, u) and linearize(x, u) (a MidpointVI)")
@@ -147,6 +155,15 @@ class ExtendedKalmanFilter:
         self._I8 = np.eye(8)
         self.last_innovation: FloatArray = np.zeros(4)
         self.last_innovation_cov: FloatArray = self.Rn.copy()
+        if isinstance(max_delay_steps, bool) or not isinstance(max_delay_steps, (int, np.integer)):
+            raise TypeError(f"max_delay_steps must be an int, got {type(max_delay_steps).__name__}")
+        if max_delay_steps < 0:
+            raise ValueError(f"max_delay_steps must be >= 0, got {max_delay_steps}")
+        self.max_delay_steps: int = int(max_delay_steps)
+        # (estimate, covariance, input) before each of the last predictions, oldest first.
+        self._past: deque[tuple[FloatArray, FloatArray, FloatArray]] = deque(
+            maxlen=self.max_delay_steps
+        )
 
     @property
     def x(self) -> FloatArray:
@@ -162,13 +179,16 @@ class ExtendedKalmanFilter:
         """Restart from estimate ``x0 (8,)`` with covariance ``P0 (8, 8)``."""
         self._x = _vector("x0", x0, 8).copy()
         self._P = _matrix("P0", P0, 8, positive_definite=False)
+        self._past.clear()
 
     def predict(self, u: ArrayLike) -> FloatArray:
         """Time update over one period with input ``u (2,)``: returns the prior ``(8,)``.
 
         ``x⁻ = vi.step(x, u)``, ``P⁻ = A P Aᵀ + Qn`` with ``A = vi.linearize(x, u)[0]``.
         """
-        uu = np.asarray(u, dtype=np.float64)
+        uu = np.array(u, dtype=np.float64)
+        if self.max_delay_steps:
+            self._past.append((self._x, self._P, uu))
         A, _ = self.vi.linearize(self._x, uu)
         self._x = np.asarray(self.vi.step(self._x, uu), dtype=np.float64)
         P = A @ self._P @ A.T + self.Qn
@@ -194,9 +214,37 @@ class ExtendedKalmanFilter:
         self.last_innovation_cov = S
         return self._x.copy()
 
-    def filter(self, z: ArrayLike, u_prev: ArrayLike) -> FloatArray:
-        """``predict(u_prev)`` then ``update(z)``; returns the posterior ``(8,)``."""
+    def update_delayed(self, z: ArrayLike, delay_steps: int) -> FloatArray:
+        """Measurement update with ``z (4,)`` taken ``delay_steps`` predictions ago.
+
+        The filter goes back to its estimate at the measurement's time, updates it, and
+        predicts forward again with the stored inputs, so the result is what timely
+        filtering would have given (without the measurements still in flight). Returns the
+        new current estimate ``(8,)``. ``delay_steps = 0`` is :meth:`update`.
+        """
+        if isinstance(delay_steps, bool) or not isinstance(delay_steps, (int, np.integer)):
+            raise TypeError(f"delay_steps must be an int, got {type(delay_steps).__name__}")
+        d = int(delay_steps)
+        if d == 0:
+            return self.update(z)
+        if not 0 < d <= len(self._past):
+            raise ValueError(
+                f"delay_steps must be in [0, {len(self._past)}] (the predictions kept, "
+                f"max_delay_steps={self.max_delay_steps}), got {delay_steps}"
+            )
+        replay = [self._past.pop() for _ in range(d)][::-1]
+        self._x, self._P, _ = replay[0]
+        self.update(z)
+        for _, _, u in replay:
+            self.predict(u)
+        return self._x.copy()
+
+    def filter(self, z: ArrayLike | None, u_prev: ArrayLike) -> FloatArray:
+        """``predict(u_prev)`` then ``update(z)`` (only predict when ``z`` is None, a lost
+        measurement); returns the estimate ``(8,)``."""
         self.predict(u_prev)
+        if z is None:
+            return self._x.copy()
         return self.update(z)
 
     def nees(self, x_true: ArrayLike, indices: ArrayLike | None = None) -> float:

@@ -49,6 +49,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 #: Seed weights (MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1).
 DEFAULT_Q: FloatArray = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
@@ -114,10 +115,24 @@ class SimulationResult:
     * ``statuses``: list of status names (``"CONVERGED"``, ``"MAX_ITERATIONS"``,
       ``"TIME_LIMIT"``, ``"LINE_SEARCH_FAILED"``).
 
+    * ``events``: what the controller reported when it degraded instead of optimizing
+      (``RecedingHorizonController.last_fallback``: ``"<cause>:<plan>"`` with cause
+      ``"prediction_failed"`` or ``"solve_failed"`` and plan ``"shifted_plan"``, ``"hold"``
+      or ``"hold_infeasible"``), ``None`` for a normal period. ``fallbacks`` counts them.
+
+    Measurements: ``received (L+1,)`` bool, whether a measurement reached the estimator at
+    ``t_i`` (the one taken at ``t_{i − measurement_delay_steps}``, unless it was dropped).
+
+    A failure of the plant itself (the VI step or the continuous integration) ends the run:
+    ``error`` holds the message (``None`` for a complete run) and every array covers the
+    periods completed before it (``L`` is then that number: ``t, X`` with ``L+1`` rows,
+    ``U`` with ``L``).
+
     Settings echoed: ``freq`` [Hz], ``dt`` [s], ``horizon_steps``, ``plant`` (``"vi"`` or
     ``"continuous"``), ``budget_s`` (the budget actually used, seconds or None),
     ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
-    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``.
+    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``, ``dropout_rate``,
+    ``measurement_delay_steps``.
     """
 
     t: FloatArray
@@ -151,6 +166,12 @@ class SimulationResult:
     t_final: float
     Q: FloatArray = field(repr=False)
     R: FloatArray = field(repr=False)
+    events: list[str | None] = field(default_factory=list)
+    fallbacks: int = 0
+    error: str | None = None
+    received: BoolArray = field(default_factory=lambda: _frozen([], np.bool_), repr=False)
+    dropout_rate: float = 0.0
+    measurement_delay_steps: int = 0
 
     @property
     def L(self) -> int:
@@ -195,6 +216,8 @@ def closed_loop_cost(
     ``X, X_ref (M+1, 8)``, ``U, U_ref (M, 2)``.
     """
     M = U.shape[0]
+    if M == 0:
+        return float("nan"), float("nan")
     E = X - X_ref
     dU = U - U_ref
     sum_l = 0.5 * float(np.einsum("ij,jk,ik->", E[:M], Q, E[:M])) + 0.5 * float(
@@ -253,14 +276,17 @@ def run_closed_loop(
     budget_s: float | None = None,
     tolerance: float = float("nan"),
     warm_start: bool = False,
+    dropout_rate: float = 0.0,
+    measurement_delay_steps: int = 0,
 ) -> SimulationResult:
     """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
 
     ``vi`` provides ``step(x, u)`` (and ``linearize`` for the EKF); with ``plant="vi"`` it is
     also the plant. ``controller.step(x_est, X_ref_window, U_ref_window, u_now)`` returns the
     next input ``(2,)``; if it has a ``last_solution`` (a Solution) its time, iterations,
-    cost and status are recorded. ``budget_s``, ``tolerance`` and ``warm_start`` are only
-    echoed in the result. Other arguments as in :func:`simulate_rhc`.
+    cost and status are recorded, and its ``last_fallback`` (if any) in ``events``.
+    ``budget_s``, ``tolerance`` and ``warm_start`` are only echoed in the result. Other
+    arguments as in :func:`simulate_rhc`.
     """
     freq_f = float(freq)
     if not (math.isfinite(freq_f) and freq_f > 0.0):
@@ -283,6 +309,23 @@ def run_closed_loop(
     Qm = _weight("Q", Q, DEFAULT_Q, 8)
     Rm = _weight("R", R, DEFAULT_R, 2)
     mass = crane_parameters(crane)[0]
+    p_drop = float(dropout_rate)
+    if not (math.isfinite(p_drop) and 0.0 <= p_drop < 1.0):
+        raise ValueError(f"dropout_rate must be in [0, 1), got {dropout_rate!r}")
+    if isinstance(measurement_delay_steps, bool) or not isinstance(
+        measurement_delay_steps, (int, np.integer)
+    ):
+        raise TypeError(
+            f"measurement_delay_steps must be an int, got {type(measurement_delay_steps).__name__}"
+        )
+    delay = int(measurement_delay_steps)
+    if delay < 0:
+        raise ValueError(f"measurement_delay_steps must be >= 0, got {measurement_delay_steps}")
+    if isinstance(estimator, ExtendedKalmanFilter) and estimator.max_delay_steps < delay:
+        raise ValueError(
+            f"estimator: an ExtendedKalmanFilter with max_delay_steps >= {delay} is needed for "
+            f"measurement_delay_steps={delay}, got max_delay_steps={estimator.max_delay_steps}"
+        )
 
     dt = 1.0 / freq_f
     L = number_of_periods(freq_f, tf)
@@ -300,7 +343,15 @@ def run_closed_loop(
     dirs = np.full(L, -1, dtype=np.int64)
     costs = np.full(L, np.nan)
     statuses: list[str] = []
+    events: list[str | None] = []
     rng = np.random.default_rng(seed)
+    # A stream of its own, so that dropouts leave the noise draws of a seed unchanged.
+    dropped = np.random.default_rng([int(seed), 1]).random(L + 1) < p_drop
+    dropped[0] = False
+    # received[k]: the measurement taken at t_{k - delay} reaches the estimator at t_k.
+    received = np.zeros(L + 1, dtype=np.bool_)
+    received[0] = True
+    received[delay + 1 :] = ~dropped[1 : L + 1 - delay] if delay < L else False
 
     # callback 0 reference [0, dt, 2dt]: u_0 = q_k,ref(dt), the next input u_1 = q_k,ref(2 dt)
     X3, U3 = ref.window(np.arange(3) * dt)
@@ -322,6 +373,7 @@ def run_closed_loop(
             sig_m**2 * np.eye(4),
             X[0],
             P0,
+            max_delay_steps=delay,
         )
 
     def measure(k: int) -> None:
@@ -338,22 +390,40 @@ def run_closed_loop(
         X_est[0] = X[0]
         X_est[0, :4] = Z[0]
 
-    def advance(k: int) -> None:
-        if cplant is not None:
-            X[k + 1] = cplant.advance(U[k])
-        else:
-            X[k + 1] = vi.step(X[k], U[k])
+    plant_errors: tuple[type[BaseException], ...] = (RuntimeError, _core().CraneoptError)
+    error: str | None = None
 
-    advance(0)
+    def advance(k: int) -> bool:
+        """X[k+1] from U[k]; False (and ``error`` set) when the plant fails."""
+        nonlocal error
+        try:
+            if cplant is not None:
+                X[k + 1] = cplant.advance(U[k])
+            else:
+                X[k + 1] = vi.step(X[k], U[k])
+        except plant_errors as e:
+            error = f"plant failed on [{k * dt:.6g}, {(k + 1) * dt:.6g}] s: {type(e).__name__}: {e}"
+            return False
+        return True
+
+    done = 0 if not advance(0) else L  # periods completed
     report_every = max(1, L // 10)
-    for k in range(1, L + 1):
+    for k in range(1, done + 1):
         t0 = time.perf_counter()
         measure(k)
+        i = k - delay  # the time index of the measurement arriving now
         if ekf is not None:
-            X_est[k] = ekf.filter(Z[k], U[k - 1])
+            ekf.predict(U[k - 1])
+            if received[k]:
+                X_est[k] = ekf.update_delayed(Z[i], delay)
+            else:
+                X_est[k] = ekf.x
+        elif received[k]:
+            # Without an estimator the controller takes the latest measurement as it is.
+            X_est[k] = X[i]
+            X_est[k, :4] = Z[i]
         else:
-            X_est[k] = X[k]
-            X_est[k, :4] = Z[k]
+            X_est[k] = X_est[k - 1]
         u_now = u_key
         if k < L:
             U[k] = u_now
@@ -373,11 +443,13 @@ def run_closed_loop(
             statuses.append(_status_name(sol.status))
         else:
             statuses.append("NONE")
+        events.append(getattr(controller, "last_fallback", None))
         t3 = time.perf_counter()
         ctrl_t[j] = t2 - t1
         over_t[j] = (t1 - t0) + (t3 - t2)
-        if k < L:
-            advance(k)
+        if k < L and not advance(k):
+            done = k
+            break
         if progress and (k % report_every == 0 or k == L):
             print(
                 f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * solve_t[j]:.2f}ms "
@@ -385,6 +457,13 @@ def run_closed_loop(
                 file=sys.stderr,
             )
 
+    if done < L:
+        # the plant failed: keep the periods completed before it
+        L = done
+        t, X, U, X_est, Z, received = t[: L + 1], X[: L + 1], U[:L], X_est[: L + 1], Z[: L + 1], received[: L + 1]
+        solve_t, ctrl_t, over_t = solve_t[:L], ctrl_t[:L], over_t[:L]
+        iters, dirs, costs = iters[:L], dirs[:L], costs[:L]
+        statuses, events = statuses[:L], events[:L]
     # the metrics' reference is taken at the end, so a stream filled during the run works
     X_ref, U_ref = ref.window(t)
     J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
@@ -423,6 +502,12 @@ def run_closed_loop(
         t_final=tf,
         Q=_frozen(Qm),
         R=_frozen(Rm),
+        events=events,
+        fallbacks=sum(e is not None for e in events),
+        error=error,
+        received=_frozen(received, np.bool_),
+        dropout_rate=p_drop,
+        measurement_delay_steps=delay,
     )
 
 
@@ -444,6 +529,8 @@ def simulate_rhc(
     seed: int = 0,
     max_iterations: int = 100,
     progress: bool = False,
+    dropout_rate: float = 0.0,
+    measurement_delay_steps: int = 0,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -487,6 +574,18 @@ def simulate_rhc(
         Optimizer iteration cap per window.
     progress
         Print progress lines to stderr.
+    dropout_rate
+        Probability in [0, 1) that a measurement is lost (an unreliable link; seeded from
+        ``seed``). Without an estimator the controller then reuses its last state estimate;
+        the EKF predicts through the gap.
+    measurement_delay_steps
+        Periods a measurement takes to arrive: the estimator at ``t_k`` gets the one taken at
+        ``t_{k−d}`` (none before ``t_d``). Without an estimator the controller uses that
+        state as if current; the EKF updates its past estimate and predicts forward again.
+
+    The controller degrades instead of raising when a window cannot be solved (see
+    ``SimulationResult.events``); a plant failure ends the run with the partial result and
+    ``SimulationResult.error``.
     """
     if isinstance(budget_s, str):
         if budget_s != "realtime":
@@ -548,4 +647,6 @@ def simulate_rhc(
         budget_s=budget,
         tolerance=tol,
         warm_start=warm_start,
+        dropout_rate=dropout_rate,
+        measurement_delay_steps=measurement_delay_steps,
     )

@@ -6,9 +6,10 @@
 //! returns `U*[0]`, the input for `[t_{k+1}, t_{k+2}]`. It owns one [`Pronto`] workspace;
 //! a step allocates nothing.
 //!
-//! A step degrades instead of failing: when the prediction or every initial iterate of the
-//! window cannot be solved, it returns a fallback input (the next input of the last
-//! optimized plan, or `u_now` held) and reports it through
+//! A step degrades instead of failing: when the reference rollout fails it optimizes from
+//! the hold of `u_now`; when the prediction or every initial iterate of the window cannot
+//! be solved, it returns a fallback input (the next input of the last optimized plan, or
+//! `u_now` held). It reports either through
 //! [`RecedingHorizonController::last_fallback`]. Every input it returns lies in the
 //! system's domain.
 
@@ -77,13 +78,19 @@ pub enum RhcError {
 pub enum FallbackCause {
     /// The prediction `x_{k+1} = f(x_est, u_now)` failed.
     Prediction,
-    /// No initial iterate of the window could be rolled out (warm start and reference).
+    /// No initial iterate of the window could be rolled out (warm start, reference and
+    /// hold).
     Solve,
 }
 
-/// The input a degraded step returned instead of an optimized one.
+/// How a step degraded: an optimized plan from a fallback initial iterate, or a fallback
+/// input instead of an optimized one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Fallback {
+    /// The initial iterates of the window (the warm start, the reference rollout) could not
+    /// be rolled out, so the window was optimized from the rollout of `u_now` held over the
+    /// horizon. The returned input is optimized (a solution is available).
+    OptimizedFromHold,
     /// The next input of the last optimized plan (it stepped from the predicted state, when
     /// there was one).
     ShiftedPlan(FallbackCause),
@@ -96,10 +103,12 @@ pub enum Fallback {
 }
 
 impl Fallback {
-    /// `"<cause>:<plan>"`: `"prediction_failed:shifted_plan"`, `"prediction_failed:hold"`,
+    /// `"<cause>:<plan>"`: `"rollout_failed:optimized_from_hold"`,
+    /// `"prediction_failed:shifted_plan"`, `"prediction_failed:hold"`,
     /// `"solve_failed:shifted_plan"`, `"solve_failed:hold"`, `"solve_failed:hold_infeasible"`.
     pub fn as_str(self) -> &'static str {
         match self {
+            Fallback::OptimizedFromHold => "rollout_failed:optimized_from_hold",
             Fallback::ShiftedPlan(FallbackCause::Prediction) => "prediction_failed:shifted_plan",
             Fallback::Hold(FallbackCause::Prediction) => "prediction_failed:hold",
             Fallback::ShiftedPlan(FallbackCause::Solve) => "solve_failed:shifted_plan",
@@ -129,6 +138,8 @@ where
     /// input for the next period, `plan_next == N` when there is none.
     plan: Vec<SVector<f64, NU>>,
     plan_next: usize,
+    /// `u_now` repeated over the horizon: the last initial iterate.
+    hold: Vec<SVector<f64, NU>>,
     fallback: Option<Fallback>,
     fallback_error: Option<StepError>,
 }
@@ -193,6 +204,7 @@ where
             steps: 0,
             plan: vec![SVector::zeros(); n],
             plan_next: n,
+            hold: vec![SVector::zeros(); n],
             fallback: None,
             fallback_error: None,
         })
@@ -203,12 +215,13 @@ where
     /// Returns `u_next = U*[0]`. The solution stays available through
     /// [`RecedingHorizonController::last_solution`] and [`RecedingHorizonController::optimizer`].
     ///
-    /// When the prediction fails, or no initial iterate of the window can be rolled out
-    /// (the warm start, then the reference rollout), the step degrades: it returns the next
-    /// input of the last optimized plan if that one steps from the predicted state (or
-    /// there is no predicted state), otherwise `u_now` held, and
-    /// [`RecedingHorizonController::last_fallback`] says which (it is `None` after a
-    /// normal step). The next step then starts cold.
+    /// The initial iterates are tried in turn: the warm start (if on), the reference
+    /// rollout, the rollout of `u_now` held ([`Fallback::OptimizedFromHold`]). When the
+    /// prediction fails or none of them can be rolled out, the step degrades: it returns
+    /// the next input of the last optimized plan if that one steps from the predicted state
+    /// (or there is no predicted state), otherwise `u_now` held, and the next step starts
+    /// cold. [`RecedingHorizonController::last_fallback`] says what happened (`None` after
+    /// a normal step).
     ///
     /// # Errors
     /// [`RhcError::MissingInput`] when `u_now` is `None` on the first call (or after
@@ -287,6 +300,24 @@ where
                 res => res,
             }
         };
+        // The reference rollout failed too (a jump of the reference, a time step too long
+        // for it): optimize from the hold, whose rollout only lets the load swing.
+        let solved = match solved {
+            Err(ProntoError::InitialRollout { source, .. }) => {
+                self.fallback_error = Some(source);
+                self.hold.iter_mut().for_each(|u| *u = u_now);
+                self.last_cold = true;
+                self.failures = 0;
+                let res = self
+                    .pronto
+                    .solve(&x_pred, InitialGuess::Inputs(&self.hold), budget);
+                if res.is_ok() {
+                    self.fallback = Some(Fallback::OptimizedFromHold);
+                }
+                res
+            }
+            res => res,
+        };
         let info = match solved {
             Ok(info) => info,
             Err(ProntoError::Input(e)) => return Err(e.into()),
@@ -360,10 +391,10 @@ where
     /// Summary of the last step's solve (`None` before the first step and after a step
     /// that degraded to a [`Fallback`]).
     pub fn last_solution(&self) -> Option<&SolveInfo> {
-        if self.fallback.is_some() {
-            return None;
+        match self.fallback {
+            None | Some(Fallback::OptimizedFromHold) => self.pronto.info(),
+            Some(_) => None,
         }
-        self.pronto.info()
     }
     /// How the last step degraded, `None` if it returned an optimized input.
     pub fn last_fallback(&self) -> Option<Fallback> {

@@ -219,31 +219,37 @@ fn a_failed_prediction_falls_back_to_the_shifted_plan() {
 }
 
 #[test]
-fn a_failed_solve_falls_back_to_the_plan_then_to_the_hold() {
+fn a_failed_reference_rollout_optimizes_from_the_hold() {
     let mut ctrl = chain_controller(false);
     let x = SVector::<f64, 4>::zeros();
     let (xw, uw) = window(0.1);
     let u0 = SVector::<f64, 2>::zeros();
-    ctrl.step(&x, &xw, &uw, Some(&u0)).unwrap();
-    let plan: Vec<_> = ctrl.optimizer().u().to_vec();
-    let bound = plan.iter().map(|u| u.amax()).fold(0.0, f64::max) + 1e-9;
-    // The reference window cannot be rolled out; the plan's next input can.
-    ctrl.optimizer_mut().system_mut().fail_above = bound;
+    let u1 = ctrl.step(&x, &xw, &uw, Some(&u0)).unwrap();
+    // The reference window cannot be rolled out (its inputs fail), the hold of u_now can.
+    ctrl.optimizer_mut().system_mut().fail_above = 1.0;
     let (_, bad) = window(10.0);
-    let u = ctrl.step(&x, &xw, &bad, Some(&plan[0])).unwrap();
-    assert_eq!(u, plan[1]);
+    let u = ctrl.step(&x, &xw, &bad, Some(&u1)).unwrap();
+    assert_eq!(ctrl.last_fallback(), Some(Fallback::OptimizedFromHold));
     assert_eq!(
         ctrl.last_fallback().unwrap().as_str(),
-        "solve_failed:shifted_plan"
+        "rollout_failed:optimized_from_hold"
     );
-    // Without a plan (after reset) the input is held.
-    ctrl.reset();
-    let u = ctrl.step(&x, &xw, &bad, Some(&plan[0])).unwrap();
-    assert_eq!(u, plan[0]);
-    assert_eq!(
-        ctrl.last_fallback(),
-        Some(Fallback::Hold(FallbackCause::Solve))
+    // An optimized input: the solve started from the hold's rollout and improved on it.
+    let info = *ctrl.last_solution().unwrap();
+    assert_eq!(u, ctrl.optimizer().u()[0]);
+    let sys = ctrl.optimizer().system().clone();
+    let mut xs = vec![x; 9];
+    let hold = vec![u1; 8];
+    rollout(&sys, ctrl.predicted_state(), &hold, &mut xs, &mut [(); 8]).unwrap();
+    let (q, r) = (
+        SMatrix::<f64, 4, 4>::identity() * 10.0,
+        SMatrix::identity() * 0.1,
     );
+    let mut cost = TrackingCost::new(q, r, q, 8).unwrap();
+    cost.set_reference(&xw, &bad).unwrap();
+    assert!((info.initial_cost - cost.value(&xs, &hold)).abs() < 1e-9 * info.initial_cost);
+    assert!(info.cost < info.initial_cost);
+    assert!(ctrl.optimizer().u().iter().all(|u| u.amax() <= 1.0));
     // Bad arguments are still errors.
     let nan = SVector::<f64, 2>::from_element(f64::NAN);
     assert!(matches!(
