@@ -201,8 +201,8 @@ fn a_failed_prediction_falls_back_to_the_shifted_plan() {
     assert!(ctrl.last_solution().is_none());
     assert_eq!(ctrl.previous_input(), Some(&u2));
     // The plan is used up period by period; then the input is held.
-    for k in 2..8 {
-        assert_eq!(ctrl.step(&x, &xw, &uw, Some(&big)).unwrap(), plan[k]);
+    for u in &plan[2..8] {
+        assert_eq!(ctrl.step(&x, &xw, &uw, Some(&big)).unwrap(), *u);
     }
     let u_held = ctrl.step(&x, &xw, &uw, Some(&big)).unwrap();
     assert_eq!(u_held, big);

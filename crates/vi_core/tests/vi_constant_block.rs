@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{amax, rel_err, worst};
+use common::{amax, crane_step_in_newton_domain, proptest_config, rel_err, worst};
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 use vi_core::mechanics::{Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
@@ -65,7 +65,8 @@ fn state(h0: f64, xr: f64, r: f64, th: f64, p: (f64, f64)) -> SVector<f64, 8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    // 64 cases; about 7 % of the draws fall outside the Newton domain and are rejected.
+    #![proptest_config(proptest_config(64, 24))]
 
     #[test]
     fn crane_newton_block_is_constant_and_both_paths_agree(
@@ -77,6 +78,10 @@ proptest! {
         qa in proptest::array::uniform2(-2.0f64..2.0),
         qb in proptest::array::uniform2(-2.0f64..2.0),
     ) {
+        prop_assume!(
+            crane_step_in_newton_domain(px.hypot(py) / mass, dxr.hypot(dr), dt, r),
+            "the mass moves more than half a string length per step: Newton may not converge"
+        );
         let crane = PlanarCrane::new(mass, 9.81, damping, h0).unwrap();
         let fast = CraneVI::new(crane, dt).unwrap();
         let general = MidpointVI::<_, 4, 2, 2, 1, 3, 8>::new(GeneralCrane(crane), dt).unwrap();

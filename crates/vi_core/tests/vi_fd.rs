@@ -95,7 +95,8 @@ fn fd_errors<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
 const DTS: [f64; 3] = [0.1, 1.0 / 30.0, 0.01];
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    // 64 cases each; the crane draws outside the Newton domain are rejected (about 10 %).
+    #![proptest_config(common::proptest_config(64, 32))]
 
     #[test]
     fn crane_derivatives_match_finite_differences(
@@ -107,6 +108,10 @@ proptest! {
         zs in proptest::array::uniform8(-1.0f64..1.0),
     ) {
         let dt = DTS[dti];
+        prop_assume!(
+            common::crane_step_in_newton_domain(vx.hypot(vy), dxr.hypot(dr), dt, r),
+            "the mass moves more than half a string length per step: Newton may not converge"
+        );
         let crane = PlanarCrane::new(mass, gravity, damping, h0).unwrap();
         let vi = MidpointVI::<_, 4, 2, 2, 1, 3, 8>::new(crane, dt).unwrap()
             .with_tolerance(1e-13).unwrap()
