@@ -143,3 +143,26 @@ def test_validation() -> None:
     ekf = ExtendedKalmanFilter(vi, np.ones(8), np.ones(4), [0, 0, 0, 1, 0, 0, 0, 0])
     with pytest.raises(ValueError, match="z"):
         ekf.update([0.0, 0.0, float("nan"), 1.0])
+
+
+def test_delayed_update_equals_timely_filtering() -> None:
+    """A measurement applied d predictions late, with the stored inputs replayed, gives what
+    filtering it on time gives; a lost measurement is a prediction only."""
+    crane = _core.PlanarCrane(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)
+    vi = _core.MidpointVI(crane, dt=0.1)
+    Qn = process_noise(0.1)
+    x0 = np.array([0.1, 0.0, 0.0, 1.0, 0.01, 0.0, 0.0, 0.0])
+    us = [np.array([0.02 * k, 1.0 - 0.01 * k]) for k in range(1, 5)]
+    z1 = np.array([0.12, 0.005, 0.02, 0.99])
+    on_time = ExtendedKalmanFilter(vi, Qn, 1e-6 * np.ones(4), x0)
+    late = ExtendedKalmanFilter(vi, Qn, 1e-6 * np.ones(4), x0, max_delay_steps=3)
+    on_time.filter(z1, us[0])
+    for u in us[1:]:
+        on_time.predict(u)
+    for u in us:
+        late.filter(None, u)  # lost now, arrives 3 periods later
+    late.update_delayed(z1, 3)
+    np.testing.assert_allclose(late.x, on_time.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(late.P, on_time.P, rtol=1e-9, atol=1e-15)
+    with pytest.raises(ValueError, match="delay_steps"):
+        late.update_delayed(z1, 4)

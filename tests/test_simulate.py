@@ -307,3 +307,25 @@ def test_live_stream_causal_feed() -> None:
     strict.window(np.arange(N + 1) * dt + 1.0)  # ends at path time 1.0: drawn
     with pytest.raises(ReferenceUnavailableError):
         strict.window(np.arange(N + 1) * dt + 1.0 + dt)  # callback at t_k = 1.0
+
+
+def test_dropouts_and_delay_ekf_keeps_tracking() -> None:
+    """20 % lost measurements and a one-period delay (seeded): the EKF, predicting through
+    the gaps and replaying the delayed updates, tracks as well as without them (RMS within
+    1 %); the raw stale measurements cost more than 4 % RMS."""
+    kw: dict[str, Any] = dict(freq=10.0, horizon_steps=10, noise_std=0.002, seed=3)
+    lossy: dict[str, Any] = dict(dropout_rate=0.2, measurement_delay_steps=1)
+    base = simulate_rhc(_crane(), Superellipse(), estimator="ekf", **kw)
+    ekf = simulate_rhc(_crane(), Superellipse(), estimator="ekf", **kw, **lossy)
+    raw = simulate_rhc(_crane(), Superellipse(), **kw, **lossy)
+    assert ekf.measurement_delay_steps == 1 and ekf.dropout_rate == 0.2
+    # The same seeded losses for both runs; none arrives at t_1 (the delay), ~20 % lost.
+    np.testing.assert_array_equal(ekf.received, raw.received)
+    assert not ekf.received[1] and 0.1 < 1.0 - ekf.received[2:].mean() < 0.3
+    assert ekf.error is None and raw.error is None
+    assert ekf.rms_error_m < 1.01 * base.rms_error_m
+    assert raw.rms_error_m > 1.04 * ekf.rms_error_m
+    with pytest.raises(ValueError, match="dropout_rate"):
+        simulate_rhc(_crane(), Superellipse(), t_final=0.5, dropout_rate=1.0)
+    with pytest.raises(ValueError, match="measurement_delay_steps"):
+        simulate_rhc(_crane(), Superellipse(), t_final=0.5, measurement_delay_steps=-1)
