@@ -541,7 +541,8 @@ impl PyRecedingHorizonController {
         Ok(vector_out(py, &u_next))
     }
 
-    /// The Solution of the last successful `step` call (None before the first).
+    /// The Solution of the last `step` call (None before the first, and after a step that
+    /// returned a fallback input instead of an optimized one; see `last_fallback`).
     #[getter]
     fn last_solution(&self, py: Python<'_>) -> Option<Py<PySolution>> {
         self.last.as_ref().map(|s| s.clone_ref(py))
