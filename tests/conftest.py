@@ -9,6 +9,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run and machine (a seed derived from each
+# test), and no failure database changes what the next run draws.
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.load_profile("deterministic")
 
 DATA = Path(__file__).parent / "data"
 

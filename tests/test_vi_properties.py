@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import craneopt
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 CRANE = craneopt.PlanarCrane(mass=0.2, gravity=9.81, damping=0.1, robot_height=1.2)
@@ -26,6 +26,10 @@ def states() -> st.SearchStrategy[tuple[np.ndarray, np.ndarray, float]]:
 
 def _build(v: tuple) -> tuple[np.ndarray, np.ndarray, float]:
     xr, r, th, px, py, dxr, dr, dt = v
+    # Where the DEL Newton solve must converge: the mass moves at most half a string length
+    # per step (crates/vi_core/tests/common: `crane_step_in_newton_domain`); hypothesis
+    # counts the rejected draws and fails its health check if they are too many.
+    assume((np.hypot(px, py) / CRANE.mass * dt + np.hypot(dxr, dr)) / r <= 0.5)
     x = np.array([xr + r * np.sin(th), 1.2 - r * np.cos(th), xr, r, px, py, 0.0, 0.0])
     return x, np.array([xr + dxr, r + dr]), dt
 
