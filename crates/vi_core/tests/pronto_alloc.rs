@@ -13,7 +13,7 @@ use common::{PendulumChain, reference};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
 use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
-use vi_core::rhc::{RecedingHorizonController, RhcConfig};
+use vi_core::rhc::{Fallback, FallbackCause, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 
 struct Counting;
@@ -179,6 +179,23 @@ fn solves_and_controller_steps_allocate_nothing() {
         u = un;
     }
     assert_eq!(total, 0, "controller steps allocated");
+    // The degraded paths: a prediction that fails (u_now jumps 50 m: the plan's next
+    // input), then a 30 m window (the reference rollout fails, the hold is optimized).
+    let far = SVector::<f64, 8>::from_column_slice(&[30.0, 0.0, 30.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let xfar = vec![far; n + 1];
+    let ufar = vec![SVector::<f64, 2>::new(30.0, 1.0); n];
+    let jump = SVector::<f64, 2>::new(50.0, 1.0);
+    let ((), allocs) = count(|| {
+        let un = ctrl.step(&x, &xfar, &ufar, Some(&jump)).unwrap();
+        assert_eq!(
+            ctrl.last_fallback(),
+            Some(Fallback::ShiftedPlan(FallbackCause::Prediction))
+        );
+        // The next start is cold, from the reference rollout, which fails.
+        ctrl.step(&x, &xfar, &ufar, Some(&un)).unwrap();
+        assert_eq!(ctrl.last_fallback(), Some(Fallback::OptimizedFromHold));
+    });
+    assert_eq!(allocs, 0, "fallback steps allocated");
 }
 
 #[test]
