@@ -98,7 +98,22 @@ def test_one_hertz_continuous_plant_completes(crane: craneopt.PlanarCrane) -> No
     res = simulate_rhc(crane, Superellipse(), freq=1.0, horizon_steps=10, t_final=10.0, plant="continuous")
     _check_run(res)
     assert res.error is None and res.L == 11
-    assert res.fallbacks >= 1
+    # dt = 1 s is too long for the VI model to roll out even the hold from the predicted
+    # state: every period holds the robot, and says so.
+    assert res.fallbacks >= 1 and any(e and e.startswith("solve_failed:hold") for e in res.events)
+    assert "fallbacks" in res.summary()
+
+
+def test_plant_failure_before_any_period_gives_an_empty_run(crane: craneopt.PlanarCrane) -> None:
+    class BrokenPlant:
+        def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+            raise _core.ConvergenceError("broken from the start")
+
+    ctrl = craneopt.RecedingHorizonController(craneopt.MidpointVI(crane, dt=0.1), Q_SEED, R_SEED)
+    res = craneopt.run_closed_loop(crane, Superellipse(), BrokenPlant(), ctrl, freq=10.0)
+    _check_run(res)
+    assert res.L == 0 and res.X.shape == (1, 8) and np.isnan(res.J_norm)
+    assert "stopped after 0 periods" in res.summary()
 
 
 def test_controller_reports_fallbacks(crane: craneopt.PlanarCrane) -> None:

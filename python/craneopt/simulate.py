@@ -190,12 +190,15 @@ class SimulationResult:
         """One line: settings, J_norm, RMS error, mean solve time and iterations."""
         st = self.solve_times_s[np.isfinite(self.solve_times_s)]
         solve_ms = 1e3 * float(np.mean(st)) if st.size else float("nan")
+        iters = float(np.mean(self.iterations)) if self.iterations.size else float("nan")
         return (
             f"{self.plant} plant, {self.freq:g} Hz, N={self.horizon_steps} "
             f"({self.horizon_steps * self.dt:.3g} s): J_norm={self.J_norm:.6g}, "
             f"rms={1e3 * self.rms_error_m:.3g} mm, solve mean "
             f"{solve_ms:.3g} ms, "
-            f"iterations mean {float(np.mean(self.iterations)):.3g}"
+            f"iterations mean {iters:.3g}"
+            + (f", {self.fallbacks} fallbacks" if self.fallbacks else "")
+            + (f", stopped after {self.L} periods: {self.error}" if self.error else "")
         )
 
 
@@ -465,7 +468,10 @@ def run_closed_loop(
         iters, dirs, costs = iters[:L], dirs[:L], costs[:L]
         statuses, events = statuses[:L], events[:L]
     # the metrics' reference is taken at the end, so a stream filled during the run works
-    X_ref, U_ref = ref.window(t)
+    if L > 0:
+        X_ref, U_ref = ref.window(t)
+    else:  # a window needs two points
+        X_ref, U_ref = ref.window(np.arange(2) * dt)[0][:1], np.empty((0, 2))
     J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
     err = np.hypot(X[:, 0] - X_ref[:, 0], X[:, 1] - X_ref[:, 1])
     rms = float(np.sqrt(np.mean(err**2)))
