@@ -113,7 +113,8 @@ class SimulationResult:
       −1 if unavailable.
     * ``costs``: final window cost (``Solution.cost``).
     * ``statuses``: list of status names (``"CONVERGED"``, ``"MAX_ITERATIONS"``,
-      ``"TIME_LIMIT"``, ``"LINE_SEARCH_FAILED"``).
+      ``"TIME_LIMIT"``, ``"LINE_SEARCH_FAILED"``; ``"NONE"`` when the controller returned a
+      fallback input instead of a solution, see ``events``).
 
     * ``events``: what the controller reported when it degraded instead of optimizing
       (``RecedingHorizonController.last_fallback``: ``"<cause>:<plan>"`` with cause
