@@ -95,7 +95,7 @@ fn fd_errors<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
 const DTS: [f64; 3] = [0.1, 1.0 / 30.0, 0.01];
 
 proptest! {
-    // 64 cases each; the crane draws outside the Newton domain are rejected (about 10 %).
+    // 64 cases each; the crane draws outside the Newton domain are rejected (about 0.3 %).
     #![proptest_config(common::proptest_config(64, 32))]
 
     #[test]
