@@ -45,11 +45,16 @@ def test_set_point_step_returns_a_trajectory_inside_the_domain(
     x0 = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
     X_ref = np.tile([3.0, 0.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0], (N + 1, 1))
     U_ref = np.tile(u_ref, (N, 1))
-    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, U_init=np.tile([0.0, 1.0], (N, 1)))
-    assert sol.U[:, 1].min() > 0.0 and sol.X[:, 3].min() > 0.0
-    # Feasible: the library's own rollout accepts it and reproduces it.
-    assert np.max(np.abs(vi.rollout(sol.X[0], sol.U) - sol.X)) < 1e-9
-    assert sol.cost < sol.initial_cost
+    hold = np.tile([0.0, 1.0], (N, 1))
+    # Every status: the line-search failure of the issue, the iteration cap, the time limit.
+    for kw in ({}, {"max_iterations": 3}, {"budget_s": 3e-4}):
+        sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, U_init=hold, **kw)
+        assert sol.U[:, 1].min() > 0.0 and sol.X[:, 3].min() > 0.0, (kw, sol.status)
+        # Feasible: the library's own rollout accepts it and reproduces it.
+        assert np.max(np.abs(vi.rollout(sol.X[0], sol.U) - sol.X)) < 1e-9
+        assert sol.cost <= sol.initial_cost
+        if kw.get("max_iterations") == 3:
+            assert sol.status == craneopt.Status.MAX_ITERATIONS
 
 
 def _check_run(res: SimulationResult) -> None:

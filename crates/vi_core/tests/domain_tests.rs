@@ -4,6 +4,8 @@
 mod common;
 
 use common::PendulumChain;
+use std::time::Duration;
+
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
 use vi_core::error::StepError;
@@ -67,22 +69,28 @@ fn weights() -> (SMatrix<f64, 8, 8>, SMatrix<f64, 2, 2>) {
 const REST: [f64; 8] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
 
 /// A 3 m set-point step: from rest under the robot (xm = xr = 0, r = 1) to the rest point
-/// 3 m away, starting from the hold `u = (0, 1)`, with the Python `optimize` defaults.
-/// Returns the solve's status and trajectory on `sys`.
-fn set_point<S: DiscreteSystem<8, 2>>(sys: S, n: usize, u_ref: U) -> (SolveStatus, Vec<X>, Vec<U>) {
+/// 3 m away, starting from the hold `u = (0, 1)`, with the Python `optimize` defaults but
+/// `max_iterations` and `budget`. Returns the solve's status and trajectory on `sys`.
+fn set_point<S: DiscreteSystem<8, 2>>(
+    sys: S,
+    n: usize,
+    u_ref: U,
+    max_iterations: usize,
+    budget: Budget,
+) -> (SolveStatus, Vec<X>, Vec<U>) {
     let (q, r) = weights();
     let mut cost = TrackingCost::new(q, r, q, n).unwrap();
     let target = X::from_column_slice(&[3.0, 0.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     cost.set_reference(&vec![target; n + 1], &vec![u_ref; n])
         .unwrap();
-    let mut p = Pronto::new(sys, cost, Settings::default()).unwrap();
+    let settings = Settings {
+        max_iterations,
+        ..Settings::default()
+    };
+    let mut p = Pronto::new(sys, cost, settings).unwrap();
     let hold = vec![U::new(0.0, 1.0); n];
     let info = p
-        .solve(
-            &X::from(REST),
-            InitialGuess::Inputs(&hold),
-            Budget::Unlimited,
-        )
+        .solve(&X::from(REST), InitialGuess::Inputs(&hold), budget)
         .unwrap();
     (info.status, p.x().to_vec(), p.u().to_vec())
 }
@@ -99,23 +107,34 @@ fn set_point_step_stays_in_the_domain_for_every_status() {
         let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
         // Without the declaration the returned trajectory leaves the domain: the case is a
         // real reproduction of the failure.
-        let (_, _, u_free) = set_point(Undeclared(vi), n, u_ref);
+        let (status, _, u_free) = set_point(Undeclared(vi), n, u_ref, 50, Budget::Unlimited);
+        assert_eq!(status, SolveStatus::LineSearchFailed);
         let r_free = u_free.iter().map(|u| u[1]).fold(f64::INFINITY, f64::min);
         assert!(r_free < 0.0, "dt {dt}: undeclared min r {r_free}");
-        // With it, every input and state keeps r > 0 and the trajectory is a rollout.
-        let (status, xs, us) = set_point(vi, n, u_ref);
-        let r_min = us.iter().map(|u| u[1]).fold(f64::INFINITY, f64::min);
-        assert!(r_min > 0.0, "dt {dt}: {status:?}, min r {r_min}");
-        assert!(xs.iter().all(|x| x[3] > 0.0));
-        let mut xr = xs.clone();
-        let mut data = vec![MidpointStageData::default(); n];
-        rollout(&vi, &xs[0], &us, &mut xr, &mut data).unwrap();
-        let err = xs
-            .iter()
-            .zip(&xr)
-            .map(|(a, b)| (a - b).amax())
-            .fold(0.0, f64::max);
-        assert!(err < 1e-9, "dt {dt}: rollout error {err:e}");
+        // With it, every input and state keeps r > 0 and the trajectory is a rollout,
+        // whatever the status (line-search failure, iteration cap, time limit).
+        let mut statuses = Vec::new();
+        for (iters, budget) in [
+            (50, Budget::Unlimited),
+            (3, Budget::Unlimited),
+            (50, Budget::Time(Duration::from_micros(300))),
+        ] {
+            let (status, xs, us) = set_point(vi, n, u_ref, iters, budget);
+            statuses.push(status);
+            let r_min = us.iter().map(|u| u[1]).fold(f64::INFINITY, f64::min);
+            assert!(r_min > 0.0, "dt {dt}: {status:?}, min r {r_min}");
+            assert!(xs.iter().all(|x| x[3] > 0.0));
+            let mut xr = xs.clone();
+            let mut data = vec![MidpointStageData::default(); n];
+            rollout(&vi, &xs[0], &us, &mut xr, &mut data).unwrap();
+            let err = xs
+                .iter()
+                .zip(&xr)
+                .map(|(a, b)| (a - b).amax())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-9, "dt {dt}: rollout error {err:e}");
+        }
+        assert_eq!(statuses[1], SolveStatus::MaxIterations);
     }
 }
 
