@@ -12,11 +12,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
-# Hypothesis profiles: "ci" (the default) is derandomized, so every run draws the same
-# examples; "long" (CRANEOPT_FUZZ=long) draws fresh random examples, many more of them, for
-# the opt-in fuzz run of tests/test_fuzz_api.py. Tests that set max_examples keep theirs.
+# Hypothesis profiles. Property tests draw the same examples on every run and machine (a
+# seed derived from each test), and no failure database changes what the next run draws:
+# "ci", the default. The opt-in long fuzz run of tests/test_fuzz_api.py (CRANEOPT_FUZZ=long)
+# draws fresh random examples, many more of them. Tests that set max_examples keep theirs.
 settings.register_profile(
-    "ci", derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+    "ci",
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
 )
 settings.register_profile(
     "long", max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow]

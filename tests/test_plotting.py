@@ -283,8 +283,9 @@ def test_real_convergence_history(tmp_path: Path) -> None:
 def test_real_sweep_rows(tmp_path: Path) -> None:
     import craneopt
 
-    rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(), freqs=(10,),
-                     horizons_s=(0.2, 0.6), t_final=10.0)
+    rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(targets="paper"), freqs=(10,),
+                     horizons_s=(0.2, 0.6), t_final=10.0, warm_start=False,
+                     first_input="reference")  # the paper's protocol
     ref = {r.horizon_steps: r for r in rows_from_reference_runs(REF_RUNS) if r.freq == 10}
     for r in rows:  # the closed loop reproduces the trep reference runs (MODEL_SPEC §7)
         assert r.J_norm == pytest.approx(ref[r.horizon_steps].J_norm, rel=1e-6)
@@ -312,3 +313,54 @@ def test_save_animation_generic_and_mp4(tmp_path: Path, monkeypatch: pytest.Monk
     monkeypatch.setattr(anim_mod, "ffmpeg_available", lambda: False)
     with pytest.warns(RuntimeWarning):
         assert save_animation(anim, tmp_path / "h.mp4", fps=5).suffix == ".gif"
+
+
+def test_path_is_not_cropped() -> None:
+    """A tall path (a circle spanning y -0.6..-0.2 m) is drawn whole, with the robot panel on
+    the same x range (it used to be drawn as -0.49..-0.31 m)."""
+    from dataclasses import replace
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    base = fake_run(10.0, t_final=6.0)
+    th = np.linspace(0.0, 2 * np.pi, base.X.shape[0])
+    X = base.X.copy()
+    X[:, 0], X[:, 1] = 0.2 * np.sin(th), -0.4 + 0.2 * np.cos(th)
+    X[:, 2], X[:, 3] = X[:, 0], 1.0 - X[:, 1]
+    run = replace(base, X=X, X_ref=X.copy())
+    for show_robot in (True, False):
+        fig = plotting.plot_path(run, show_robot=show_robot)
+        FigureCanvasAgg(fig).draw()
+        ax = fig.axes[-1]
+        y0, y1 = ax.get_ylim()
+        x0, x1 = ax.get_xlim()
+        assert y0 <= -0.6 and y1 >= -0.2, (y0, y1)
+        assert x0 <= -0.2 and x1 >= 0.2, (x0, x1)
+        if show_robot:
+            np.testing.assert_allclose(fig.axes[0].get_xlim(), ax.get_xlim())
+
+
+@real
+def test_titles_and_sweep_csv_record_the_settings(tmp_path: Path) -> None:
+    """Figures and the sweep CSV state the budget, the noise level and the estimator."""
+    import csv
+
+    import craneopt
+
+    crane, ref = craneopt.PlanarCrane(), craneopt.Superellipse()
+    run = craneopt.simulate_rhc(crane, ref, freq=10.0, horizon_steps=4, t_final=1.0,
+                                noise_std=1e-3, estimator="ekf", budget_s=0.05)
+    label = plotting.settings_label(run)
+    assert label == ("vi plant, budget 50 ms, noise 1 mm, estimator EKF, warm start, "
+                     "first input solve, consistent targets")
+    assert label in plotting.plot_tracking(run).axes[0].get_title()
+    assert label in plotting.plot_path(run).get_suptitle()
+    rows = run_sweep(crane, ref, freqs=(10,), horizons_s=(0.2,), t_final=1.0, noise_std=1e-3,
+                     estimator="ekf")
+    assert rows[0].estimator == "ekf" and rows[0].warm_start is True
+    assert rows[0].first_input == "solve" and rows[0].targets == "consistent"
+    fig = plotting.plot_cost_and_time_vs_horizon(rows)
+    assert "no budget, noise 1 mm, estimator EKF" in fig.get_suptitle()
+    with open(write_sweep_csv(rows, tmp_path / "s.csv"), newline="") as fh:
+        (line,) = list(csv.DictReader(fh))
+    assert line["budget_s"] == "none" and line["noise_std"] == "0.001" and line["estimator"] == "ekf"

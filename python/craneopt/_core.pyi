@@ -215,8 +215,8 @@ class RecedingHorizonController:
         Q: ArrayLike,
         R: ArrayLike,
         horizon_steps: int = 10,
-        budget_s: float | None = 0.1,
-        tolerance: float = 0.1,
+        budget_s: float | None = None,
+        tolerance: float = 1e-06,
         max_iterations: int = 100,
         warm_start: bool = True,
         *,
@@ -237,6 +237,8 @@ class RecedingHorizonController:
     ) -> NDArray[np.float64]: ...
     @property
     def last_solution(self) -> Solution | None: ...
+    @property
+    def last_fallback(self) -> str | None: ...
     @property
     def predicted_state(self) -> NDArray[np.float64]: ...
     @property

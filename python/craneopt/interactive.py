@@ -204,9 +204,13 @@ class StreamingLoop:
         from .reference import StreamingReference
 
         self.min_string = float(min_string)
-        self.reference = StreamingReference.for_horizon(
-            self.horizon_steps, self.dt, robot_height=self.robot_height,
-            min_string_length=self.min_string, hold=True)
+        mass = getattr(crane, "mass", None)
+        gravity = getattr(crane, "gravity", None)
+        self.reference = StreamingReference(
+            self.horizon_steps * self.dt, robot_height=self.robot_height,
+            min_string_length=self.min_string, hold=True,
+            mass=None if mass is None else float(mass),
+            gravity=None if gravity is None else float(gravity))
         self.start = (float(start[0]), float(start[1]))
         self.reference.add_point(0.0, *self.clamp(*self.start))
         self.delay_s = float(self.reference.delay)
@@ -222,7 +226,7 @@ class StreamingLoop:
         self.k = 0
         x0 = self._ref_state(0.0)
         self._X: list[FloatArray] = [x0]
-        self._X_ref: list[FloatArray] = [x0.copy()]
+        self._X_ref: list[FloatArray] = [self._ref_row(0.0)]
         self._U: list[FloatArray] = []
         self._U_ref: list[FloatArray] = []
         self._times: list[float] = []
@@ -240,6 +244,12 @@ class StreamingLoop:
         x = np.zeros(8)
         x[:4] = self.reference.configuration(t)
         return x
+
+    def _ref_row(self, t: float) -> FloatArray:
+        """The reference row at ``t`` as the controller's windows have it (the metrics' row:
+        its momenta and velocities follow the reference's ``targets``)."""
+        X, _ = self.reference.window([t - self.dt, t])
+        return np.asarray(X[1], dtype=float)
 
     def push(self, t: float, x: float, y: float) -> None:
         """Queue a mouse point; it becomes visible at the first period with t_k >= t."""
@@ -301,7 +311,7 @@ class StreamingLoop:
         self.k += 1
         # the reference at t_{k+1} as known at t_{k+1} (needs the points up to then)
         self._release()
-        self._X_ref.append(self._ref_state(self.time))
+        self._X_ref.append(self._ref_row(self.time))
         self._u_now = np.asarray(u_next, dtype=float).copy()
         return x_next
 
@@ -352,9 +362,13 @@ def run_points(
 
     The loop runs until ``t_final`` (default: the last point's time + the delay w + ``settle_s``)
     and returns the :class:`StreamRun`. With ``budget_s=None`` (the default) the result depends
-    only on the points and the settings.
+    only on the points and the settings. Without a ``start`` the crane starts at rest below
+    the first point, so a recording (a CSV, say) is followed from where it begins instead of
+    being reached by a jump in the first period.
     """
     pts = _as_points(points)
+    if loop_kwargs.get("start") is None and pts:
+        loop_kwargs["start"] = (pts[0].x, pts[0].y)
     loop = StreamingLoop(crane, freq=freq, horizon_steps=horizon_steps, **loop_kwargs)
     for p in pts:
         loop.push(p.t, p.x, p.y)

@@ -115,6 +115,17 @@ where
     S: DiscreteSystem<NX, NU>,
 {
     type StageData = S::StageData;
+    const DOMAIN: &'static str = S::DOMAIN;
+
+    #[inline(always)]
+    fn input_in_domain(&self, u: &SVector<f64, NU>) -> bool {
+        self.0.input_in_domain(u)
+    }
+
+    #[inline(always)]
+    fn state_in_domain(&self, x: &SVector<f64, NX>) -> bool {
+        self.0.state_in_domain(x)
+    }
 
     #[inline]
     fn step(

@@ -13,7 +13,7 @@ use vi_core::pronto::{
     Budget, HistoryEntry, InitialGuess, MAX_ARMIJO_STEPS, MAX_ITERATIONS, Method, Predictor,
     Pronto, ProntoError, Settings, SolveInfo, SolveStatus, duration_from_secs,
 };
-use vi_core::rhc::{ControllerState, RecedingHorizonController, RhcConfig, RhcError};
+use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig, RhcError};
 use vi_core::{CraneVI, DiscreteSystem};
 
 use crate::convert::{
@@ -418,8 +418,6 @@ fn rhc_error(e: RhcError) -> PyErr {
     match e {
         RhcError::MissingInput => PyValueError::new_err(e.to_string()),
         RhcError::Input(e) => input_error(e),
-        RhcError::Predict(_) => ConvergenceError::new_err(e.to_string()),
-        RhcError::Solve(e) => pronto_error(e),
     }
 }
 
@@ -659,6 +657,15 @@ struct Ctrl {
 /// (last input held); otherwise from the rollout of U_ref_window. After 3 consecutive
 /// solves that end in LINE_SEARCH_FAILED the next solve starts cold.
 ///
+/// The defaults (no budget, tolerance 1e-6, 100 iterations, warm start) are those of
+/// `craneopt.simulate_rhc` (`craneopt.simulate.RHC_DEFAULTS`, where the choice is explained):
+/// converged solves track best, and warm-started they take a fraction of a period.
+///
+/// A step does not raise on a numerical failure: when the prediction or every initial
+/// iterate of the window cannot be solved, it returns a fallback input inside the domain
+/// (r > 0): the next input of the last optimized plan, or u_now held. `last_fallback` says
+/// which, and `last_solution` is None for that step.
+///
 /// Limits: 1 <= horizon_steps <= 1_000_000, budget_s None or in [1e-9, 1e9] s,
 /// 1 <= max_iterations <= 1_000_000, 1 <= armijo_max_steps <= 1000.
 ///
@@ -805,6 +812,11 @@ fn controller_state<'py>(
     d.set_item("x_pred", s.x_pred.as_slice().to_vec())?;
     d.set_item("last_cold", s.last_cold)?;
     d.set_item("steps", s.steps)?;
+    d.set_item("plan", flat(&s.plan))?;
+    d.set_item("plan_next", s.plan_next)?;
+    d.set_item("fallback", s.fallback.map(|f| f.as_str()))?;
+    // The failure behind a fallback is a diagnostic of the core (not exposed to Python):
+    // it is not pickled.
     Ok(d)
 }
 
@@ -837,6 +849,16 @@ fn controller_state_from(d: &Bound<'_, PyDict>) -> PyResult<ControllerState<NX, 
         },
         last_cold: item(d, "last_cold")?,
         steps: item(d, "steps")?,
+        plan: unflat::<NU, 1>("plan", &item::<Vec<f64>>(d, "plan")?)?,
+        plan_next: item(d, "plan_next")?,
+        fallback: match item::<Option<String>>(d, "fallback")? {
+            Some(f) => Some(
+                Fallback::parse(&f)
+                    .ok_or_else(|| value_error("state", format!("unknown fallback '{f}'")))?,
+            ),
+            None => None,
+        },
+        fallback_error: None,
     })
 }
 
@@ -844,11 +866,11 @@ fn controller_state_from(d: &Bound<'_, PyDict>) -> PyResult<ControllerState<NX, 
 impl PyRecedingHorizonController {
     #[new]
     #[pyo3(signature = (
-        vi, Q, R, horizon_steps = Arg::of(10), budget_s = Some(Arg::of(0.1)),
-        tolerance = Arg::of(0.1), max_iterations = Arg::of(100), warm_start = Arg::of(true), *,
+        vi, Q, R, horizon_steps = Arg::of(10), budget_s = None,
+        tolerance = Arg::of(1e-6), max_iterations = Arg::of(100), warm_start = Arg::of(true), *,
         Qf = None, methods = default_methods(), projection_Q = None, projection_R = None,
         armijo_alpha = Arg::of(1e-5), armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30),
-    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=0.1, tolerance=0.1, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
+    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         vi: &Bound<'_, PyAny>,
@@ -938,36 +960,47 @@ impl PyRecedingHorizonController {
                     return Err(interrupted);
                 }
             };
-            let info = *g
+            // A step that degraded to a fallback has no solution of its own.
+            let sol = g
                 .inner
                 .last_solution()
-                .ok_or_else(|| ConvergenceError::new_err("the controller stored no solution"))?;
-            let sol = PySolution::from_pronto(g.inner.optimizer(), info);
-            if let Err(e) = sol
-                .check_finite("RecedingHorizonController.step")
-                .and_then(|()| {
-                    if all_finite(u_next.iter()) {
-                        Ok(())
-                    } else {
-                        Err(non_finite_output(
-                            "RecedingHorizonController.step",
-                            "u_next",
-                        ))
-                    }
-                })
-            {
+                .copied()
+                .map(|info| PySolution::from_pronto(g.inner.optimizer(), info));
+            let finite = match &sol {
+                Some(sol) => sol.check_finite("RecedingHorizonController.step"),
+                None => Ok(()),
+            }
+            .and_then(|()| {
+                if all_finite(u_next.iter()) {
+                    Ok(())
+                } else {
+                    Err(non_finite_output(
+                        "RecedingHorizonController.step",
+                        "u_next",
+                    ))
+                }
+            });
+            if let Err(e) = finite {
                 g.inner.reset();
                 return Err(e);
             }
-            g.last = Some(Py::new(py, sol)?);
+            g.last = sol.map(|sol| Py::new(py, sol)).transpose()?;
             Ok(vector_out(py, &u_next))
         })
     }
 
-    /// The Solution of the last successful `step` call (None before the first).
+    /// The Solution of the last `step` call (None before the first, and after a step that
+    /// returned a fallback input instead of an optimized one; see `last_fallback`).
     #[getter]
     fn last_solution(&self, py: Python<'_>) -> PyResult<Option<Py<PySolution>>> {
         Ok(self.lock()?.last.as_ref().map(|s| s.clone_ref(py)))
+    }
+    /// How the last `step` degraded instead of optimizing, or None: "<cause>:<plan>" with
+    /// cause "prediction_failed" or "solve_failed" and plan "shifted_plan" (the next input
+    /// of the last optimized plan), "hold" (u_now held) or "hold_infeasible".
+    #[getter]
+    fn last_fallback(&self) -> PyResult<Option<&'static str>> {
+        Ok(self.lock()?.inner.last_fallback().map(|f| f.as_str()))
     }
     /// The state x_{k+1} predicted by the last `step` (8,).
     #[getter]

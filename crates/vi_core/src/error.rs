@@ -30,6 +30,10 @@ pub enum StepError {
     /// bindings, which wrap the system to report it from inside long loops).
     #[error("interrupted")]
     Interrupted,
+    /// A state or input outside the domain the system declares
+    /// ([`crate::DiscreteSystem::input_in_domain`]; the crane: a string length `r ≤ 0`).
+    #[error("{0} outside the system's domain")]
+    OutOfDomain(&'static str),
 }
 
 /// Why a Riccati recursion (time-varying LQR, the LQ subproblem or the DARE) failed.
