@@ -3,5 +3,5 @@
 # simulation; figures and the animation go to ./out.
 set -euo pipefail
 . "$(dirname "$0")/env.sh"
-python -m pip install -q .
+python -m pip install -q ".[all]"  # figures: matplotlib; --plant continuous: scipy
 craneopt demo --out out "$@"

@@ -3,7 +3,12 @@
 The compiled core (``craneopt._core``, Rust) provides the models, the midpoint variational
 integrator with exact linearizations, discrete LQR, the projection-based optimizer and the
 receding-horizon controller. The Python modules build references, simulations, state
-estimation, figures and the command line on top of it (matplotlib is imported lazily).
+estimation, figures and the command line on top of it.
+
+Only numpy is required. The optional dependencies load when first used: scipy for the
+continuous plant (``pip install 'craneopt[sim]'``), matplotlib for figures, the animation
+and the interactive window (``craneopt[plot]``), tqdm for progress bars; a missing one
+raises ``ImportError`` naming the extra.
 """
 
 from ._core import (

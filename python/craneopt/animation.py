@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._optional import require
 from .plotting import XM, XR, YM, infer_robot_height
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -53,6 +54,7 @@ class CraneDrawing:
     """
 
     def __init__(self, ax: Axes, robot_height: float, *, trolley_width: float = 0.12) -> None:
+        require("matplotlib", "plot", "the crane drawing")
         from matplotlib.patches import Rectangle
 
         self.ax = ax
@@ -155,6 +157,7 @@ def animate_crane(
     The saved path, if any, is in ``anim.saved_path`` (it may end in ``.gif`` when MP4 was
     asked for and ffmpeg is missing).
     """
+    require("matplotlib", "plot", "the crane animation")
     from matplotlib.animation import FuncAnimation
     from matplotlib.figure import Figure
 
@@ -258,6 +261,7 @@ def save_animation(anim: FuncAnimation, path: str | Path, *, fps: float | None =
     :func:`animate_crane` animations are rendered by blitting (the static part once), others
     with matplotlib's ``PillowWriter``.
     """
+    require("matplotlib", "plot", "saving an animation")
     from matplotlib.animation import FFMpegWriter, PillowWriter
 
     p = Path(path)

@@ -32,48 +32,19 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+
+from ._core import MidpointVI, PlanarCrane, optimize
+from .reference import Superellipse
+from .simulate import simulate_rhc
 
 __all__ = ["main", "build_parser", "CliError"]
 
 
 class CliError(Exception):
     """A user-facing error: printed as ``craneopt: error: ...`` with exit status 2."""
-
-
-# -------------------------------------------------------------------------------------------
-# the library surface the CLI uses (resolved lazily so --help works without the core)
-
-
-def _load_backend() -> SimpleNamespace:
-    """The craneopt names the commands need; a clear error when the compiled core is missing."""
-    try:
-        import craneopt
-        from craneopt import _core  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the build
-        raise CliError(f"the compiled core craneopt._core cannot be imported ({exc}); "
-                       "build it with `maturin develop --release`") from None
-
-    def pick(name: str, module: str) -> Any:
-        obj = getattr(craneopt, name, None)
-        if obj is None:
-            try:
-                mod = __import__(f"craneopt.{module}", fromlist=[name])
-                obj = getattr(mod, name)
-            except (ImportError, AttributeError):
-                raise CliError(f"craneopt.{name} is not available in this build") from None
-        return obj
-
-    return SimpleNamespace(
-        PlanarCrane=pick("PlanarCrane", "_core"),
-        MidpointVI=pick("MidpointVI", "_core"),
-        optimize=pick("optimize", "_core"),
-        Superellipse=pick("Superellipse", "reference"),
-        simulate_rhc=pick("simulate_rhc", "simulate"),
-    )
 
 
 def _status_name(status: Any) -> str:
@@ -219,7 +190,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
-    be = _load_backend()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     quick = bool(args.quick)
@@ -230,8 +200,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     fmt = args.format
     t_start = time.perf_counter()
 
-    crane = be.PlanarCrane()
-    ref = be.Superellipse()
+    crane = PlanarCrane()
+    ref = Superellipse()
     written: list[Path] = []
     runs: dict[float, Any] = {}
     rows = []
@@ -241,9 +211,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     for f in progress_iter(freqs, desc="closed loop", enabled=_progress_enabled(args)):
         n = horizon_steps_for(horizon_s, f)
         b = resolve_budget(args.budget, f)
-        run = be.simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
-                              plant=args.plant, budget_s=b, t_final=t_final,
-                              noise_std=args.noise, estimator=_estimator(args))
+        run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                           plant=args.plant, budget_s=b, t_final=t_final,
+                           noise_std=args.noise, estimator=_estimator(args))
         runs[f] = run
         rows.append(summarize_run(run, freq=f, horizon_steps=n, plant=args.plant,
                                   tolerance=args.tolerance, budget_s=b, noise_std=args.noise,
@@ -264,7 +234,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     srows = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
                       plant=args.plant, budget_s=args.budget, noise_std=args.noise,
                       t_final=sweep_t, progress=_progress_enabled(args),
-                      simulate=be.simulate_rhc, estimator=_estimator(args))
+                      simulate=simulate_rhc, estimator=_estimator(args))
     _say(args, _results_table(srows))
     _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
     written.append(write_sweep_csv(srows, out / "sweep.csv"))
@@ -286,14 +256,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     # convergence of one window: 10 Hz (or the first frequency), from the closed-loop state
     f0 = freqs[0]
     run0 = runs[f0]
-    vi = be.MidpointVI(crane, dt=1.0 / f0)
+    vi = MidpointVI(crane, dt=1.0 / f0)
     k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
     n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
     times = run0.t[k0] + np.arange(n_win + 1) / f0
     X_ref, U_ref = ref.window(times)
     Q, R = _default_weights()
-    sol = be.optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
-                      max_iterations=50)
+    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
+                   max_iterations=50)
     written.append(out / f"convergence.{fmt}")
     plotting.plot_convergence(
         sol, tolerance=1e-6, path=written[-1],
@@ -332,19 +302,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import plotting
     from .sweep import rows_from_reference_runs, run_sweep, write_sweep_csv, write_sweep_json
 
-    be = _load_backend()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    crane = be.PlanarCrane()
-    ref = be.Superellipse()
+    crane = PlanarCrane()
+    ref = Superellipse()
     _say(args, f"craneopt sweep: freqs {args.freqs} Hz, horizons {args.horizons} s, "
                f"plant={args.plant}, tolerance {args.tolerance:g}, budget {args.budget}, "
                f"noise {args.noise:g}, t_final {args.t_final:g} s")
     rows = run_sweep(crane, ref, freqs=args.freqs, horizons_s=args.horizons,
                      tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
                      noise_std=args.noise, t_final=args.t_final,
-                     progress=_progress_enabled(args), simulate=be.simulate_rhc,
+                     progress=_progress_enabled(args), simulate=simulate_rhc,
                      estimator=_estimator(args))
     _say(args, _results_table(rows))
     meta = {"command": "sweep", "freqs": args.freqs, "horizons_s": args.horizons,
@@ -414,9 +383,8 @@ def _cmd_interactive(args: argparse.Namespace) -> int:
         n = args.horizon_steps if args.horizon_steps is not None else int(
             rec.get("horizon_steps", 10))
         budget = resolve_budget(args.budget if args.budget is not None else "none", freq)
-        be = _load_backend()
         h0 = float(rec.get("robot_height", 1.0))
-        crane = be.PlanarCrane(robot_height=h0)
+        crane = PlanarCrane(robot_height=h0)
         start = rec.get("start")
         duration = args.duration if args.duration is not None else rec.get("duration")
         _say(args, f"craneopt interactive --replay {args.replay}: {len(rec['points'])} points, "
@@ -443,13 +411,12 @@ def _cmd_interactive(args: argparse.Namespace) -> int:
               "or give --replay FILE to run recorded points headless.", file=sys.stderr)
         return 3
 
-    be = _load_backend()  # pragma: no cover - needs a display
     import matplotlib.pyplot as plt  # pragma: no cover
 
     freq = args.freq if args.freq is not None else 10.0  # pragma: no cover
     n = args.horizon_steps if args.horizon_steps is not None else 10  # pragma: no cover
     budget = resolve_budget(args.budget if args.budget is not None else "realtime", freq)
-    crane = be.PlanarCrane()  # pragma: no cover
+    crane = PlanarCrane()  # pragma: no cover
     loop = StreamingLoop(crane, freq=freq, horizon_steps=n, budget_s=budget,
                          tolerance=args.tolerance)  # pragma: no cover
     app = InteractiveApp(loop, duration_s=args.duration)  # pragma: no cover

@@ -37,6 +37,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _core
+from ._optional import require
+
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
@@ -128,13 +131,6 @@ class StreamRun:
         return d
 
 
-def _core_classes() -> Any:
-    """``PlanarCrane``, ``MidpointVI`` and ``RecedingHorizonController`` of the compiled core."""
-    import craneopt
-
-    return craneopt
-
-
 def _status_name(status: Any) -> str:
     name = getattr(status, "name", None)
     if name is None:
@@ -187,7 +183,7 @@ class StreamingLoop:
             raise ValueError(f"horizon_steps must be >= 1, got {horizon_steps!r}")
         if budget_s is not None and not (budget_s > 0):
             raise ValueError(f"budget_s must be None or > 0, got {budget_s!r}")
-        core = _core_classes()
+        core = _core
         if crane is None:
             crane = core.PlanarCrane()
         self.crane = crane
@@ -428,7 +424,7 @@ def load_record(path: str | Path) -> dict[str, Any]:
 
 def display_available() -> tuple[bool, str]:
     """Whether an interactive matplotlib window can be opened, and why not if it cannot."""
-    import matplotlib
+    matplotlib = require("matplotlib", "plot", "the interactive window")
 
     if sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")

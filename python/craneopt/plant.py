@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp  # type: ignore[import-untyped]
+
+from ._optional import require
 
 __all__ = ["ContinuousCrane", "crane_parameters"]
 
@@ -73,7 +74,8 @@ def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
 
 
 class ContinuousCrane:
-    """The continuous crane integrated with ``scipy.integrate.solve_ivp``.
+    """The continuous crane integrated with ``scipy.integrate.solve_ivp`` (scipy: the
+    ``craneopt[sim]`` extra; ImportError naming it when scipy is missing).
 
     Parameters
     ----------
@@ -104,6 +106,7 @@ class ContinuousCrane:
         method: str = "DOP853",
     ) -> None:
         self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
+        self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
         dtf = float(dt)
         if not (math.isfinite(dtf) and dtf > 0.0):
             raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
@@ -206,7 +209,7 @@ class ContinuousCrane:
         omega0 = (w - vxr_new * c) / self.r
         t0 = self.t
         rhs = self._rhs_factory(self.xr, self.r, vxr_new, vr_new, t0)
-        sol = solve_ivp(
+        sol = self._solve_ivp(
             rhs,
             (t0, t0 + h),
             [self.theta, omega0],

@@ -2,7 +2,8 @@
 
 Every function returns the matplotlib :class:`~matplotlib.figure.Figure` it drew and, when
 ``path`` is given, also saves it there (the format follows the suffix: ``.png``, ``.pdf``,
-``.svg``...). matplotlib is imported inside the functions, so ``import craneopt`` stays light.
+``.svg``...). matplotlib (the ``craneopt[plot]`` extra) is imported inside the functions, so
+``import craneopt`` needs only numpy.
 
 The functions are duck-typed on their inputs: a closed-loop run is anything with the
 attributes of :class:`RunResult` (``craneopt.simulate_rhc`` returns one), a sweep row is a
@@ -19,6 +20,8 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from ._optional import require
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
@@ -105,6 +108,7 @@ def save_figure(fig: Figure, path: str | Path | None, *, dpi: int | None = None)
 
 def _new_figure(nrows: int, ncols: int, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
     """A fresh figure not registered with pyplot (no global state, no window, no leak)."""
+    require("matplotlib", "plot", "craneopt's figures")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
@@ -448,6 +452,7 @@ def plot_convergence(
     The figure, with two axes: ``[cost, |dcost|]``. Iterations with the steepest-descent
     direction are marked with squares, Newton iterations with circles.
     """
+    require("matplotlib", "plot", "craneopt's figures")
     from matplotlib.ticker import MaxNLocator
 
     recs = history_records(solution)
