@@ -83,14 +83,44 @@ def test_tiny_budget_returns_projected_initial_iterate(crane) -> None:  # type: 
     assert rollout_error(craneopt.MidpointVI(crane, dt=case["dt"]), sol) < 1e-10
 
 
-def test_real_clock_budget_is_respected_with_slack(crane) -> None:  # type: ignore[no-untyped-def]
+def test_budget_stop_returns_an_iterate_of_the_unbudgeted_run(crane) -> None:  # type: ignore[no-untyped-def]
+    """Wherever the wall clock stops the solve, the answer is the k-th iterate of the same
+    solve without a budget (k = its iteration count): bit for bit the solution of the
+    iteration cap k, with a cost between the initial and the converged cost, and the rollout
+    of its inputs. The assertions hold for every k, so they do not depend on the machine's
+    speed or load (the overrun of the budget is measured in benches/bench_anytime.py)."""
     case = CASES[2]
-    full = solve_case(case, crane, tolerance=1e-14, max_iterations=50)
-    budget = max(full.solve_time_s / 3, 2e-4)
-    sol = solve_case(case, crane, tolerance=1e-14, max_iterations=50, budget_s=budget)
-    assert sol.solve_time_s < budget + 0.05  # one projection of overrun, plus a noisy machine
-    assert sol.status in (craneopt.Status.TIME_LIMIT, craneopt.Status.LINE_SEARCH_FAILED, craneopt.Status.CONVERGED)
-    assert rollout_error(craneopt.MidpointVI(crane, dt=case["dt"]), sol) < 1e-10
+    vi = craneopt.MidpointVI(crane, dt=case["dt"])
+    full = solve_case(case, crane)
+    assert full.status == craneopt.Status.CONVERGED and full.iterations >= 3
+    capped = {k: solve_case(case, crane, max_iterations=k) for k in range(1, full.iterations + 1)}
+    # budgets from far below one projection to a few times the whole solve, and 30 s
+    budgets = np.r_[1e-9, np.geomspace(1e-6, 3 * full.solve_time_s, 30), 30.0]
+    stops = []
+    for budget in budgets:
+        sol = solve_case(case, crane, budget_s=float(budget))
+        k = sol.iterations
+        stops.append((k, sol.status.name[0]))
+        assert sol.status in (craneopt.Status.TIME_LIMIT, craneopt.Status.CONVERGED)
+        if sol.status == craneopt.Status.CONVERGED:
+            assert k == full.iterations
+            np.testing.assert_array_equal(sol.U, full.U)
+        elif k == 0:  # stopped before the first step: the projected initial guess
+            np.testing.assert_allclose(sol.X, np.array(case["X_init"]), atol=1e-9)
+            assert sol.cost == full.history[0].cost
+        else:
+            np.testing.assert_array_equal(sol.X, capped[k].X)
+            np.testing.assert_array_equal(sol.U, capped[k].U)
+            assert sol.cost == full.history[k - 1].cost_after
+        # the history is the unbudgeted one's, up to an iteration the clock interrupted
+        for mine, ref in zip(sol.history[:k], full.history):
+            assert (mine.cost, mine.dcost, mine.method, mine.armijo_exponent) == \
+                (ref.cost, ref.dcost, ref.method, ref.armijo_exponent)
+        assert full.cost <= sol.cost <= case["initial_cost"] * (1 + 1e-12)
+        assert rollout_error(vi, sol) < 1e-10
+    print("\niterations at each budget:", stops)
+    # 1 ns stops at the initial iterate; 30 s on a millisecond solve lets it converge
+    assert stops[0] == (0, "T") and stops[-1] == (full.iterations, "C")
 
 
 def test_fail_then_succeed_reports_each_status(crane) -> None:  # type: ignore[no-untyped-def]

@@ -148,10 +148,9 @@ def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
     np.testing.assert_allclose(res.U, np.asarray(run["U"]), rtol=0, atol=1e-7)
     assert res.J_norm == pytest.approx(run["J_norm"], rel=1e-6)
     assert all(s == "CONVERGED" for s in res.statuses)
-    ref_dirs = np.asarray(run["per_step"]["iterations"])
-    if np.all(res.directions >= 0):
-        # the reference counts every direction computation, including the final check
-        assert np.mean(res.directions == ref_dirs) > 0.95
+    # the reference counts every direction computation, including the final check
+    # (measured: equal at every step of every run)
+    np.testing.assert_array_equal(res.directions, np.asarray(run["per_step"]["iterations"]))
 
 
 def _run(kind: str, **kw: Any) -> SimulationResult:
