@@ -13,22 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synthetic import FakeController, FakeCrane, FakeVI, fake_backend, has_real_core
 from craneopt import cli
 from craneopt import interactive as ia
-
-REAL = has_real_core()
-
-
-@pytest.fixture(autouse=True)
-def backend(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Use the compiled core when it has the classes; else stand-ins (plumbing only)."""
-    if not REAL:
-        from types import SimpleNamespace
-
-        monkeypatch.setattr(cli, "_load_backend", fake_backend)
-        monkeypatch.setattr(ia, "_core_classes", lambda: SimpleNamespace(
-            PlanarCrane=FakeCrane, MidpointVI=FakeVI, RecedingHorizonController=FakeController))
 
 
 def _nonempty(p: Path) -> bool:

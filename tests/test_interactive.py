@@ -10,25 +10,10 @@ import json
 from pathlib import Path
 from types import SimpleNamespace
 
+import craneopt
 import numpy as np
 import pytest
-from _synthetic import FakeController, FakeCrane, FakeVI, has_real_core
 from craneopt import interactive as ia
-
-REAL = has_real_core()
-
-
-@pytest.fixture
-def core(monkeypatch: pytest.MonkeyPatch) -> SimpleNamespace:
-    """The real core when it is built, else stand-ins with the same call signatures."""
-    if REAL:
-        import craneopt
-
-        return SimpleNamespace(PlanarCrane=craneopt.PlanarCrane)
-    fake = SimpleNamespace(PlanarCrane=FakeCrane, MidpointVI=FakeVI,
-                           RecedingHorizonController=FakeController)
-    monkeypatch.setattr(ia, "_core_classes", lambda: fake)
-    return fake
 
 
 def circle_points(n: int = 30, t_end: float = 1.5, h0: float = 1.0) -> list[tuple[float, float, float]]:
@@ -36,9 +21,9 @@ def circle_points(n: int = 30, t_end: float = 1.5, h0: float = 1.0) -> list[tupl
     return [(float(t), 0.2 * np.sin(2 * t), h0 - 1.0 - 0.1 * (1 - np.cos(2 * t))) for t in ts]
 
 
-def test_loop_shapes_and_delay(core: SimpleNamespace) -> None:
+def test_loop_shapes_and_delay() -> None:
     pts = circle_points()
-    run = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=5, settle_s=0.5)
+    run = ia.run_points(pts, crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=5, settle_s=0.5)
     n = int(np.ceil((1.5 + 0.5 + 0.5) * 10 - 1e-9))
     assert run.X.shape == (n + 1, 8) and run.U.shape == (n, 2) and run.X_ref.shape == (n + 1, 8)
     assert run.delay_s == pytest.approx(0.5)
@@ -49,13 +34,19 @@ def test_loop_shapes_and_delay(core: SimpleNamespace) -> None:
     expect_x = np.interp(run.t[k] - 0.5, np.r_[0.0, P[:, 0]], np.r_[0.0, P[:, 1]])
     assert run.X_ref[k, 0] == pytest.approx(expect_x)
     assert run.X_ref[k, 2] == run.X_ref[k, 0]  # robot above the mass
-    assert np.isfinite(run.J_norm) and run.rms_error_m >= 0
+    # the plant is the VI driven by the applied inputs; the controller converged every period
+    vi = craneopt.MidpointVI(craneopt.PlanarCrane(), dt=0.1)
+    np.testing.assert_allclose(vi.rollout(run.X[0], run.U), run.X, rtol=0, atol=1e-12)
+    assert run.statuses == ["CONVERGED"] * n
+    err = np.hypot(run.X[:, 0] - run.X_ref[:, 0], run.X[:, 1] - run.X_ref[:, 1])
+    assert run.rms_error_m == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
+    assert run.rms_error_m < 0.06  # measured 49 mm: the mass lags a 0.2 m circle drawn in 1.5 s
     assert len(run.statuses) == n and len(run.solve_times_s) == n
     assert run.X[0, 0] == 0.0 and run.X[0, 3] == pytest.approx(1.0)
 
 
-def test_points_become_visible_only_at_their_time(core: SimpleNamespace) -> None:
-    loop = ia.StreamingLoop(core.PlanarCrane(), freq=10.0, horizon_steps=2)
+def test_points_become_visible_only_at_their_time() -> None:
+    loop = ia.StreamingLoop(craneopt.PlanarCrane(), freq=10.0, horizon_steps=2)
     loop.push(0.25, 0.3, -0.1)
     loop.advance()  # period 0 -> t1 = 0.1: nothing visible yet
     assert loop.points == []
@@ -67,10 +58,10 @@ def test_points_become_visible_only_at_their_time(core: SimpleNamespace) -> None
         loop.push(0.1, 0.0, 0.0)
 
 
-def test_replay_is_deterministic(core: SimpleNamespace) -> None:
+def test_replay_is_deterministic() -> None:
     pts = circle_points(20, 1.0)
-    a = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=4)
-    b = ia.run_points(pts, crane=core.PlanarCrane(), freq=10.0, horizon_steps=4)
+    a = ia.run_points(pts, crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=4)
+    b = ia.run_points(pts, crane=craneopt.PlanarCrane(), freq=10.0, horizon_steps=4)
     np.testing.assert_array_equal(a.X, b.X)
     np.testing.assert_array_equal(a.U, b.U)
     assert a.to_json_dict() == b.to_json_dict()
@@ -113,11 +104,11 @@ def test_display_detection(monkeypatch: pytest.MonkeyPatch) -> None:
     assert not ok and "not interactive" in why
 
 
-def test_app_handlers_on_agg_figure(core: SimpleNamespace) -> None:
+def test_app_handlers_on_agg_figure() -> None:
     from matplotlib.figure import Figure
 
     clock = {"t": 0.0}
-    loop = ia.StreamingLoop(core.PlanarCrane(), freq=10.0, horizon_steps=3)
+    loop = ia.StreamingLoop(craneopt.PlanarCrane(), freq=10.0, horizon_steps=3)
     fig = Figure()
     app = ia.InteractiveApp(loop, fig, clock=lambda: clock["t"], duration_s=0.5)
     ax = app.ax
@@ -137,10 +128,10 @@ def test_app_handlers_on_agg_figure(core: SimpleNamespace) -> None:
     fig.canvas.draw()
 
 
-def test_app_timer_and_close(core: SimpleNamespace) -> None:
+def test_app_timer_and_close() -> None:
     from matplotlib.figure import Figure
 
-    loop = ia.StreamingLoop(core.PlanarCrane(), freq=20.0, horizon_steps=2)
+    loop = ia.StreamingLoop(craneopt.PlanarCrane(), freq=20.0, horizon_steps=2)
     app = ia.InteractiveApp(loop, Figure())
     app.start()
     assert app.timer is not None and app.timer.interval == 50

@@ -1,4 +1,4 @@
-"""Content checks of the figures and the animation (Agg backend, synthetic and real runs)."""
+"""Content checks of the figures and the animation (Agg backend, short runs of the compiled core)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,13 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+import dataclasses
 from pathlib import Path
+from typing import Any
 
+import craneopt
 import numpy as np
 import pytest
-from _synthetic import fake_run, fake_simulate, fake_solution
 from craneopt import plotting
 from craneopt.animation import animate_crane, auto_stride, figure_of, save_animation
 from craneopt.sweep import (
@@ -38,10 +40,38 @@ def _dashed(lines):
     return [ln for ln in lines if ln.get_linestyle() in ("--", "dashed")]
 
 
+def closed_loop(freq: float = 10.0, horizon_steps: int = 5, t_final: float = 2.0,
+                robot_height: float = 1.0, **kw: Any) -> craneopt.SimulationResult:
+    """A short closed loop of the compiled core along the superellipse (a few ms)."""
+    return craneopt.simulate_rhc(craneopt.PlanarCrane(robot_height=robot_height),
+                                 craneopt.Superellipse(robot_height=robot_height), freq=freq,
+                                 horizon_steps=horizon_steps, t_final=t_final, tolerance=1e-6, **kw)
+
+
+@pytest.fixture(scope="module")
+def run10() -> craneopt.SimulationResult:
+    return closed_loop(10.0, 5)
+
+
+@pytest.fixture(scope="module")
+def run30() -> craneopt.SimulationResult:
+    return closed_loop(30.0, 30)
+
+
+@pytest.fixture(scope="module")
+def solution() -> craneopt.Solution:
+    """One window's optimization: a steepest step, then Newton to |dcost| < 1e-6."""
+    vi = craneopt.MidpointVI(craneopt.PlanarCrane(), dt=0.1)
+    X_ref, U_ref = craneopt.Superellipse().window(np.arange(21) * 0.1)
+    Q = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+    R = np.diag([0.1, 0.1])
+    return craneopt.optimize(vi, X_ref[0], X_ref, U_ref, Q, R, tolerance=1e-6)
+
+
 @pytest.fixture(scope="module")
 def sweep_rows() -> list[SweepRow]:
-    return run_sweep(None, None, freqs=(10, 30), horizons_s=(0.2, 0.5, 1.0), t_final=2.0,
-                     simulate=fake_simulate)
+    return run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(), freqs=(10, 30),
+                     horizons_s=(0.2, 0.5, 1.0), t_final=2.0)
 
 
 def test_sweep_rows_shape(sweep_rows: list[SweepRow]) -> None:
@@ -128,7 +158,8 @@ def test_fig2_rejects_empty() -> None:
 
 
 def test_tracking_content(tmp_path: Path) -> None:
-    run = fake_run(noise=0.01)
+    run = closed_loop(noise_std=0.01)
+    assert np.max(np.abs(run.X_est - run.X)) > 1e-3  # the estimate is drawn separately
     fig = plotting.plot_tracking(run, path=tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 2000
     ax_x, ax_y = fig.axes
@@ -139,16 +170,16 @@ def test_tracking_content(tmp_path: Path) -> None:
     np.testing.assert_allclose(_dashed(ax_y.get_lines())[0].get_ydata(), run.X_ref[:, 1])
 
 
-def test_tracking_without_estimate_and_many_runs() -> None:
-    runs = [fake_run(10.0), fake_run(30.0, horizon_steps=30)]
+def test_tracking_without_estimate_and_many_runs(run10, run30) -> None:  # type: ignore[no-untyped-def]
+    runs = [run10, run30]
     fig = plotting.plot_tracking(runs, show_robot=True)
     # 2 runs x (ref + loop) + robot line per run on the x panel; estimate == state: not drawn
     assert len(fig.axes[0].get_lines()) == 6
     assert len(fig.axes[1].get_lines()) == 4
 
 
-def test_convergence_content(tmp_path: Path) -> None:
-    sol = fake_solution(6)
+def test_convergence_content(solution, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    sol = solution
     fig = plotting.plot_convergence(sol, tolerance=1e-6, path=tmp_path / "c.png")
     ax_c, ax_d = fig.axes
     assert ax_c.get_yscale() == "log" and ax_d.get_yscale() == "log"
@@ -169,8 +200,8 @@ def test_history_records_accepts_tuples_and_dicts() -> None:
         plotting.plot_convergence([])
 
 
-def test_path_content(tmp_path: Path) -> None:
-    runs = [fake_run(10.0), fake_run(30.0)]
+def test_path_content(run10, run30, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    runs = [run10, run30]
     fig = plotting.plot_path(runs, path=tmp_path / "p.svg")
     assert (tmp_path / "p.svg").stat().st_size > 1000
     ax_rob, ax = fig.axes
@@ -187,12 +218,13 @@ def test_path_content(tmp_path: Path) -> None:
 
 
 def test_infer_robot_height() -> None:
-    run = fake_run(h0=1.7)
-    assert plotting.infer_robot_height(run.X) == pytest.approx(1.7)
+    run = closed_loop(robot_height=1.7, t_final=1.0)
+    assert plotting.infer_robot_height(run.X) == pytest.approx(1.7, abs=1e-8)
 
 
-def test_animation_gif(tmp_path: Path) -> None:
-    run = fake_run(10.0, t_final=2.0)
+def test_animation_gif(run10, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    run = run10
+    assert len(run.X) == 22
     anim = animate_crane(run, tmp_path / "a.gif", stride=2)
     p = anim.saved_path
     assert p == tmp_path / "a.gif"
@@ -210,7 +242,7 @@ def test_animation_gif(tmp_path: Path) -> None:
 def test_animation_mp4_fallback_and_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import craneopt.animation as anim_mod
 
-    run = fake_run(10.0, t_final=0.5)
+    run = closed_loop(t_final=0.5)
     monkeypatch.setattr(anim_mod, "ffmpeg_available", lambda: False)
     anim = animate_crane(run)
     with pytest.warns(RuntimeWarning, match="ffmpeg"):
@@ -224,29 +256,22 @@ def test_animation_mp4_fallback_and_errors(tmp_path: Path, monkeypatch: pytest.M
 
 
 def test_summarize_run_counts_statuses() -> None:
-    run = fake_run(10.0, t_final=1.0)
-    object.__setattr__(run, "statuses", ["CONVERGED", "TIME_LIMIT"] + ["Status.CONVERGED"] * 9)
+    run = closed_loop(t_final=1.0)
+    assert len(run.statuses) == 11
+    run = dataclasses.replace(run, statuses=["CONVERGED", "TIME_LIMIT"] + ["Status.CONVERGED"] * 9)
     row = summarize_run(run, plant="vi")
     assert row.n_converged == 10 and row.n_steps == 11
 
 
 # ------------------------------------------------------------------------------------------
-# the same figures from real runs of the compiled core
-
-from _synthetic import has_real_core  # noqa: E402
-
-real = pytest.mark.skipif(not has_real_core(), reason="needs the compiled core")
+# figure data against the runs they were drawn from
 
 
 @pytest.fixture(scope="module")
-def real_run():  # type: ignore[no-untyped-def]
-    import craneopt
-
-    return craneopt.simulate_rhc(craneopt.PlanarCrane(), craneopt.Superellipse(), freq=10.0,
-                                 horizon_steps=6, t_final=3.0)
+def real_run() -> craneopt.SimulationResult:
+    return closed_loop(10.0, 6, t_final=3.0)
 
 
-@real
 def test_real_tracking_path_animation(real_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     fig = plotting.plot_tracking(real_run, path=tmp_path / "t.png")
     ax_x, ax_y = fig.axes
@@ -260,16 +285,8 @@ def test_real_tracking_path_animation(real_run, tmp_path: Path) -> None:  # type
     assert anim.saved_path.stat().st_size > 0
 
 
-@real
-def test_real_convergence_history(tmp_path: Path) -> None:
-    import craneopt
-
-    crane = craneopt.PlanarCrane()
-    vi = craneopt.MidpointVI(crane, dt=0.1)
-    X_ref, U_ref = craneopt.Superellipse().window(np.arange(21) * 0.1)
-    Q = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
-    R = np.diag([0.1, 0.1])
-    sol = craneopt.optimize(vi, X_ref[0], X_ref, U_ref, Q, R, tolerance=1e-6)
+def test_real_convergence_history(solution, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    sol = solution
     recs = plotting.history_records(sol)
     assert len(recs) == len(sol.history) >= 2
     assert recs[0]["method"] == "steepest" and recs[1]["method"] == "newton"
@@ -279,10 +296,7 @@ def test_real_convergence_history(tmp_path: Path) -> None:
     assert abs(recs[-1]["dcost"]) < 1e-6
 
 
-@real
 def test_real_sweep_rows(tmp_path: Path) -> None:
-    import craneopt
-
     rows = run_sweep(craneopt.PlanarCrane(), craneopt.Superellipse(), freqs=(10,),
                      horizons_s=(0.2, 0.6), t_final=10.0)
     ref = {r.horizon_steps: r for r in rows_from_reference_runs(REF_RUNS) if r.freq == 10}
