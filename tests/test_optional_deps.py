@@ -110,16 +110,21 @@ def test_missing_optional_packages_name_the_extra() -> None:
         error_of("animate_crane", lambda: craneopt.animate_crane(run))
         from craneopt.interactive import display_available
         error_of("display_available", display_available)
+        from craneopt import cli
+        for cmd in ("demo", "sweep", "interactive"):
+            error_of("cli " + cmd, lambda: cli.main([cmd, "--out", "/nonexistent/never-written"]))
         # without tqdm, progress falls back to plain lines
         items = list(sweep.progress_iter([1, 2], desc="runs"))
         print(json.dumps({"errors": errors, "items": items}))
     """)
     errors = out["errors"]
     assert set(errors) == {"continuous", "ContinuousCrane", "plot_tracking", "plot_convergence",
-                           "animate_crane", "display_available"}
+                           "animate_crane", "display_available", "cli demo", "cli sweep",
+                           "cli interactive"}
     for name in ("continuous", "ContinuousCrane"):
         assert "scipy" in errors[name] and "craneopt[sim]" in errors[name], errors[name]
-    for name in ("plot_tracking", "plot_convergence", "animate_crane", "display_available"):
+    for name in ("plot_tracking", "plot_convergence", "animate_crane", "display_available",
+                 "cli demo", "cli sweep", "cli interactive"):
         assert "matplotlib" in errors[name] and "craneopt[plot]" in errors[name], errors[name]
     assert out["items"] == [1, 2]
 

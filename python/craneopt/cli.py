@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ._core import MidpointVI, PlanarCrane, optimize
+from ._optional import require
 from .reference import Superellipse
 from .simulate import simulate_rhc
 
@@ -190,6 +191,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
+    require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     quick = bool(args.quick)
@@ -302,6 +304,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import plotting
     from .sweep import rows_from_reference_runs, run_sweep, write_sweep_csv, write_sweep_json
 
+    require("matplotlib", "plot", "craneopt sweep")  # fail before the runs, not after
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
@@ -376,6 +379,7 @@ def _cmd_interactive(args: argparse.Namespace) -> int:
     )
     from .sweep import resolve_budget
 
+    require("matplotlib", "plot", "craneopt interactive")  # the window and the replay's figures
     out = Path(args.out)
     if args.replay:
         rec = load_record(args.replay)
