@@ -13,22 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synthetic import FakeController, FakeCrane, FakeVI, fake_backend, has_real_core
 from craneopt import cli
 from craneopt import interactive as ia
-
-REAL = has_real_core()
-
-
-@pytest.fixture(autouse=True)
-def backend(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Use the compiled core when it has the classes; else stand-ins (plumbing only)."""
-    if not REAL:
-        from types import SimpleNamespace
-
-        monkeypatch.setattr(cli, "_load_backend", fake_backend)
-        monkeypatch.setattr(ia, "_core_classes", lambda: SimpleNamespace(
-            PlanarCrane=FakeCrane, MidpointVI=FakeVI, RecedingHorizonController=FakeController))
 
 
 def _nonempty(p: Path) -> bool:
@@ -156,7 +142,6 @@ def test_progress_fallback_without_tqdm(monkeypatch: pytest.MonkeyPatch,
     assert list(sweep.progress_iter([3], enabled=False)) == [3]
 
 
-@pytest.mark.skipif(not REAL, reason="needs the compiled core")
 def test_demo_shows_both_protocols(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The demo prints and records both protocols and the true-plant RMS of each."""
     out = tmp_path / "demo"
