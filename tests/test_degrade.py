@@ -65,7 +65,8 @@ def _check_run(res: SimulationResult) -> None:
     assert len(res.statuses) == len(res.events) == res.solve_times_s.shape[0] == L
     assert np.all(res.U[:, 1] > 0.0) and np.all(res.X[:, 3] > 0.0)
     assert set(e for e in res.events if e is not None) <= FALLBACKS
-    assert res.fallbacks == sum(e is not None for e in res.events)
+    assert res.setup_event in (None, "setup_failed:optimized_from_hold", "setup_failed:hold")
+    assert res.fallbacks == sum(e is not None for e in res.events) + (res.setup_event is not None)
 
 
 def test_3m_jump_cold_start_completes_and_tracks(crane: craneopt.PlanarCrane) -> None:
@@ -74,6 +75,8 @@ def test_3m_jump_cold_start_completes_and_tracks(crane: craneopt.PlanarCrane) ->
     _check_run(res)
     assert res.error is None and res.L == number_of_periods(10.0, 10.0)
     assert res.fallbacks >= 1 and "rollout_failed:optimized_from_hold" in res.events
+    # the setup window (first_input="solve") cannot roll out the jump either
+    assert res.setup_event == "setup_failed:optimized_from_hold"
     # After the jump the load settles at the target (the last second within 5 cm).
     assert np.max(res.mass_error_m[-10:]) < 0.05
 
@@ -90,8 +93,9 @@ def test_30m_jump_warm_start_completes(crane: craneopt.PlanarCrane) -> None:
 def test_half_hertz_run_returns_the_partial_result_with_the_plant_error(
     crane: craneopt.PlanarCrane,
 ) -> None:
-    # dt = 2 s: the prediction fails (the controller holds), then the VI plant itself fails.
-    res = simulate_rhc(crane, Superellipse(), freq=0.5, horizon_steps=10, t_final=10.0)
+    # dt = 2 s: the prediction of the reference's first input fails (the controller holds),
+    # then the VI plant itself fails.
+    res = simulate_rhc(crane, Superellipse(), freq=0.5, horizon_steps=10, t_final=10.0, first_input="reference")
     _check_run(res)
     assert res.error is not None and "ConvergenceError" in res.error
     assert res.L < 6  # stopped early
@@ -115,7 +119,8 @@ def test_plant_failure_before_any_period_gives_an_empty_run(crane: craneopt.Plan
             raise _core.ConvergenceError("broken from the start")
 
     ctrl = craneopt.RecedingHorizonController(craneopt.MidpointVI(crane, dt=0.1), Q_SEED, R_SEED)
-    res = craneopt.run_closed_loop(crane, Superellipse(), BrokenPlant(), ctrl, freq=10.0)
+    # first_input="reference": a plant double cannot run the setup optimization
+    res = craneopt.run_closed_loop(crane, Superellipse(), BrokenPlant(), ctrl, freq=10.0, first_input="reference")
     _check_run(res)
     assert res.L == 0 and res.X.shape == (1, 8) and np.isnan(res.J_norm)
     assert "stopped after 0 periods" in res.summary()
@@ -162,7 +167,8 @@ def test_plant_failure_in_run_closed_loop_keeps_the_completed_periods(crane: cra
 
     plant = FailingPlant()
     ctrl = craneopt.RecedingHorizonController(plant.vi, Q_SEED, R_SEED, horizon_steps=5, budget_s=None)
-    res = craneopt.run_closed_loop(crane, Superellipse(), plant, ctrl, freq=10.0, horizon_steps=5)
+    res = craneopt.run_closed_loop(crane, Superellipse(), plant, ctrl, freq=10.0, horizon_steps=5,
+                                  first_input="reference")
     _check_run(res)
     assert res.L == 4 and res.error is not None and "broken plant" in res.error
     np.testing.assert_array_equal(res.t, 0.1 * np.arange(5))

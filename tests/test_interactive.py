@@ -41,7 +41,10 @@ def test_loop_shapes_and_delay() -> None:
     assert run.statuses == ["CONVERGED"] * n
     err = np.hypot(run.X[:, 0] - run.X_ref[:, 0], run.X[:, 1] - run.X_ref[:, 1])
     assert run.rms_error_m == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
-    assert run.rms_error_m < 0.06  # measured 49 mm: the mass lags a 0.2 m circle drawn in 1.5 s
+    # measured 84 mm with the default consistent targets (53 mm with targets="paper"): the
+    # mass lags a 0.2 m circle drawn in 1.5 s that starts and stops abruptly; on smooth paths
+    # the consistent targets track better (tests/test_simulate.py)
+    assert run.rms_error_m < 0.10
     assert len(run.statuses) == n and len(run.solve_times_s) == n
     assert run.X[0, 0] == 0.0 and run.X[0, 3] == pytest.approx(1.0)
 

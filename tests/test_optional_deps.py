@@ -50,8 +50,10 @@ def test_core_and_vi_closed_loop_need_only_numpy() -> None:
         import craneopt
         from craneopt import _core
 
-        res = craneopt.simulate_rhc(_core.PlanarCrane(), craneopt.Superellipse(), freq=10.0,
-                                    horizon_steps=4, tolerance=1e-6, plant="vi", t_final=1.0)
+        # the paper's protocol, so that the run can be checked against the reference runs
+        res = craneopt.simulate_rhc(_core.PlanarCrane(), craneopt.Superellipse(targets="paper"),
+                                    freq=10.0, horizon_steps=4, tolerance=1e-6, plant="vi",
+                                    t_final=1.0, warm_start=False, first_input="reference")
         loaded = sorted(m for m in ("scipy", "matplotlib", "tqdm") if m in sys.modules)
         print(json.dumps({"X": res.X.tolist(), "statuses": list(res.statuses), "loaded": loaded}))
     """)

@@ -172,11 +172,12 @@ class SimulationResult:
     * ``statuses``: list of status names (``"CONVERGED"``, ``"MAX_ITERATIONS"``,
       ``"TIME_LIMIT"``, ``"LINE_SEARCH_FAILED"``; ``"NONE"`` when the controller returned a
       fallback input instead of a solution, see ``events``).
-
     * ``events``: what the controller reported when it degraded instead of optimizing
       (``RecedingHorizonController.last_fallback``: ``"<cause>:<plan>"`` with cause
       ``"prediction_failed"`` or ``"solve_failed"`` and plan ``"shifted_plan"``, ``"hold"``
-      or ``"hold_infeasible"``), ``None`` for a normal period. ``fallbacks`` counts them.
+      or ``"hold_infeasible"``), ``None`` for a normal period. ``setup_event``: the same for
+      the setup window of ``first_input="solve"`` (``"setup_failed:optimized_from_hold"`` or
+      ``"setup_failed:hold"``, else None). ``fallbacks`` counts them all.
 
     Measurements: ``received (L+1,)`` bool, whether a measurement reached the estimator at
     ``t_i`` (the one taken at ``t_{i − measurement_delay_steps}``, unless it was dropped).
@@ -228,6 +229,7 @@ class SimulationResult:
     first_input: str = "solve"
     targets: str | None = None
     events: list[str | None] = field(default_factory=list)
+    setup_event: str | None = None
     fallbacks: int = 0
     error: str | None = None
     received: BoolArray = field(default_factory=lambda: _frozen([], np.bool_), repr=False)
@@ -383,17 +385,31 @@ def _first_inputs(
     Rm: FloatArray,
     tolerance: float,
     max_iterations: int,
-) -> tuple[FloatArray, FloatArray]:
-    """``(u_0, u_1)``: the reference's (``"reference"``, the paper's code) or the plan of a
-    setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``)."""
+) -> tuple[FloatArray, FloatArray, str | None]:
+    """``(u_0, u_1, event)``: the reference's (``"reference"``, the paper's code) or the plan
+    of a setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``).
+
+    Like the controller, the setup degrades instead of raising: when the reference inputs
+    cannot be rolled out it optimizes from the held kinematic configuration
+    (``event = "setup_failed:optimized_from_hold"``), and when even that fails it holds
+    (``"setup_failed:hold"``)."""
     if first_input == "reference":
         _, U3 = ref.window(np.arange(3) * dt)
-        return np.array(U3[0]), np.array(U3[1])
+        return np.array(U3[0]), np.array(U3[1]), None
     Xw, Uw = ref.window(np.arange(N + 2) * dt)
-    sol = _core().optimize(
-        vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations
-    )
-    return np.array(sol.U[0]), np.array(sol.U[1])
+    core = _core()
+    hold = np.array(x0[2:4], dtype=np.float64)
+    try:
+        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations)
+        return np.array(sol.U[0]), np.array(sol.U[1]), None
+    except core.ConvergenceError:
+        pass
+    try:
+        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, U_init=np.tile(hold, (N + 1, 1)),
+                            tolerance=tolerance, max_iterations=max_iterations)
+        return np.array(sol.U[0]), np.array(sol.U[1]), "setup_failed:optimized_from_hold"
+    except core.ConvergenceError:
+        return hold, hold.copy(), "setup_failed:hold"
 
 
 def _first_input_name(first_input: object) -> str:
@@ -586,7 +602,7 @@ def run_closed_loop(
             Z[k] += sigma * rng.standard_normal(4)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it)
+    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
@@ -712,7 +728,8 @@ def run_closed_loop(
         first_input=first,
         targets=getattr(ref, "targets", None),
         events=events,
-        fallbacks=sum(e is not None for e in events),
+        fallbacks=sum(e is not None for e in events) + (setup_event is not None),
+        setup_event=setup_event,
         error=error,
         received=_frozen(received, np.bool_),
         dropout_rate=p_drop,
