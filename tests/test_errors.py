@@ -178,7 +178,7 @@ def test_absurd_sizes_raise_value_error(vi, call, name: str) -> None:  # type: i
 
 
 def test_budget_setter_is_bounded(vi) -> None:  # type: ignore[no-untyped-def]
-    ctrl = craneopt.RecedingHorizonController(vi, Q8, R2)
+    ctrl = craneopt.RecedingHorizonController(vi, Q8, R2, budget_s=0.1)
     for b in (1.85e19, float("inf"), float("nan"), 0.0, -1.0):
         with pytest.raises(ValueError, match="^budget_s: "):
             ctrl.budget_s = b
