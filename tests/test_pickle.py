@@ -147,3 +147,29 @@ def test_bad_pickled_state_is_a_value_error(vi) -> None:  # type: ignore[no-unty
     with pytest.raises(ValueError, match="status"):
         craneopt.Solution._from_state(([0.0] * 16, [0.0] * 2, [0.0] * 16,
                                        ("NOPE", 0, 0, 0.0, 0.0, 0.0, 0, (0, 0), False), []))
+
+
+def test_controller_after_a_fallback_keeps_its_plan(vi) -> None:  # type: ignore[no-untyped-def]
+    """The fallback state (the last plan, its next index, the fallback kind) is pickled: a
+    restored controller degrades and recovers exactly like the original."""
+    n = 10
+    ctrl = craneopt.RecedingHorizonController(vi, Q_SEED, R_SEED, horizon_steps=n,
+                                              max_iterations=3)
+    X, U = window(0, n)
+    ctrl.step(X0, X, U, u_now=np.array([0.0, 1.0]))
+    # u_now jumps the robot 50 m: the prediction fails, the step returns the plan's input.
+    jump = np.array([50.0, 0.5])
+    u_fb = ctrl.step(X0, X, U, u_now=jump)
+    assert ctrl.last_fallback == "prediction_failed:shifted_plan"
+    clones = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
+    for c in clones:
+        assert c.last_fallback == ctrl.last_fallback and c.last_solution is None
+    # The next fallback takes the plan's following input (the index is state) ...
+    u_fb2 = ctrl.step(X0, X, U, u_now=jump)
+    assert not np.array_equal(u_fb2, u_fb)
+    # ... and the recovery starts cold from the reference.
+    u_rec = ctrl.step(X0, X, U)
+    for c in clones:
+        assert np.array_equal(c.step(X0, X, U, u_now=jump), u_fb2)
+        assert np.array_equal(c.step(X0, X, U), u_rec)
+        assert c.last_fallback is None and c.last_start_was_cold
