@@ -361,8 +361,13 @@ def test_receding_horizon_controller(data: st.DataObject) -> None:
 
     def validate(u: Any) -> None:
         finite(u, (2,))
-        valid_solution(ctrl.last_solution, m)
         finite(ctrl.predicted_state, (8,))
+        # A step that degraded to a fallback input has no solution of its own.
+        fallback = ctrl.last_fallback
+        if fallback in (None, "rollout_failed:optimized_from_hold"):
+            valid_solution(ctrl.last_solution, m)
+        else:
+            assert isinstance(fallback, str) and ctrl.last_solution is None
 
     check(lambda: ctrl.step(**step_args), validate)
     budget = data.draw(REAL, label="budget_s setter")

@@ -3,8 +3,9 @@
 Each case runs in a subprocess (so a late signal cannot hit pytest itself): a timer thread
 sends SIGINT to the process while the main thread is inside a call that would run for
 many seconds, and the child prints the delay from the signal to the KeyboardInterrupt.
-The bindings poll for signals at most every 20 ms; the assertion is generous (< 1 s) so
-that it holds on a loaded machine (measured: about 0.02-0.05 s).
+The bindings poll for signals at most every 20 ms (every integrator call and every 256
+stages of a Riccati recursion count towards a poll); the assertion is generous (< 1 s) so
+that it holds on a loaded machine (measured on an idle machine: 0.003-0.06 s).
 """
 
 from __future__ import annotations
@@ -76,6 +77,17 @@ CASES = {
             ctrl.step(x0, X, U)
         except ValueError as e:
             assert "u_now" in str(e)
+    """,
+    "dare": """
+        # P grows without bound (B = 0), so the iteration runs to its cap each time.
+        def many():
+            for _ in range(100):
+                try:
+                    craneopt.dare(np.eye(8), np.zeros((8, 2)), Q, R, tolerance=1e-300,
+                                  max_iterations=1_000_000)
+                except craneopt.LqrError:
+                    pass
+        run(many)
     """,
     "tv_lqr": """
         n = 1_000_000

@@ -14,9 +14,9 @@ stages, other arrays (``rollout``) at most 10_000_000 rows; ``max_iterations`` a
 ``budget_s`` (when not None) from 1e-9 s to 1e9 s. Beyond a bound: ``ValueError``; storage that cannot be
 allocated: ``MemoryError``. A result that overflows float64 raises ``ConvergenceError``
 (``LqrError`` from ``tv_lqr``/``dare``). An internal error (a bug) raises ``CraneoptError``,
-never ``PanicException``. Ctrl-C during ``rollout``, ``tv_lqr``, ``optimize`` and
+never ``PanicException``. Ctrl-C during ``rollout``, ``tv_lqr``, ``dare``, ``optimize`` and
 ``RecedingHorizonController.step`` raises ``KeyboardInterrupt`` within about 0.1 s (calls
-made from the main thread; ``dare`` and single steps are short and are not polled).
+made from the main thread; single steps are short and are not polled).
 
 Thread safety: every class except ``RecedingHorizonController`` is immutable and can be
 shared between threads; compiled calls release the GIL. A controller serves one thread at

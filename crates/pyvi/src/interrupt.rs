@@ -2,7 +2,8 @@
 //!
 //! A compiled call runs with the GIL released ([`run`]); the systems it integrates are
 //! wrapped in [`Watched`], whose every step, linearization and second-order call first
-//! [`poll`]s. A poll costs a thread-local counter increment; every [`POLL_STRIDE`] calls it
+//! [`poll`]s, and [`poll`] is the core's cancellation hook ([`vi_core::cancel`]), which its
+//! Riccati recursions and the DARE iteration check every 256 stages. A poll costs a thread-local counter increment; every [`POLL_STRIDE`] calls it
 //! reads the clock, and at most every [`POLL_INTERVAL`] it re-attaches to Python to run
 //! the signal handlers (`check_signals`). When a handler raises (Ctrl-C: `KeyboardInterrupt`)
 //! the error is kept, every later poll of the call fails at once with
@@ -15,7 +16,6 @@ use std::cell::{Cell, RefCell};
 use std::time::{Duration, Instant};
 
 use nalgebra::{SMatrix, SVector};
-use pyo3::marker::Ungil;
 use pyo3::prelude::*;
 use vi_core::system::StepGuess;
 use vi_core::{DiscreteSystem, StepError};
@@ -82,7 +82,7 @@ pub fn poll() -> bool {
 
 /// Runs `f` with the GIL released and Ctrl-C watched: returns its result, or the error a
 /// signal handler raised meanwhile (then `f`'s result, cut short, is dropped).
-pub fn run<T: Ungil>(py: Python<'_>, f: impl Ungil + FnOnce() -> T) -> PyResult<T> {
+pub fn run<T: Send>(py: Python<'_>, f: impl Send + FnOnce() -> T) -> PyResult<T> {
     let outer = WATCH.with(|w| {
         let outer = (w.active.get(), w.count.get(), w.last.get());
         w.active.set(true);
@@ -91,7 +91,7 @@ pub fn run<T: Ungil>(py: Python<'_>, f: impl Ungil + FnOnce() -> T) -> PyResult<
         w.last.set(Instant::now());
         outer
     });
-    let out = py.detach(f);
+    let out = py.detach(|| vi_core::cancel::with_hook(poll, f));
     let pending = WATCH.with(|w| {
         w.active.set(outer.0);
         w.interrupted.set(false);

@@ -4,7 +4,6 @@ use nalgebra::SMatrix;
 use numpy::{PyArray2, PyArray3};
 use pyo3::prelude::*;
 use vi_core::cost::MAX_HORIZON;
-use vi_core::error::LqrError;
 use vi_core::lqr;
 
 use crate::convert::{
@@ -17,9 +16,6 @@ use crate::{NU, NX};
 
 /// The largest `max_iterations` of `dare`.
 pub const MAX_DARE_ITERATIONS: usize = 1_000_000;
-
-/// Stages of the backward recursion between two Ctrl-C polls.
-const LQR_CHUNK: usize = 64;
 
 /// `LqrError` for a result that overflowed.
 fn lqr_overflow(what: &str) -> PyErr {
@@ -79,37 +75,9 @@ pub fn py_tv_lqr<'py>(
         let n = a.len();
         let mut k = try_filled("A", n, SMatrix::<f64, NU, NX>::zeros())?;
         let mut p = try_filled("A", n + 1, SMatrix::<f64, NX, NX>::zeros())?;
-        // The recursion runs backward in chunks, each from the cost-to-go its successor ended
-        // on (the same arithmetic as one pass), polling for Ctrl-C in between.
-        interrupt::run(py, || -> Result<(), LqrError> {
-            p[n] = qf;
-            let mut end = n;
-            while end > 0 {
-                if interrupt::poll() {
-                    return Ok(());
-                }
-                let start = end.saturating_sub(LQR_CHUNK);
-                let pn = p[end];
-                lqr::tv_lqr(
-                    &a[start..end],
-                    &b[start..end],
-                    &q,
-                    &r,
-                    &pn,
-                    &mut k[start..end],
-                    &mut p[start..=end],
-                )
-                .map_err(|e| match e {
-                    LqrError::NotPositiveDefinite { stage } => LqrError::NotPositiveDefinite {
-                        stage: stage + start,
-                    },
-                    e => e,
-                })?;
-                end = start;
-            }
-            Ok(())
-        })?
-        .map_err(lqr_error)?;
+        // The recursion polls for Ctrl-C (vi_core::cancel) every 256 stages.
+        interrupt::run(py, || lqr::tv_lqr(&a, &b, &q, &r, &qf, &mut k, &mut p))?
+            .map_err(lqr_error)?;
         if !all_finite(k.iter().flat_map(|m| m.iter()))
             || !all_finite(p.iter().flat_map(|m| m.iter()))
         {
@@ -125,6 +93,7 @@ pub fn py_tv_lqr<'py>(
 ///     A: (8, 8), B: (8, 2), Q: (8, 8) symmetric PSD, R: (2, 2) symmetric PD.
 ///     tolerance: relative change of P at which the iteration has converged.
 ///     max_iterations: iteration cap (1 to 1_000_000); reaching it raises LqrError.
+///     Ctrl-C stops the iteration (KeyboardInterrupt).
 ///
 /// Returns:
 ///     (K, P): the stationary gain (2, 8) and cost-to-go (8, 8).
@@ -159,8 +128,7 @@ pub fn py_dare<'py>(
                 format!("must be > 0, got {tolerance}"),
             ));
         }
-        let sol = py
-            .detach(|| lqr::dare(&a, &b, &q, &r, tolerance, max_iterations))
+        let sol = interrupt::run(py, || lqr::dare(&a, &b, &q, &r, tolerance, max_iterations))?
             .map_err(lqr_error)?;
         if !all_finite(sol.k.iter()) || !all_finite(sol.p.iter()) {
             return Err(lqr_overflow("dare"));

@@ -74,6 +74,9 @@ pub enum LqrError {
     /// A non-finite value was met.
     #[error("LQR: non-finite value in {0}")]
     NonFinite(&'static str),
+    /// The caller's cancellation hook asked the recursion to stop ([`crate::cancel`]).
+    #[error("LQR: interrupted")]
+    Interrupted,
 }
 
 /// An argument or setting that is out of its documented range, of the wrong length, or not

@@ -20,6 +20,7 @@
 //! stack-allocated `nalgebra` matrices and allocates nothing.
 #![deny(missing_docs)]
 
+pub mod cancel;
 pub mod cost;
 pub mod error;
 pub mod lqr;

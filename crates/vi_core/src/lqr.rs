@@ -183,6 +183,9 @@ fn tv_lqr_kernel<const NX: usize, const NU: usize>(
         po[n] = p;
     }
     for k in (0..n).rev() {
+        if crate::cancel::at(k) {
+            return Err(LqrError::Interrupted);
+        }
         k_out[k] = riccati_step(&a[k], &b[k], q, r, &mut p)
             .ok_or(LqrError::NotPositiveDefinite { stage: k })?;
         if let Some(po) = p_out.as_deref_mut() {
@@ -352,6 +355,9 @@ fn tv_lq_kernel<const NX: usize, const NU: usize>(
     let mut p = prob.q_xx[n];
     let mut bv = prob.q_x[n];
     for k in (0..n).rev() {
+        if crate::cancel::at(k) {
+            return Err(LqrError::Interrupted);
+        }
         let a = &prob.a[k];
         let b = &prob.b[k];
         let s = &prob.s_xu[k];
@@ -443,6 +449,9 @@ pub fn dare<const NX: usize, const NU: usize>(
     let mut p = *q;
     let mut residual = f64::INFINITY;
     for it in 0..max_iterations {
+        if crate::cancel::at(it) {
+            return Err(LqrError::Interrupted);
+        }
         let prev = p;
         riccati_step(a, b, q, r, &mut p).ok_or(LqrError::NotPositiveDefinite { stage: it })?;
         if !p.iter().all(|v| v.is_finite()) {

@@ -144,3 +144,39 @@ fn controller_snapshot_restores_the_next_step_bit_for_bit() {
     ));
     assert_eq!(short.snapshot(), before);
 }
+
+#[test]
+fn a_cancellation_hook_stops_the_riccati_loops_and_the_solve() {
+    use vi_core::cancel::with_hook;
+    use vi_core::error::LqrError;
+    use vi_core::lqr::{dare, tv_lqr};
+    use vi_core::pronto::{InitialGuess, SolveStatus};
+    let n = 1000;
+    let a = vec![SMatrix::<f64, NX, NX>::identity(); n];
+    let b = vec![SMatrix::<f64, NX, NU>::zeros(); n];
+    let (q, r) = weights();
+    let mut k = vec![SMatrix::zeros(); n];
+    let mut p = vec![SMatrix::zeros(); n + 1];
+    assert!(tv_lqr(&a, &b, &q, &r, &q, &mut k, &mut p).is_ok());
+    let stop = || true;
+    assert_eq!(
+        with_hook(stop, || tv_lqr(&a, &b, &q, &r, &q, &mut k, &mut p)),
+        Err(LqrError::Interrupted)
+    );
+    assert_eq!(
+        with_hook(stop, || dare(&a[0], &b[0], &q, &r, 1e-12, 10)).map(|s| s.iterations),
+        Err(LqrError::Interrupted)
+    );
+    // The optimizer ends the solve after the interrupted direction, with a feasible iterate.
+    let (xr, ur) = reference::<NX, NU>(n + 1, H);
+    let mut cost = TrackingCost::new(q, r, q, n).unwrap();
+    cost.set_reference(&xr[..=n], &ur[..n]).unwrap();
+    let mut pr = Pronto::new(Sys::new(H), cost, Settings::default()).unwrap();
+    let info = with_hook(stop, || {
+        pr.solve(&xr[0], InitialGuess::Inputs(&ur[..n]), Budget::Unlimited)
+    })
+    .unwrap();
+    assert_eq!(info.status, SolveStatus::LineSearchFailed);
+    assert_eq!((info.iterations, info.has_gains), (0, false));
+    assert_eq!(pr.x().len(), n + 1);
+}
