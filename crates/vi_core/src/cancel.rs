@@ -38,7 +38,7 @@ pub fn requested() -> bool {
 /// Whether loop index `k` is a check point and the hook asks to stop.
 #[inline(always)]
 pub(crate) fn at(k: usize) -> bool {
-    k % STRIDE == 0 && requested()
+    k.is_multiple_of(STRIDE) && requested()
 }
 
 #[cfg(test)]
