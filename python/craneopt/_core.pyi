@@ -75,7 +75,9 @@ class StepInfo:
 
 @final
 class MidpointVI:
-    """The midpoint variational integrator of a crane as a discrete system x' = f(x, u)."""
+    """The midpoint variational integrator of a crane as a discrete system x' = f(x, u).
+
+    Immutable: safe to share between threads."""
 
     def __new__(
         cls,
@@ -207,7 +209,10 @@ def optimize(
 
 @final
 class RecedingHorizonController:
-    """The receding-horizon controller of the paper's Algorithm 1."""
+    """The receding-horizon controller of the paper's Algorithm 1.
+
+    Serves one thread at a time: a call while another thread's call on it runs raises
+    RuntimeError. Pickles and copies with its warm-start state."""
 
     def __new__(
         cls,
