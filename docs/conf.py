@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import ast
 import re
+import sys
 import os
 from pathlib import Path
 from typing import Any
 
 import craneopt
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "_ext"))
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,7 +57,7 @@ nitpick_ignore_regex = [
 default_role = "code"
 
 # -- autodoc / napoleon ------------------------------------------------------------------
-autodoc_default_options = {"members": True, "undoc-members": True, "show-inheritance": True}
+autodoc_default_options = {"members": True, "undoc-members": True}
 autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
 autodoc_preserve_defaults = True
@@ -81,6 +84,7 @@ sphinx_gallery_conf = {
     "within_subsection_order": "FileNameSortKey",
     "matplotlib_animations": False,
     "reset_modules": ("matplotlib",),
+    "image_scrapers": ("figure_scraper.unmanaged_figure_scraper", "matplotlib"),  # by name: cacheable
 }
 
 # -- HTML --------------------------------------------------------------------------------
