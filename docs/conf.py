@@ -99,10 +99,12 @@ html_static_path: list[str] = []
 html_show_sourcelink = False
 
 # -- doctest ------------------------------------------------------------------------------
-doctest_global_setup = """
+doctest_global_setup = f"""
+from pathlib import Path
 import numpy as np
 import craneopt
 np.set_printoptions(precision=5, suppress=True)
+DATA = Path({str(ROOT / "tests" / "data")!r})  # the reference runs of the source tree
 """
 
 
