@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import ast
+import os
 import re
 import sys
-import os
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,6 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
     "sphinx.ext.doctest",
-    "sphinx.ext.viewcode",
     "sphinx_gallery.gen_gallery",
     "myst_parser",
 ]
@@ -308,7 +307,7 @@ def _check_public_names(app: Any, exception: Exception | None) -> None:
 def _napoleon_not_for_attributes(app: Any) -> None:
     from sphinx.ext import napoleon
 
-    def wrapped(app: Any, what: str, *args: Any) -> None:
+    def wrapped(app: Any, what: Any, *args: Any) -> None:
         if what not in ("attribute", "property", "data"):
             napoleon._process_docstring(app, what, *args)
 

@@ -15,10 +15,9 @@ tracking stays close to it.
 """
 
 # %%
+import craneopt
 import matplotlib.pyplot as plt
 import numpy as np
-
-import craneopt
 
 crane = craneopt.PlanarCrane()
 ref = craneopt.Superellipse()

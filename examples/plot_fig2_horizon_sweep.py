@@ -18,9 +18,8 @@ times are those of the original Python code, 2–3 orders of magnitude above the
 # -----------------------------------
 from pathlib import Path
 
-import numpy as np
-
 import craneopt
+import numpy as np
 from craneopt.sweep import rows_from_reference_runs
 
 crane = craneopt.PlanarCrane()

@@ -11,10 +11,9 @@ built this page (the best of a few repeats, to cut the noise of a shared machine
 """
 
 # %%
+import craneopt
 import matplotlib.pyplot as plt
 import numpy as np
-
-import craneopt
 from craneopt.simulate import DEFAULT_Q, DEFAULT_R
 
 crane = craneopt.PlanarCrane()

@@ -10,10 +10,9 @@ descent direction, which the optimizer drives below its tolerance.
 """
 
 # %%
+import craneopt
 import matplotlib.pyplot as plt
 import numpy as np
-
-import craneopt
 from craneopt.simulate import DEFAULT_Q, DEFAULT_R
 
 crane = craneopt.PlanarCrane()

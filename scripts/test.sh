@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # All checks and tests: rustfmt, clippy, ruff, mypy, cargo test, the benches compile, the
-# Python package built in release mode, pytest, and the .pyi stubs against the extension.
+# Python package built in release mode, pytest, the .pyi stubs against the extension, and
+# the documentation (warnings as errors, doctests, local links: scripts/docs.sh).
 set -euo pipefail
 . "$(dirname "$0")/env.sh"
 
@@ -13,3 +14,4 @@ cargo bench -p vi_core --no-run
 maturin develop --release -q
 MPLBACKEND=Agg python -m pytest -q tests   # exit code 5 (no tests collected) fails too
 python -m mypy.stubtest craneopt._core --allowlist .stubtest-allowlist
+bash scripts/docs.sh
