@@ -176,11 +176,17 @@ _BARS = re.compile(r"(``.*?``|`[^`]*`)")
 _ABS = re.compile(r"(?<![\\|\w])\|(?=[^\s|])([^|`]*?[^\s|\\])\|(?![\w|])")
 
 
+_SPEC = re.compile(r"MODEL_SPEC §(\d)((?:\.\d+)?)")
+
+
 def _escape_bars(line: str) -> str:
     # Plain-text absolute values (|h|, |dcost|) would be reST substitutions: escape the
-    # bars outside code.
+    # bars outside code. "MODEL_SPEC §n" becomes a link to that section of the spec page.
     parts = _BARS.split(line)
-    return "".join(p if i % 2 else _ABS.sub(r"\\|\1\\|", p) for i, p in enumerate(parts))
+    return "".join(
+        p if i % 2 else _SPEC.sub(r":ref:`MODEL_SPEC §\1\2 <model-spec-\1>`", _ABS.sub(r"\\|\1\\|", p))
+        for i, p in enumerate(parts)
+    )
 
 
 def _numpy_trailing_prose(lines: list[str]) -> list[str]:
