@@ -83,6 +83,9 @@ sphinx_gallery_conf = {
     "within_subsection_order": "FileNameSortKey",
     "matplotlib_animations": False,
     "reset_modules": ("matplotlib",),
+    # "Examples using ..." under the API entries (the minigallery directives of api/*.rst).
+    "backreferences_dir": "gen_modules/backreferences",
+    "doc_module": ("craneopt",),
     "image_scrapers": ("figure_scraper.unmanaged_figure_scraper", "matplotlib"),  # by name: cacheable
 }
 
