@@ -41,13 +41,12 @@ root_doc = "index"
 # runs offline), so they are exempt.
 nitpicky = True
 nitpick_ignore_regex = [
-    (r"py:.*", r"(np|numpy|numpy\.typing|npt|matplotlib|mpl|typing|collections|pathlib|os)(\..*)?"),
+    (r"py:.*", r"(np|numpy|numpy\.typing|npt|matplotlib|mpl|typing|collections|pathlib|os|argparse|threading)(\..*)?"),
     (r"py:.*", r"(NDArray|ArrayLike|FloatArray|IntArray|Figure|Axes|Artist|FuncAnimation|Path|PathLike|"
                r"Any|Callable|Iterable|Iterator|Sequence|Mapping|Protocol|ClassVar|Literal|Self|"
                r"float64|int64|optional|callable|array_like|ndarray)"),
     (r"py:.*", r"(float|int|str|bool|None|tuple|list|dict|object|type|bytes|complex|"
                r"Exception|LookupError|ValueError|TypeError|RuntimeError)"),
-    (r"py:class", r"threading\.Thread"),
     # Docstring problems (to fix in the docstrings): an ambiguous short name.
     (r"py:meth", r"window"),
 ]
@@ -108,6 +107,25 @@ import craneopt
 np.set_printoptions(precision=5, suppress=True)
 DATA = Path({str(ROOT / "tests" / "data")!r})  # the reference runs of the source tree
 """
+
+
+# -- the command line's help, generated from its parser -------------------------------------
+def _write_cli_help(out: Path) -> None:
+    import argparse
+
+    from craneopt.cli import build_parser
+
+    os.environ["COLUMNS"] = "90"  # argparse wraps to the terminal width: fix it
+    out.mkdir(exist_ok=True)
+    parser = build_parser()
+    (out / "craneopt.txt").write_text(parser.format_help())
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                (out / f"craneopt_{name}.txt").write_text(sub.format_help())
+
+
+_write_cli_help(Path(__file__).resolve().parent / "_generated")
 
 
 # -- signatures and types from the stubs -----------------------------------------------------
@@ -301,15 +319,27 @@ def _missing_reference(app: Any, env: Any, node: Any, contnode: Any) -> Any:
 
 # -- every public name is documented --------------------------------------------------------
 def _check_public_names(app: Any, exception: Exception | None) -> None:
+    # Every name of craneopt.__all__, and of each submodule's __all__ (as craneopt.X or
+    # craneopt.module.X), must be in the reference.
     if exception is not None or app.builder.name not in ("html", "dirhtml"):
         return
+    import importlib
+    import pkgutil
+
     from sphinx.util import logging
 
     objects = app.env.get_domain("py").objects
-    missing = [n for n in craneopt.__all__ if f"craneopt.{n}" not in objects]
+    missing = [f"craneopt.{n}" for n in craneopt.__all__ if f"craneopt.{n}" not in objects]
+    for info in pkgutil.iter_modules(craneopt.__path__):
+        if info.name.startswith("_"):
+            continue
+        mod = importlib.import_module(f"craneopt.{info.name}")
+        for n in getattr(mod, "__all__", []):
+            if f"craneopt.{n}" not in objects and f"craneopt.{info.name}.{n}" not in objects:
+                missing.append(f"craneopt.{info.name}.{n}")
     if missing:
         logging.getLogger(__name__).warning(
-            "public names of craneopt.__all__ missing from the API reference: %s", ", ".join(missing)
+            "public names missing from the API reference: %s", ", ".join(missing)
         )
 
 
