@@ -181,11 +181,22 @@ def _stub_key(name: str, obj: Any) -> str | None:
     return key if key in STUB else None
 
 
+# numpy.typing.ArrayLike as Sphinx prints it once evaluated (autodoc_type_aliases would
+# avoid that but breaks on "ArrayLike | None"): print it by its name.
+_ARRAY_LIKE = re.compile(r"[~\w.]*_Buffer \| .*?_NestedSequence\[complex \| bytes \| str\]")
+
+
+def _short_aliases(signature: str | None, ret: str | None) -> tuple[str | None, str | None] | None:
+    if signature is None and ret is None:
+        return None
+    return tuple(_ARRAY_LIKE.sub("ArrayLike", x) if x else x for x in (signature, ret))  # type: ignore[return-value]
+
+
 def _process_signature(app: Any, what: str, name: str, obj: Any, options: Any,
                        signature: str | None, return_annotation: str | None) -> tuple[str | None, str | None] | None:
     key = _stub_key(name, obj)
     if key is None:
-        return None
+        return _short_aliases(signature, return_annotation)
     sig, ret = STUB[key]
     if what in ("attribute", "property", "data"):
         return None
@@ -228,6 +239,25 @@ def _numpy_trailing_prose(lines: list[str]) -> list[str]:
     return out
 
 
+def _numpy_returns_prose(lines: list[str]) -> list[str]:
+    # "Returns / -------" followed by a sentence (no type line): napoleon would show the
+    # sentence as the return type. Make it the description of an entry without a type.
+    out = list(lines)
+    for i in range(len(lines) - 2):
+        if lines[i].strip() == "Returns" and set(lines[i + 1].strip()) == {"-"}:
+            first = lines[i + 2]
+            if first and not first[0].isspace() and len(first.split()) >= 3 and ":" not in first.split()[0]:
+                j = i + 2
+                body = []
+                while j < len(lines) and lines[j].strip() and not (
+                        j + 1 < len(lines) and lines[j + 1].strip() and set(lines[j + 1].strip()) == {"-"}):
+                    body.append(lines[j].strip())
+                    j += 1
+                out[i + 2:j] = [":", *[f"    {b}" for b in body]]  # an entry with no name, no type
+                return out
+    return out
+
+
 def _google_raises_prose(lines: list[str]) -> list[str]:
     # "Raises:" followed by prose instead of "ExcType: description" entries.
     out = list(lines)
@@ -251,7 +281,7 @@ def _typ_of(name: str, obj: Any) -> str | None:
 
 
 def _process_docstring(app: Any, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
-    lines[:] = _google_raises_prose(_numpy_trailing_prose([_escape_bars(x) for x in lines]))
+    lines[:] = _google_raises_prose(_numpy_returns_prose(_numpy_trailing_prose([_escape_bars(x) for x in lines])))
     if what in ("attribute", "property", "data"):
         # Attribute docstrings here are prose (napoleon would read "words: more" on the
         # first line as "type: description", and it is skipped for them, see setup());
