@@ -10,8 +10,9 @@ estimate of an :class:`craneopt.ExtendedKalmanFilter` whose prediction is the in
 step and whose Jacobian is its exact linearization.
 
 For comparison, ``estimator=None`` hands the controller the noisy configurations together
-with the plant's *exact* momenta and velocities, an oracle no real system has: the EKF's
-tracking stays close to it.
+with the plant's *exact* momenta and velocities, an oracle no real system has. The EKF
+tracks as well as the oracle: its estimate of the positions is several times more accurate
+than the measurement, and the tracking error barely moves with the noise level.
 """
 
 # %%
