@@ -93,10 +93,11 @@ pub fn py_tv_lqr<'py>(
 ///     A: (8, 8), B: (8, 2), Q: (8, 8) symmetric PSD, R: (2, 2) symmetric PD.
 ///     tolerance: relative change of P at which the iteration has converged.
 ///     max_iterations: iteration cap (1 to 1_000_000); reaching it raises LqrError.
-///     Ctrl-C stops the iteration (KeyboardInterrupt).
 ///
 /// Returns:
 ///     (K, P): the stationary gain (2, 8) and cost-to-go (8, 8).
+///
+/// Ctrl-C stops the iteration (KeyboardInterrupt).
 #[pyfunction]
 // The defaults are vi_core's DARE_DEFAULT_TOLERANCE and DARE_DEFAULT_MAX_ITERATIONS, written
 // as literals so that the Python signature shows them.
