@@ -9,6 +9,8 @@
 //! * [`vi`]: the midpoint variational integrator, a causal one-step map
 //!   `(q_k, p_k) -> (q_{k+1}, p_{k+1})` solved by Newton's method, with exact first- and
 //!   second-order linearizations (implicit-function theorem at the converged root).
+//! * [`integrators`]: explicit RK4 and Euler integrators of the crane in minimal
+//!   coordinates, with exact derivatives, and the output map to the VI's state layout.
 //! * [`system`]: the [`system::DiscreteSystem`] trait `x_{k+1} = f(x_k, u_k)` that LQR,
 //!   the projection and the optimizer see.
 //! * [`lqr`]: time-varying Riccati recursions, the LQ subproblem and the infinite-horizon DARE.
@@ -22,6 +24,7 @@
 
 pub mod cost;
 pub mod error;
+pub mod integrators;
 pub mod lqr;
 pub mod mechanics;
 pub mod pronto;

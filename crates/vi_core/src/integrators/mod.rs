@@ -1,0 +1,202 @@
+//! Explicit Runge–Kutta integrators of the cranes in minimal coordinates.
+//!
+//! The alternative to the midpoint VI that issue 16 compares inside the optimizer: the
+//! crane's string angle `θ` is the only dynamic coordinate, the robot position `xr` and
+//! the string length `r` are kinematic, prescribed as in the VI by their values at the next
+//! sample (`u = [xr(k+1), r(k+1)]`, linear in time over a period). An explicit scheme
+//! integrates the continuous equation of motion over the period; the kink of the
+//! kinematic inputs at `t_k` is applied first, as a jump of `θ̇`.
+//!
+//! * [`Rk4`] and [`ExplicitEuler`]: [`ExplicitRk`] with the classical fourth-order and the
+//!   forward Euler scheme, `substeps ≥ 1` equal steps per period, as
+//!   [`crate::DiscreteSystem`]s with exact first and second derivatives (forward-mode
+//!   dual and second-order dual numbers through the stages, `num-dual`).
+//! * [`OutputMap`]: the map from the minimal state to the crane's tracking output
+//!   `[xm, ym, xr, r, pxm, pym, vxr, vr]`, which is the VI's state, so one cost fits every
+//!   integrator.
+//!
+//! Planar crane, state `x = [θ, ω, xr, r, vxr, vr]`: `θ` from the downward vertical and its
+//! rate `ω`, both left limits at `t_k`; `vxr, vr` the kinematic velocities of the period
+//! just ended (the peers' harness layout). The mass hangs at `(xr + r sin θ, h0 − r cos θ)`.
+//!
+//! * Inside a period (`ẍr = r̈ = 0`), from the Lagrangian with damping `−c v` on the mass:
+//!   `θ̈ = −(g sin θ + (c/m) ẋr cos θ)/r − (2 ṙ/r + c/m) θ̇`.
+//! * At `t_k` the kinematic velocities jump to `v = (u − (xr, r))/Δt`. The impulse the string
+//!   exerts on the mass is along the string, so the mass velocity normal to the string,
+//!   `ẋr cos θ + r θ̇` (equivalently the momentum `p_θ = m r (ẋr cos θ + r θ̇)`), is
+//!   continuous: `ω⁺ = ω + cos θ (vxr − vxr⁺)/r`; a jump of `ṙ` does not change `ω`.
+
+mod planar;
+
+use std::marker::PhantomData;
+
+use num_dual::DualNum;
+
+use crate::mechanics::InvalidParameter;
+
+pub use planar::{PLANAR_OUTPUT_NAMES, PLANAR_STATE_NAMES};
+
+/// An explicit one-step scheme for the two-dimensional `(θ, ω)` system `y' = f(t, y)`.
+pub trait ExplicitScheme {
+    /// A short name (`"rk4"`, `"euler"`).
+    const NAME: &'static str;
+    /// The order of accuracy.
+    const ORDER: u32;
+
+    /// One step of length `h` from time `t` (measured from the start of the period).
+    fn advance<D, F>(f: &F, t: f64, h: f64, y: (D, D)) -> (D, D)
+    where
+        D: DualNum<Primitive = f64> + Copy,
+        F: Fn(f64, D, D) -> (D, D);
+}
+
+/// The classical fourth-order Runge–Kutta scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Rk4Scheme;
+
+/// The forward Euler scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EulerScheme;
+
+impl ExplicitScheme for Rk4Scheme {
+    const NAME: &'static str = "rk4";
+    const ORDER: u32 = 4;
+
+    #[inline(always)]
+    fn advance<D, F>(f: &F, t: f64, h: f64, (a, b): (D, D)) -> (D, D)
+    where
+        D: DualNum<Primitive = f64> + Copy,
+        F: Fn(f64, D, D) -> (D, D),
+    {
+        let hh = 0.5 * h;
+        let k1 = f(t, a, b);
+        let k2 = f(t + hh, a + k1.0 * hh, b + k1.1 * hh);
+        let k3 = f(t + hh, a + k2.0 * hh, b + k2.1 * hh);
+        let k4 = f(t + h, a + k3.0 * h, b + k3.1 * h);
+        let w = h / 6.0;
+        (
+            a + (k1.0 + (k2.0 + k3.0) * 2.0 + k4.0) * w,
+            b + (k1.1 + (k2.1 + k3.1) * 2.0 + k4.1) * w,
+        )
+    }
+}
+
+impl ExplicitScheme for EulerScheme {
+    const NAME: &'static str = "euler";
+    const ORDER: u32 = 1;
+
+    #[inline(always)]
+    fn advance<D, F>(f: &F, t: f64, h: f64, (a, b): (D, D)) -> (D, D)
+    where
+        D: DualNum<Primitive = f64> + Copy,
+        F: Fn(f64, D, D) -> (D, D),
+    {
+        let k = f(t, a, b);
+        (a + k.0 * h, b + k.1 * h)
+    }
+}
+
+/// An explicit Runge–Kutta integrator `S` of the crane `M` in minimal coordinates with
+/// period `dt` split into `substeps` equal steps. See the module documentation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExplicitRk<S, M> {
+    crane: M,
+    dt: f64,
+    substeps: usize,
+    scheme: PhantomData<S>,
+}
+
+/// The classical RK4 integrator of a crane in minimal coordinates.
+pub type Rk4<M = crate::PlanarCrane> = ExplicitRk<Rk4Scheme, M>;
+
+/// The forward Euler integrator of a crane in minimal coordinates.
+pub type ExplicitEuler<M = crate::PlanarCrane> = ExplicitRk<EulerScheme, M>;
+
+impl<S: ExplicitScheme, M> ExplicitRk<S, M> {
+    /// The integrator of `crane` (its parameters were validated by its constructor) with
+    /// period `dt` (s) and `substeps` scheme steps per period.
+    ///
+    /// # Errors
+    /// [`InvalidParameter`] (`dt`) unless `dt > 0` and finite, (`substeps`) unless
+    /// `substeps ≥ 1`.
+    pub fn new(crane: M, dt: f64, substeps: usize) -> Result<Self, InvalidParameter> {
+        InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
+        // The value is reported as f64 like the VI's integer settings.
+        #[allow(clippy::cast_precision_loss)]
+        InvalidParameter::check(
+            substeps >= 1,
+            "substeps",
+            "an integer >= 1",
+            substeps as f64,
+        )?;
+        Ok(Self {
+            crane,
+            dt,
+            substeps,
+            scheme: PhantomData,
+        })
+    }
+
+    /// The crane.
+    #[inline]
+    pub fn crane(&self) -> &M {
+        &self.crane
+    }
+
+    /// The period `Δt` (s).
+    #[inline]
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The scheme steps per period.
+    #[inline]
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// The scheme's name (`"rk4"`, `"euler"`).
+    #[inline]
+    pub fn scheme_name(&self) -> &'static str {
+        S::NAME
+    }
+}
+
+/// The map from a discrete system's state to an output `y(x) ∈ R^NY` on which a cost can
+/// be defined, with exact first and second derivatives.
+pub trait OutputMap<const NX: usize, const NY: usize> {
+    /// `y(x)`.
+    fn output(&self, x: &nalgebra::SVector<f64, NX>) -> nalgebra::SVector<f64, NY>;
+
+    /// `∂y/∂x` (`NY × NX`).
+    fn output_jacobian(&self, x: &nalgebra::SVector<f64, NX>) -> nalgebra::SMatrix<f64, NY, NX>;
+
+    /// The Hessian of the scalar `w · y(x)` (`NX × NX`).
+    fn output_hessian_contracted(
+        &self,
+        x: &nalgebra::SVector<f64, NX>,
+        w: &nalgebra::SVector<f64, NY>,
+    ) -> nalgebra::SMatrix<f64, NX, NX>;
+}
+
+/// The VI's state is the planar tracking output already: the identity.
+impl OutputMap<8, 8> for crate::CraneVI {
+    #[inline]
+    fn output(&self, x: &nalgebra::SVector<f64, 8>) -> nalgebra::SVector<f64, 8> {
+        *x
+    }
+
+    #[inline]
+    fn output_jacobian(&self, _x: &nalgebra::SVector<f64, 8>) -> nalgebra::SMatrix<f64, 8, 8> {
+        nalgebra::SMatrix::identity()
+    }
+
+    #[inline]
+    fn output_hessian_contracted(
+        &self,
+        _x: &nalgebra::SVector<f64, 8>,
+        _w: &nalgebra::SVector<f64, 8>,
+    ) -> nalgebra::SMatrix<f64, 8, 8> {
+        nalgebra::SMatrix::zeros()
+    }
+}
