@@ -110,6 +110,37 @@ fn output_fd_errors<O: OutputMap<6, 8>>(
     (rel(&jac, &jac_fd), rel(&hess, &hess_fd))
 }
 
+type Lin = (SMatrix<f64, 6, 6>, SMatrix<f64, 6, 2>);
+
+/// Max relative differences of (A, B) and of the full Hessian of z·f over (x, u).
+fn analytic_vs_dual<S: DiscreteSystem<6, 2>>(
+    s: &S,
+    x: &SVector<f64, 6>,
+    u: &SVector<f64, 2>,
+    z: &SVector<f64, 6>,
+    lin_dual: impl Fn(&SVector<f64, 6>, &SVector<f64, 2>) -> Lin,
+    hess_dual: impl Fn(&SVector<f64, 6>, &SVector<f64, 2>, &SVector<f64, 6>) -> SMatrix<f64, 8, 8>,
+) -> (f64, f64) {
+    let mut d = S::StageData::default();
+    s.step(x, u, &mut d).unwrap();
+    let mut a = SMatrix::<f64, 6, 6>::repeat(f64::NAN);
+    let mut b = SMatrix::<f64, 6, 2>::repeat(f64::NAN);
+    s.linearize(x, u, &d, &mut a, &mut b).unwrap();
+    let mut fxx = SMatrix::<f64, 6, 6>::repeat(f64::NAN);
+    let mut fxu = SMatrix::<f64, 6, 2>::repeat(f64::NAN);
+    let mut fuu = SMatrix::<f64, 2, 2>::repeat(f64::NAN);
+    s.second_order(x, u, &d, z, &mut fxx, &mut fxu, &mut fuu)
+        .unwrap();
+    let (ad, bd) = lin_dual(x, u);
+    let hd = hess_dual(x, u, z);
+    let mut h = SMatrix::<f64, 8, 8>::zeros();
+    h.fixed_view_mut::<6, 6>(0, 0).copy_from(&fxx);
+    h.fixed_view_mut::<6, 2>(0, 6).copy_from(&fxu);
+    h.fixed_view_mut::<2, 6>(6, 0).copy_from(&fxu.transpose());
+    h.fixed_view_mut::<2, 2>(6, 6).copy_from(&fuu);
+    (rel(&a, &ad).max(rel(&b, &bd)), rel(&h, &hd))
+}
+
 prop_compose! {
     /// A crane, a period, a state and an input with a positive string length over the
     /// period, and a costate.
@@ -168,6 +199,21 @@ proptest! {
         let (e1, e2) = fd_errors(&eu, &x, &u, &z);
         prop_assert!(e1 < 1e-7, "A, B vs FD: {e1:e}");
         prop_assert!(e2 < 1e-6, "Hessians vs FD: {e2:e}");
+    }
+
+    /// The analytic chain rule through the stages equals dual-number differentiation of
+    /// the same stages (`num-dual`) to round-off.
+    #[test]
+    fn analytic_derivatives_equal_dual_numbers(
+        (crane, dt, x, u, z) in case(),
+        substeps in 1usize..4,
+    ) {
+        let rk = Rk4::new(crane, dt, substeps).unwrap();
+        let eu = ExplicitEuler::new(crane, dt, substeps).unwrap();
+        let (e_rk1, e_rk2) = analytic_vs_dual(&rk, &x, &u, &z, |x, u| rk.linearize_dual(x, u), |x, u, z| rk.second_order_dual(x, u, z));
+        let (e_eu1, e_eu2) = analytic_vs_dual(&eu, &x, &u, &z, |x, u| eu.linearize_dual(x, u), |x, u, z| eu.second_order_dual(x, u, z));
+        prop_assert!(e_rk1 < 1e-12 && e_eu1 < 1e-12, "A, B: {e_rk1:e} {e_eu1:e}");
+        prop_assert!(e_rk2 < 1e-11 && e_eu2 < 1e-11, "Hessians: {e_rk2:e} {e_eu2:e}");
     }
 
     #[test]

@@ -30,24 +30,28 @@ mod planar;
 
 use std::marker::PhantomData;
 
-use num_dual::DualNum;
-
 use crate::mechanics::InvalidParameter;
 
 pub use planar::{PLANAR_OUTPUT_NAMES, PLANAR_STATE_NAMES};
 
-/// An explicit one-step scheme for the two-dimensional `(θ, ω)` system `y' = f(t, y)`.
+/// The most stages of an [`ExplicitScheme`].
+pub const MAX_STAGES: usize = 4;
+
+/// An explicit Runge–Kutta scheme given by its Butcher tableau (`STAGES ≤ MAX_STAGES`;
+/// entries past `STAGES` are unused, `A` is strictly lower triangular).
 pub trait ExplicitScheme {
     /// A short name (`"rk4"`, `"euler"`).
     const NAME: &'static str;
     /// The order of accuracy.
     const ORDER: u32;
-
-    /// One step of length `h` from time `t` (measured from the start of the period).
-    fn advance<D, F>(f: &F, t: f64, h: f64, y: (D, D)) -> (D, D)
-    where
-        D: DualNum<Primitive = f64> + Copy,
-        F: Fn(f64, D, D) -> (D, D);
+    /// The number of stages.
+    const STAGES: usize;
+    /// Stage coefficients `a_ij`.
+    const A: [[f64; MAX_STAGES]; MAX_STAGES];
+    /// Weights `b_i`.
+    const B: [f64; MAX_STAGES];
+    /// Nodes `c_i` (stage times as fractions of the step).
+    const C: [f64; MAX_STAGES];
 }
 
 /// The classical fourth-order Runge–Kutta scheme.
@@ -61,39 +65,24 @@ pub struct EulerScheme;
 impl ExplicitScheme for Rk4Scheme {
     const NAME: &'static str = "rk4";
     const ORDER: u32 = 4;
-
-    #[inline(always)]
-    fn advance<D, F>(f: &F, t: f64, h: f64, (a, b): (D, D)) -> (D, D)
-    where
-        D: DualNum<Primitive = f64> + Copy,
-        F: Fn(f64, D, D) -> (D, D),
-    {
-        let hh = 0.5 * h;
-        let k1 = f(t, a, b);
-        let k2 = f(t + hh, a + k1.0 * hh, b + k1.1 * hh);
-        let k3 = f(t + hh, a + k2.0 * hh, b + k2.1 * hh);
-        let k4 = f(t + h, a + k3.0 * h, b + k3.1 * h);
-        let w = h / 6.0;
-        (
-            a + (k1.0 + (k2.0 + k3.0) * 2.0 + k4.0) * w,
-            b + (k1.1 + (k2.1 + k3.1) * 2.0 + k4.1) * w,
-        )
-    }
+    const STAGES: usize = 4;
+    const A: [[f64; MAX_STAGES]; MAX_STAGES] = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.5, 0.0, 0.0, 0.0],
+        [0.0, 0.5, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    const B: [f64; MAX_STAGES] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
+    const C: [f64; MAX_STAGES] = [0.0, 0.5, 0.5, 1.0];
 }
 
 impl ExplicitScheme for EulerScheme {
     const NAME: &'static str = "euler";
     const ORDER: u32 = 1;
-
-    #[inline(always)]
-    fn advance<D, F>(f: &F, t: f64, h: f64, (a, b): (D, D)) -> (D, D)
-    where
-        D: DualNum<Primitive = f64> + Copy,
-        F: Fn(f64, D, D) -> (D, D),
-    {
-        let k = f(t, a, b);
-        (a + k.0 * h, b + k.1 * h)
-    }
+    const STAGES: usize = 1;
+    const A: [[f64; MAX_STAGES]; MAX_STAGES] = [[0.0; MAX_STAGES]; MAX_STAGES];
+    const B: [f64; MAX_STAGES] = [1.0, 0.0, 0.0, 0.0];
+    const C: [f64; MAX_STAGES] = [0.0; MAX_STAGES];
 }
 
 /// An explicit Runge–Kutta integrator `S` of the crane `M` in minimal coordinates with
