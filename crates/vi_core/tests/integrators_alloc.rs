@@ -1,0 +1,89 @@
+//! The explicit integrators' step and derivatives allocate nothing: a counting global
+//! allocator (this test binary only) checks the heap is untouched, including the output
+//! map and the dual-number checks.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{SMatrix, SVector};
+use vi_core::integrators::{ExplicitEuler, ExplicitRk, ExplicitScheme, OutputMap, Rk4};
+use vi_core::{DiscreteSystem, PlanarCrane};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Only allocations of the measuring thread count (the harness's own threads may allocate).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCS.fetch_add(1, Ordering::SeqCst);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCS.fetch_add(1, Ordering::SeqCst);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.store(0, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (r, ALLOCS.load(Ordering::SeqCst))
+}
+
+fn hot_calls<S: ExplicitScheme>(s: &ExplicitRk<S, PlanarCrane>) -> f64 {
+    let x = SVector::<f64, 6>::new(0.35, 0.3, 0.1, 0.9, 0.2, -0.1);
+    let u = SVector::<f64, 2>::new(0.12, 0.89);
+    let z = SVector::<f64, 6>::new(0.3, -0.7, 0.2, 0.5, 0.25, -0.6);
+    let w = SVector::<f64, 8>::repeat(0.5);
+    let (mut a, mut b) = (SMatrix::zeros(), SMatrix::zeros());
+    let (mut fxx, mut fxu, mut fuu) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
+    let mut acc = 0.0;
+    for _ in 0..10 {
+        let xn = s.step(&x, &u, &mut ()).unwrap();
+        s.linearize(&x, &u, &(), &mut a, &mut b).unwrap();
+        s.second_order(&x, &u, &(), &z, &mut fxx, &mut fxu, &mut fuu)
+            .unwrap();
+        let (ad, _) = s.linearize_dual(&x, &u);
+        let hd = s.second_order_dual(&x, &u, &z);
+        let y = s.output(&xn);
+        let j = s.output_jacobian(&xn);
+        let h = s.output_hessian_contracted(&xn, &w);
+        acc += xn[0] + a[(1, 0)] + fxx[(0, 0)] + ad[(0, 0)] + hd[(0, 0)] + y[0] + j[(0, 0)]
+            + h[(0, 0)];
+    }
+    acc
+}
+
+#[test]
+fn step_and_derivatives_allocate_nothing() {
+    for n in [1, 3] {
+        let rk = Rk4::new(PlanarCrane::SEED, 0.1, n).unwrap();
+        let eu = ExplicitEuler::new(PlanarCrane::SEED, 0.1, n).unwrap();
+        let (v, allocs) = count(|| hot_calls(&rk) + hot_calls(&eu));
+        assert!(v.is_finite());
+        assert_eq!(allocs, 0, "allocations with {n} substeps");
+    }
+}
