@@ -8,7 +8,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::integrators::{ExplicitEuler, Rk4};
-use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
 
 const DT: f64 = 0.1;
 

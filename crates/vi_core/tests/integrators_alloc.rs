@@ -71,7 +71,13 @@ fn hot_calls<S: ExplicitScheme>(s: &ExplicitRk<S, PlanarCrane>) -> f64 {
         let y = s.output(&xn);
         let j = s.output_jacobian(&xn);
         let h = s.output_hessian_contracted(&xn, &w);
-        acc += xn[0] + a[(1, 0)] + fxx[(0, 0)] + ad[(0, 0)] + hd[(0, 0)] + y[0] + j[(0, 0)]
+        acc += xn[0]
+            + a[(1, 0)]
+            + fxx[(0, 0)]
+            + ad[(0, 0)]
+            + hd[(0, 0)]
+            + y[0]
+            + j[(0, 0)]
             + h[(0, 0)];
     }
     acc

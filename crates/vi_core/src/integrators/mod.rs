@@ -9,11 +9,17 @@
 //!
 //! * [`Rk4`] and [`ExplicitEuler`]: [`ExplicitRk`] with the classical fourth-order and the
 //!   forward Euler scheme, `substeps ≥ 1` equal steps per period, as
-//!   [`crate::DiscreteSystem`]s with exact first and second derivatives (forward-mode
-//!   dual and second-order dual numbers through the stages, `num-dual`).
+//!   [`crate::DiscreteSystem`]s with exact first and second derivatives: the chain rule
+//!   through the jump and the Butcher stages, written out (`linearize_dual` and
+//!   `second_order_dual` compute the same by `num-dual`'s dual numbers, as a check). An
+//!   explicit step keeps no stage data (`StageData = ()`); the derivatives re-run the
+//!   stages. A string length `r ≤ 0` at either end of the period is refused.
 //! * [`OutputMap`]: the map from the minimal state to the crane's tracking output
-//!   `[xm, ym, xr, r, pxm, pym, vxr, vr]`, which is the VI's state, so one cost fits every
-//!   integrator.
+//!   `[xm, ym, xr, r, pxm, pym, vxr, vr]`, which is the VI's state (for [`crate::CraneVI`]
+//!   the identity), so one cost fits every integrator. The VI's momentum agrees with the
+//!   exact one to O(Δt²) only normal to the string; along it the VI's is off by about
+//!   `Δt/2` times the string tension (its constraint impulse acts at the left end of a
+//!   step), which a cost on `pxm, pym` sees.
 //!
 //! Planar crane, state `x = [θ, ω, xr, r, vxr, vr]`: `θ` from the downward vertical and its
 //! rate `ω`, both left limits at `t_k`; `vxr, vr` the kinematic velocities of the period
@@ -29,6 +35,8 @@
 mod planar;
 
 use std::marker::PhantomData;
+
+use nalgebra::{SMatrix, SVector};
 
 use crate::mechanics::InvalidParameter;
 
@@ -110,8 +118,6 @@ impl<S: ExplicitScheme, M> ExplicitRk<S, M> {
     /// `substeps ≥ 1`.
     pub fn new(crane: M, dt: f64, substeps: usize) -> Result<Self, InvalidParameter> {
         InvalidParameter::check(dt.is_finite() && dt > 0.0, "dt", "a finite value > 0", dt)?;
-        // The value is reported as f64 like the VI's integer settings.
-        #[allow(clippy::cast_precision_loss)]
         InvalidParameter::check(
             substeps >= 1,
             "substeps",
@@ -155,37 +161,37 @@ impl<S: ExplicitScheme, M> ExplicitRk<S, M> {
 /// be defined, with exact first and second derivatives.
 pub trait OutputMap<const NX: usize, const NY: usize> {
     /// `y(x)`.
-    fn output(&self, x: &nalgebra::SVector<f64, NX>) -> nalgebra::SVector<f64, NY>;
+    fn output(&self, x: &SVector<f64, NX>) -> SVector<f64, NY>;
 
     /// `∂y/∂x` (`NY × NX`).
-    fn output_jacobian(&self, x: &nalgebra::SVector<f64, NX>) -> nalgebra::SMatrix<f64, NY, NX>;
+    fn output_jacobian(&self, x: &SVector<f64, NX>) -> SMatrix<f64, NY, NX>;
 
     /// The Hessian of the scalar `w · y(x)` (`NX × NX`).
     fn output_hessian_contracted(
         &self,
-        x: &nalgebra::SVector<f64, NX>,
-        w: &nalgebra::SVector<f64, NY>,
-    ) -> nalgebra::SMatrix<f64, NX, NX>;
+        x: &SVector<f64, NX>,
+        w: &SVector<f64, NY>,
+    ) -> SMatrix<f64, NX, NX>;
 }
 
 /// The VI's state is the planar tracking output already: the identity.
 impl OutputMap<8, 8> for crate::CraneVI {
     #[inline]
-    fn output(&self, x: &nalgebra::SVector<f64, 8>) -> nalgebra::SVector<f64, 8> {
+    fn output(&self, x: &SVector<f64, 8>) -> SVector<f64, 8> {
         *x
     }
 
     #[inline]
-    fn output_jacobian(&self, _x: &nalgebra::SVector<f64, 8>) -> nalgebra::SMatrix<f64, 8, 8> {
-        nalgebra::SMatrix::identity()
+    fn output_jacobian(&self, _x: &SVector<f64, 8>) -> SMatrix<f64, 8, 8> {
+        SMatrix::identity()
     }
 
     #[inline]
     fn output_hessian_contracted(
         &self,
-        _x: &nalgebra::SVector<f64, 8>,
-        _w: &nalgebra::SVector<f64, 8>,
-    ) -> nalgebra::SMatrix<f64, 8, 8> {
-        nalgebra::SMatrix::zeros()
+        _x: &SVector<f64, 8>,
+        _w: &SVector<f64, 8>,
+    ) -> SMatrix<f64, 8, 8> {
+        SMatrix::zeros()
     }
 }

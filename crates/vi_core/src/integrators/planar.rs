@@ -168,7 +168,6 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
         let h = self.substep_length();
         let mut y = (th, om + th.cos() * (vxo - vx) / r0);
         for n in 0..self.substeps {
-            #[allow(clippy::cast_precision_loss)]
             let t0 = n as f64 * h;
             let mut ks = [y; MAX_STAGES];
             for i in 0..S::STAGES {
@@ -191,7 +190,6 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
 
     #[inline(always)]
     fn substep_length(&self) -> f64 {
-        #[allow(clippy::cast_precision_loss)]
         let n = self.substeps as f64;
         self.dt / n
     }
@@ -239,7 +237,6 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
         );
         let h = self.substep_length();
         for n in 0..self.substeps {
-            #[allow(clippy::cast_precision_loss)]
             let t0 = n as f64 * h;
             let mut ks = [y; MAX_STAGES];
             for i in 0..S::STAGES {
