@@ -301,8 +301,8 @@ fn invalid_settings_are_rejected() {
     assert_eq!((rk.dt(), rk.substeps(), rk.scheme_name()), (0.1, 3, "rk4"));
 }
 
-/// A string length `r ≤ 0` at either end of the period (or NaN) is refused by the step and
-/// the derivatives.
+/// A string length `r ≤ 0` at either end of the period (or NaN) is outside the declared
+/// domain and refused by the step and the derivatives; a rollout stops there.
 #[test]
 fn string_length_must_stay_positive() {
     let rk = Rk4::new(PlanarCrane::SEED, 0.1, 1).unwrap();
@@ -313,11 +313,21 @@ fn string_length_must_stay_positive() {
     let mut nan_x = good;
     nan_x[3] = f64::NAN;
     let bad_u = SVector::<f64, 2>::new(0.0, -0.1);
-    for (x, u) in [(bad_x, u_good), (nan_x, u_good), (good, bad_u)] {
-        assert!(matches!(
-            rk.step(&x, &u, &mut ()),
-            Err(StepError::NonFinite(_))
-        ));
+    assert!(!rk.state_in_domain(&bad_x) && !rk.state_in_domain(&nan_x));
+    assert!(
+        !rk.input_in_domain(&bad_u) && !rk.input_in_domain(&SVector::<f64, 2>::new(0.0, f64::NAN))
+    );
+    assert!(rk.state_in_domain(&good) && rk.input_in_domain(&u_good));
+    assert_eq!(
+        <Rk4 as DiscreteSystem<6, 2>>::DOMAIN,
+        "a string length r > 0"
+    );
+    for (x, u, what) in [
+        (bad_x, u_good, "state"),
+        (nan_x, u_good, "state"),
+        (good, bad_u, "input"),
+    ] {
+        assert_eq!(rk.step(&x, &u, &mut ()), Err(StepError::OutOfDomain(what)));
         let (mut a, mut b) = (Default::default(), Default::default());
         assert!(rk.linearize(&x, &u, &(), &mut a, &mut b).is_err());
         let (mut fxx, mut fxu, mut fuu) =
@@ -329,6 +339,13 @@ fn string_length_must_stay_positive() {
         );
     }
     assert!(rk.step(&good, &u_good, &mut ()).is_ok());
+    // The generic rollout refuses the input before stepping.
+    let mut xs = [good; 3];
+    let us = [u_good, bad_u];
+    assert_eq!(
+        vi_core::system::rollout(&rk, &good, &us, &mut xs, &mut [(), ()]),
+        Err((1, StepError::OutOfDomain("input")))
+    );
     // A non-finite angle gives a non-finite state, refused too.
     let mut nan_th = good;
     nan_th[0] = f64::NAN;

@@ -13,7 +13,8 @@
 //!   through the jump and the Butcher stages, written out (`linearize_dual` and
 //!   `second_order_dual` compute the same by `num-dual`'s dual numbers, as a check). An
 //!   explicit step keeps no stage data (`StageData = ()`); the derivatives re-run the
-//!   stages. A string length `r ≤ 0` at either end of the period is refused.
+//!   stages. The domain is the crane's, `r > 0`, declared through `input_in_domain` and
+//!   `state_in_domain`; outside it the step fails with `StepError::OutOfDomain`.
 //! * [`OutputMap`]: the map from the minimal state to the crane's tracking output
 //!   `[xm, ym, xr, r, pxm, pym, vxr, vr]`, which is the VI's state (for [`crate::CraneVI`]
 //!   the identity), so one cost fits every integrator. The VI's momentum agrees with the

@@ -11,7 +11,7 @@ use num_dual::{Dual2SVec64, DualNum, DualSVec64};
 
 use super::{ExplicitRk, ExplicitScheme, MAX_STAGES, OutputMap};
 use crate::error::StepError;
-use crate::mechanics::PlanarCrane;
+use crate::mechanics::{Mechanics, PlanarCrane};
 use crate::system::DiscreteSystem;
 
 /// The names of the planar state `x = [θ, ω, xr, r, vxr, vr]`.
@@ -419,22 +419,37 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
     }
 
     /// The string stays longer than zero over the period iff it is at both ends (it is
-    /// linear in time).
+    /// linear in time): the state and the input must be in the domain.
     #[inline(always)]
-    fn check_domain(x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> Result<(), StepError> {
-        if x[3] > 0.0 && u[1] > 0.0 {
-            Ok(())
+    fn check_domain(&self, x: &SVector<f64, 6>, u: &SVector<f64, 2>) -> Result<(), StepError> {
+        if !self.state_in_domain(x) {
+            Err(StepError::OutOfDomain("state"))
+        } else if !self.input_in_domain(u) {
+            Err(StepError::OutOfDomain("input"))
         } else {
-            Err(StepError::NonFinite(
-                "the string length (r <= 0 or NaN, outside the domain r > 0)",
-            ))
+            Ok(())
         }
     }
 }
 
 impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
-    /// An explicit step keeps nothing: the derivatives re-run the stages in dual numbers.
+    /// An explicit step keeps nothing: the derivatives re-run the stages.
     type StageData = ();
+
+    const DOMAIN: &'static str = <PlanarCrane as Mechanics<4, 2, 2, 1>>::KINEMATIC_DOMAIN;
+
+    /// The input is the kinematic configuration at the next step.
+    #[inline(always)]
+    fn input_in_domain(&self, u: &SVector<f64, 2>) -> bool {
+        self.crane.kinematic_in_domain(u)
+    }
+
+    /// The kinematic configuration `(xr, r)` of the state.
+    #[inline(always)]
+    fn state_in_domain(&self, x: &SVector<f64, 6>) -> bool {
+        self.crane
+            .kinematic_in_domain(&SVector::<f64, 2>::new(x[2], x[3]))
+    }
 
     fn step(
         &self,
@@ -442,7 +457,7 @@ impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
         u: &SVector<f64, 2>,
         _data: &mut (),
     ) -> Result<SVector<f64, 6>, StepError> {
-        Self::check_domain(x, u)?;
+        self.check_domain(x, u)?;
         let w = self.reduced(x, u);
         let (th, om) = self.flow(w);
         let xn = SVector::<f64, 6>::new(th, om, u[0], u[1], w[4], w[5]);
@@ -461,7 +476,7 @@ impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
         a: &mut SMatrix<f64, 6, 6>,
         b: &mut SMatrix<f64, 6, 2>,
     ) -> Result<(), StepError> {
-        Self::check_domain(x, u)?;
+        self.check_domain(x, u)?;
         let (th, om) = self.flow_jets::<()>(&self.reduced(x, u));
         self.fill_jacobian(&th.g, &om.g, a, b);
         // The other rows are finite with Δt.
@@ -482,7 +497,7 @@ impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
         fxu: &mut SMatrix<f64, 6, 2>,
         fuu: &mut SMatrix<f64, 2, 2>,
     ) -> Result<(), StepError> {
-        Self::check_domain(x, u)?;
+        self.check_domain(x, u)?;
         let (th, om) = self.flow_jets::<Hess>(&self.reduced(x, u));
         // The other components of f are linear in (x, u).
         let mut hw = th.h * z[0];
