@@ -206,7 +206,7 @@ proptest! {
     #[test]
     fn analytic_derivatives_equal_dual_numbers(
         (crane, dt, x, u, z) in case(),
-        substeps in 1usize..4,
+        substeps in 1usize..8,
     ) {
         let rk = Rk4::new(crane, dt, substeps).unwrap();
         let eu = ExplicitEuler::new(crane, dt, substeps).unwrap();

@@ -9,9 +9,11 @@
 //!
 //! * [`Rk4`] and [`ExplicitEuler`]: [`ExplicitRk`] with the classical fourth-order and the
 //!   forward Euler scheme, `substeps ≥ 1` equal steps per period, as
-//!   [`crate::DiscreteSystem`]s with exact first and second derivatives: the chain rule
-//!   through the jump and the Butcher stages, written out (`linearize_dual` and
-//!   `second_order_dual` compute the same by `num-dual`'s dual numbers, as a check). An
+//!   [`crate::DiscreteSystem`]s with exact first and second derivatives: gradients forward
+//!   through the jump and the Butcher stages, the Hessians of `z · f` by an adjoint pass
+//!   (`linearize_dual` and `second_order_dual` compute the same by `num-dual`'s dual
+//!   numbers, as a check). `second_order` recomputes the start of each substep, so its
+//!   cost grows like `substeps²` (1–4 substeps are the useful range). An
 //!   explicit step keeps no stage data (`StageData = ()`); the derivatives re-run the
 //!   stages. The domain is the crane's, `r > 0`, declared through `input_in_domain` and
 //!   `state_in_domain`; outside it the step fails with `StepError::OutOfDomain`.

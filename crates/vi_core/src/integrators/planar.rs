@@ -3,8 +3,11 @@
 //!
 //! The step depends on `(x, u)` only through `w = (θ, ω, r, vxr, vxr⁺, vr⁺)`, with
 //! `vxr⁺ = (u₀ − xr)/Δt` and `vr⁺ = (u₁ − r)/Δt`; the map `(x, u) → w` is linear (`T`), so
-//! the derivatives are taken in the six variables `w` by dual numbers and pulled back by
-//! `T` (no second-order term of the pull-back).
+//! the derivatives are taken in the six variables `w` and pulled back by `T` (no
+//! second-order term of the pull-back): gradients forward through the jump and the stages,
+//! the Hessian of `z · f` by an adjoint pass that adds each nonlinear node's local Hessian
+//! once. `linearize_dual` / `second_order_dual` differentiate the same stages with
+//! `num-dual`'s dual numbers, as an independent check.
 
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::{Dual2SVec64, DualNum, DualSVec64};
@@ -26,81 +29,89 @@ const NW: usize = 6;
 type Row = SVector<f64, NW>;
 type Hess = SMatrix<f64, NW, NW>;
 
-/// The second-order part of a [`Jet`]: a Hessian in `w`, or nothing for first derivatives
-/// (so `linearize` neither computes nor copies Hessians).
-trait Curvature: Copy {
-    const ON: bool;
-    fn zero() -> Self;
-    /// `self += a · other`.
-    fn add_scaled(&mut self, a: f64, other: &Self);
-    /// `self += c (a e_kᵀ + e_k aᵀ)`.
-    fn sym_unit(&mut self, a: &Row, k: usize, c: f64);
-    /// `self += c a aᵀ`.
-    fn outer(&mut self, a: &Row, c: f64);
-    /// `self[(i, j)] += v` and, off the diagonal, `self[(j, i)] += v`.
-    fn add_pair(&mut self, i: usize, j: usize, v: f64);
-}
-
-impl Curvature for () {
-    const ON: bool = false;
-    #[inline(always)]
-    fn zero() -> Self {}
-    #[inline(always)]
-    fn add_scaled(&mut self, _a: f64, _other: &Self) {}
-    #[inline(always)]
-    fn sym_unit(&mut self, _a: &Row, _k: usize, _c: f64) {}
-    #[inline(always)]
-    fn outer(&mut self, _a: &Row, _c: f64) {}
-    #[inline(always)]
-    fn add_pair(&mut self, _i: usize, _j: usize, _v: f64) {}
-}
-
-impl Curvature for Hess {
-    const ON: bool = true;
-    #[inline(always)]
-    fn zero() -> Self {
-        Hess::zeros()
-    }
-    #[inline(always)]
-    fn add_scaled(&mut self, a: f64, other: &Self) {
-        *self += other * a;
-    }
-    #[inline(always)]
-    fn sym_unit(&mut self, a: &Row, k: usize, c: f64) {
-        for i in 0..NW {
-            let v = c * a[i];
-            self[(i, k)] += v;
-            self[(k, i)] += v;
-        }
-    }
-    #[inline(always)]
-    fn outer(&mut self, a: &Row, c: f64) {
-        self.ger(c, a, a, 1.0);
-    }
-    #[inline(always)]
-    fn add_pair(&mut self, i: usize, j: usize, v: f64) {
-        self[(i, j)] += v;
-        if i != j {
-            self[(j, i)] += v;
-        }
-    }
-}
-
-/// A scalar with its gradient and (if `H` is [`Hess`]) its Hessian in `w`.
+/// A scalar with its gradient in `w`.
 #[derive(Debug, Clone, Copy)]
-struct Jet<H> {
+struct Jet {
     v: f64,
     g: Row,
-    h: H,
 }
 
-impl<H: Curvature> Jet<H> {
+impl Jet {
+    const ZERO: Jet = Jet {
+        v: 0.0,
+        g: Row::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
     /// `self += a · other`.
     #[inline(always)]
     fn axpy(&mut self, a: f64, other: &Self) {
         self.v += a * other.v;
         self.g.axpy(a, &other.g, 1.0);
-        self.h.add_scaled(a, &other.h);
+    }
+}
+
+/// The jets of `(θ, ω)`.
+type State = (Jet, Jet);
+
+/// The partial derivatives of `φ` (see [`ExplicitRk::phi_jet`]) at one stage, first in
+/// `(θ, ω)` and second in `(θ, ω, r, vx, vr)` (the others vanish), and the stage time.
+#[derive(Debug, Clone, Copy, Default)]
+struct PhiParts {
+    p_th: f64,
+    p_om: f64,
+    h_thth: f64,
+    h_thr: f64,
+    h_thvx: f64,
+    h_omr: f64,
+    h_omvr: f64,
+    h_rr: f64,
+    h_rvx: f64,
+    h_rvr: f64,
+    t: f64,
+}
+
+/// A stage of a substep: its `(θ, ω)` jets and `φ`'s partial derivatives there.
+#[derive(Debug, Clone, Copy)]
+struct Stage {
+    y: State,
+    parts: PhiParts,
+}
+
+impl Stage {
+    const ZERO: Stage = Stage {
+        y: (Jet::ZERO, Jet::ZERO),
+        parts: PhiParts {
+            p_th: 0.0,
+            p_om: 0.0,
+            h_thth: 0.0,
+            h_thr: 0.0,
+            h_thvx: 0.0,
+            h_omr: 0.0,
+            h_omvr: 0.0,
+            h_rr: 0.0,
+            h_rvx: 0.0,
+            h_rvr: 0.0,
+            t: 0.0,
+        },
+    };
+}
+
+/// `h += c (a e_kᵀ + e_k aᵀ)`.
+#[inline(always)]
+fn sym_unit(h: &mut Hess, a: &Row, k: usize, c: f64) {
+    for i in 0..NW {
+        let v = c * a[i];
+        h[(i, k)] += v;
+        h[(k, i)] += v;
+    }
+}
+
+/// `h[(i, j)] += v` and, off the diagonal, `h[(j, i)] += v`.
+#[inline(always)]
+fn add_pair(h: &mut Hess, i: usize, j: usize, v: f64) {
+    h[(i, j)] += v;
+    if i != j {
+        h[(j, i)] += v;
     }
 }
 
@@ -194,123 +205,194 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
         self.dt / n
     }
 
-    /// The jets of `(θ, ω)` at the end of the period: values, gradients in `w` and, if
-    /// `H` is [`Hess`], Hessians in `w`, by the chain rule through the jump and the stages. Only
-    /// `θ` and `ω` are nonlinear in `w` along the way; the stage's string length and
-    /// velocities are linear, so each right-hand side adds its local Hessian through three
-    /// symmetric rank-2 updates.
+    /// The jets of `(θ, ω⁺)` right after the jump `ω⁺ = ω + ψ(θ, d, r0)`,
+    /// `ψ = cos θ d / r0`, `d = vxo − vx`.
     #[inline(always)]
-    fn flow_jets<H: Curvature>(&self, w: &[f64; NW]) -> (Jet<H>, Jet<H>) {
-        let [th, _, r0, vxo, vx, _] = *w;
-        let e = |i: usize| Row::from_fn(|j, _| f64::from(u8::from(i == j)));
-        // Jump: ω⁺ = ω + ψ(θ, d, r0), ψ = cos θ d / r0, d = vxo − vx.
+    fn jump_jets(&self, w: &[f64; NW]) -> State {
+        let [th, om, r0, vxo, vx, _] = *w;
         let (s, c) = th.sin_cos();
-        let d = vxo - vx;
-        let ir = 1.0 / r0;
+        let (d, ir) = (vxo - vx, 1.0 / r0);
         let psi = c * d * ir;
-        let g_d = e(3) - e(4);
-        let mut om_jet = Jet {
-            v: w[1] + psi,
-            g: e(1) - e(0) * (s * d * ir) + g_d * (c * ir) - e(2) * (psi * ir),
-            h: H::zero(),
-        };
-        if H::ON {
-            // In (θ, d, r0) = (w0, w3 − w4, w2): ψ_θθ = −ψ, ψ_θd = −s/r0, ψ_θr = s d/r0²,
-            // ψ_dd = 0, ψ_dr = −c/r0², ψ_rr = 2ψ/r0².
-            let hh = &mut om_jet.h;
-            let (p_thd, p_dr) = (-s * ir, -c * ir * ir);
-            hh.add_pair(0, 0, -psi);
-            hh.add_pair(0, 3, p_thd);
-            hh.add_pair(0, 4, -p_thd);
-            hh.add_pair(0, 2, s * d * ir * ir);
-            hh.add_pair(3, 2, p_dr);
-            hh.add_pair(4, 2, -p_dr);
-            hh.add_pair(2, 2, 2.0 * psi * ir * ir);
-        }
-        let mut y = (
+        let mut g_om = Row::zeros();
+        g_om[0] = -s * d * ir;
+        g_om[1] = 1.0;
+        g_om[2] = -psi * ir;
+        g_om[3] = c * ir;
+        g_om[4] = -c * ir;
+        let mut g_th = Row::zeros();
+        g_th[0] = 1.0;
+        (
+            Jet { v: th, g: g_th },
             Jet {
-                v: th,
-                g: e(0),
-                h: H::zero(),
+                v: om + psi,
+                g: g_om,
             },
-            om_jet,
-        );
-        let h = self.substep_length();
-        for n in 0..self.substeps {
-            let t0 = n as f64 * h;
-            let mut ks = [y; MAX_STAGES];
-            for i in 0..S::STAGES {
-                let mut yi = y;
-                for (j, kj) in ks.iter().enumerate().take(i) {
-                    let a = S::A[i][j] * h;
-                    if a != 0.0 {
-                        yi.0.axpy(a, &kj.0);
-                        yi.1.axpy(a, &kj.1);
-                    }
+        )
+    }
+
+    /// `h += scale · ∇²ψ` in `w`.
+    #[inline(always)]
+    fn add_jump_hessian(&self, h: &mut Hess, w: &[f64; NW], scale: f64) {
+        let [th, _, r0, vxo, vx, _] = *w;
+        let (s, c) = th.sin_cos();
+        let (d, ir) = (vxo - vx, 1.0 / r0);
+        let psi = c * d * ir;
+        // In (θ, d, r0) = (w0, w3 − w4, w2): ψ_θθ = −ψ, ψ_θd = −s/r0, ψ_θr = s d/r0²,
+        // ψ_dd = 0, ψ_dr = −c/r0², ψ_rr = 2ψ/r0².
+        let (p_thd, p_dr) = (-s * ir * scale, -c * ir * ir * scale);
+        add_pair(h, 0, 0, -psi * scale);
+        add_pair(h, 0, 3, p_thd);
+        add_pair(h, 0, 4, -p_thd);
+        add_pair(h, 0, 2, s * d * ir * ir * scale);
+        add_pair(h, 3, 2, p_dr);
+        add_pair(h, 4, 2, -p_dr);
+        add_pair(h, 2, 2, 2.0 * psi * ir * ir * scale);
+    }
+
+    /// One scheme step of length `h` from time `t0` on the jets, recording its stages.
+    #[inline(always)]
+    fn substep(
+        &self,
+        y: &State,
+        t0: f64,
+        h: f64,
+        w: &[f64; NW],
+        stages: &mut [Stage; MAX_STAGES],
+    ) -> State {
+        let mut ks = [*y; MAX_STAGES];
+        let mut out = *y;
+        for i in 0..S::STAGES {
+            let mut yi = *y;
+            for (j, kj) in ks.iter().enumerate().take(i) {
+                let a = S::A[i][j] * h;
+                if a != 0.0 {
+                    yi.0.axpy(a, &kj.0);
+                    yi.1.axpy(a, &kj.1);
                 }
-                ks[i] = (yi.1, self.phi_jet(&yi, t0 + S::C[i] * h, w));
             }
-            for (i, ki) in ks.iter().enumerate().take(S::STAGES) {
-                let b = S::B[i] * h;
-                y.0.axpy(b, &ki.0);
-                y.1.axpy(b, &ki.1);
-            }
+            let (phi, parts) = self.phi_jet(&yi, t0 + S::C[i] * h, w);
+            stages[i] = Stage { y: yi, parts };
+            // θ' = ω, ω' = φ.
+            ks[i] = (yi.1, phi);
+            let b = S::B[i] * h;
+            out.0.axpy(b, &ks[i].0);
+            out.1.axpy(b, &ks[i].1);
+        }
+        out
+    }
+
+    /// The jets of `(θ, ω)` after the jump and `n` substeps.
+    #[inline(always)]
+    fn flow_jets(&self, w: &[f64; NW], n: usize) -> State {
+        let h = self.substep_length();
+        let mut stages = [Stage::ZERO; MAX_STAGES];
+        let mut y = self.jump_jets(w);
+        for m in 0..n {
+            y = self.substep(&y, m as f64 * h, h, w, &mut stages);
         }
         y
     }
 
-    /// The jet of `θ̈ = φ(θ, ω, r, vx, vr) = −(g sin θ + k vx cos θ + 2 vr ω)/r − k ω`
-    /// (`k = c/m`) at stage time `t`, where `r = r0 + vr t`.
+    /// The Hessian in `w` of `z₀ θ + z₁ ω` at the end of the period, by the adjoint
+    /// (reverse) pass through the stages: each nonlinear node (the jump and every stage's
+    /// `φ`) adds its local Hessian, pulled back by its inputs' gradients, times its
+    /// adjoint. Only `θ` and `ω` are nonlinear in `w`; the stage's string length
+    /// `r0 + vr t` and the velocities are linear.
     #[inline(always)]
-    fn phi_jet<H: Curvature>(&self, y: &(Jet<H>, Jet<H>), t: f64, w: &[f64; NW]) -> Jet<H> {
+    fn hessian_jets(&self, w: &[f64; NW], z: (f64, f64)) -> Hess {
+        let h = self.substep_length();
+        let mut hess = Hess::zeros();
+        let mut stages = [Stage::ZERO; MAX_STAGES];
+        // The adjoint of (θ, ω) at the end of substep n.
+        let mut ybar = z;
+        for n in (0..self.substeps).rev() {
+            // Substeps are few: recompute where this one starts rather than store them all.
+            let y = self.flow_jets(w, n);
+            self.substep(&y, n as f64 * h, h, w, &mut stages);
+            // Adjoints of the stage states Y_i; k_i = (Y_i.ω, φ(Y_i)),
+            // Y_i = y + h Σ_j a_ij k_j, y⁺ = y + h Σ_i b_i k_i.
+            let mut stage_bar = [(0.0, 0.0); MAX_STAGES];
+            for i in (0..S::STAGES).rev() {
+                let b = S::B[i] * h;
+                let mut kbar = (b * ybar.0, b * ybar.1);
+                for (l, sb) in stage_bar.iter().enumerate().take(S::STAGES).skip(i + 1) {
+                    let a = S::A[l][i] * h;
+                    kbar.0 += a * sb.0;
+                    kbar.1 += a * sb.1;
+                }
+                let p = &stages[i].parts;
+                stage_bar[i] = (kbar.1 * p.p_th, kbar.0 + kbar.1 * p.p_om);
+                Self::add_phi_hessian(&mut hess, kbar.1, &stages[i]);
+            }
+            for sb in stage_bar.iter().take(S::STAGES) {
+                ybar.0 += sb.0;
+                ybar.1 += sb.1;
+            }
+        }
+        // ybar is the adjoint of (θ, ω⁺), and ω⁺ = ω + ψ.
+        self.add_jump_hessian(&mut hess, w, ybar.1);
+        hess
+    }
+
+    /// `h += c ∇²φ` at a stage, in `w`.
+    #[inline(always)]
+    fn add_phi_hessian(h: &mut Hess, c: f64, stage: &Stage) {
+        let (th, om, p) = (&stage.y.0.g, &stage.y.1.g, &stage.parts);
+        let t = p.t;
+        // θ with θ, r = r0 + vr t, vx; ω with r, vr; r with r, vx, vr.
+        h.ger(c * p.h_thth, th, th, 1.0);
+        sym_unit(h, th, 2, c * p.h_thr);
+        sym_unit(h, th, 5, c * p.h_thr * t);
+        sym_unit(h, th, 4, c * p.h_thvx);
+        sym_unit(h, om, 2, c * p.h_omr);
+        sym_unit(h, om, 5, c * (p.h_omr * t + p.h_omvr));
+        add_pair(h, 2, 2, c * p.h_rr);
+        add_pair(h, 2, 5, c * (p.h_rr * t + p.h_rvr));
+        add_pair(h, 5, 5, c * (p.h_rr * t * t + 2.0 * p.h_rvr * t));
+        add_pair(h, 2, 4, c * p.h_rvx);
+        add_pair(h, 5, 4, c * p.h_rvx * t);
+    }
+
+    /// The jet of `θ̈ = φ(θ, ω, r, vx, vr) = −(g sin θ + k vx cos θ + 2 vr ω)/r − k ω`
+    /// (`k = c/m`) at stage time `t`, where `r = r0 + vr t`, and its partial derivatives.
+    #[inline(always)]
+    fn phi_jet(&self, y: &State, t: f64, w: &[f64; NW]) -> (Jet, PhiParts) {
         let (th, om) = (&y.0, &y.1);
         let (vx, vr) = (w[4], w[5]);
         let g = self.crane.gravity();
         let k = self.crane.damping() / self.crane.mass();
         let r = w[2] + vr * t;
         let ir = 1.0 / r;
+        let irr = ir * ir;
         let (s, c) = th.v.sin_cos();
         let num = g * s + k * vx * c + 2.0 * vr * om.v;
         let (p_th, p_om) = (-(g * c - k * vx * s) * ir, -2.0 * vr * ir - k);
-        let (p_r, p_vx, p_vr) = (num * ir * ir, -k * c * ir, -2.0 * om.v * ir);
+        let (p_r, p_vx, p_vr) = (num * irr, -k * c * ir, -2.0 * om.v * ir);
         // ∂r/∂w = e_r0 + t e_vr.
-        let mut g_r = Row::zeros();
-        g_r[2] = 1.0;
-        g_r[5] = t;
-        let mut grad = th.g * p_th + om.g * p_om + g_r * p_r;
+        let mut grad = th.g * p_th + om.g * p_om;
+        grad[2] += p_r;
         grad[4] += p_vx;
-        grad[5] += p_vr;
-        let mut hess = H::zero();
-        if H::ON {
-            hess.add_scaled(p_th, &th.h);
-            hess.add_scaled(p_om, &om.h);
-            // Local second derivatives of φ (the others vanish).
-            let irr = ir * ir;
-            let (h_thth, h_thr, h_thvx) = (
-                (g * s + k * vx * c) * ir,
-                (g * c - k * vx * s) * irr,
-                k * s * ir,
-            );
-            let (h_omr, h_omvr) = (2.0 * vr * irr, -2.0 * ir);
-            let (h_rr, h_rvx, h_rvr) = (-2.0 * num * irr * ir, k * c * irr, 2.0 * om.v * irr);
-            // θ with θ, r = r0 + vr t, vx; ω with r, vr; r with r, vx, vr.
-            hess.outer(&th.g, h_thth);
-            hess.sym_unit(&th.g, 2, h_thr);
-            hess.sym_unit(&th.g, 5, h_thr * t);
-            hess.sym_unit(&th.g, 4, h_thvx);
-            hess.sym_unit(&om.g, 2, h_omr);
-            hess.sym_unit(&om.g, 5, h_omr * t + h_omvr);
-            hess.add_pair(2, 2, h_rr);
-            hess.add_pair(2, 5, h_rr * t + h_rvr);
-            hess.add_pair(5, 5, h_rr * t * t + 2.0 * h_rvr * t);
-            hess.add_pair(2, 4, h_rvx);
-            hess.add_pair(5, 4, h_rvx * t);
-        }
-        Jet {
-            v: -num * ir - k * om.v,
-            g: grad,
-            h: hess,
-        }
+        grad[5] += p_vr + p_r * t;
+        let parts = PhiParts {
+            p_th,
+            p_om,
+            h_thth: (g * s + k * vx * c) * ir,
+            h_thr: (g * c - k * vx * s) * irr,
+            h_thvx: k * s * ir,
+            h_omr: 2.0 * vr * irr,
+            h_omvr: -2.0 * ir,
+            h_rr: -2.0 * num * irr * ir,
+            h_rvx: k * c * irr,
+            h_rvr: 2.0 * om.v * irr,
+            t,
+        };
+        (
+            Jet {
+                v: -num * ir - k * om.v,
+                g: grad,
+            },
+            parts,
+        )
     }
 
     /// `A`, `B` by dual numbers through the same stages (`num-dual`): slower than
@@ -477,7 +559,7 @@ impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
         b: &mut SMatrix<f64, 6, 2>,
     ) -> Result<(), StepError> {
         self.check_domain(x, u)?;
-        let (th, om) = self.flow_jets::<()>(&self.reduced(x, u));
+        let (th, om) = self.flow_jets(&self.reduced(x, u), self.substeps);
         self.fill_jacobian(&th.g, &om.g, a, b);
         // The other rows are finite with Δt.
         if finite(th.g.as_slice()) && finite(om.g.as_slice()) {
@@ -498,10 +580,8 @@ impl<S: ExplicitScheme> DiscreteSystem<6, 2> for ExplicitRk<S, PlanarCrane> {
         fuu: &mut SMatrix<f64, 2, 2>,
     ) -> Result<(), StepError> {
         self.check_domain(x, u)?;
-        let (th, om) = self.flow_jets::<Hess>(&self.reduced(x, u));
         // The other components of f are linear in (x, u).
-        let mut hw = th.h * z[0];
-        hw.add_scaled(z[1], &om.h);
+        let hw = self.hessian_jets(&self.reduced(x, u), (z[0], z[1]));
         let h = self.pull_back(&hw);
         *fxx = h.fixed_view::<6, 6>(0, 0).into_owned();
         *fxu = h.fixed_view::<6, 2>(0, 6).into_owned();
