@@ -23,6 +23,10 @@ PRELUDE = textwrap.dedent(
     import numpy as np
     import craneopt
 
+    # A shell starts background jobs with SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler; set it as an interactive session has it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
     crane = craneopt.PlanarCrane()
     vi = craneopt.MidpointVI(crane, dt=0.01)
     x0 = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
