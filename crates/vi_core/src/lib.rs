@@ -4,8 +4,8 @@
 //! control for mechanical systems built on discrete mechanics.
 //!
 //! * [`mechanics`]: continuous mechanical systems (Lagrangian, forcing, holonomic
-//!   constraints) split into dynamic and kinematic configurations; the planar crane is the
-//!   first implementation.
+//!   constraints) split into dynamic and kinematic configurations: the planar crane and the
+//!   spatial (3-D) crane.
 //! * [`vi`]: the midpoint variational integrator, a causal one-step map
 //!   `(q_k, p_k) -> (q_{k+1}, p_{k+1})` solved by Newton's method, with exact first- and
 //!   second-order linearizations (implicit-function theorem at the converged root).
@@ -30,6 +30,6 @@ pub mod system;
 pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
-pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
+pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane, SpatialCrane};
 pub use system::DiscreteSystem;
-pub use vi::{CraneVI, MidpointStageData, MidpointVI};
+pub use vi::{CraneVI, MidpointStageData, MidpointVI, SpatialCraneVI};

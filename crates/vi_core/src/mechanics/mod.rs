@@ -21,8 +21,10 @@
 //! `NQ == ND + NK` with a compile-time assertion (see [`Mechanics::DIMENSIONS_OK`]).
 
 pub mod planar_crane;
+pub mod spatial_crane;
 
 pub use planar_crane::PlanarCrane;
+pub use spatial_crane::SpatialCrane;
 
 use nalgebra::{SMatrix, SVector};
 

@@ -22,7 +22,9 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::StepError;
-use crate::mechanics::{InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PlanarCrane};
+use crate::mechanics::{
+    InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PlanarCrane, SpatialCrane,
+};
 use crate::system::StepGuess;
 
 /// Default Newton tolerance on `‖F_d‖₂`.
@@ -62,6 +64,11 @@ pub struct MidpointVI<
 /// The midpoint VI of the planar crane: state `[xm, ym, xr, r, pxm, pym, vxr, vr]`,
 /// input `[xr(k+1), r(k+1)]`.
 pub type CraneVI = MidpointVI<PlanarCrane, 4, 2, 2, 1, 3, 8>;
+
+/// The midpoint VI of the spatial crane: state
+/// `[xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr]`, input
+/// `[xr(k+1), yr(k+1), r(k+1)]`.
+pub type SpatialCraneVI = MidpointVI<SpatialCrane, 6, 3, 3, 1, 4, 12>;
 
 /// The per-stage data of a midpoint VI step: the converged root, which the derivatives
 /// start from.

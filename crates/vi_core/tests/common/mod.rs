@@ -8,6 +8,7 @@
 #![allow(dead_code)]
 
 pub mod data;
+pub mod fd;
 
 /// The proptest configuration of the crate's randomized tests: a fixed seed (the same
 /// cases on every run and machine) and at most `max_rejects` draws rejected by
