@@ -14,7 +14,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::midpoint::{EndpointBlocks, MidpointStageData, MidpointVI, endpoint_blocks};
+use super::del::{EndpointBlocks, endpoint_blocks};
+use super::midpoint::{MidpointStageData, MidpointVI};
 use crate::error::StepError;
 use crate::mechanics::{Mechanics, PhaseHessian};
 
