@@ -6,12 +6,12 @@
 mod common;
 
 use common::fd::fd_errors;
-use common::{amax, rel_err, worst};
+use common::{amax, worst};
 
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 use vi_core::mechanics::{Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
-use vi_core::{DiscreteSystem, MidpointVI, PlanarCrane};
+use vi_core::{MidpointVI, PlanarCrane};
 
 const DTS: [f64; 3] = [0.1, 1.0 / 30.0, 0.01];
 
