@@ -229,8 +229,8 @@ impl PyMidpointVI {
         let (x, u) = Self::read_xu(x, u)?;
         let (xn, data) = self.solve(py, &x, &u)?;
         let info = PyStepInfo {
-            multipliers: data.lambda,
-            iterations: data.iterations,
+            multipliers: *data.lambda(),
+            iterations: data.iterations(),
             residual: data.residual_norm(),
         };
         Ok((vector_out(py, &xn), info))

@@ -18,7 +18,7 @@ fn bench(c: &mut Criterion) {
     let (x, u, z) = floor::swinging();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
-    println!("bench state: {} Newton iterations", data.iterations);
+    println!("bench state: {} Newton iterations", data.iterations());
     let cr = floor::matching(&vi, &x, &u);
     let (xa, ua) = (floor::arr(&x), floor::arr(&u));
 

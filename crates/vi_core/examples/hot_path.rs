@@ -215,6 +215,6 @@ fn main() {
     count_second_order(&vi, &x, &u, &d, &z);
     println!(
         "{REPS} calls each; {} Newton updates per step",
-        d.iterations
+        d.iterations()
     );
 }

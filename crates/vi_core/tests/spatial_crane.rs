@@ -69,7 +69,7 @@ where
     let f = s.step(x, u, &mut data).expect("step");
     let mut d = Derivs {
         f,
-        iterations: data.iterations,
+        iterations: data.iterations(),
         a: SMatrix::repeat(f64::NAN),
         b: SMatrix::repeat(f64::NAN),
         fxx: SMatrix::repeat(f64::NAN),

@@ -95,9 +95,9 @@ proptest! {
         let (mut df, mut dg) = (MidpointStageData::default(), MidpointStageData::default());
         let xf = fast.step(&x, &u, &mut df).unwrap();
         let xg = general.step(&x, &u, &mut dg).unwrap();
-        prop_assert_eq!(df.iterations, dg.iterations);
+        prop_assert_eq!(df.iterations(), dg.iterations());
         prop_assert!(amax(&(xf - xg)) < 1e-14);
-        prop_assert!(amax(&(df.lambda - dg.lambda)) < 1e-12 * df.lambda.amax().max(1.0));
+        prop_assert!(amax(&(df.lambda() - dg.lambda())) < 1e-12 * df.lambda().amax().max(1.0));
         let (mut af, mut bf) = (SMatrix::zeros(), SMatrix::zeros());
         let (mut ag, mut bg) = (SMatrix::zeros(), SMatrix::zeros());
         fast.linearize(&x, &u, &df, &mut af, &mut bf).unwrap();
@@ -109,7 +109,7 @@ proptest! {
         let general2 = general.with_dt(dt * 0.5).unwrap();
         let xf2 = fast2.step(&x, &u, &mut df).unwrap();
         let xg2 = general2.step(&x, &u, &mut dg).unwrap();
-        prop_assert_eq!(df.iterations, dg.iterations);
+        prop_assert_eq!(df.iterations(), dg.iterations());
         prop_assert!(amax(&(xf2 - xg2)) < 1e-14);
     }
 }

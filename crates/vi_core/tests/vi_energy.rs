@@ -46,7 +46,7 @@ fn vi_energy_is_bounded_rk4_drifts() {
         // Energy at the step midpoint with the difference-quotient velocity.
         e_vi.push(crane.energy(&((q1 + q2) * 0.5), &((q2 - q1) / DT)));
         max_h = worst(max_h, crane.constraint(&q2)[0].abs());
-        let r = vi.del_residual(&x, &rho, &xn.fixed_rows::<2>(0).into_owned(), &data.lambda);
+        let r = vi.del_residual(&x, &rho, &xn.fixed_rows::<2>(0).into_owned(), data.lambda());
         max_res = worst(max_res, r.fixed_rows::<2>(0).norm());
         x = xn;
     }

@@ -88,7 +88,7 @@ fn too_few_iterations_is_reported() {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
-    assert!(data.valid && data.iterations >= 2);
+    assert!(data.is_valid() && data.iterations() >= 2);
     let vi1 = vi.with_max_iterations(1).unwrap();
     match vi1.step(&x, &u, &mut data) {
         Err(StepError::NewtonDidNotConverge {
@@ -100,7 +100,7 @@ fn too_few_iterations_is_reported() {
         }
         other => panic!("expected NewtonDidNotConverge, got {other:?}"),
     }
-    assert!(!data.valid);
+    assert!(!data.is_valid());
 }
 
 #[test]
@@ -168,7 +168,7 @@ fn root_jacobian_inverse_inverts_the_del_jacobian() {
     let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
-    let qd2 = data.q2.fixed_rows::<2>(0).into_owned();
+    let qd2 = data.q2().fixed_rows::<2>(0).into_owned();
     let j = vi.del_jacobian(&x, &u, &qd2);
     let jinv = vi.del_jacobian_inverse(&x, &data).unwrap();
     let err = amax(&(j * jinv - SMatrix::<f64, 3, 3>::identity()));
@@ -198,28 +198,5 @@ fn derivatives_of_a_failed_or_missing_step_are_errors() {
     );
 }
 
-#[test]
-fn singular_jacobian_at_the_root_fails_the_derivatives() {
-    // A root whose string direction is perpendicular to the one at q(k): then
-    // ∂h/∂q_d(q(k+1)) K⁻¹ ∂h/∂q_d(q(k))ᵀ = 0 (K is a multiple of the identity for the
-    // crane), so the DEL Jacobian is singular there. The step itself never factors it.
-    let (x, u) = swing_state();
-    let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
-    let th: f64 = 0.4;
-    let (dx, dy) = (th.sin(), -th.cos()); // string direction at q(k), robot at (0, 1)
-    let mut data = MidpointStageData::default();
-    vi.step(&x, &u, &mut data).unwrap();
-    data.q2[0] = u[0] - dy * u[1];
-    data.q2[1] = 1.0 + dx * u[1];
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut b = SMatrix::<f64, 8, 2>::zeros();
-    let r = vi.linearize(&x, &u, &data, &mut a, &mut b);
-    assert!(
-        matches!(r, Err(StepError::SingularJacobian { .. })),
-        "{r:?}"
-    );
-    assert!(matches!(
-        vi.del_jacobian_inverse(&x, &data),
-        Err(StepError::SingularJacobian { .. })
-    ));
-}
+// The singular root's test is a unit test in src/vi/del.rs: it forges a root, which only
+// the crate can.

@@ -44,7 +44,7 @@ fn vi_steps_match_trep() {
             rel_err(&fxx, &matn(&t["fdxdx_z"])),
             rel_err(&fxu, &matn(&t["fdxdu_z"])),
             rel_err(&fuu, &matn(&t["fdudu_z"])),
-            rel_err(&data.lambda, &vecn(&t["lambda1"])),
+            rel_err(data.lambda(), &vecn(&t["lambda1"])),
             rel_err(&f, &vecn(&c["f"])),
         ];
         for (w, e) in worst_seen.iter_mut().zip(errs) {
@@ -55,13 +55,13 @@ fn vi_steps_match_trep() {
             assert!(e <= &tol, "{name} dt={dt}: {n} error {e:e} > {tol:e}");
         }
         // The DEL residual at the returned root is within the stopping rule.
-        let r = vi.del_residual(&x, &u, &f.fixed_rows::<2>(0).into_owned(), &data.lambda);
+        let r = vi.del_residual(&x, &u, &f.fixed_rows::<2>(0).into_owned(), data.lambda());
         assert!(r.fixed_rows::<2>(0).norm() < 1e-10 && r[2].abs() < 1e-10);
         let ref_it = c["newton_iterations"].as_u64().unwrap() as usize;
-        if data.iterations != ref_it {
+        if data.iterations() != ref_it {
             mismatched_iterations.push(format!(
                 "{name} dt={dt}: {} vs trep {ref_it}",
-                data.iterations
+                data.iterations()
             ));
         }
     }
@@ -110,7 +110,7 @@ fn open_loop_rollouts_match_trep() {
             let h = (x[0] - x[2]).powi(2) + (x[1] - 1.0).powi(2) - x[3] * x[3];
             worst_h = worst(worst_h, h.abs());
             worst_x = worst(worst_x, rel_err(&x, &xs[k + 1]));
-            worst_lambda = worst(worst_lambda, (data.lambda[0] - lambdas[k]).abs());
+            worst_lambda = worst(worst_lambda, (data.lambda()[0] - lambdas[k]).abs());
         }
         println!(
             "open loop {freq} Hz: max state error {worst_x:.3e}, max λ error {worst_lambda:.3e}, max |h| {worst_h:.3e}"

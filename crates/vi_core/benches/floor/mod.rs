@@ -75,7 +75,7 @@ pub fn matching(vi: &CraneVI, x: &SVector<f64, 8>, u: &SVector<f64, 2>) -> Crane
     let mut data = MidpointStageData::default();
     let xn = vi.step(x, u, &mut data).unwrap();
     let (xf, iterations) = step(&cr, &arr(x), &arr(u)).unwrap();
-    assert_eq!(iterations, data.iterations);
+    assert_eq!(iterations, data.iterations());
     assert!(xn.iter().zip(xf).all(|(a, b)| (a - b).abs() < 1e-12));
     cr
 }

@@ -318,3 +318,48 @@ where
             })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{SMatrix, SVector};
+
+    use crate::error::StepError;
+    use crate::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+
+    #[test]
+    fn singular_jacobian_at_the_root_fails_the_derivatives() {
+        // A root whose string direction is perpendicular to the one at q(k): then
+        // ∂h/∂q_d(q(k+1)) K⁻¹ ∂h/∂q_d(q(k))ᵀ = 0 (K is a multiple of the identity for the
+        // crane), so the DEL Jacobian is singular there. The step itself never factors it;
+        // such a root is forged here (the fields are private to the crate).
+        let th: f64 = 0.4;
+        let x = SVector::<f64, 8>::from_column_slice(&[
+            th.sin(),
+            1.0 - th.cos(),
+            0.0,
+            1.0,
+            0.05,
+            -0.02,
+            0.0,
+            0.0,
+        ]);
+        let u = SVector::<f64, 2>::new(0.03, 0.98);
+        let vi = CraneVI::new(PlanarCrane::SEED, 0.1).unwrap();
+        let (dx, dy) = (th.sin(), -th.cos()); // string direction at q(k), robot at (0, 1)
+        let mut data = MidpointStageData::default();
+        vi.step(&x, &u, &mut data).unwrap();
+        data.q2[0] = u[0] - dy * u[1];
+        data.q2[1] = 1.0 + dx * u[1];
+        let mut a = SMatrix::<f64, 8, 8>::zeros();
+        let mut b = SMatrix::<f64, 8, 2>::zeros();
+        let r = vi.linearize(&x, &u, &data, &mut a, &mut b);
+        assert!(
+            matches!(r, Err(StepError::SingularJacobian { .. })),
+            "{r:?}"
+        );
+        assert!(matches!(
+            vi.del_jacobian_inverse(&x, &data),
+            Err(StepError::SingularJacobian { .. })
+        ));
+    }
+}

@@ -68,20 +68,21 @@ pub type CraneVI = MidpointVI<PlanarCrane, 4, 2, 2, 1, 3, 8>;
 pub type SpatialCraneVI = MidpointVI<SpatialCrane, 6, 3, 3, 1, 4, 12>;
 
 /// The per-stage data of a midpoint VI step: the converged root, which the derivatives
-/// start from.
+/// start from. Only a successful step writes it (the fields are private, so no caller can
+/// forge a root that the derivatives would trust); read it through the accessors.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MidpointStageData<const NQ: usize, const NC: usize> {
     /// The converged configuration `q(k+1)` (all configurations, dynamic first).
-    pub q2: SVector<f64, NQ>,
+    pub(super) q2: SVector<f64, NQ>,
     /// The constraint multipliers `λ_k` of the step.
-    pub lambda: SVector<f64, NC>,
+    pub(super) lambda: SVector<f64, NC>,
     /// Newton updates taken.
-    pub iterations: usize,
+    pub(super) iterations: usize,
     /// `‖(F_d, h)‖₂²` of the DEL residual at the returned root (squared: the square root
     /// is taken only when asked for, by [`MidpointStageData::residual_norm`]).
-    residual_norm2: f64,
+    pub(super) residual_norm2: f64,
     /// `true` once a step has succeeded and filled this value.
-    pub valid: bool,
+    pub(super) valid: bool,
 }
 
 impl<const NQ: usize, const NC: usize> MidpointStageData<NQ, NC> {
@@ -89,6 +90,30 @@ impl<const NQ: usize, const NC: usize> MidpointStageData<NQ, NC> {
     #[inline]
     pub fn residual_norm(&self) -> f64 {
         self.residual_norm2.sqrt()
+    }
+
+    /// The converged configuration `q(k+1)` (all configurations, dynamic first).
+    #[inline]
+    pub fn q2(&self) -> &SVector<f64, NQ> {
+        &self.q2
+    }
+
+    /// The constraint multipliers `λ_k` of the step.
+    #[inline]
+    pub fn lambda(&self) -> &SVector<f64, NC> {
+        &self.lambda
+    }
+
+    /// The Newton updates the step took.
+    #[inline]
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// `true` once a step has succeeded and filled this value (a failed step clears it).
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        self.valid
     }
 }
 
