@@ -170,7 +170,7 @@ fn root_jacobian_inverse_inverts_the_del_jacobian() {
     vi.step(&x, &u, &mut data).unwrap();
     let qd2 = data.q2().fixed_rows::<2>(0).into_owned();
     let j = vi.del_jacobian(&x, &u, &qd2);
-    let jinv = vi.del_jacobian_inverse(&x, &data).unwrap();
+    let jinv = vi.del_jacobian_inverse(&x, &u, &data).unwrap();
     let err = amax(&(j * jinv - SMatrix::<f64, 3, 3>::identity()));
     assert!(err < 1e-12, "J J^-1 - I = {err:e}");
 }

@@ -7,7 +7,8 @@
 //!   outside: in the discrete system they are inputs);
 //! * a Lagrangian `L(q, q̇)` over all configurations;
 //! * a generalized force `F(q, q̇) ∈ R^ND` acting on the dynamic configurations only
-//!   (damping and the like);
+//!   (damping and the like), plus the force `F_u(q, q̇, u_f)` of `NF` force inputs `u_f`
+//!   (an actuated joint, a force-driven cart; none by default);
 //! * `NC` holonomic constraints `h(q) = 0`.
 //!
 //! The trait returns every derivative the midpoint variational integrator needs for exact
@@ -17,7 +18,7 @@
 //! `∂³h` with a multiplier. Everything is fixed-size and on the stack.
 //!
 //! Dimensions are const generics. Stable Rust cannot write `SVector<f64, {ND + NK}>`, so the
-//! trait takes `NQ`, `ND`, `NK` and `NC` separately; implementations and users check
+//! trait takes `NQ`, `ND`, `NK`, `NC` (and `NF`, default 0) separately; implementations and users check
 //! `NQ == ND + NK` with a compile-time assertion (see [`Mechanics::DIMENSIONS_OK`]).
 
 pub mod planar_crane;
@@ -78,6 +79,55 @@ pub struct PhaseJacobian<const ND: usize, const NQ: usize> {
     pub v: SMatrix<f64, ND, NQ>,
 }
 
+/// The Jacobian of the force-input force `F_u(q, q̇, u_f) ∈ R^ND`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputForceJacobian<const ND: usize, const NQ: usize, const NF: usize> {
+    /// `∂F_u/∂q` (`ND × NQ`).
+    pub q: SMatrix<f64, ND, NQ>,
+    /// `∂F_u/∂q̇` (`ND × NQ`).
+    pub v: SMatrix<f64, ND, NQ>,
+    /// `∂F_u/∂u_f` (`ND × NF`).
+    pub u: SMatrix<f64, ND, NF>,
+}
+
+impl<const ND: usize, const NQ: usize, const NF: usize> InputForceJacobian<ND, NQ, NF> {
+    /// All blocks zero.
+    #[inline]
+    pub fn zeros() -> Self {
+        Self {
+            q: SMatrix::zeros(),
+            v: SMatrix::zeros(),
+            u: SMatrix::zeros(),
+        }
+    }
+}
+
+/// The Hessian of `w · F_u(q, q̇, u_f)` over `(q, q̇, u_f)`, by blocks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputForceHessian<const NQ: usize, const NF: usize> {
+    /// The `(q, q̇)` blocks.
+    pub phase: PhaseHessian<NQ>,
+    /// `∂²/∂q∂u_f` (`NQ × NF`).
+    pub qu: SMatrix<f64, NQ, NF>,
+    /// `∂²/∂q̇∂u_f` (`NQ × NF`).
+    pub vu: SMatrix<f64, NQ, NF>,
+    /// `∂²/∂u_f²` (`NF × NF`).
+    pub uu: SMatrix<f64, NF, NF>,
+}
+
+impl<const NQ: usize, const NF: usize> InputForceHessian<NQ, NF> {
+    /// All blocks zero.
+    #[inline]
+    pub fn zeros() -> Self {
+        Self {
+            phase: PhaseHessian::zeros(),
+            qu: SMatrix::zeros(),
+            vu: SMatrix::zeros(),
+            uu: SMatrix::zeros(),
+        }
+    }
+}
+
 /// A physical parameter (or integrator setting) that was rejected by a constructor.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("invalid parameter `{name}`: expected {expected}, got {value}")]
@@ -113,12 +163,24 @@ impl InvalidParameter {
 
 /// A continuous mechanical system with `ND` dynamic and `NK` kinematic configurations
 /// (`NQ = ND + NK` in all, dynamic first), a Lagrangian, a generalized force on the dynamic
-/// configurations and `NC` holonomic constraints.
+/// configurations, `NF` force inputs (default none) and `NC` holonomic constraints.
 ///
 /// All derivatives are with respect to the full configuration `q ∈ R^NQ` and velocity
 /// `q̇ ∈ R^NQ` (written `v` in argument names). Implementations must be exact (analytic);
 /// the integrator's linearizations are only as exact as these.
-pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC: usize> {
+///
+/// The generalized force on the dynamic configurations is `F(q, q̇) + F_u(q, q̇, u_f)`:
+/// [`Mechanics::force`] without inputs and [`Mechanics::input_force`] from the force
+/// inputs `u_f ∈ R^NF`. A system with `NF > 0` implements the three `input_force*` methods;
+/// their defaults are for `NF = 0` only (using them with `NF > 0` is a compile-time error).
+pub trait Mechanics<
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NF: usize = 0,
+>
+{
     /// Compile-time dimension check; evaluate it (`let () = M::DIMENSIONS_OK;`) in generic
     /// code that relies on `NQ == ND + NK`.
     const DIMENSIONS_OK: () = assert!(
@@ -128,12 +190,13 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
 
     /// `true` if the dynamic–dynamic blocks of the Lagrangian's Hessian
     /// ([`Mechanics::lagrangian_hessian_dynamic`]) and the dynamic columns of the force
-    /// Jacobian ([`Mechanics::force_jacobian_dynamic`]) are the same at every `(q, q̇)`:
+    /// Jacobians ([`Mechanics::force_jacobian_dynamic`], and those of
+    /// [`Mechanics::input_force_jacobian`]) are the same at every `(q, q̇, u_f)`:
     /// a constant mass matrix on the dynamic configurations, no velocity–configuration
     /// coupling among them, and linear damping, as for point masses in Cartesian
     /// coordinates. The midpoint VI then factors its Newton matrix's dynamic block once per
     /// time step instead of at every Newton iterate. Declaring it for a system where it
-    /// does not hold gives wrong Newton steps (a test should check the declaration).
+    /// does not hold gives wrong Newton steps; debug builds check it at every step's root.
     const CONSTANT_DYNAMIC_HESSIAN: bool = false;
 
     /// Where the model holds, as a condition on the kinematic configurations (the crane:
@@ -217,6 +280,64 @@ pub trait Mechanics<const NQ: usize, const ND: usize, const NK: usize, const NC:
         v: &SVector<f64, NQ>,
         w: &SVector<f64, ND>,
     ) -> PhaseHessian<NQ>;
+
+    /// The force `F_u(q, q̇, u_f)` of the force inputs on the dynamic configurations, added
+    /// to [`Mechanics::force`]. The default (no force inputs) is for `NF = 0` only.
+    #[inline(always)]
+    fn input_force(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
+    ) -> SVector<f64, ND> {
+        const {
+            assert!(
+                NF == 0,
+                "Mechanics with force inputs must implement input_force"
+            )
+        };
+        let _ = (q, v, uf);
+        SVector::zeros()
+    }
+
+    /// The Jacobian of [`Mechanics::input_force`] over `(q, q̇, u_f)`. The default is for
+    /// `NF = 0` only.
+    #[inline(always)]
+    fn input_force_jacobian(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
+    ) -> InputForceJacobian<ND, NQ, NF> {
+        const {
+            assert!(
+                NF == 0,
+                "Mechanics with force inputs must implement input_force_jacobian"
+            )
+        };
+        let _ = (q, v, uf);
+        InputForceJacobian::zeros()
+    }
+
+    /// The Hessian of `w · F_u(q, q̇, u_f)` over `(q, q̇, u_f)` for a covector
+    /// `w ∈ R^ND`. The default is for `NF = 0` only.
+    #[inline(always)]
+    fn input_force_hessian(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
+        w: &SVector<f64, ND>,
+    ) -> InputForceHessian<NQ, NF> {
+        const {
+            assert!(
+                NF == 0,
+                "Mechanics with force inputs must implement input_force_hessian"
+            )
+        };
+        let _ = (q, v, uf, w);
+        InputForceHessian::zeros()
+    }
 
     /// The constraint values `h(q)`.
     fn constraint(&self, q: &SVector<f64, NQ>) -> SVector<f64, NC>;

@@ -49,9 +49,11 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     /// Splits a state into `(q, p)` (the kinematic velocities are not used by the map).
     #[inline(always)]
@@ -59,6 +61,15 @@ where
         (
             x.fixed_rows::<NQ>(0).into_owned(),
             x.fixed_rows::<ND>(NQ).into_owned(),
+        )
+    }
+
+    /// Splits an input into the force inputs `u_f` and the kinematic inputs `ρ`.
+    #[inline(always)]
+    pub(crate) fn split_input(u: &SVector<f64, NU>) -> (SVector<f64, NF>, SVector<f64, NK>) {
+        (
+            u.fixed_rows::<NF>(0).into_owned(),
+            u.fixed_rows::<NK>(NF).into_owned(),
         )
     }
 
@@ -90,12 +101,17 @@ where
         p1: &SVector<f64, ND>,
         q2: &SVector<f64, NQ>,
         lambda: &SVector<f64, NC>,
+        uf: &SVector<f64, NF>,
         dh1: &SMatrix<f64, NC, NQ>,
     ) -> (SVector<f64, ND>, SVector<f64, NC>, PhaseGradient<NQ>) {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let g = self.mechanics.lagrangian_gradient(&qm, &vm);
-        let force = self.mechanics.force(&qm, &vm);
+        let mut force = self.mechanics.force(&qm, &vm);
+        // The `NF > 0` tests are constant: without force inputs the terms compile away.
+        if NF > 0 {
+            force += self.mechanics.input_force(&qm, &vm, uf);
+        }
         let ct = dh1.transpose() * lambda;
         // F_d = p1 + D1 L_d + Δt F − G1ᵀλ, summed as two halves: the velocity-dependent
         // terms, which carry Newton's critical path, join last.
@@ -120,7 +136,7 @@ where
         }
     }
 
-    /// `K = ∂F_d/∂q_d(k+1)` (`ND × ND`) at `(q1, q2)`, the dynamic block of the DEL
+    /// `K = ∂F_d/∂q_d(k+1)` (`ND × ND`) at `(q1, q2, u_f)`, the dynamic block of the DEL
     /// Jacobian `J = [[K, −G1ᵀ], [G2, 0]]` (`G1 = ∂h/∂q_d(q1)`, fixed over a step, and
     /// `G2 = ∂h/∂q_d(q2)`).
     #[inline(always)]
@@ -128,15 +144,36 @@ where
         &self,
         q1: &SVector<f64, NQ>,
         q2: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
     ) -> SMatrix<f64, ND, ND> {
         let dt = self.dt;
         let (qm, vm) = self.midpoint(q1, q2);
         let hl = self.mechanics.lagrangian_hessian_dynamic(&qm, &vm);
         let df = self.mechanics.force_jacobian_dynamic(&qm, &vm);
         // ∂(D1 L_d)/∂q_d2 + ∂(Δt F)/∂q_d2.
-        hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
+        let k = hl.qq * (0.25 * dt) + (hl.qv - hl.qv.transpose()) * 0.5 - hl.vv * self.inv_dt
             + df.q * (0.5 * dt)
-            + df.v
+            + df.v;
+        if NF > 0 {
+            let du = self.mechanics.input_force_jacobian(&qm, &vm, uf);
+            k + du.q.fixed_columns::<ND>(0) * (0.5 * dt) + du.v.fixed_columns::<ND>(0)
+        } else {
+            k
+        }
+    }
+
+    /// Whether `K` at `(q1, q2, u_f)` equals the constant one factored at construction (to
+    /// round-off), for the debug check of [`Mechanics::CONSTANT_DYNAMIC_HESSIAN`].
+    pub(super) fn newton_block_is_constant(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
+    ) -> bool {
+        let zero = SVector::zeros();
+        let k0 = self.newton_block(&zero, &zero, &SVector::zeros());
+        let k = self.newton_block(q1, q2, uf);
+        (k - k0).amax() <= 1e-10 * k0.amax().max(1.0)
     }
 
     /// `G = ∂h/∂q_d(q)` (`NC × ND`).
@@ -198,12 +235,13 @@ where
         &self,
         q1: &SVector<f64, NQ>,
         q2: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
         g1: &SMatrix<f64, NC, ND>,
         r1: &SVector<f64, ND>,
         r2: &SVector<f64, NC>,
     ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)> {
         let g2 = self.constraint_block(q2);
-        let k = self.newton_block(q1, q2);
+        let k = self.newton_block(q1, q2, uf);
         if let Some(kinv) = Self::invert_small(&k) {
             Self::schur_solve(&kinv, &(kinv * g1.transpose()), &g2, r1, r2)
         } else {
@@ -219,19 +257,20 @@ where
         }
     }
 
-    /// `J⁻¹` at `(q1, q2)` (see [`Self::solve_del`]); `None` if `J` is singular.
+    /// `J⁻¹` at `(q1, q2, u_f)` (see [`Self::solve_del`]); `None` if `J` is singular.
     #[inline(always)]
     pub(super) fn inverse_del(
         &self,
         q1: &SVector<f64, NQ>,
         q2: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
         g1: &SMatrix<f64, NC, ND>,
     ) -> Option<SMatrix<f64, NS, NS>> {
         let g2 = self.constraint_block(q2);
         let kinv = match self.constant_newton_block_inverse() {
             Some(kinv) => kinv,
             None => {
-                let k = self.newton_block(q1, q2);
+                let k = self.newton_block(q1, q2, uf);
                 let Some(kinv) = Self::invert_small(&k) else {
                     return Self::invert_small(&Self::assemble(&k, g1, &g2));
                 };
@@ -255,13 +294,14 @@ where
     pub fn del_jacobian(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         qd2: &SVector<f64, ND>,
     ) -> SMatrix<f64, NS, NS> {
         let (q1, _) = Self::split_state(x);
-        let q2 = Self::join_q(qd2, u);
+        let (uf, rho) = Self::split_input(u);
+        let q2 = Self::join_q(qd2, &rho);
         Self::assemble(
-            &self.newton_block(&q1, &q2),
+            &self.newton_block(&q1, &q2, &uf),
             &self.constraint_block(&q1),
             &self.constraint_block(&q2),
         )
@@ -272,14 +312,15 @@ where
     pub fn del_residual(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         qd2: &SVector<f64, ND>,
         lambda: &SVector<f64, NC>,
     ) -> SVector<f64, NS> {
         let (q1, p1) = Self::split_state(x);
-        let q2 = Self::join_q(qd2, u);
+        let (uf, rho) = Self::split_input(u);
+        let q2 = Self::join_q(qd2, &rho);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
-        let (fd, h, _) = self.residual_parts(&q1, &p1, &q2, lambda, &dh1);
+        let (fd, h, _) = self.residual_parts(&q1, &p1, &q2, lambda, &uf, &dh1);
         let mut r = SVector::<f64, NS>::zeros();
         r.fixed_rows_mut::<ND>(0).copy_from(&fd);
         r.fixed_rows_mut::<NC>(ND).copy_from(&h);
@@ -287,8 +328,8 @@ where
     }
 
     /// The inverse of the DEL Jacobian `∂(F_d, F_c)/∂(q_d(k+1), λ)` at the root of the step
-    /// from `x` stored in `data` (rows and columns ordered `(q_d(k+1), λ)`), as the
-    /// implicit-function theorem needs it.
+    /// from `x` with input `u` stored in `data` (rows and columns ordered `(q_d(k+1), λ)`),
+    /// as the implicit-function theorem needs it.
     ///
     /// # Errors
     /// [`StepError::NoRoot`] if `data` holds no converged step,
@@ -296,22 +337,25 @@ where
     pub fn del_jacobian_inverse(
         &self,
         x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
         data: &MidpointStageData<NQ, NC>,
     ) -> Result<SMatrix<f64, NS, NS>, StepError> {
-        self.root_jacobian_inverse(&Self::split_state(x).0, data)
+        let (uf, _) = Self::split_input(u);
+        self.root_jacobian_inverse(&Self::split_state(x).0, &uf, data)
     }
 
-    /// [`Self::del_jacobian_inverse`] from `q(k)`, inlined into the derivatives.
+    /// [`Self::del_jacobian_inverse`] from `q(k)` and `u_f`, inlined into the derivatives.
     #[inline(always)]
     pub(crate) fn root_jacobian_inverse(
         &self,
         q1: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
         data: &MidpointStageData<NQ, NC>,
     ) -> Result<SMatrix<f64, NS, NS>, StepError> {
         if !data.valid {
             return Err(StepError::NoRoot);
         }
-        self.inverse_del(q1, &data.q2, &self.constraint_block(q1))
+        self.inverse_del(q1, &data.q2, uf, &self.constraint_block(q1))
             .filter(|m| all_finite(m.as_slice()))
             .ok_or(StepError::SingularJacobian {
                 residual: data.residual_norm(),
@@ -358,7 +402,7 @@ mod tests {
             "{r:?}"
         );
         assert!(matches!(
-            vi.del_jacobian_inverse(&x, &data),
+            vi.del_jacobian_inverse(&x, &u, &data),
             Err(StepError::SingularJacobian { .. })
         ));
     }

@@ -1,7 +1,7 @@
 //! Exact first- and second-order derivatives of the midpoint VI's one-step map.
 //!
 //! Write the DEL system as `R(s, θ) = 0` with unknowns `s = (q_d(k+1), λ)` and parameters
-//! `θ = (q(k), p(k), ρ)`. At the converged root the implicit-function theorem gives
+//! `θ = (q(k), p(k), ρ, u_f)`. At the converged root the implicit-function theorem gives
 //! `S = ds/dθ = −J_s⁻¹ J_θ`, from which `A` and `B` follow by the chain rule through
 //! `q(k+1) = (q_d(k+1), ρ)` and `p(k+1) = D2 L_d(q(k), q(k+1))_d`.
 //!
@@ -10,7 +10,10 @@
 //! `J_sᵀ μ = ∇_s Φ` and the Lagrangian `𝓛 = Φ − μᵀ R`, the reduced Hessian is
 //! `[S; I]ᵀ ∇²𝓛 [S; I]`. The terms of `∇²𝓛` are the third derivatives of `L` contracted
 //! with `c = T2 z_p − T1 μ_d`, the force Hessian contracted with `μ_d`, `−μ_c · ∂²h(q(k+1))`,
-//! the cross term `∂²h(q(k)) μ_d` between `λ` and `q(k)`, and `λ · ∂³h(q(k)) μ_d`.
+//! the cross term `∂²h(q(k)) μ_d` between `λ` and `q(k)`, and `λ · ∂³h(q(k)) μ_d`; with
+//! force inputs also the force-input Hessian contracted with `μ_d`, whose `(q, u_f)` blocks
+//! couple `u_f` to `q(k)` and `q(k+1)`. Without force inputs (`NF = 0`) their terms are
+//! zero-sized or behind constant tests and compile away.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -19,13 +22,14 @@ use super::midpoint::{MidpointStageData, MidpointVI};
 use crate::error::StepError;
 use crate::mechanics::{Mechanics, PhaseHessian};
 
-/// Sensitivities of the root with respect to `(q(k), p(k), ρ)`.
+/// Sensitivities of the root with respect to `(q(k), p(k), ρ, u_f)`.
 struct Sensitivity<
     const NQ: usize,
     const ND: usize,
     const NK: usize,
     const NC: usize,
     const NS: usize,
+    const NF: usize,
 > {
     /// The DEL Jacobian's inverse at the root.
     jinv: SMatrix<f64, NS, NS>,
@@ -35,6 +39,8 @@ struct Sensitivity<
     lq: SMatrix<f64, NC, NQ>,
     lp: SMatrix<f64, NC, ND>,
     lr: SMatrix<f64, NC, NK>,
+    xf: SMatrix<f64, ND, NF>,
+    lf: SMatrix<f64, NC, NF>,
     /// `Δt T_aᵀ ∇²L T_b` at the midpoint.
     m: EndpointBlocks<NQ>,
     qm: SVector<f64, NQ>,
@@ -50,24 +56,35 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     #[inline(always)]
     fn sensitivity(
         &self,
         x: &SVector<f64, NX>,
+        uf: &SVector<f64, NF>,
         data: &MidpointStageData<NQ, NC>,
-    ) -> Result<Sensitivity<NQ, ND, NK, NC, NS>, StepError> {
+    ) -> Result<Sensitivity<NQ, ND, NK, NC, NS, NF>, StepError> {
         let dt = self.dt;
         let (q1, _) = Self::split_state(x);
-        let jinv = self.root_jacobian_inverse(&q1, data)?;
+        let jinv = self.root_jacobian_inverse(&q1, uf, data)?;
         let q2 = data.q2;
         let (qm, vm) = self.midpoint(&q1, &q2);
         let mech = &self.mechanics;
         let m = endpoint_blocks(&mech.lagrangian_hessian(&qm, &vm), dt, dt);
-        let df = mech.force_jacobian(&qm, &vm);
+        let mut df = mech.force_jacobian(&qm, &vm);
+        // ∂F_d/∂u_f = Δt ∂F_u/∂u_f.
+        let mut fu = SMatrix::<f64, ND, NF>::zeros();
+        if NF > 0 {
+            let du = mech.input_force_jacobian(&qm, &vm, uf);
+            df.q += du.q;
+            df.v += du.v;
+            fu = du.u * dt;
+        }
         let g1 = df.q * (0.5 * dt) - df.v;
         let g2 = df.q * (0.5 * dt) + df.v;
         let hl1 = mech.constraint_hessian(&q1, &data.lambda);
@@ -82,6 +99,7 @@ where
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
         let sp: SMatrix<f64, NS, ND> = -jd;
         let sr: SMatrix<f64, NS, NK> = -(jd * top_r + jc * dh2.fixed_columns::<NK>(ND));
+        let sf: SMatrix<f64, NS, NF> = -(jd * fu);
         Ok(Sensitivity {
             jinv,
             xq: sq.fixed_rows::<ND>(0).into_owned(),
@@ -90,6 +108,8 @@ where
             lq: sq.fixed_rows::<NC>(ND).into_owned(),
             lp: sp.fixed_rows::<NC>(ND).into_owned(),
             lr: sr.fixed_rows::<NC>(ND).into_owned(),
+            xf: sf.fixed_rows::<ND>(0).into_owned(),
+            lf: sf.fixed_rows::<NC>(ND).into_owned(),
             m,
             qm,
             vm,
@@ -105,12 +125,13 @@ where
     pub(crate) fn linearize_impl(
         &self,
         x: &SVector<f64, NX>,
-        _u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         data: &MidpointStageData<NQ, NC>,
         a: &mut SMatrix<f64, NX, NX>,
-        b: &mut SMatrix<f64, NX, NK>,
+        b: &mut SMatrix<f64, NX, NU>,
     ) -> Result<(), StepError> {
-        let s = self.sensitivity(x, data)?;
+        let (uf, _) = Self::split_input(u);
+        let s = self.sensitivity(x, &uf, data)?;
         let inv_dt = 1.0 / self.dt;
         let m22_dd = s.m.b22.fixed_view::<ND, ND>(0, 0);
         let m22_dk = s.m.b22.fixed_view::<ND, NK>(0, ND);
@@ -133,12 +154,19 @@ where
             a[(NQ + ND + i, ND + i)] = -inv_dt;
         }
 
+        // Columns: the force inputs, which move q_d(k+1) and p(k+1) through the root, then
+        // the kinematic inputs.
         *b = SMatrix::zeros();
-        b.fixed_view_mut::<ND, NK>(0, 0).copy_from(&s.xr);
-        b.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&pr);
+        if NF > 0 {
+            b.fixed_view_mut::<ND, NF>(0, 0).copy_from(&s.xf);
+            b.fixed_view_mut::<ND, NF>(NQ, 0)
+                .copy_from(&(m22_dd * s.xf));
+        }
+        b.fixed_view_mut::<ND, NK>(0, NF).copy_from(&s.xr);
+        b.fixed_view_mut::<ND, NK>(NQ, NF).copy_from(&pr);
         for i in 0..NK {
-            b[(ND + i, i)] = 1.0;
-            b[(NQ + ND + i, i)] = inv_dt;
+            b[(ND + i, NF + i)] = 1.0;
+            b[(NQ + ND + i, NF + i)] = inv_dt;
         }
         Ok(())
     }
@@ -152,15 +180,16 @@ where
     pub(crate) fn second_order_impl(
         &self,
         x: &SVector<f64, NX>,
-        _u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         data: &MidpointStageData<NQ, NC>,
         z: &SVector<f64, NX>,
         fxx: &mut SMatrix<f64, NX, NX>,
-        fxu: &mut SMatrix<f64, NX, NK>,
-        fuu: &mut SMatrix<f64, NK, NK>,
+        fxu: &mut SMatrix<f64, NX, NU>,
+        fuu: &mut SMatrix<f64, NU, NU>,
     ) -> Result<(), StepError> {
         let dt = self.dt;
-        let s = self.sensitivity(x, data)?;
+        let (uf, _) = Self::split_input(u);
+        let s = self.sensitivity(x, &uf, data)?;
         let mech = &self.mechanics;
         let zd = z.fixed_rows::<ND>(0);
         let zp = z.fixed_rows::<ND>(NQ);
@@ -179,7 +208,20 @@ where
         let cq = (zp_q - mu_q) * 0.5;
         let cv = (zp_q + mu_q) * (1.0 / dt);
         let l3 = mech.lagrangian_third(&s.qm, &s.vm, &cq, &cv);
-        let f2 = mech.force_hessian(&s.qm, &s.vm, &mu_d);
+        let mut f2 = mech.force_hessian(&s.qm, &s.vm, &mu_d);
+        // The force inputs' blocks of 𝓛 = … − μ_d · Δt F_u: (q1, u_f), (q2, u_f), (u_f, u_f).
+        let mut w1u = SMatrix::<f64, NQ, NF>::zeros();
+        let mut w2u = SMatrix::<f64, NQ, NF>::zeros();
+        let mut wuu = SMatrix::<f64, NF, NF>::zeros();
+        if NF > 0 {
+            let fh = mech.input_force_hessian(&s.qm, &s.vm, &uf, &mu_d);
+            f2.qq += fh.phase.qq;
+            f2.qv += fh.phase.qv;
+            f2.vv += fh.phase.vv;
+            w1u = fh.vu - fh.qu * (0.5 * dt);
+            w2u = -(fh.qu * (0.5 * dt) + fh.vu);
+            wuu = -(fh.uu * dt);
+        }
         let hy = PhaseHessian {
             qq: l3.qq - f2.qq,
             qv: l3.qv - f2.qv,
@@ -224,9 +266,28 @@ where
         fxx.fixed_view_mut::<ND, ND>(NQ, NQ)
             .copy_from(&((phi_pp + phi_pp.transpose()) * 0.5));
         *fxu = SMatrix::zeros();
-        fxu.fixed_view_mut::<NQ, NK>(0, 0).copy_from(&phi_qr);
-        fxu.fixed_view_mut::<ND, NK>(NQ, 0).copy_from(&phi_pr);
-        *fuu = (phi_rr + phi_rr.transpose()) * 0.5;
+        fxu.fixed_view_mut::<NQ, NK>(0, NF).copy_from(&phi_qr);
+        fxu.fixed_view_mut::<ND, NK>(NQ, NF).copy_from(&phi_pr);
+        fuu.fixed_view_mut::<NK, NK>(NF, NF)
+            .copy_from(&((phi_rr + phi_rr.transpose()) * 0.5));
+        if NF > 0 {
+            // q2's and λ's total derivatives with respect to u_f.
+            let mut q2f = SMatrix::<f64, NQ, NF>::zeros();
+            q2f.fixed_rows_mut::<ND>(0).copy_from(&s.xf);
+            let w2f = w22 * q2f + w2u;
+            let phi_qf = w12 * q2f + c.transpose() * s.lf + w1u + q2q.transpose() * w2f;
+            let phi_pf = q2p.transpose() * w2f;
+            let phi_rf = q2r.transpose() * w2f;
+            let phi_ff =
+                q2f.transpose() * w22 * q2f + q2f.transpose() * w2u + w2u.transpose() * q2f + wuu;
+            fxu.fixed_view_mut::<NQ, NF>(0, 0).copy_from(&phi_qf);
+            fxu.fixed_view_mut::<ND, NF>(NQ, 0).copy_from(&phi_pf);
+            fuu.fixed_view_mut::<NF, NF>(0, 0)
+                .copy_from(&((phi_ff + phi_ff.transpose()) * 0.5));
+            fuu.fixed_view_mut::<NK, NF>(NF, 0).copy_from(&phi_rf);
+            fuu.fixed_view_mut::<NF, NK>(0, NF)
+                .copy_from(&phi_rf.transpose());
+        }
         Ok(())
     }
 }

@@ -6,17 +6,20 @@
 //! `s = (q_d(k+1), λ_k)`:
 //!
 //! ```text
-//! F_d = p(k) + D1 L_d(q(k), q(k+1))_d + Δt F(q_mid, q̇_mid) − ∂h/∂q_d(q(k))ᵀ λ = 0
+//! F_d = p(k) + D1 L_d(q(k), q(k+1))_d + Δt F(q_mid, q̇_mid, u_f) − ∂h/∂q_d(q(k))ᵀ λ = 0
 //! F_c = h(q(k+1)) = 0,           q(k+1) = (q_d(k+1), ρ)
 //! ```
 //!
-//! and then sets `p(k+1) = D2 L_d(q(k), q(k+1))_d` (all forcing goes into the left force).
+//! with `F = F(q, q̇) + F_u(q, q̇, u_f)` the damping-like and the force-input forces, and
+//! then sets `p(k+1) = D2 L_d(q(k), q(k+1))_d` (all forcing goes into the left force, as in
+//! trep).
 //! Newton's method with the exact Jacobian starts from `q_d(k+1) = q_d(k)`, `λ = 0` and
 //! stops, checked before each update, when `‖F_d‖₂ < tolerance` and
 //! `max_c |h_c(q(k+1))| < constraint_tolerance`.
 //!
 //! The discrete-system view has state `x = [q (NQ); p (ND); v (NK)]` (`NX = NQ + ND + NK`),
-//! with `v` the kinematic velocities, and input `u = ρ = q_k(k+1)` (`NK`):
+//! with `v` the kinematic velocities, and input `u = [u_f (NF); ρ = q_k(k+1) (NK)]` (the
+//! force inputs first, as in trep; `NU = NF + NK`):
 //! `f(x, u) = [q_d(k+1); ρ; p(k+1); (ρ − q_k(k))/Δt]`.
 //!
 //! Where each part lives: the settings in [`super::settings`], the DEL residual and its
@@ -34,9 +37,10 @@ use crate::system::StepGuess;
 /// The midpoint variational integrator for a mechanical system `M`.
 ///
 /// Const parameters: `NQ` configurations of which `ND` dynamic and `NK` kinematic, `NC`
-/// constraints, `NS = ND + NC` DEL unknowns and `NX = NQ + ND + NK` states. The relations
-/// are checked at compile time when the integrator is constructed. The input dimension is
-/// `NK`. Use an alias such as [`CraneVI`] to name a concrete integrator.
+/// constraints, `NS = ND + NC` DEL unknowns, `NX = NQ + ND + NK` states, `NF` force inputs
+/// (default 0) and `NU = NF + NK` inputs (default `NK`). The relations are checked at
+/// compile time when the integrator is constructed. Use an alias such as [`CraneVI`] to
+/// name a concrete integrator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MidpointVI<
     M,
@@ -46,6 +50,8 @@ pub struct MidpointVI<
     const NC: usize,
     const NS: usize,
     const NX: usize,
+    const NF: usize = 0,
+    const NU: usize = NK,
 > {
     pub(crate) mechanics: M,
     pub(crate) dt: f64,
@@ -137,9 +143,11 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     /// One step from an explicit Newton initial guess `(qd2_guess, lambda_guess)`.
     /// [`crate::DiscreteSystem::step`] is this with `qd2_guess = q_d(k)`, `lambda_guess = 0`;
@@ -159,7 +167,7 @@ where
     pub fn step_from_guess(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         qd2_guess: &SVector<f64, ND>,
         lambda_guess: &SVector<f64, NC>,
         data: &mut MidpointStageData<NQ, NC>,
@@ -180,7 +188,7 @@ where
     fn step_impl<const CONSTANT_K: bool>(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         start: (SVector<f64, ND>, SVector<f64, NC>),
         kinv: &SMatrix<f64, ND, ND>,
         data: &mut MidpointStageData<NQ, NC>,
@@ -189,6 +197,7 @@ where
         // Every entry of q(k), p(k) and u enters the residual, so non-finite arguments are
         // caught by its check in `newton` and named there, off the hot path.
         let (q1, _) = Self::split_state(x);
+        let (uf, rho) = Self::split_input(u);
         let dh1 = self.mechanics.constraint_jacobian(&q1);
         let g1 = dh1.fixed_view::<NC, ND>(0, 0).into_owned();
         let y = kinv * g1.transpose();
@@ -203,16 +212,24 @@ where
                 // K⁻¹ and K⁻¹G1ᵀ are the same for every iterate.
                 Self::schur_solve(kinv, &y, &self.constraint_block(q2), fd, h)
             } else {
-                self.solve_del(&q1, q2, &g1, fd, h)
+                self.solve_del(&q1, q2, &uf, &g1, fd, h)
             }
         })?;
+        if CONSTANT_K {
+            debug_assert!(
+                self.newton_block_is_constant(&q1, &q2, &uf),
+                "Mechanics::CONSTANT_DYNAMIC_HESSIAN is declared, but the Newton block \
+                 K = ∂F_d/∂q_d(k+1) at this step's root differs from the one factored at \
+                 construction: the mechanics' dynamic Hessian or force Jacobian is not constant"
+            );
+        }
         // Discrete Legendre transform p(k+1) = D2 L_d, from the last residual's gradient.
         let d2 = grad.q * (0.5 * self.dt) + grad.v;
         let mut out = SVector::<f64, NX>::zeros();
         out.fixed_rows_mut::<NQ>(0).copy_from(&q2);
         out.fixed_rows_mut::<ND>(NQ)
             .copy_from(&d2.fixed_rows::<ND>(0));
-        let vk = (u - q1.fixed_rows::<NK>(ND)) * self.inv_dt;
+        let vk = (rho - q1.fixed_rows::<NK>(ND)) * self.inv_dt;
         out.fixed_rows_mut::<NK>(NQ + ND).copy_from(&vk);
         if !all_finite(out.as_slice()) {
             return Err(StepError::NonFinite("next state"));
@@ -233,7 +250,7 @@ where
     pub fn rollout(
         &self,
         x0: &SVector<f64, NX>,
-        inputs: &[SVector<f64, NK>],
+        inputs: &[SVector<f64, NU>],
     ) -> Result<Vec<SVector<f64, NX>>, StepError> {
         let mut xs = vec![*x0; inputs.len() + 1];
         let mut data = vec![MidpointStageData::default(); inputs.len()];
@@ -250,18 +267,22 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> crate::DiscreteSystem<NX, NK> for MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> crate::DiscreteSystem<NX, NU> for MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     type StageData = MidpointStageData<NQ, NC>;
 
     const DOMAIN: &'static str = M::KINEMATIC_DOMAIN;
 
-    /// The inputs are the kinematic configurations at the next step.
+    /// The kinematic inputs are the kinematic configurations at the next step (the force
+    /// inputs may take any value).
     #[inline(always)]
-    fn input_in_domain(&self, u: &SVector<f64, NK>) -> bool {
-        self.mechanics.kinematic_in_domain(u)
+    fn input_in_domain(&self, u: &SVector<f64, NU>) -> bool {
+        self.mechanics
+            .kinematic_in_domain(&u.fixed_rows::<NK>(NF).into_owned())
     }
 
     /// The kinematic configurations in `q(k)`.
@@ -275,7 +296,7 @@ where
     fn step(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         data: &mut Self::StageData,
     ) -> Result<SVector<f64, NX>, StepError> {
         self.step_guessed(x, u, StepGuess::Cold, data)
@@ -289,7 +310,7 @@ where
     fn step_guessed(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         guess: StepGuess<'_, NX, Self::StageData>,
         data: &mut Self::StageData,
     ) -> Result<SVector<f64, NX>, StepError> {
@@ -307,10 +328,10 @@ where
     fn linearize(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         data: &Self::StageData,
         a: &mut SMatrix<f64, NX, NX>,
-        b: &mut SMatrix<f64, NX, NK>,
+        b: &mut SMatrix<f64, NX, NU>,
     ) -> Result<(), StepError> {
         self.linearize_impl(x, u, data, a, b)
     }
@@ -319,12 +340,12 @@ where
     fn second_order(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         data: &Self::StageData,
         z: &SVector<f64, NX>,
         fxx: &mut SMatrix<f64, NX, NX>,
-        fxu: &mut SMatrix<f64, NX, NK>,
-        fuu: &mut SMatrix<f64, NK, NK>,
+        fxu: &mut SMatrix<f64, NX, NU>,
+        fuu: &mut SMatrix<f64, NU, NU>,
     ) -> Result<(), StepError> {
         self.second_order_impl(x, u, data, z, fxx, fxu, fuu)
     }

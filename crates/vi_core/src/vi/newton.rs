@@ -25,9 +25,11 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     /// Newton's method on the DEL equations from `start = (q_d(k+1), λ)`, with `solve`
     /// giving the update `(δq_d, δλ)` from `J δ = (F_d, h)` at an iterate `q(k+1)`. The
@@ -36,7 +38,7 @@ where
     pub(super) fn newton(
         &self,
         x: &SVector<f64, NX>,
-        u: &SVector<f64, NK>,
+        u: &SVector<f64, NU>,
         dh1: &SMatrix<f64, NC, NQ>,
         start: (SVector<f64, ND>, SVector<f64, NC>),
         solve: impl Fn(
@@ -46,12 +48,13 @@ where
         ) -> Option<(SVector<f64, ND>, SVector<f64, NC>)>,
     ) -> Result<NewtonRoot<NQ, NC>, StepError> {
         let (q1, p1) = Self::split_state(x);
+        let (uf, rho) = Self::split_input(u);
         let (mut qd2, mut lambda) = start;
         let mut iterations = 0usize;
         let tol2 = self.tolerance * self.tolerance;
         loop {
-            let q2 = Self::join_q(&qd2, u);
-            let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, dh1);
+            let q2 = Self::join_q(&qd2, &rho);
+            let (fd, h, grad) = self.residual_parts(&q1, &p1, &q2, &lambda, &uf, dh1);
             let fd_norm2 = fd.norm_squared();
             let residual_norm2 = fd_norm2 + h.norm_squared();
             if !residual_norm2.is_finite() {

@@ -20,14 +20,17 @@ impl<
     const NC: usize,
     const NS: usize,
     const NX: usize,
-> MidpointVI<M, NQ, ND, NK, NC, NS, NX>
+    const NF: usize,
+    const NU: usize,
+> MidpointVI<M, NQ, ND, NK, NC, NS, NX, NF, NU>
 where
-    M: Mechanics<NQ, ND, NK, NC>,
+    M: Mechanics<NQ, ND, NK, NC, NF>,
 {
     pub(super) const DIMENSIONS_OK: () = {
         assert!(NQ == ND + NK, "MidpointVI: NQ must equal ND + NK");
         assert!(NS == ND + NC, "MidpointVI: NS must equal ND + NC");
         assert!(NX == NQ + ND + NK, "MidpointVI: NX must equal NQ + ND + NK");
+        assert!(NU == NF + NK, "MidpointVI: NU must equal NF + NK");
     };
 
     /// A midpoint VI with time step `dt` and the default tolerances
@@ -56,7 +59,7 @@ where
     pub(super) fn with_constant_blocks(mut self) -> Self {
         self.constant_k_inverse = if M::CONSTANT_DYNAMIC_HESSIAN {
             let zero = SVector::zeros();
-            Self::invert_small(&self.newton_block(&zero, &zero))
+            Self::invert_small(&self.newton_block(&zero, &zero, &SVector::zeros()))
         } else {
             None
         };
