@@ -162,8 +162,25 @@ where
         }
     }
 
-    /// Whether `K` at `(q1, q2, u_f)` equals the constant one factored at construction (to
-    /// round-off), for the debug check of [`Mechanics::CONSTANT_DYNAMIC_HESSIAN`].
+    /// Whether the mechanics keeps its [`Mechanics::CONSTANT_DYNAMIC_HESSIAN`] promise at
+    /// the step from `x` with input `u` at a trial root `qd2`: the Newton block `K` there
+    /// equals the one factored at construction (to round-off, relative `1e-10`). `true` when
+    /// nothing is promised. Debug builds check it at every step's root.
+    pub fn constant_dynamic_hessian_holds(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        qd2: &SVector<f64, ND>,
+    ) -> bool {
+        if !M::CONSTANT_DYNAMIC_HESSIAN {
+            return true;
+        }
+        let (q1, _) = Self::split_state(x);
+        let (uf, rho) = Self::split_input(u);
+        self.newton_block_is_constant(&q1, &Self::join_q(qd2, &rho), &uf)
+    }
+
+    /// [`Self::constant_dynamic_hessian_holds`] at `(q1, q2, u_f)`.
     pub(super) fn newton_block_is_constant(
         &self,
         q1: &SVector<f64, NQ>,
