@@ -1,14 +1,17 @@
 //! Criterion benches of the midpoint VI for the planar crane at a typical swinging state
 //! (10 Hz): `step`, `step + linearize`, `second_order`, and the bare-metal floor of the
-//! step (`floor/mod.rs`) for the ratio. `examples/hot_path.rs` times the same calls in
-//! alternation, which is steadier on a loaded machine.
+//! step (`floor/mod.rs`) for the ratio; the same calls for the spatial crane (`spatial_*`)
+//! at a swinging 3-D state. `examples/hot_path.rs` times the planar calls in alternation,
+//! which is steadier on a loaded machine.
 #![allow(missing_docs)]
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::SMatrix;
-use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+use nalgebra::{SMatrix, SVector};
+use vi_core::{
+    CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane, SpatialCrane, SpatialCraneVI,
+};
 
 #[path = "floor/mod.rs"]
 mod floor;
@@ -80,5 +83,78 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// The planar swinging state turned by 0.6 rad about the vertical, plus an out-of-plane
+/// momentum: a 3-D swing (state, input, covector).
+fn spatial_swinging() -> (SVector<f64, 12>, SVector<f64, 3>, SVector<f64, 12>) {
+    let (x, u, z) = floor::swinging();
+    let (s, c) = 0.6f64.sin_cos();
+    let x3 = SVector::<f64, 12>::from_column_slice(&[
+        c * x[0],
+        s * x[0],
+        x[1],
+        c * x[2],
+        s * x[2],
+        x[3],
+        c * x[4] - s * 0.03,
+        s * x[4] + c * 0.03,
+        x[5],
+        c * x[6],
+        s * x[6],
+        x[7],
+    ]);
+    let u3 = SVector::<f64, 3>::new(c * u[0], s * u[0], u[1]);
+    let z3 = SVector::<f64, 12>::from_fn(|i, _| z[i % 8] * if i % 2 == 0 { 1.0 } else { -0.8 });
+    (x3, u3, z3)
+}
+
+fn bench_spatial(c: &mut Criterion) {
+    let vi = SpatialCraneVI::new(SpatialCrane::SEED, 0.1).unwrap();
+    let (x, u, z) = spatial_swinging();
+    let mut data = MidpointStageData::default();
+    vi.step(&x, &u, &mut data).unwrap();
+    println!(
+        "spatial bench state: {} Newton iterations",
+        data.iterations()
+    );
+
+    c.bench_function("spatial_step", |b| {
+        let mut d = MidpointStageData::default();
+        b.iter(|| vi.step(black_box(&x), black_box(&u), &mut d).unwrap())
+    });
+    c.bench_function("spatial_linearize", |b| {
+        let mut a = SMatrix::<f64, 12, 12>::zeros();
+        let mut bm = SMatrix::<f64, 12, 3>::zeros();
+        b.iter(|| {
+            vi.linearize(
+                black_box(&x),
+                black_box(&u),
+                black_box(&data),
+                &mut a,
+                &mut bm,
+            )
+            .unwrap();
+            black_box((&a, &bm));
+        })
+    });
+    c.bench_function("spatial_second_order", |b| {
+        let mut fxx = SMatrix::<f64, 12, 12>::zeros();
+        let mut fxu = SMatrix::<f64, 12, 3>::zeros();
+        let mut fuu = SMatrix::<f64, 3, 3>::zeros();
+        b.iter(|| {
+            vi.second_order(
+                black_box(&x),
+                black_box(&u),
+                black_box(&data),
+                black_box(&z),
+                &mut fxx,
+                &mut fxu,
+                &mut fuu,
+            )
+            .unwrap();
+            black_box((&fxx, &fxu, &fuu));
+        })
+    });
+}
+
+criterion_group!(benches, bench, bench_spatial);
 criterion_main!(benches);

@@ -210,18 +210,14 @@ where
         } = self.newton(x, u, &dh1, start, |q2, fd, h| {
             if CONSTANT_K {
                 // K⁻¹ and K⁻¹G1ᵀ are the same for every iterate.
+                self.debug_check_constant_k(&q1, q2, &uf);
                 Self::schur_solve(kinv, &y, &self.constraint_block(q2), fd, h)
             } else {
                 self.solve_del(&q1, q2, &uf, &g1, fd, h)
             }
         })?;
         if CONSTANT_K {
-            debug_assert!(
-                self.newton_block_is_constant(&q1, &q2, &uf),
-                "Mechanics::CONSTANT_DYNAMIC_HESSIAN is declared, but the Newton block \
-                 K = ∂F_d/∂q_d(k+1) at this step's root differs from the one factored at \
-                 construction: the mechanics' dynamic Hessian or force Jacobian is not constant"
-            );
+            self.debug_check_constant_k(&q1, &q2, &uf);
         }
         // Discrete Legendre transform p(k+1) = D2 L_d, from the last residual's gradient.
         let d2 = grad.q * (0.5 * self.dt) + grad.v;
@@ -240,6 +236,25 @@ where
         data.residual_norm2 = residual_norm2;
         data.valid = true;
         Ok(out)
+    }
+
+    /// Debug builds: panics unless the Newton block at `(q1, q2, u_f)` is the constant one
+    /// factored at construction, as [`Mechanics::CONSTANT_DYNAMIC_HESSIAN`] promises
+    /// (checked at every Newton iterate and at the root of a constant-`K` step).
+    #[inline(always)]
+    fn debug_check_constant_k(
+        &self,
+        q1: &SVector<f64, NQ>,
+        q2: &SVector<f64, NQ>,
+        uf: &SVector<f64, NF>,
+    ) {
+        debug_assert!(
+            self.newton_block_is_constant(q1, q2, uf),
+            "Mechanics::CONSTANT_DYNAMIC_HESSIAN is declared, but the Newton block \
+             K = ∂F_d/∂q_d(k+1) at q(k) = {q1:?}, q(k+1) = {q2:?} differs from the one \
+             factored at construction: the mechanics' dynamic Hessian or force Jacobian is \
+             not constant"
+        );
     }
 
     /// Simulates `x_{k+1} = f(x_k, u_k)` for all inputs ([`crate::system::rollout`]: each
