@@ -3,18 +3,30 @@
 from __future__ import annotations
 
 import json
+import os
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import settings
+from hypothesis import HealthCheck, settings
 
-# Property tests draw the same examples on every run and machine (a seed derived from each
-# test), and no failure database changes what the next run draws.
-settings.register_profile("deterministic", derandomize=True, database=None)
-settings.load_profile("deterministic")
+# Hypothesis profiles. Property tests draw the same examples on every run and machine (a
+# seed derived from each test), and no failure database changes what the next run draws:
+# "ci", the default. The opt-in long fuzz run of tests/test_fuzz_api.py (CRANEOPT_FUZZ=long)
+# draws fresh random examples, many more of them. Tests that set max_examples keep theirs.
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile(
+    "long", max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile(os.environ.get("CRANEOPT_FUZZ", "ci"))
 
 DATA = Path(__file__).parent / "data"
 
