@@ -17,6 +17,11 @@ use crate::{NU, NX};
 /// The largest `max_iterations` of a `MidpointVI` (Newton updates per step).
 pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
+/// State names of the planar crane (configurations, then momenta / kinematic velocities).
+pub const PLANAR_STATE_NAMES: [&str; NX] = ["xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"];
+/// Input names of the planar crane.
+pub const PLANAR_INPUT_NAMES: [&str; NU] = ["xr", "r"];
+
 /// Per-stage data of the crane VI.
 pub type CraneStageData = <CraneVI as DiscreteSystem<NX, NU>>::StageData;
 
@@ -96,6 +101,21 @@ impl PyPlanarCrane {
     #[classattr]
     fn nu() -> usize {
         NU
+    }
+    /// Configuration dimension (4).
+    #[classattr]
+    fn nq() -> usize {
+        PLANAR_STATE_NAMES.len() / 2
+    }
+    /// Names of the state components, in order.
+    #[classattr]
+    fn state_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        Ok(PyTuple::new(py, PLANAR_STATE_NAMES)?.unbind())
+    }
+    /// Names of the input components, in order.
+    #[classattr]
+    fn input_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        Ok(PyTuple::new(py, PLANAR_INPUT_NAMES)?.unbind())
     }
 
     fn __repr__(&self) -> String {
@@ -294,6 +314,31 @@ impl PyMidpointVI {
     #[getter]
     fn max_iterations(&self) -> usize {
         self.inner.max_iterations()
+    }
+    /// State dimension of the system.
+    #[getter]
+    fn nx(&self) -> usize {
+        NX
+    }
+    /// Input dimension of the system.
+    #[getter]
+    fn nu(&self) -> usize {
+        NU
+    }
+    /// Configuration dimension of the system.
+    #[getter]
+    fn nq(&self) -> usize {
+        PyPlanarCrane::nq()
+    }
+    /// Names of the state components, in order (the system's).
+    #[getter]
+    fn state_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        PyPlanarCrane::state_names(py)
+    }
+    /// Names of the input components, in order (the system's).
+    #[getter]
+    fn input_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
+        PyPlanarCrane::input_names(py)
     }
 
     /// One step x_{k+1} = f(x_k, u_k): x (8,), u (2,) -> (8,).
