@@ -145,8 +145,11 @@ def test_bad_pickled_state_is_a_value_error(vi) -> None:  # type: ignore[no-unty
     with pytest.raises(ValueError):
         fn(state)
     with pytest.raises(ValueError, match="status"):
-        craneopt.Solution._from_state(([0.0] * 16, [0.0] * 2, [0.0] * 16,
+        craneopt.Solution._from_state(((8, 2), [0.0] * 16, [0.0] * 2, [0.0] * 16,
                                        ("NOPE", 0, 0, 0.0, 0.0, 0.0, 0, (0, 0), False), []))
+    with pytest.raises(ValueError, match="inconsistent"):
+        craneopt.Solution._from_state(((12, 3), [0.0] * 16, [0.0] * 2, [0.0] * 16,
+                                       ("CONVERGED", 0, 0, 0.0, 0.0, 0.0, 0, (0, 0), False), []))
 
 
 def test_controller_after_a_fallback_keeps_its_plan(vi) -> None:  # type: ignore[no-untyped-def]

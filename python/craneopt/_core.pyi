@@ -1,8 +1,12 @@
 """Type stubs of the compiled core ``craneopt._core`` (Rust, via pyo3).
 
-Conventions: float64 arrays, C order; states ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]``
-(nx = 8), inputs ``u = [xr, r]`` at the next step (nu = 2); trajectories are ``(N+1, 8)``
-for states and ``(N, 2)`` for inputs. Units are SI.
+Conventions: float64 arrays, C order. Sizes follow the system (``nx``, ``nu``,
+``state_names``, ``input_names`` on the system and on its ``MidpointVI``): for
+``PlanarCrane`` states ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]`` (nx = 8) and inputs
+``u = [xr, r]`` at the next step (nu = 2); for ``SpatialCrane``
+``x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr]`` (nx = 12) and
+``u = [xr, yr, r]`` (nu = 3). Trajectories are ``(N+1, nx)`` for states and ``(N, nu)``
+for inputs. Units are SI.
 
 Validation: array arguments must have a real dtype (float, int or unsigned int; lists are
 read through numpy); bool, complex, object and string arrays and numpy masked arrays raise
@@ -63,6 +67,32 @@ class PlanarCrane:
     def __reduce__(self) -> tuple[Any, ...]: ...
 
 @final
+class SpatialCrane:
+    """A point mass on a string of length r hung from a robot at (xr, yr, robot_height) (3-D)."""
+
+    def __new__(
+        cls,
+        mass: float = 0.1244,
+        gravity: float = 9.81,
+        damping: float = 0.05,
+        robot_height: float = 1.0,
+    ) -> SpatialCrane: ...
+    @property
+    def mass(self) -> float: ...
+    @property
+    def gravity(self) -> float: ...
+    @property
+    def damping(self) -> float: ...
+    @property
+    def robot_height(self) -> float: ...
+    nx: ClassVar[int]
+    nu: ClassVar[int]
+    nq: ClassVar[int]
+    state_names: ClassVar[tuple[str, ...]]
+    input_names: ClassVar[tuple[str, ...]]
+    def __reduce__(self) -> tuple[Any, ...]: ...
+
+@final
 class StepInfo:
     """What one DEL Newton solve found."""
 
@@ -74,23 +104,23 @@ class StepInfo:
     def residual(self) -> float: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     @classmethod
-    def _from_state(cls, state: tuple[float, int, float]) -> StepInfo: ...
+    def _from_state(cls, state: tuple[list[float], int, float]) -> StepInfo: ...
 
 @final
 class MidpointVI:
-    """The midpoint variational integrator of a crane as a discrete system x' = f(x, u).
+    """The midpoint variational integrator of a system as a discrete system x' = f(x, u).
 
     Immutable: safe to share between threads."""
 
     def __new__(
         cls,
-        system: PlanarCrane,
+        system: PlanarCrane | SpatialCrane,
         dt: float,
         tolerance: float = 1e-10,
         max_iterations: int = 50,
     ) -> MidpointVI: ...
     @property
-    def system(self) -> PlanarCrane: ...
+    def system(self) -> PlanarCrane | SpatialCrane: ...
     @property
     def dt(self) -> float: ...
     @property
@@ -178,6 +208,10 @@ class Solution:
     def U(self) -> NDArray[np.float64]: ...
     @property
     def K(self) -> NDArray[np.float64]: ...
+    @property
+    def nx(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
     @property
     def has_gains(self) -> bool: ...
     @property

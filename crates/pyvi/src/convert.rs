@@ -453,3 +453,10 @@ pub fn pd_weight<const N: usize>(
 pub fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
     values.into_iter().all(|v| v.is_finite())
 }
+
+/// The last dimension of array argument `obj` (after the same dtype checks as every array
+/// argument), or `None` for a 0-d array: the bindings that take any system's sizes
+/// dispatch on it.
+pub fn last_dim(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
+    Ok(real_array(name, obj)?.shape().last().copied())
+}

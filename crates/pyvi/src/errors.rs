@@ -82,3 +82,22 @@ pub fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
         }
     }
 }
+
+/// An optimizer failure: bad input, or the initial rollout failed (`ConvergenceError`).
+pub fn pronto_error(e: vi_core::pronto::ProntoError) -> PyErr {
+    use vi_core::pronto::ProntoError;
+    match e {
+        ProntoError::Input(e) => input_error(e),
+        ProntoError::InitialRollout { .. } => ConvergenceError::new_err(e.to_string()),
+        ProntoError::NoPreviousSolution => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A controller failure (a step itself degrades instead of failing; these are bad input).
+pub fn rhc_error(e: vi_core::rhc::RhcError) -> PyErr {
+    use vi_core::rhc::RhcError;
+    match e {
+        RhcError::MissingInput => PyValueError::new_err(e.to_string()),
+        RhcError::Input(e) => input_error(e),
+    }
+}

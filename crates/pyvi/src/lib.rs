@@ -1,19 +1,22 @@
 //! Python bindings of `vi_core`: the `craneopt._core` extension module.
+//!
+//! Every class and function is written once, generic over the system, and dispatched over
+//! the built-in systems (see [`systems`]): `MidpointVI`, `optimize`, `Solution` and
+//! `RecedingHorizonController` accept any of them, and their array sizes follow it.
 // Methods return tuples of numpy arrays, which clippy counts as complex types.
 #![allow(clippy::type_complexity)]
 use pyo3::prelude::*;
 
+mod controller;
 mod convert;
 mod errors;
 mod interrupt;
 mod lqr;
-mod pronto;
+mod optimize;
+mod settings;
+mod solution;
+mod systems;
 mod vi;
-
-/// State dimension of the crane.
-pub(crate) const NX: usize = 8;
-/// Input dimension of the crane.
-pub(crate) const NU: usize = 2;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -25,14 +28,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<errors::ConvergenceError>(),
     )?;
     m.add("LqrError", py.get_type::<errors::LqrError>())?;
-    m.add_class::<vi::PyPlanarCrane>()?;
+    m.add_class::<systems::PyPlanarCrane>()?;
+    m.add_class::<systems::PySpatialCrane>()?;
     m.add_class::<vi::PyMidpointVI>()?;
     m.add_class::<vi::PyStepInfo>()?;
-    m.add_class::<pronto::PyStatus>()?;
-    m.add_class::<pronto::PyIterationRecord>()?;
-    m.add_class::<pronto::PySolution>()?;
-    m.add_class::<pronto::PyRecedingHorizonController>()?;
-    m.add_function(wrap_pyfunction!(pronto::optimize, m)?)?;
+    m.add_class::<solution::PyStatus>()?;
+    m.add_class::<solution::PyIterationRecord>()?;
+    m.add_class::<solution::PySolution>()?;
+    m.add_class::<controller::PyRecedingHorizonController>()?;
+    m.add_function(wrap_pyfunction!(optimize::optimize, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_tv_lqr, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_dare, m)?)?;
     Ok(())

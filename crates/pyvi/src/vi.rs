@@ -1,131 +1,52 @@
-//! `PlanarCrane` and its `MidpointVI` (the discrete system x' = f(x, u)).
+//! `MidpointVI` (the discrete system x' = f(x, u) of any built-in system) and `StepInfo`.
 
 use nalgebra::{SMatrix, SVector};
-use numpy::{PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
-use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{
     Arg, all_finite, count, matrix_out, real, try_filled, vector, vector_out, vectors, vectors_out,
 };
-use crate::errors::{guard, invalid_parameter, non_finite_output, step_error, value_error};
+use crate::errors::{guard, invalid_parameter, non_finite_output, step_error};
 use crate::interrupt::{self, Watched};
-use crate::{NU, NX};
+use crate::systems::{Model, PyPlanarCrane, PySpatialCrane, names};
 
 /// The largest `max_iterations` of a `MidpointVI` (Newton updates per step).
 pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
-/// State names of the planar crane (configurations, then momenta / kinematic velocities).
-pub const PLANAR_STATE_NAMES: [&str; NX] = ["xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"];
-/// Input names of the planar crane.
-pub const PLANAR_INPUT_NAMES: [&str; NU] = ["xr", "r"];
-
-/// Per-stage data of the crane VI.
-pub type CraneStageData = <CraneVI as DiscreteSystem<NX, NU>>::StageData;
-
-/// A point mass on a string hung from a robot that moves along a horizontal rail.
-///
-/// Configurations q = (xm, ym, xr, r): the mass position (m, dynamic), the robot position
-/// and the string length (m, kinematic: set directly by the inputs). The robot rail is at
-/// height `robot_height` (m); gravity (m/s^2) pulls along -y; `damping` (N s/m) is a
-/// viscous force on the mass velocity.
-///
-/// Immutable, so safe to share between threads; pickles and copies.
-#[pyclass(name = "PlanarCrane", module = "craneopt._core", frozen)]
-#[derive(Clone)]
-pub struct PyPlanarCrane {
-    pub inner: PlanarCrane,
+/// The integrator of one of the built-in systems.
+#[derive(Clone, Copy)]
+pub enum AnyVI {
+    /// `PlanarCrane`.
+    Planar(CraneVI),
+    /// `SpatialCrane`.
+    Spatial(SpatialCraneVI),
 }
 
-#[pymethods]
-impl PyPlanarCrane {
-    #[new]
-    #[pyo3(
-        signature = (mass = Arg::of(0.1244), gravity = Arg::of(9.81), damping = Arg::of(0.05), robot_height = Arg::of(1.0)),
-        text_signature = "(mass=0.1244, gravity=9.81, damping=0.05, robot_height=1.0)"
-    )]
-    fn new(
-        mass: Arg<f64>,
-        gravity: Arg<f64>,
-        damping: Arg<f64>,
-        robot_height: Arg<f64>,
-    ) -> PyResult<Self> {
-        guard(|| {
-            let inner = PlanarCrane::new(
-                real("mass", mass)?,
-                real("gravity", gravity)?,
-                real("damping", damping)?,
-                real("robot_height", robot_height)?,
-            )
-            .map_err(invalid_parameter)?;
-            Ok(Self { inner })
-        })
-    }
+/// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
+/// compiled once per system, so generic code sees the system's own fixed sizes.
+#[macro_export]
+macro_rules! with_vi {
+    ($vi:expr, |$v:ident| $body:expr) => {
+        match $vi {
+            $crate::vi::AnyVI::Planar($v) => $body,
+            $crate::vi::AnyVI::Spatial($v) => $body,
+        }
+    };
+}
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        guard(|| {
-            let c = &slf.get().inner;
-            let args = (c.mass(), c.gravity(), c.damping(), c.robot_height());
-            (slf.as_any().get_type(), args).into_pyobject(slf.py())
-        })
+impl AnyVI {
+    fn dt(&self) -> f64 {
+        with_vi!(self, |v| v.dt())
     }
-
-    /// Mass of the suspended load (kg).
-    #[getter]
-    fn mass(&self) -> f64 {
-        self.inner.mass()
+    fn tolerance(&self) -> f64 {
+        with_vi!(self, |v| v.tolerance())
     }
-    /// Gravitational acceleration (m/s^2), acting along -y.
-    #[getter]
-    fn gravity(&self) -> f64 {
-        self.inner.gravity()
-    }
-    /// Viscous damping coefficient on the mass velocity (N s/m).
-    #[getter]
-    fn damping(&self) -> f64 {
-        self.inner.damping()
-    }
-    /// Height of the robot's rail (m).
-    #[getter]
-    fn robot_height(&self) -> f64 {
-        self.inner.robot_height()
-    }
-    /// State dimension (8).
-    #[classattr]
-    fn nx() -> usize {
-        NX
-    }
-    /// Input dimension (2).
-    #[classattr]
-    fn nu() -> usize {
-        NU
-    }
-    /// Configuration dimension (4).
-    #[classattr]
-    fn nq() -> usize {
-        PLANAR_STATE_NAMES.len() / 2
-    }
-    /// Names of the state components, in order.
-    #[classattr]
-    fn state_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        Ok(PyTuple::new(py, PLANAR_STATE_NAMES)?.unbind())
-    }
-    /// Names of the input components, in order.
-    #[classattr]
-    fn input_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        Ok(PyTuple::new(py, PLANAR_INPUT_NAMES)?.unbind())
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "PlanarCrane(mass={}, gravity={}, damping={}, robot_height={})",
-            self.inner.mass(),
-            self.inner.gravity(),
-            self.inner.damping(),
-            self.inner.robot_height()
-        )
+    fn max_iterations(&self) -> usize {
+        with_vi!(self, |v| v.max_iterations())
     }
 }
 
@@ -133,7 +54,7 @@ impl PyPlanarCrane {
 /// and the final residual norm. Immutable; pickles and copies.
 #[pyclass(name = "StepInfo", module = "craneopt._core", frozen)]
 pub struct PyStepInfo {
-    multipliers: SVector<f64, 1>,
+    multipliers: Vec<f64>,
     #[pyo3(get)]
     iterations: usize,
     #[pyo3(get)]
@@ -142,104 +63,233 @@ pub struct PyStepInfo {
 
 #[pymethods]
 impl PyStepInfo {
-    /// Constraint multipliers λ_k of the step, shape (1,).
+    /// Constraint multipliers λ_k of the step, shape (nc,) (one per constraint).
     #[getter]
     fn multipliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_out(py, &self.multipliers)
+        self.multipliers.clone().into_pyarray(py)
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
             let s = slf.get();
-            let state = (s.multipliers[0], s.iterations, s.residual);
+            let state = (s.multipliers.clone(), s.iterations, s.residual);
             (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
         })
     }
     /// Rebuilds a StepInfo from `__reduce__`'s state (for pickle).
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: (f64, usize, f64)) -> Self {
+    fn _from_state(_cls: &Bound<'_, PyType>, state: (Vec<f64>, usize, f64)) -> Self {
         Self {
-            multipliers: SVector::<f64, 1>::new(state.0),
+            multipliers: state.0,
             iterations: state.1,
             residual: state.2,
         }
     }
     fn __repr__(&self) -> String {
+        let m: Vec<String> = self.multipliers.iter().map(|v| format!("{v:e}")).collect();
         format!(
-            "StepInfo(multipliers=[{:e}], iterations={}, residual={:e})",
-            self.multipliers[0], self.iterations, self.residual
+            "StepInfo(multipliers=[{}], iterations={}, residual={:e})",
+            m.join(", "),
+            self.iterations,
+            self.residual
         )
     }
 }
 
-/// The midpoint variational integrator of a crane, as the discrete system x' = f(x, u).
+/// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
 ///
-/// State x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of
-/// the mass in kg m/s, kinematic velocities in m/s); input u = [xr, r] at the next step (m).
-/// Each step solves the discrete Euler-Lagrange equations by Newton's method to `tolerance`
-/// (on the residual norm, and on |h| for the string constraint) within `max_iterations`
-/// updates (at most 10000), or raises ConvergenceError. A result that overflows float64
-/// (absurdly large inputs) raises ConvergenceError too.
+/// `system` is any built-in system (PlanarCrane, SpatialCrane); the sizes follow it
+/// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
+/// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
+/// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
+/// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
+/// u = [xr, yr, r]. Each step solves the discrete Euler-Lagrange equations by Newton's
+/// method to `tolerance` (on the residual norm, and on |h| for the string constraint)
+/// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
+/// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
 ///
 /// Immutable, so safe to share between threads (each call has its own scratch); pickles
 /// and copies. `rollout` stops on Ctrl-C (KeyboardInterrupt) within about 0.1 s.
 #[pyclass(name = "MidpointVI", module = "craneopt._core", frozen)]
 pub struct PyMidpointVI {
-    pub inner: CraneVI,
-    system: Py<PyPlanarCrane>,
+    pub inner: AnyVI,
+    system: Py<PyAny>,
 }
 
-/// Checks that the string length in state component 3 / input component 1 is positive.
-pub fn check_state(name: &str, x: &SVector<f64, NX>) -> PyResult<()> {
-    if x[3] <= 0.0 {
-        return Err(value_error(
-            name,
-            format!("string length r = x[3] must be > 0, got {}", x[3]),
-        ));
-    }
-    Ok(())
+fn read_xu<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    x: &Bound<'_, PyAny>,
+    u: &Bound<'_, PyAny>,
+) -> PyResult<(SVector<f64, NX>, SVector<f64, NU>)> {
+    let x = vector::<NX>("x", x)?;
+    S::check_state("x", &x)?;
+    let u = vector::<NU>("u", u)?;
+    S::check_input("u", &u)?;
+    Ok((x, u))
 }
 
-/// Checks that the string length of an input is positive.
-pub fn check_input(name: &str, u: &SVector<f64, NU>) -> PyResult<()> {
-    if u[1] <= 0.0 {
-        return Err(value_error(
-            name,
-            format!("string length r = u[1] must be > 0, got {}", u[1]),
-        ));
+fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'_>,
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+) -> PyResult<(SVector<f64, NX>, S::StageData)> {
+    let (xn, data) = py
+        .detach(|| {
+            let mut data = S::StageData::default();
+            vi.step(x, u, &mut data).map(|xn| (xn, data))
+        })
+        .map_err(step_error)?;
+    if !all_finite(xn.iter()) {
+        return Err(non_finite_output("step", "x_next"));
     }
-    Ok(())
+    Ok((xn, data))
 }
 
-impl PyMidpointVI {
-    fn read_xu(
-        x: &Bound<'_, PyAny>,
-        u: &Bound<'_, PyAny>,
-    ) -> PyResult<(SVector<f64, NX>, SVector<f64, NU>)> {
-        let x = vector::<NX>("x", x)?;
-        check_state("x", &x)?;
-        let u = vector::<NU>("u", u)?;
-        check_input("u", &u)?;
-        Ok((x, u))
-    }
+fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (xn, _) = solve(py, vi, &x, &u)?;
+    Ok(vector_out(py, &xn))
+}
 
-    fn solve(
-        &self,
-        py: Python<'_>,
-        x: &SVector<f64, NX>,
-        u: &SVector<f64, NU>,
-    ) -> PyResult<(SVector<f64, NX>, CraneStageData)> {
-        let vi = self.inner;
-        let (xn, data) = py
-            .detach(|| {
-                let mut data = MidpointStageData::default();
-                vi.step(x, u, &mut data).map(|xn| (xn, data))
-            })
-            .map_err(step_error)?;
-        if !all_finite(xn.iter()) {
-            return Err(non_finite_output("step", "x_next"));
-        }
-        Ok((xn, data))
+fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, PyStepInfo)> {
+    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (xn, data) = solve(py, vi, &x, &u)?;
+    let (iterations, residual) = S::newton_summary(&data);
+    let info = PyStepInfo {
+        multipliers: S::multipliers(&data),
+        iterations,
+        residual,
+    };
+    Ok((vector_out(py, &xn), info))
+}
+
+type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
+fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+) -> PyResult<Pair<'py>> {
+    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (a, b) = py
+        .detach(|| {
+            let mut data = S::StageData::default();
+            vi.step(&x, &u, &mut data)?;
+            let mut a = SMatrix::<f64, NX, NX>::zeros();
+            let mut b = SMatrix::<f64, NX, NU>::zeros();
+            vi.linearize(&x, &u, &data, &mut a, &mut b)?;
+            Ok((a, b))
+        })
+        .map_err(step_error)?;
+    if !all_finite(a.iter()) || !all_finite(b.iter()) {
+        return Err(non_finite_output("linearize", "(A, B)"));
     }
+    Ok((matrix_out(py, &a), matrix_out(py, &b)))
+}
+
+type Triple<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+    z: &Bound<'py, PyAny>,
+) -> PyResult<Triple<'py>> {
+    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let z = vector::<NX>("z", z)?;
+    let (fxx, fxu, fuu) = py
+        .detach(|| {
+            let mut data = S::StageData::default();
+            vi.step(&x, &u, &mut data)?;
+            let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+            let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+            let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+            vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)?;
+            Ok((fxx, fxu, fuu))
+        })
+        .map_err(step_error)?;
+    if !all_finite(fxx.iter().chain(fxu.iter()).chain(fuu.iter())) {
+        return Err(non_finite_output("second_order", "(fxx, fxu, fuu)"));
+    }
+    Ok((
+        matrix_out(py, &fxx),
+        matrix_out(py, &fxu),
+        matrix_out(py, &fuu),
+    ))
+}
+
+#[allow(non_snake_case)]
+fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x0: &Bound<'py, PyAny>,
+    U: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let x0 = vector::<NX>("x0", x0)?;
+    S::check_state("x0", &x0)?;
+    let us = vectors::<NU>("U", U, None)?;
+    S::check_inputs("U", &us)?;
+    let mut xs = try_filled("U", us.len() + 1, x0)?;
+    let mut data = try_filled("U", us.len(), S::StageData::default())?;
+    let vi = Watched(*vi);
+    interrupt::run(py, || {
+        vi_core::system::rollout(&vi, &x0, &us, &mut xs, &mut data)
+    })?
+    .map_err(|(_, e)| step_error(e))?;
+    Ok(vectors_out(py, &xs))
+}
+
+fn del_residual<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'py>,
+    vi: &S,
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+    q_next: &Bound<'py, PyAny>,
+    multipliers: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let r = vi.del_residual(&x, &u, q_next, multipliers)?;
+    if !all_finite(r.iter()) {
+        return Err(non_finite_output("del_residual", "residual"));
+    }
+    Ok(r.into_pyarray(py))
+}
+
+/// The integrator of `system` (a built-in system object), or a `TypeError` naming it.
+fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
+    if let Ok(c) = system.cast::<PyPlanarCrane>() {
+        return CraneVI::new(c.get().inner, dt)
+            .map(AnyVI::Planar)
+            .map_err(invalid_parameter);
+    }
+    if let Ok(c) = system.cast::<PySpatialCrane>() {
+        return SpatialCraneVI::new(c.get().inner, dt)
+            .map(AnyVI::Spatial)
+            .map_err(invalid_parameter);
+    }
+    Err(PyTypeError::new_err(format!(
+        "system: must be a PlanarCrane or a SpatialCrane, not {}",
+        system
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default()
+    )))
 }
 
 #[pymethods]
@@ -256,25 +306,16 @@ impl PyMidpointVI {
         max_iterations: Arg<i128>,
     ) -> PyResult<Self> {
         guard(|| {
-            let system = system.cast::<PyPlanarCrane>().map_err(|_| {
-                PyTypeError::new_err(format!(
-                    "system: must be a PlanarCrane, not {}",
-                    system
-                        .get_type()
-                        .name()
-                        .map(|n| n.to_string())
-                        .unwrap_or_default()
-                ))
-            })?;
-            let crane = system.get().inner;
             let dt = real("dt", dt)?;
             let tolerance = real("tolerance", tolerance)?;
             let max_iterations = count("max_iterations", max_iterations, 1, MAX_NEWTON_ITERATIONS)?;
-            let inner = CraneVI::new(crane, dt)
-                .and_then(|vi| vi.with_tolerance(tolerance))
-                .and_then(|vi| vi.with_constraint_tolerance(tolerance))
-                .and_then(|vi| vi.with_max_iterations(max_iterations))
-                .map_err(invalid_parameter)?;
+            let vi = build(system, dt)?;
+            let inner = with_vi!(vi, |v| v
+                .with_tolerance(tolerance)
+                .and_then(|v| v.with_constraint_tolerance(tolerance))
+                .and_then(|v| v.with_max_iterations(max_iterations))
+                .map(Model::wrap_vi))
+            .map_err(invalid_parameter)?;
             Ok(Self {
                 inner,
                 system: system.clone().unbind(),
@@ -297,7 +338,7 @@ impl PyMidpointVI {
 
     /// The mechanical system integrated.
     #[getter]
-    fn system(&self, py: Python<'_>) -> Py<PyPlanarCrane> {
+    fn system(&self, py: Python<'_>) -> Py<PyAny> {
         self.system.clone_ref(py)
     }
     /// Time step (s).
@@ -318,128 +359,71 @@ impl PyMidpointVI {
     /// State dimension of the system.
     #[getter]
     fn nx(&self) -> usize {
-        NX
+        with_vi!(&self.inner, |v| dims(v).0)
     }
     /// Input dimension of the system.
     #[getter]
     fn nu(&self) -> usize {
-        NU
+        with_vi!(&self.inner, |v| dims(v).1)
     }
     /// Configuration dimension of the system.
     #[getter]
     fn nq(&self) -> usize {
-        PyPlanarCrane::nq()
+        with_vi!(&self.inner, |v| dims(v).2)
     }
     /// Names of the state components, in order (the system's).
     #[getter]
     fn state_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        PyPlanarCrane::state_names(py)
+        with_vi!(&self.inner, |v| state_names(py, v))
     }
     /// Names of the input components, in order (the system's).
     #[getter]
     fn input_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        PyPlanarCrane::input_names(py)
+        with_vi!(&self.inner, |v| input_names(py, v))
     }
 
-    /// One step x_{k+1} = f(x_k, u_k): x (8,), u (2,) -> (8,).
+    /// One step x_{k+1} = f(x_k, u_k): x (nx,), u (nu,) -> (nx,).
     fn step<'py>(
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        guard(|| {
-            let (x, u) = Self::read_xu(x, u)?;
-            let (xn, _) = self.solve(py, &x, &u)?;
-            Ok(vector_out(py, &xn))
-        })
+        guard(|| with_vi!(&self.inner, |v| step(py, v, x, u)))
     }
 
-    /// One step and what its Newton solve found: (x_next (8,), StepInfo).
+    /// One step and what its Newton solve found: (x_next (nx,), StepInfo).
     fn step_info<'py>(
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, PyStepInfo)> {
-        guard(|| {
-            let (x, u) = Self::read_xu(x, u)?;
-            let (xn, data) = self.solve(py, &x, &u)?;
-            let info = PyStepInfo {
-                multipliers: *data.lambda(),
-                iterations: data.iterations(),
-                residual: data.residual_norm(),
-            };
-            Ok((vector_out(py, &xn), info))
-        })
+        guard(|| with_vi!(&self.inner, |v| step_info(py, v, x, u)))
     }
 
-    /// Exact first derivatives of the step: (A (8, 8), B (8, 2)) = (df/dx, df/du).
+    /// Exact first derivatives of the step: (A (nx, nx), B (nx, nu)) = (df/dx, df/du).
     fn linearize<'py>(
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
-        guard(|| {
-            let (x, u) = Self::read_xu(x, u)?;
-            let vi = self.inner;
-            let (a, b) = py
-                .detach(|| {
-                    let mut data = MidpointStageData::default();
-                    vi.step(&x, &u, &mut data)?;
-                    let mut a = SMatrix::<f64, NX, NX>::zeros();
-                    let mut b = SMatrix::<f64, NX, NU>::zeros();
-                    vi.linearize(&x, &u, &data, &mut a, &mut b)?;
-                    Ok((a, b))
-                })
-                .map_err(step_error)?;
-            if !all_finite(a.iter()) || !all_finite(b.iter()) {
-                return Err(non_finite_output("linearize", "(A, B)"));
-            }
-            Ok((matrix_out(py, &a), matrix_out(py, &b)))
-        })
+    ) -> PyResult<Pair<'py>> {
+        guard(|| with_vi!(&self.inner, |v| linearize(py, v, x, u)))
     }
 
-    /// Exact Hessians of the scalar z . f(x, u): (fxx (8, 8), fxu (8, 2), fuu (2, 2)).
+    /// Exact Hessians of the scalar z . f(x, u): (fxx (nx, nx), fxu (nx, nu), fuu (nu, nu)).
     fn second_order<'py>(
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
         z: &Bound<'py, PyAny>,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-    )> {
-        guard(|| {
-            let (x, u) = Self::read_xu(x, u)?;
-            let z = vector::<NX>("z", z)?;
-            let vi = self.inner;
-            let (fxx, fxu, fuu) = py
-                .detach(|| {
-                    let mut data = MidpointStageData::default();
-                    vi.step(&x, &u, &mut data)?;
-                    let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-                    let mut fxu = SMatrix::<f64, NX, NU>::zeros();
-                    let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-                    vi.second_order(&x, &u, &data, &z, &mut fxx, &mut fxu, &mut fuu)?;
-                    Ok((fxx, fxu, fuu))
-                })
-                .map_err(step_error)?;
-            if !all_finite(fxx.iter().chain(fxu.iter()).chain(fuu.iter())) {
-                return Err(non_finite_output("second_order", "(fxx, fxu, fuu)"));
-            }
-            Ok((
-                matrix_out(py, &fxx),
-                matrix_out(py, &fxu),
-                matrix_out(py, &fuu),
-            ))
-        })
+    ) -> PyResult<Triple<'py>> {
+        guard(|| with_vi!(&self.inner, |v| second_order(py, v, x, u, z)))
     }
 
-    /// Simulates the inputs U (N, 2) from x0 (8,): returns the states (N+1, 8).
+    /// Simulates the inputs U (N, nu) from x0 (nx,): returns the states (N+1, nx).
     /// N is at most 10_000_000. Ctrl-C stops it (KeyboardInterrupt).
     #[allow(non_snake_case)]
     fn rollout<'py>(
@@ -448,26 +432,11 @@ impl PyMidpointVI {
         x0: &Bound<'py, PyAny>,
         U: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        guard(|| {
-            let x0 = vector::<NX>("x0", x0)?;
-            check_state("x0", &x0)?;
-            let us = vectors::<NU>("U", U, None)?;
-            for (k, u) in us.iter().enumerate() {
-                check_input(&format!("U[{k}]"), u)?;
-            }
-            let mut xs = try_filled("U", us.len() + 1, x0)?;
-            let mut data = try_filled("U", us.len(), CraneStageData::default())?;
-            let vi = Watched(self.inner);
-            interrupt::run(py, || {
-                vi_core::system::rollout(&vi, &x0, &us, &mut xs, &mut data)
-            })?
-            .map_err(|(_, e)| step_error(e))?;
-            Ok(vectors_out(py, &xs))
-        })
+        guard(|| with_vi!(&self.inner, |v| rollout(py, v, x0, U)))
     }
 
-    /// The DEL residual [F_xm, F_ym, h(q_next)] (3,) of the step from x (8,) with input u
-    /// (2,), at a candidate mass position q_next (2,) and multiplier (1,).
+    /// The DEL residual [F_d, h(q_next)] (nd + nc,) of the step from x (nx,) with input u
+    /// (nu,), at a candidate dynamic configuration q_next (nd,) and multipliers (nc,).
     fn del_residual<'py>(
         &self,
         py: Python<'py>,
@@ -477,24 +446,43 @@ impl PyMidpointVI {
         multipliers: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
-            let (x, u) = Self::read_xu(x, u)?;
-            let qd2 = vector::<2>("q_next", q_next)?;
-            let lambda = vector::<1>("multipliers", multipliers)?;
-            let r = self.inner.del_residual(&x, &u, &qd2, &lambda);
-            if !all_finite(r.iter()) {
-                return Err(non_finite_output("del_residual", "residual"));
-            }
-            Ok(vector_out(py, &r))
+            with_vi!(&self.inner, |v| del_residual(
+                py,
+                v,
+                x,
+                u,
+                q_next,
+                multipliers
+            ))
         })
     }
 
-    fn __repr__(&self) -> String {
-        format!(
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!(
             "MidpointVI({}, dt={}, tolerance={:e}, max_iterations={})",
-            self.system.get().__repr__(),
+            self.system.bind(py).repr()?,
             self.inner.dt(),
             self.inner.tolerance(),
             self.inner.max_iterations()
-        )
+        ))
     }
+}
+
+/// `(nx, nu, nq)` of a model.
+fn dims<S: Model<NX, NU>, const NX: usize, const NU: usize>(_: &S) -> (usize, usize, usize) {
+    (NX, NU, S::NQ)
+}
+
+fn state_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'_>,
+    _: &S,
+) -> PyResult<Py<PyTuple>> {
+    names(py, &S::STATE_NAMES)
+}
+
+fn input_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    py: Python<'_>,
+    _: &S,
+) -> PyResult<Py<PyTuple>> {
+    names(py, &S::INPUT_NAMES)
 }
