@@ -225,6 +225,42 @@ def test_rollout(data: st.DataObject) -> None:
     check(lambda: vi.rollout(**args), validate)
 
 
+X0_3D = np.array([0.02, -0.01, 1.0 - np.sqrt(1.0 - 0.0005), 0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0])
+U0_3D = np.array([0.05, -0.02, 1.0])
+
+
+@given(st.data())
+def test_spatial_crane_and_its_vi(data: st.DataObject) -> None:
+    """The 3-D crane through the same generic bindings: its constructor and every method
+    of its integrator, with shapes that follow it (12 states, 3 inputs, 3 + 1 DEL unknowns)."""
+    base = {"mass": 0.1244, "gravity": 9.81, "damping": 0.05, "robot_height": 1.0}
+    args = apply_mutations(data.draw, base, dict.fromkeys(base, REAL))
+    check(lambda: craneopt.SpatialCrane(**args), lambda c: None)
+    dt = data.draw(st.sampled_from([0.01, 0.1, 0.5]), label="dt")
+    vi = craneopt.MidpointVI(craneopt.SpatialCrane(), dt=dt)
+    z = np.ones(12)
+    q_next = X0_3D[:3].copy()
+    lam = np.array([0.1])
+    n = data.draw(HORIZONS, label="N")
+    U = np.tile(U0_3D, (n, 1))
+    base3: dict[str, Any] = {"x": X0_3D, "u": U0_3D, "z": z, "q_next": q_next,
+                             "multipliers": lam, "U": U}
+    mutations = {"x": arraylike((12,), X0_3D), "u": arraylike((3,), U0_3D),
+                 "z": arraylike((12,), z), "q_next": arraylike((3,), q_next),
+                 "multipliers": arraylike((1,), lam), "U": arraylike((n, 3), U)}
+    a = apply_mutations(data.draw, base3, mutations)
+    check(lambda: vi.step(a["x"], a["u"]), lambda r: finite(r, (12,)))
+    check(lambda: vi.step_info(a["x"], a["u"]), lambda r: finite(r[1].multipliers, (1,)))
+    check(lambda: vi.linearize(a["x"], a["u"]),
+          lambda r: (finite(r[0], (12, 12)), finite(r[1], (12, 3))))
+    check(lambda: vi.second_order(a["x"], a["u"], a["z"]),
+          lambda r: (finite(r[0], (12, 12)), finite(r[1], (12, 3)), finite(r[2], (3, 3))))
+    check(lambda: vi.del_residual(a["x"], a["u"], a["q_next"], a["multipliers"]),
+          lambda r: finite(r, (4,)))
+    check(lambda: vi.rollout(a["x"], a["U"]),
+          lambda r: finite(r, (np.asarray(a["U"]).shape[0] + 1, 12)))
+
+
 @given(st.data())
 def test_tv_lqr(data: st.DataObject) -> None:
     n = data.draw(HORIZONS, label="N")
