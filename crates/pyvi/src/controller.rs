@@ -25,7 +25,7 @@ use crate::solution::{
     info_state, unflat,
 };
 use crate::systems::Model;
-use crate::vi::PyMidpointVI;
+use crate::integrators::PyMidpointVI;
 use crate::with_vi;
 
 /// The core controller of one of the built-in systems (its integrator polling for Ctrl-C).

@@ -10,13 +10,14 @@ use pyo3::prelude::*;
 mod controller;
 mod convert;
 mod errors;
+mod integrators;
 mod interrupt;
 mod lqr;
 mod optimize;
 mod settings;
 mod solution;
 mod systems;
-mod vi;
+
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -30,8 +31,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LqrError", py.get_type::<errors::LqrError>())?;
     m.add_class::<systems::PyPlanarCrane>()?;
     m.add_class::<systems::PySpatialCrane>()?;
-    m.add_class::<vi::PyMidpointVI>()?;
-    m.add_class::<vi::PyStepInfo>()?;
+    m.add_class::<integrators::PyMidpointVI>()?;
+    m.add_class::<integrators::PyStepInfo>()?;
     m.add_class::<solution::PyStatus>()?;
     m.add_class::<solution::PyIterationRecord>()?;
     m.add_class::<solution::PySolution>()?;

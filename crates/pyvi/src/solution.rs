@@ -129,9 +129,12 @@ pub fn info_from_state(s: InfoState) -> PyResult<SolveInfo> {
 
 /// Matrices (or vectors) as one flat list of their column-major entries.
 pub fn flat<const R: usize, const C: usize>(ms: &[SMatrix<f64, R, C>]) -> Vec<f64> {
-    ms.iter()
-        .flat_map(|m| m.as_slice().iter().copied())
-        .collect()
+    // Sized up front: the controller copies its plan out on every step.
+    let mut v = Vec::with_capacity(ms.len() * R * C);
+    for m in ms {
+        v.extend_from_slice(m.as_slice());
+    }
+    v
 }
 
 /// The inverse of [`flat`].

@@ -3,7 +3,7 @@
 //!
 //! Python classes cannot be generic, so every binding is written once as a generic function
 //! over a [`Model`] and dispatched over the built-in systems by [`crate::with_vi`] (an enum
-//! of the integrators, [`crate::vi::AnyVI`]). Adding a system is one [`crane_class!`] (or a
+//! of the integrators, [`crate::integrators::AnyVI`]). Adding a system is one [`crane_class!`] (or a
 //! hand-written class), one [`Model`] impl and one enum variant in each of `AnyVI` and
 //! `AnyRhc`; the compiler points at every `match` that needs the new arm.
 
@@ -17,7 +17,7 @@ use crate::controller::AnyRhc;
 use crate::convert::{Arg, real, vector};
 use crate::errors::{guard, invalid_parameter, value_error};
 use crate::interrupt::Watched;
-use crate::vi::AnyVI;
+use crate::integrators::AnyVI;
 
 /// A built-in system's discrete dynamics (its midpoint VI) as the bindings see it: state
 /// dimension `NX`, input dimension `NU`, the component names and the domain checks.
@@ -76,12 +76,13 @@ pub trait Model<const NX: usize, const NU: usize>:
         Ok(())
     }
 
-    /// Checks every input of a sequence, naming `name[k]`.
+    /// Checks every input of a sequence, naming `name[k]` (formatted only for the first
+    /// bad input: rollouts check every stage).
     fn check_inputs(name: &str, us: &[SVector<f64, NU>]) -> PyResult<()> {
-        for (k, u) in us.iter().enumerate() {
-            Self::check_input(&format!("{name}[{k}]"), u)?;
+        match us.iter().position(|u| u[Self::R_INPUT] <= 0.0) {
+            Some(k) => Self::check_input(&format!("{name}[{k}]"), &us[k]),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
 

@@ -32,8 +32,8 @@ pub enum AnyVI {
 macro_rules! with_vi {
     ($vi:expr, |$v:ident| $body:expr) => {
         match $vi {
-            $crate::vi::AnyVI::Planar($v) => $body,
-            $crate::vi::AnyVI::Spatial($v) => $body,
+            $crate::integrators::AnyVI::Planar($v) => $body,
+            $crate::integrators::AnyVI::Spatial($v) => $body,
         }
     };
 }
