@@ -15,6 +15,7 @@ use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count, pd_weight, psd_weight, vector, vector_out};
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
+use crate::integrators::PyMidpointVI;
 use crate::interrupt::{self, Watched};
 use crate::settings::{
     SettingsArgs, default_methods, item, matrix_item, midpoint_vi, parse_budget, reference_window,
@@ -25,7 +26,6 @@ use crate::solution::{
     info_state, unflat,
 };
 use crate::systems::Model;
-use crate::integrators::PyMidpointVI;
 use crate::with_vi;
 
 /// The core controller of one of the built-in systems (its integrator polling for Ctrl-C).

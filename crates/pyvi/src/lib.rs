@@ -18,7 +18,6 @@ mod settings;
 mod solution;
 mod systems;
 
-
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();

@@ -14,8 +14,8 @@ use vi_core::pronto::{
 
 use crate::convert::{Arg, count, pd_weight, psd_weight, real, vectors};
 use crate::errors::{input_error, value_error};
-use crate::solution::{method_from_name, unflat};
 use crate::integrators::PyMidpointVI;
+use crate::solution::{method_from_name, unflat};
 
 /// Reads `budget_s`: None, or seconds in [1e-9, 1e9] (at least one nanosecond of the
 /// clock; at most 1e9 s so that deadline arithmetic cannot overflow).

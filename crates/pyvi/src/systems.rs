@@ -16,8 +16,8 @@ use vi_core::{CraneVI, DiscreteSystem, PlanarCrane, SpatialCrane, SpatialCraneVI
 use crate::controller::AnyRhc;
 use crate::convert::{Arg, real, vector};
 use crate::errors::{guard, invalid_parameter, value_error};
-use crate::interrupt::Watched;
 use crate::integrators::AnyVI;
+use crate::interrupt::Watched;
 
 /// A built-in system's discrete dynamics (its midpoint VI) as the bindings see it: state
 /// dimension `NX`, input dimension `NU`, the component names and the domain checks.
