@@ -1,10 +1,11 @@
-"""Extended Kalman filter on the discrete crane (the midpoint VI as the process model).
+"""Extended Kalman filter on a discrete system (the midpoint VI as the process model).
 
-State ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]`` (8), input ``u = [xr, r]`` (2) -- the
-discrete-system view of ``docs/model_spec.md`` §3. The process model is ``x_{k+1} = vi.step(x_k, u_k) + w_k``
-with ``w_k ~ N(0, Qn)``; its Jacobian is ``A = vi.linearize(x_k, u_k)[0]`` (the exact
-derivative of the step). The measurement is the four configurations with noise,
-``z_k = H x_k + v_k``, ``H = [I4 0]``, ``v_k ~ N(0, Rn)``.
+Any system: the sizes come from the integrator's system (:func:`craneopt.systems.layout`).
+State ``x = [q, p, v]`` (nx; ``[xm, ym, xr, r, pxm, pym, vxr, vr]`` for the planar crane),
+input ``u`` (nu) -- the discrete-system view of ``docs/model_spec.md`` §3. The process model
+is ``x_{k+1} = vi.step(x_k, u_k) + w_k`` with ``w_k ~ N(0, Qn)``; its Jacobian is
+``A = vi.linearize(x_k, u_k)[0]`` (the exact derivative of the step). The measurement is the
+``nq`` configurations with noise, ``z_k = H x_k + v_k``, ``H = [I 0]``, ``v_k ~ N(0, Rn)``.
 
 Kinematic-velocity part: the VI sets ``v_{k+1} = (u_k − q_k(k)) / dt``, so the velocities are
 a deterministic function of the previous and the new robot configuration. Their covariance
@@ -27,16 +28,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["ExtendedKalmanFilter", "process_noise", "MEASUREMENT_MATRIX"]
+from .systems import Layout, known_layout, layout
+
+__all__ = [
+    "ExtendedKalmanFilter",
+    "process_noise",
+    "measurement_matrix",
+    "MEASUREMENT_MATRIX",
+    "symmetric_matrix",
+]
 
 FloatArray = NDArray[np.float64]
 
-#: ``H = [I4 0]`` (4, 8): the measured configurations.
-MEASUREMENT_MATRIX: FloatArray = np.hstack([np.eye(4), np.zeros((4, 4))])
+
+def measurement_matrix(system: Any) -> FloatArray:
+    """``H = [I 0]`` (nq, nx): the measured configurations of ``system``."""
+    lay = layout(system)
+    return np.eye(lay.nq, lay.nx)
+
+
+#: The planar crane's ``H = [I4 0]`` (4, 8) (:func:`measurement_matrix`).
+MEASUREMENT_MATRIX: FloatArray = measurement_matrix(known_layout("PlanarCrane"))
 MEASUREMENT_MATRIX.setflags(write=False)
 
 
-def _matrix(name: str, value: ArrayLike, n: int, *, positive_definite: bool) -> FloatArray:
+def symmetric_matrix(name: str, value: ArrayLike, n: int, *, positive_definite: bool) -> FloatArray:
+    """``value`` as a symmetric ``(n, n)`` matrix (``(n,)``: its diagonal), checked to be
+    positive definite or semidefinite; ``ValueError`` naming ``name`` otherwise."""
     a = np.array(value, dtype=np.float64)
     if a.ndim == 1 and a.shape == (n,):
         a = np.diag(a)
@@ -56,10 +74,11 @@ def _matrix(name: str, value: ArrayLike, n: int, *, positive_definite: bool) -> 
     return a
 
 
-def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
+def _vector(name: str, value: ArrayLike, n: int, lay: Layout | None = None) -> FloatArray:
     a = np.asarray(value, dtype=np.float64)
     if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
+        of = "" if lay is None else f" for {lay.describe()}"
+        raise ValueError(f"{name} must have shape ({n},){of}, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite")
     return a
@@ -70,13 +89,17 @@ def process_noise(
     sigma_position: float = 1e-4,
     sigma_momentum: float = 1e-4,
     sigma_robot: float = 1e-5,
+    *,
+    system: Any = None,
 ) -> FloatArray:
-    """A process-noise covariance ``Qn (8, 8)`` for one step of length ``dt`` [s].
+    """A process-noise covariance ``Qn (nx, nx)`` for one step of length ``dt`` [s].
 
-    Independent disturbances of std ``sigma_position`` [m] on (xm, ym) and
-    ``sigma_momentum`` [kg·m/s] on (pxm, pym); a disturbance of std ``sigma_robot`` [m] on the
-    robot configuration (xr, r) enters the kinematic velocities as ``w/dt`` (fully
-    correlated), consistently with ``v_{k+1} = (q_k(k+1) − q_k(k))/dt``.
+    Independent disturbances of std ``sigma_position`` [m] on the dynamic configurations
+    (the mass position) and ``sigma_momentum`` [kg·m/s] on their momenta; a disturbance of
+    std ``sigma_robot`` [m] on each kinematic configuration (robot, string) enters its
+    kinematic velocity as ``w/dt`` (fully correlated), consistently with
+    ``v_{k+1} = (q_k(k+1) − q_k(k))/dt``. ``system``: a system, integrator or layout (default
+    the planar crane's, ``(8, 8)``).
     """
     h = float(dt)
     if not (math.isfinite(h) and h > 0.0):
@@ -88,14 +111,16 @@ def process_noise(
     ):
         if not (math.isfinite(float(s)) and float(s) >= 0.0):
             raise ValueError(f"{name} must be >= 0 and finite, got {s!r}")
-    Qn = np.zeros((8, 8))
-    Qn[0, 0] = Qn[1, 1] = float(sigma_position) ** 2
-    Qn[4, 4] = Qn[5, 5] = float(sigma_momentum) ** 2
+    lay = known_layout("PlanarCrane") if system is None else layout(system)
+    Qn = np.zeros((lay.nx, lay.nx))
+    dyn, mom = range(lay.nx)[lay.dynamic], range(lay.nx)[lay.momenta]
+    Qn[dyn, dyn] = float(sigma_position) ** 2
+    Qn[mom, mom] = float(sigma_momentum) ** 2
     sk2 = float(sigma_robot) ** 2
-    for i in (2, 3):
+    for i, j in zip(range(lay.nx)[lay.kinematic], range(lay.nx)[lay.velocities]):
         Qn[i, i] = sk2
-        Qn[i + 4, i + 4] = sk2 / h**2
-        Qn[i, i + 4] = Qn[i + 4, i] = sk2 / h
+        Qn[j, j] = sk2 / h**2
+        Qn[i, j] = Qn[j, i] = sk2 / h
     return Qn
 
 
@@ -105,17 +130,19 @@ class ExtendedKalmanFilter:
     Parameters
     ----------
     vi
-        A :class:`craneopt.MidpointVI` (anything with ``step(x, u) -> (8,)`` and
-        ``linearize(x, u) -> (A (8, 8), B (8, 2))``).
+        A :class:`craneopt.MidpointVI` of any system (anything with ``step(x, u) -> (nx,)``,
+        ``linearize(x, u) -> (A (nx, nx), B (nx, nu))`` and a ``system`` reporting its
+        layout, :func:`craneopt.systems.layout`). Shapes below: ``nx, nu, nq`` of that system
+        (8, 2, 4 for the planar crane).
     Qn
-        Process-noise covariance ``(8, 8)`` (or ``(8,)`` diagonal), positive semidefinite.
+        Process-noise covariance ``(nx, nx)`` (or ``(nx,)`` diagonal), positive semidefinite.
     Rn
-        Measurement-noise covariance ``(4, 4)`` (or ``(4,)`` diagonal) of the configuration
+        Measurement-noise covariance ``(nq, nq)`` (or ``(nq,)`` diagonal) of the configuration
         measurement [m²], positive definite.
     x0
-        Initial estimate ``(8,)``.
+        Initial estimate ``(nx,)``.
     P0
-        Initial covariance ``(8, 8)`` (or ``(8,)``); default ``Qn + diag(Rn, 0)`` made
+        Initial covariance ``(nx, nx)`` (or ``(nx,)``); default ``Qn + diag(Rn, 0)`` made
         positive definite with a 1e-12 floor.
     max_delay_steps
         How many periods back a delayed measurement may have been taken
@@ -124,7 +151,7 @@ class ExtendedKalmanFilter:
     Use: ``predict(u)`` over a period, then ``update(z)`` with the configuration measurement
     at the period's end; ``filter(z, u_prev)`` does both (``z = None``: the measurement was
     lost, only predict). A measurement taken ``d`` periods ago goes to
-    ``update_delayed(z, d)``. ``x`` (8,) and ``P`` (8, 8) are the current estimate and
+    ``update_delayed(z, d)``. ``x`` (nx,) and ``P`` (nx, nx) are the current estimate and
     covariance (read-only views are returned by the properties).
     """
 
@@ -141,19 +168,23 @@ class ExtendedKalmanFilter:
         if not (hasattr(vi, "step") and hasattr(vi, "linearize")):
             raise TypeError("vi must provide step(x, u) and linearize(x, u) (a MidpointVI)")
         self.vi: Any = vi
-        self.Qn: FloatArray = _matrix("Qn", Qn, 8, positive_definite=False)
-        self.Rn: FloatArray = _matrix("Rn", Rn, 4, positive_definite=True)
-        self._x: FloatArray = _vector("x0", x0, 8).copy()
+        # A model that reports no system (a test double) is taken to be the planar crane.
+        self.layout: Layout = layout(vi, default=known_layout("PlanarCrane"))
+        nx, nq, self._nu = self.layout.nx, self.layout.nq, self.layout.nu
+        self._nx, self._nq = nx, nq
+        self.Qn: FloatArray = symmetric_matrix("Qn", Qn, nx, positive_definite=False)
+        self.Rn: FloatArray = symmetric_matrix("Rn", Rn, nq, positive_definite=True)
+        self._x: FloatArray = _vector("x0", x0, nx, self.layout).copy()
         if P0 is None:
             P = self.Qn.copy()
-            P[:4, :4] += self.Rn
-            P += 1e-12 * np.eye(8)
+            P[:nq, :nq] += self.Rn
+            P += 1e-12 * np.eye(nx)
             self._P: FloatArray = P
         else:
-            self._P = _matrix("P0", P0, 8, positive_definite=False)
-        self._H = MEASUREMENT_MATRIX
-        self._I8 = np.eye(8)
-        self.last_innovation: FloatArray = np.zeros(4)
+            self._P = symmetric_matrix("P0", P0, nx, positive_definite=False)
+        self._H = np.eye(nq, nx)
+        self._I = np.eye(nx)
+        self.last_innovation: FloatArray = np.zeros(nq)
         self.last_innovation_cov: FloatArray = self.Rn.copy()
         if isinstance(max_delay_steps, bool) or not isinstance(max_delay_steps, (int, np.integer)):
             raise TypeError(f"max_delay_steps must be an int, got {type(max_delay_steps).__name__}")
@@ -167,26 +198,26 @@ class ExtendedKalmanFilter:
 
     @property
     def x(self) -> FloatArray:
-        """Current estimate ``(8,)`` (a copy)."""
+        """Current estimate ``(nx,)`` (a copy)."""
         return self._x.copy()
 
     @property
     def P(self) -> FloatArray:
-        """Current covariance ``(8, 8)`` (a copy)."""
+        """Current covariance ``(nx, nx)`` (a copy)."""
         return self._P.copy()
 
     def reset(self, x0: ArrayLike, P0: ArrayLike) -> None:
-        """Restart from estimate ``x0 (8,)`` with covariance ``P0 (8, 8)``."""
-        self._x = _vector("x0", x0, 8).copy()
-        self._P = _matrix("P0", P0, 8, positive_definite=False)
+        """Restart from estimate ``x0 (nx,)`` with covariance ``P0 (nx, nx)``."""
+        self._x = _vector("x0", x0, self._nx, self.layout).copy()
+        self._P = symmetric_matrix("P0", P0, self._nx, positive_definite=False)
         self._past.clear()
 
     def predict(self, u: ArrayLike) -> FloatArray:
-        """Time update over one period with input ``u (2,)``: returns the prior ``(8,)``.
+        """Time update over one period with input ``u (nu,)``: returns the prior ``(nx,)``.
 
         ``x⁻ = vi.step(x, u)``, ``P⁻ = A P Aᵀ + Qn`` with ``A = vi.linearize(x, u)[0]``.
         """
-        uu = np.array(u, dtype=np.float64)
+        uu = _vector("u", u, self._nu, self.layout).copy()
         if self.max_delay_steps:
             self._past.append((self._x, self._P, uu))
         A, _ = self.vi.linearize(self._x, uu)
@@ -196,18 +227,19 @@ class ExtendedKalmanFilter:
         return self._x.copy()
 
     def update(self, z: ArrayLike) -> FloatArray:
-        """Measurement update with ``z (4,)`` = measured ``[xm, ym, xr, r]`` [m].
+        """Measurement update with ``z (nq,)`` = measured configurations [m] (``[xm, ym, xr, r]`` for the planar crane).
 
-        Returns the posterior ``(8,)``. Joseph form: ``P = (I − K H) P (I − K H)ᵀ + K Rn Kᵀ``.
+        Returns the posterior ``(nx,)``. Joseph form: ``P = (I − K H) P (I − K H)ᵀ + K Rn Kᵀ``.
         """
-        zz = _vector("z", z, 4)
+        nq = self._nq
+        zz = _vector("z", z, nq, self.layout)
         P = self._P
-        S = P[:4, :4] + self.Rn  # H P Hᵀ + Rn
-        PHt = P[:, :4]  # P Hᵀ
-        K = np.linalg.solve(S, PHt.T).T  # (8, 4)
-        innov = zz - self._x[:4]
+        S = P[:nq, :nq] + self.Rn  # H P Hᵀ + Rn
+        PHt = P[:, :nq]  # P Hᵀ
+        K = np.linalg.solve(S, PHt.T).T  # (nx, nq)
+        innov = zz - self._x[:nq]
         self._x = self._x + K @ innov
-        IKH = self._I8 - K @ self._H
+        IKH = self._I - K @ self._H
         P = IKH @ P @ IKH.T + K @ self.Rn @ K.T
         self._P = 0.5 * (P + P.T)
         self.last_innovation = innov
@@ -215,12 +247,12 @@ class ExtendedKalmanFilter:
         return self._x.copy()
 
     def update_delayed(self, z: ArrayLike, delay_steps: int) -> FloatArray:
-        """Measurement update with ``z (4,)`` taken ``delay_steps`` predictions ago.
+        """Measurement update with ``z (nq,)`` taken ``delay_steps`` predictions ago.
 
         The filter goes back to its estimate at the measurement's time, updates it, and
         predicts forward again with the stored inputs, so the result is what timely
         filtering would have given (without the measurements still in flight). Returns the
-        new current estimate ``(8,)``. ``delay_steps = 0`` is :meth:`update`.
+        new current estimate ``(nx,)``. ``delay_steps = 0`` is :meth:`update`.
         """
         if isinstance(delay_steps, bool) or not isinstance(delay_steps, (int, np.integer)):
             raise TypeError(f"delay_steps must be an int, got {type(delay_steps).__name__}")
@@ -241,7 +273,7 @@ class ExtendedKalmanFilter:
 
     def filter(self, z: ArrayLike | None, u_prev: ArrayLike) -> FloatArray:
         """``predict(u_prev)`` then ``update(z)`` (only predict when ``z`` is None, a lost
-        measurement); returns the estimate ``(8,)``."""
+        measurement); returns the estimate ``(nx,)``."""
         self.predict(u_prev)
         if z is None:
             return self._x.copy()
@@ -249,7 +281,7 @@ class ExtendedKalmanFilter:
 
     def nees(self, x_true: ArrayLike, indices: ArrayLike | None = None) -> float:
         """Normalized estimation error squared ``eᵀ P⁻¹ e`` (optionally on a sub-vector)."""
-        e = _vector("x_true", x_true, 8) - self._x
+        e = _vector("x_true", x_true, self._nx, self.layout) - self._x
         if indices is None:
             return float(e @ np.linalg.solve(self._P, e))
         idx = np.asarray(indices, dtype=np.intp)

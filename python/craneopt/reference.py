@@ -1,10 +1,11 @@
-"""Reference trajectories for the planar crane.
+"""Reference trajectories for the cranes.
 
-Two references are provided, both with the same interface (``window``, ``configuration``,
+Three references are provided, all with the same interface (``window``, ``configuration``,
 ``mass_position``):
 
 * :class:`Superellipse` -- the parametric reference of the paper (MODEL_SPEC §5), optionally
   with the original code's exponential lead-in.
+* :class:`Lissajous3D` -- a closed 3-D figure-eight for the spatial crane.
 * :class:`StreamingReference` -- timestamped target points for the mass that arrive while the
   controller runs (mouse, file, code), interpolated linearly in time and served with a delay.
 
@@ -50,9 +51,12 @@ from typing import Protocol, Union, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .systems import crane_configuration
+
 __all__ = [
     "Reference",
     "Superellipse",
+    "Lissajous3D",
     "StreamingReference",
     "ReferenceUnavailableError",
     "consistent_window",
@@ -140,19 +144,22 @@ def _optional_mass(mass: object, gravity: object) -> tuple[float | None, float |
     return m, g
 
 
+def _paper_rows(masses: FloatArray, robot_height: float) -> tuple[FloatArray, FloatArray]:
+    """Mass targets ``(N+1, nd)`` -> ``X_ref (N+1, 2 nq)`` with p = v = 0 and ``U_ref (N, nu)``,
+    the crane's configuration under the mass (:func:`craneopt.systems.crane_configuration`)."""
+    q = crane_configuration(masses, robot_height)
+    nd, nq = masses.shape[1], q.shape[1]
+    X = np.zeros((q.shape[0], 2 * nq))
+    X[:, :nq] = q
+    return X, X[1:, nd:nq].copy()
+
+
 def _window_from_mass(
     xm: FloatArray, ym: FloatArray, robot_height: float
 ) -> tuple[FloatArray, FloatArray]:
-    """Mass targets ``(N+1,)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)`` by the
+    """Planar mass targets ``(N+1,)`` -> ``X_ref (N+1, 8)`` (p = v = 0), ``U_ref (N, 2)`` by the
     inverse kinematics ``xr = xm``, ``r = robot_height − ym``."""
-    n1 = xm.shape[0]
-    X = np.zeros((n1, 8))
-    X[:, 0] = xm
-    X[:, 1] = ym
-    X[:, 2] = xm
-    np.subtract(robot_height, ym, out=X[:, 3])
-    U = X[1:, 2:4].copy()
-    return X, U
+    return _paper_rows(np.stack([xm, ym], axis=1), robot_height)
 
 
 def _dynamics(ref: object, mass: float | None, gravity: float | None) -> tuple[float, float]:
@@ -172,16 +179,24 @@ def _extended_times(t: FloatArray) -> FloatArray:
 
 
 def consistent_window(
-    times: ArrayLike, configurations: ArrayLike, mass: float, gravity: float
+    times: ArrayLike,
+    configurations: ArrayLike,
+    mass: float,
+    gravity: float,
+    *,
+    n_dynamic: int | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Reference rows whose momenta and kinematic velocities are those of a path.
 
     ``times (N+2,)`` [s] strictly increasing, ``t_{-1}, t_0, ..., t_N``, and
-    ``configurations (N+2, 4)`` ``[xm, ym, xr, r]`` [m] on them -> ``X_ref (N+1, 8)`` on
-    ``t_0..t_N`` and ``U_ref (N, 2)`` (``U_ref[i] = (xr, r)(t_{i+1})``). With
-    ``Δ_i = t_i − t_{i−1}`` (the VI's conventions, ``docs/model_spec.md`` §9)::
+    ``configurations (N+2, nq)`` ``[q_d, q_k]`` [m] on them (``[xm, ym, xr, r]`` for the
+    planar crane, ``[xm, ym, zm, xr, yr, r]`` for the spatial one) -> ``X_ref (N+1, 2 nq)`` on
+    ``t_0..t_N`` and ``U_ref (N, nu)`` (``U_ref[i] = q_k(t_{i+1})``). ``n_dynamic`` is the
+    number of dynamic configurations ``nd`` (the mass position, the last coordinate vertical);
+    default ``nq / 2``, a crane's. With ``Δ_i = t_i − t_{i−1}`` (the VI's conventions,
+    ``docs/model_spec.md`` §9) and ``e_z`` the vertical unit vector::
 
-        p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_y
+        p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_z
         v_i = (q_k(i) − q_k(i−1)) / Δ_i
 
     so the rows of a VI trajectory are its own states. ``mass`` [kg] > 0, ``gravity`` [m/s²].
@@ -190,33 +205,35 @@ def consistent_window(
     q = np.asarray(configurations, dtype=np.float64)
     if te.ndim != 1 or te.shape[0] < 3:
         raise ValueError(f"times must have shape (N+2,) with N >= 1, got shape {te.shape}")
-    if q.shape != (te.shape[0], 4):
-        raise ValueError(f"configurations must have shape ({te.shape[0]}, 4), got shape {q.shape}")
+    if q.ndim != 2 or q.shape[0] != te.shape[0] or q.shape[1] < 2:
+        raise ValueError(
+            f"configurations must have shape ({te.shape[0]}, nq), got shape {q.shape}"
+        )
+    nq = q.shape[1]
+    nd = nq // 2 if n_dynamic is None else int(n_dynamic)
+    if not 0 < nd < nq:
+        raise ValueError(f"n_dynamic must be in [1, {nq - 1}] for nq = {nq}, got {n_dynamic!r}")
     m = _positive_float("mass", mass)
     g = _finite_float("gravity", gravity)
     h = np.diff(te)
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(te)) and float(h.min()) > 0.0):
         raise ValueError("times must be finite and strictly increasing, configurations finite")
-    X = np.empty((te.shape[0] - 1, 8))
-    X[:, 0:4] = q[1:]
+    X = np.empty((te.shape[0] - 1, 2 * nq))
+    X[:, :nq] = q[1:]
     dq = (q[1:] - q[:-1]) / h[:, None]
-    X[:, 4:6] = m * dq[:, 0:2]
-    X[:, 5] -= 0.5 * m * g * h
-    X[:, 6:8] = dq[:, 2:4]
-    U = X[1:, 2:4].copy()
+    X[:, nq : nq + nd] = m * dq[:, :nd]
+    X[:, nq + nd - 1] -= 0.5 * m * g * h
+    X[:, nq + nd :] = dq[:, nd:]
+    U = X[1:, nd:nq].copy()
     return X, U
 
 
 def _consistent_from_mass(
-    te: FloatArray, xm: FloatArray, ym: FloatArray, robot_height: float, mass: float, gravity: float
+    te: FloatArray, masses: FloatArray, robot_height: float, mass: float, gravity: float
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`consistent_window` of the mass targets on ``te`` with the robot above the mass."""
-    q = np.empty((te.shape[0], 4))
-    q[:, 0] = xm
-    q[:, 1] = ym
-    q[:, 2] = xm
-    np.subtract(robot_height, ym, out=q[:, 3])
-    return consistent_window(te, q, mass, gravity)
+    """:func:`consistent_window` of mass targets ``(N+2, nd)`` on ``te``, the robot above."""
+    q = crane_configuration(masses, robot_height)
+    return consistent_window(te, q, mass, gravity, n_dynamic=masses.shape[1])
 
 
 # ---------------------------------------------------------------------------- superellipse
@@ -348,7 +365,98 @@ class Superellipse:
         te = _extended_times(t)
         xm, ym = self._mass(te, increasing=True)
         m, g = _dynamics(self, mass, gravity)
-        return _consistent_from_mass(te, xm, ym, self.robot_height, m, g)
+        return _consistent_from_mass(te, np.stack([xm, ym], axis=1), self.robot_height, m, g)
+
+
+# ---------------------------------------------------------------------------- 3-D
+
+
+class Lissajous3D:
+    """A smooth closed 3-D curve for the mass of the spatial crane: a figure-eight.
+
+    With ``θ(t) = 2π t / period`` for ``0 <= t <= period`` (``θ = 0`` before, ``2π`` after:
+    the reference holds at its start point)::
+
+        xm(t) = ax · sin θ
+        ym(t) = ay · sin 2θ
+        zm(t) = (h0 − r0) − az · (1 − cos θ)
+        xr = xm,  yr = ym,  r = h0 − zm     (inverse kinematics: robot above the mass)
+
+    ``h0 = robot_height``. The curve starts (and ends) at ``(0, 0, h0 − r0)``, crosses itself
+    there, and dips by ``2 az`` at half period, a figure-eight on a tilted saddle; with
+    ``ay = 0`` and ``az = 0`` it is a line in the plane y = 0.
+
+    Parameters (metres, seconds): ``ax`` > 0, ``ay`` >= 0, ``az`` >= 0 the amplitudes,
+    ``period`` > 0, ``r0`` > 0 the string length at the start point, ``robot_height`` finite
+    (must equal the crane's). ``targets``, ``mass`` and ``gravity`` as for
+    :class:`Superellipse` (the consistent momenta with gravity along z).
+
+    Rows: ``window(times)`` -> ``X_ref (N+1, 12)`` ``[xm, ym, zm, xr, yr, r, pxm, pym, pzm,
+    vxr, vyr, vr]`` and ``U_ref (N, 3)`` ``[xr, yr, r]`` at ``times[1:]``.
+    """
+
+    def __init__(
+        self,
+        ax: float = 0.4,
+        ay: float = 0.2,
+        az: float = 0.05,
+        period: float = 10.0,
+        r0: float = 1.0,
+        robot_height: float = 1.0,
+        *,
+        targets: str = "consistent",
+        mass: float | None = None,
+        gravity: float | None = None,
+    ) -> None:
+        self.targets: str = _targets(targets)
+        self.mass, self.gravity = _optional_mass(mass, gravity)
+        self.ax: float = _positive_float("ax", ax)
+        self.ay: float = _finite_float("ay", ay)
+        self.az: float = _finite_float("az", az)
+        if self.ay < 0.0 or self.az < 0.0:
+            raise ValueError(f"ay and az must be >= 0 (m), got ay={self.ay!r}, az={self.az!r}")
+        self.period: float = _positive_float("period", period)
+        self.r0: float = _positive_float("r0", r0)
+        self.robot_height: float = _finite_float("robot_height", robot_height)
+
+    def __repr__(self) -> str:
+        return (
+            f"Lissajous3D(ax={self.ax!r}, ay={self.ay!r}, az={self.az!r}, period={self.period!r}, "
+            f"r0={self.r0!r}, robot_height={self.robot_height!r}, targets={self.targets!r}, "
+            f"mass={self.mass!r}, gravity={self.gravity!r})"
+        )
+
+    def _mass(self, t: FloatArray) -> FloatArray:
+        theta = 2.0 * np.pi * np.clip(t, 0.0, self.period) / self.period
+        out = np.empty((t.shape[0], 3))
+        out[:, 0] = self.ax * np.sin(theta)
+        out[:, 1] = self.ay * np.sin(2.0 * theta)
+        out[:, 2] = (self.robot_height - self.r0) - self.az * (1.0 - np.cos(theta))
+        return out
+
+    def mass_position(self, t: ArrayLike) -> FloatArray:
+        """Mass target ``(xm, ym, zm)`` [m] at time(s) ``t`` [s]: ``(3,)`` or ``(K, 3)``."""
+        tt, scalar = _scalar_or_vector(t)
+        out = self._mass(tt)
+        return out[0] if scalar else out
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """Configuration ``[xm, ym, zm, xr, yr, r]`` [m] at time(s) ``t``: ``(6,)``/``(K, 6)``."""
+        tt, scalar = _scalar_or_vector(t)
+        out = crane_configuration(self._mass(tt), self.robot_height)
+        return out[0] if scalar else out
+
+    def window(
+        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Reference window on ``times (N+1,)`` [s], strictly increasing: ``X_ref (N+1, 12)``,
+        ``U_ref (N, 3)``; the same contract and keywords as :meth:`Superellipse.window`."""
+        t = _times_array(times)
+        if self.targets == "paper":
+            return _paper_rows(self._mass(t), self.robot_height)
+        te = _extended_times(t)
+        m, g = _dynamics(self, mass, gravity)
+        return _consistent_from_mass(te, self._mass(te), self.robot_height, m, g)
 
 
 # ---------------------------------------------------------------------------- streaming
@@ -641,7 +749,7 @@ class StreamingReference:
         te = _extended_times(t)
         xm, ym = self._mass(te)
         m, g = _dynamics(self, mass, gravity)
-        return _consistent_from_mass(te, xm, ym, self.robot_height, m, g)
+        return _consistent_from_mass(te, np.stack([xm, ym], axis=1), self.robot_height, m, g)
 
     # -------------------------------------------------------------- persistence
 

@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from .estimation import ExtendedKalmanFilter, process_noise
 from .plant import ContinuousCrane, crane_parameters
 from .reference import Reference
+from .systems import Layout, default_weights, known_layout, layout, status_name
 
 __all__ = [
     "RHC_DEFAULTS",
@@ -60,6 +61,7 @@ __all__ = [
     "closed_loop_cost",
     "DEFAULT_Q",
     "DEFAULT_R",
+    "mass_error",
     "number_of_periods",
 ]
 
@@ -67,11 +69,11 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-#: Seed weights (MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1).
-DEFAULT_Q: FloatArray = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+#: The planar crane's default weights (:func:`craneopt.systems.default_weights`, the seed's
+#: MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1). A run
+#: defaults to its own system's weights by the same rule.
+DEFAULT_Q, DEFAULT_R = default_weights(known_layout("PlanarCrane"))
 DEFAULT_Q.setflags(write=False)
-#: Seed weights (MODEL_SPEC §4): R = diag(0.1, 0.1).
-DEFAULT_R: FloatArray = np.diag([0.1, 0.1])
 DEFAULT_R.setflags(write=False)
 
 
@@ -385,6 +387,7 @@ def _first_inputs(
     Rm: FloatArray,
     tolerance: float,
     max_iterations: int,
+    lay: Layout,
 ) -> tuple[FloatArray, FloatArray, str | None]:
     """``(u_0, u_1, event)``: the reference's (``"reference"``, the paper's code) or the plan
     of a setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``).
@@ -398,7 +401,7 @@ def _first_inputs(
         return np.array(U3[0]), np.array(U3[1]), None
     Xw, Uw = ref.window(np.arange(N + 2) * dt)
     core = _core()
-    hold = np.array(x0[2:4], dtype=np.float64)
+    hold = np.array(x0[lay.kinematic], dtype=np.float64)
     try:
         sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations)
         return np.array(sol.U[0]), np.array(sol.U[1]), None
@@ -458,12 +461,42 @@ def _weight(name: str, value: ArrayLike | None, default: FloatArray, n: int) -> 
     return a
 
 
-def _status_name(status: Any) -> str:
-    name = getattr(status, "name", None)
-    if isinstance(name, str):
-        return name
-    s = str(status)
-    return s.rsplit(".", 1)[-1]
+def mass_error(X: FloatArray, X_ref: FloatArray, system: Any) -> FloatArray:
+    """``|q_d − q_d,ref|`` [m] per row: the distance of the mass from its reference.
+
+    ``X, X_ref (K, nx)``; ``system`` gives the layout (:func:`craneopt.systems.layout`)."""
+    lay = _layout(system)
+    d = X[:, lay.dynamic] - X_ref[:, lay.dynamic]
+    err = np.abs(d[:, 0])
+    for j in range(1, lay.nd):  # hypot pairwise: the planar crane's value to the bit
+        err = np.hypot(err, d[:, j])
+    return err
+
+
+def _layout(crane: Any) -> Layout:
+    # a duck-typed crane (mass, gravity, damping, robot_height only) is the planar one
+    return layout(crane, default=known_layout("PlanarCrane"))
+
+
+def _check_plant(plant: str, lay: Layout) -> None:
+    """The continuous plant exists for the planar crane only (``ValueError`` naming the system)."""
+    if plant == "continuous" and lay.system_name != "PlanarCrane":
+        raise ValueError(
+            f"plant='continuous' is implemented for PlanarCrane only, not for "
+            f"{lay.system_name}; use plant='vi'"
+        )
+
+
+def _reference_rows(ref: Reference, lay: Layout, dt: float) -> FloatArray:
+    """The reference's rows at 0, dt, 2 dt; ``ValueError`` if they do not fit the system."""
+    Xr, Ur = ref.window(np.arange(3) * dt)
+    if Xr.ndim != 2 or Xr.shape[1] != lay.nx or Ur.shape[1:] != (lay.nu,):
+        raise ValueError(
+            f"the reference and the system disagree: ref.window gives rows of {Xr.shape[1:]} "
+            f"states and {Ur.shape[1:]} inputs, but {lay.describe()} has {lay.nx} states and "
+            f"{lay.nu} inputs (e.g. Superellipse for PlanarCrane, Lissajous3D for SpatialCrane)"
+        )
+    return np.asarray(Xr)
 
 
 def _core() -> Any:
@@ -528,8 +561,11 @@ def run_closed_loop(
         raise ValueError(f"noise_std must be >= 0 and finite (m), got {noise_std!r}")
     if not (estimator is None or estimator == "ekf" or isinstance(estimator, ExtendedKalmanFilter)):
         raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
-    Qm = _weight("Q", Q, DEFAULT_Q, 8)
-    Rm = _weight("R", R, DEFAULT_R, 2)
+    lay = _layout(crane)
+    _check_plant(plant, lay)
+    Qd, Rd = default_weights(lay)
+    Qm = _weight("Q", Q, Qd, lay.nx)
+    Rm = _weight("R", R, Rd, lay.nu)
     mass = crane_parameters(crane)[0]
     p_drop = float(dropout_rate)
     if not (math.isfinite(p_drop) and 0.0 <= p_drop < 1.0):
@@ -553,10 +589,11 @@ def run_closed_loop(
     t = np.arange(L + 1) * dt
     twin = np.arange(N + 1) * dt
 
-    X = np.empty((L + 1, 8))
-    U = np.empty((L, 2))
-    X_est = np.empty((L + 1, 8))
-    Z = np.empty((L + 1, 4))
+    nq, cfg = lay.nq, lay.configurations
+    X = np.empty((L + 1, lay.nx))
+    U = np.empty((L, lay.nu))
+    X_est = np.empty((L + 1, lay.nx))
+    Z = np.empty((L + 1, nq))
     solve_t = np.full(L, np.nan)
     ctrl_t = np.full(L, np.nan)
     over_t = np.full(L, np.nan)
@@ -576,7 +613,7 @@ def run_closed_loop(
 
     # initial state: the reference configuration at t = 0, the mass at rest (p = v = 0)
     X[0] = 0.0
-    X[0, :4] = ref.window(np.arange(3) * dt)[0][0, :4]
+    X[0, cfg] = _reference_rows(ref, lay, dt)[0, cfg]
     cplant: ContinuousCrane | None = None
     if plant == "continuous":
         cplant = ContinuousCrane(crane, dt, X[0])
@@ -586,29 +623,33 @@ def run_closed_loop(
         ekf = estimator
     elif estimator == "ekf":
         sig_m = max(sigma, 1e-6)
-        P0 = np.diag([sig_m**2] * 4 + [(mass * sig_m / dt) ** 2] * 2 + [(sig_m / dt) ** 2] * 2)
+        P0 = np.empty(lay.nx)
+        P0[cfg] = sig_m**2
+        P0[lay.momenta] = (mass * sig_m / dt) ** 2
+        P0[lay.velocities] = (sig_m / dt) ** 2
         ekf = ExtendedKalmanFilter(
             vi,
-            process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5),
-            sig_m**2 * np.eye(4),
+            process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5,
+                          system=lay),
+            sig_m**2 * np.eye(nq),
             X[0],
-            P0,
+            np.diag(P0),
             max_delay_steps=delay,
         )
 
     def measure(k: int) -> None:
-        Z[k] = X[k, :4]
+        Z[k] = X[k, cfg]
         if sigma > 0.0:
-            Z[k] += sigma * rng.standard_normal(4)
+            Z[k] += sigma * rng.standard_normal(nq)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it)
+    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
     else:
         X_est[0] = X[0]
-        X_est[0, :4] = Z[0]
+        X_est[0, cfg] = Z[0]
 
     plant_errors: tuple[type[BaseException], ...] = (RuntimeError, _core().CraneoptError)
     error: str | None = None
@@ -641,7 +682,7 @@ def run_closed_loop(
         elif received[k]:
             # Without an estimator the controller takes the latest measurement as it is.
             X_est[k] = X[i]
-            X_est[k, :4] = Z[i]
+            X_est[k, cfg] = Z[i]
         else:
             X_est[k] = X_est[k - 1]
         u_now = u_key
@@ -660,7 +701,7 @@ def run_closed_loop(
             if hist is not None:
                 dirs[j] = len(hist)
             costs[j] = float(sol.cost)
-            statuses.append(_status_name(sol.status))
+            statuses.append(status_name(sol.status))
         else:
             statuses.append("NONE")
         events.append(getattr(controller, "last_fallback", None))
@@ -688,9 +729,9 @@ def run_closed_loop(
     if L > 0:
         X_ref, U_ref = ref.window(t)
     else:  # a window needs two points
-        X_ref, U_ref = ref.window(np.arange(2) * dt)[0][:1], np.empty((0, 2))
+        X_ref, U_ref = ref.window(np.arange(2) * dt)[0][:1], np.empty((0, lay.nu))
     J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
-    err = np.hypot(X[:, 0] - X_ref[:, 0], X[:, 1] - X_ref[:, 1])
+    err = mass_error(X, X_ref, lay)
     rms = float(np.sqrt(np.mean(err**2)))
     est_name: str | None = None if estimator is None else "ekf"
     return SimulationResult(
@@ -851,8 +892,11 @@ def simulate_rhc(
     if not isinstance(warm_start, (bool, np.bool_)):
         raise TypeError(f"warm_start must be a bool, got {type(warm_start).__name__}")
     _check_reference(ref, crane)
-    Qm = _weight("Q", Q, DEFAULT_Q, 8)
-    Rm = _weight("R", R, DEFAULT_R, 2)
+    lay = _layout(crane)
+    _check_plant(plant, lay)
+    Qd, Rd = default_weights(lay)
+    Qm = _weight("Q", Q, Qd, lay.nx)
+    Rm = _weight("R", R, Rd, lay.nu)
 
     core = _core()
     dt = 1.0 / freq_f

@@ -1,0 +1,246 @@
+"""What the Python layer knows about a system: its state layout, read from the system itself.
+
+Every system object (``PlanarCrane``, ``SpatialCrane``) reports ``nx``, ``nu``, ``nq``,
+``state_names`` and ``input_names``. The discrete state is ``x = [q, p, v]``: the ``nq``
+configurations ``q = [q_d, q_k]`` (``nd = nq − nu`` dynamic ones first, then the ``nu``
+kinematic ones, which the inputs set), the ``nd`` momenta of the dynamic configurations and
+the ``nu`` kinematic velocities. For the cranes the dynamic configurations are the mass
+position, the last of them vertical (gravity acts along it), and the kinematic ones are the
+robot's position and the string length.
+
+:func:`layout` turns a system (or an integrator, a :class:`Layout`) into those index ranges,
+so that no other module needs a system's sizes. :func:`default_weights` is the one rule for
+the default cost weights, :func:`status_name` the one mapping of solver statuses to names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "Layout",
+    "layout",
+    "known_layout",
+    "default_weights",
+    "status_name",
+    "crane_configuration",
+    "MASS_POSITION_WEIGHT",
+    "KINEMATIC_CONFIGURATION_WEIGHT",
+    "MOMENTUM_WEIGHT",
+    "KINEMATIC_VELOCITY_WEIGHT",
+    "INPUT_WEIGHT",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The default weights (:func:`default_weights`), per part of the state: the seed's
+#: Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1) for the planar crane.
+MASS_POSITION_WEIGHT = 20.0
+KINEMATIC_CONFIGURATION_WEIGHT = 0.1
+MOMENTUM_WEIGHT = 0.1
+KINEMATIC_VELOCITY_WEIGHT = 1.0
+INPUT_WEIGHT = 0.1
+
+# The names of systems whose compiled class does not report them yet (older extensions).
+_KNOWN_NAMES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "PlanarCrane": (("xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"), ("xr", "r")),
+    "SpatialCrane": (
+        ("xm", "ym", "zm", "xr", "yr", "r", "pxm", "pym", "pzm", "vxr", "vyr", "vr"),
+        ("xr", "yr", "r"),
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The state layout of a system: sizes, names and the index ranges of each part.
+
+    ``x = [q_d (nd), q_k (nu), p (nd), v (nu)]``, ``nq = nd + nu``, ``nx = 2 nq``; the input
+    ``u (nu,)`` is the kinematic configuration at the end of a step.
+    """
+
+    system_name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        nx, nu = len(self.state_names), len(self.input_names)
+        if nx == 0 or nx % 2 or not 0 < nu < nx // 2:
+            raise ValueError(
+                f"{self.system_name}: a state [q, p, v] with nq = nx/2 > nu > 0 is needed, "
+                f"got state_names {self.state_names} and input_names {self.input_names}"
+            )
+
+    @property
+    def nx(self) -> int:
+        """State size."""
+        return len(self.state_names)
+
+    @property
+    def nu(self) -> int:
+        """Input size (= the number of kinematic configurations)."""
+        return len(self.input_names)
+
+    @property
+    def nq(self) -> int:
+        """Number of configurations (the measured part of the state)."""
+        return self.nx // 2
+
+    @property
+    def nd(self) -> int:
+        """Number of dynamic configurations (the mass position for a crane)."""
+        return self.nq - self.nu
+
+    @property
+    def dynamic(self) -> slice:
+        """The dynamic configurations ``q_d`` (the mass position)."""
+        return slice(0, self.nd)
+
+    @property
+    def kinematic(self) -> slice:
+        """The kinematic configurations ``q_k`` (what the inputs set)."""
+        return slice(self.nd, self.nq)
+
+    @property
+    def configurations(self) -> slice:
+        """All configurations ``q``."""
+        return slice(0, self.nq)
+
+    @property
+    def momenta(self) -> slice:
+        """The momenta ``p`` of the dynamic configurations."""
+        return slice(self.nq, self.nq + self.nd)
+
+    @property
+    def velocities(self) -> slice:
+        """The kinematic velocities ``v``."""
+        return slice(self.nq + self.nd, self.nx)
+
+    @property
+    def vertical(self) -> int:
+        """Index (within ``q_d`` and ``p``) of the vertical dynamic coordinate, the last one."""
+        return self.nd - 1
+
+    def describe(self) -> str:
+        """``"SpatialCrane (state [xm, ..., vr], input [xr, yr, r])"``, for error messages."""
+        return (
+            f"{self.system_name} (state [{', '.join(self.state_names)}], "
+            f"input [{', '.join(self.input_names)}])"
+        )
+
+    def vector(self, name: str, value: ArrayLike, part: str = "state") -> FloatArray:
+        """``value`` as a finite float vector of the size of ``part`` (``"state"``, ``"input"``
+        or ``"configuration"``); ``ValueError`` naming ``name`` and the system otherwise."""
+        n = {"state": self.nx, "input": self.nu, "configuration": self.nq}[part]
+        a = np.asarray(value, dtype=np.float64)
+        if a.shape != (n,):
+            raise ValueError(
+                f"{name} must be a {part} vector of shape ({n},) for {self.describe()}, "
+                f"got shape {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite")
+        return a
+
+    def rows(self, name: str, value: ArrayLike, part: str = "state") -> FloatArray:
+        """``value`` as ``(K, n)`` rows of ``part`` (see :meth:`vector`)."""
+        n = {"state": self.nx, "input": self.nu, "configuration": self.nq}[part]
+        a = np.asarray(value, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != n:
+            raise ValueError(
+                f"{name} must have shape (K, {n}) ({part} rows) for {self.describe()}, "
+                f"got shape {a.shape}"
+            )
+        return a
+
+
+def layout(obj: Any, default: Layout | None = None) -> Layout:
+    """The :class:`Layout` of a system, of an integrator (its ``.system``) or a Layout.
+
+    An object that reports no names and is no built-in system (a duck-typed stand-in) gets
+    ``default``; ``TypeError`` if there is none.
+
+    The names come from the object's ``state_names`` and ``input_names``; sizes it reports
+    (``nx``, ``nu``, ``nq``) must agree with them.
+    """
+    if isinstance(obj, Layout):
+        return obj
+    system = obj
+    for attr in ("system", "crane"):  # an integrator (or a stand-in for one) holds its system
+        if not hasattr(system, "state_names") and hasattr(system, attr):
+            system = getattr(system, attr)
+    name = type(system).__name__
+    states = getattr(system, "state_names", None)
+    inputs = getattr(system, "input_names", None)
+    if states is None or inputs is None:
+        if name not in _KNOWN_NAMES:
+            if default is not None:
+                return default
+            raise TypeError(
+                f"a system must report state_names and input_names (a craneopt system such "
+                f"as PlanarCrane or SpatialCrane), got {name}"
+            )
+        states, inputs = _KNOWN_NAMES[name]
+    lay = Layout(name, tuple(str(s) for s in states), tuple(str(s) for s in inputs))
+    for attr in ("nx", "nu", "nq"):
+        n = getattr(system, attr, None)
+        if isinstance(n, (int, np.integer)) and int(n) != getattr(lay, attr):
+            raise ValueError(f"{name}: {attr} = {n} disagrees with its names ({lay.describe()})")
+    return lay
+
+
+def known_layout(system_name: str) -> Layout:
+    """The layout of a built-in system by class name (``"PlanarCrane"``, ``"SpatialCrane"``),
+    without building one."""
+    if system_name not in _KNOWN_NAMES:
+        raise ValueError(f"unknown system {system_name!r}, expected one of {sorted(_KNOWN_NAMES)}")
+    return Layout(system_name, *_KNOWN_NAMES[system_name])
+
+
+def default_weights(system: Any) -> tuple[FloatArray, FloatArray]:
+    """The default cost weights ``(Q (nx, nx), R (nu, nu))`` of a system, diagonal.
+
+    One rule for every system: :data:`MASS_POSITION_WEIGHT` (20) on the dynamic
+    configurations, :data:`KINEMATIC_CONFIGURATION_WEIGHT` (0.1) on the kinematic ones,
+    :data:`MOMENTUM_WEIGHT` (0.1) on the momenta, :data:`KINEMATIC_VELOCITY_WEIGHT` (1) on
+    the kinematic velocities and :data:`INPUT_WEIGHT` (0.1) on the inputs. For the planar
+    crane this is the seed's ``Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1)``,
+    ``R = diag(0.1, 0.1)`` (MODEL_SPEC §4).
+    """
+    lay = layout(system)
+    q = np.empty(lay.nx)
+    q[lay.dynamic] = MASS_POSITION_WEIGHT
+    q[lay.kinematic] = KINEMATIC_CONFIGURATION_WEIGHT
+    q[lay.momenta] = MOMENTUM_WEIGHT
+    q[lay.velocities] = KINEMATIC_VELOCITY_WEIGHT
+    return np.diag(q), np.diag(np.full(lay.nu, INPUT_WEIGHT))
+
+
+def crane_configuration(mass_positions: ArrayLike, robot_height: float) -> FloatArray:
+    """Configurations of a crane at rest under mass positions: the robot above the mass.
+
+    ``mass_positions (K, nd)`` [m] (the last coordinate vertical) -> ``q (K, 2 nd)`` =
+    ``[mass position, robot's horizontal position (= the mass's), r = robot_height − vertical]``
+    (the inverse kinematics of a hanging string, for the planar and the spatial crane).
+    """
+    m = np.asarray(mass_positions, dtype=np.float64)
+    if m.ndim != 2 or m.shape[1] < 1:
+        raise ValueError(f"mass_positions must have shape (K, nd), got shape {m.shape}")
+    nd = m.shape[1]
+    q = np.empty((m.shape[0], 2 * nd))
+    q[:, :nd] = m
+    q[:, nd : 2 * nd - 1] = m[:, : nd - 1]
+    np.subtract(robot_height, m[:, nd - 1], out=q[:, 2 * nd - 1])
+    return q
+
+
+def status_name(status: Any) -> str:
+    """The name of a solver status (``Status.CONVERGED`` -> ``"CONVERGED"``)."""
+    name = getattr(status, "name", None)
+    if isinstance(name, str):
+        return name
+    return str(status).rsplit(".", 1)[-1]
