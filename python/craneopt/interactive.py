@@ -37,8 +37,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _core
+from . import _core, systems
 from ._optional import require
+from .simulate import ControllerLog, closed_loop_cost, mass_error
+from .systems import known_layout
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
@@ -61,9 +63,11 @@ RECORD_FORMAT = "craneopt-stream-v1"
 FloatArray = NDArray[np.float64]
 
 
-def default_weights() -> tuple[FloatArray, FloatArray]:
-    """The seed's weights Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1)."""
-    return np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0]), np.diag([0.1, 0.1])
+def default_weights(system: Any = None) -> tuple[FloatArray, FloatArray]:
+    """The default weights of ``system`` (:func:`craneopt.systems.default_weights`); for the
+    planar crane (``None``) the seed's Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1),
+    R = diag(0.1, 0.1)."""
+    return systems.default_weights(known_layout("PlanarCrane") if system is None else system)
 
 
 @dataclass(frozen=True)
@@ -131,14 +135,6 @@ class StreamRun:
         return d
 
 
-def _status_name(status: Any) -> str:
-    name = getattr(status, "name", None)
-    if name is None:
-        s = str(status)
-        name = s.split(".")[-1]
-    return str(name)
-
-
 class StreamingLoop:
     """Receding-horizon control of a simulated crane against a streaming point reference.
 
@@ -192,7 +188,8 @@ class StreamingLoop:
         self.horizon_steps = int(horizon_steps)
         self.budget_s = budget_s
         self.robot_height = float(getattr(crane, "robot_height", 1.0))
-        Qd, Rd = default_weights()
+        self.layout = systems.layout(crane)
+        Qd, Rd = default_weights(self.layout)
         self.Q = Qd if Q is None else np.asarray(Q, dtype=float)
         self.R = Rd if R is None else np.asarray(R, dtype=float)
         if start is None:
@@ -225,9 +222,7 @@ class StreamingLoop:
         self._X_ref: list[FloatArray] = [self._ref_row(0.0)]
         self._U: list[FloatArray] = []
         self._U_ref: list[FloatArray] = []
-        self._times: list[float] = []
-        self._iters: list[int] = []
-        self._statuses: list[str] = []
+        self._log = ControllerLog()
         self._u_now: FloatArray | None = None
 
     # -- input -----------------------------------------------------------------------------
@@ -237,8 +232,8 @@ class StreamingLoop:
 
     def _ref_state(self, t: float) -> FloatArray:
         """The reference state at time ``t`` from the points visible now (p = v = 0)."""
-        x = np.zeros(8)
-        x[:4] = self.reference.configuration(t)
+        x = np.zeros(self.layout.nx)
+        x[self.layout.configurations] = self.reference.configuration(t)
         return x
 
     def _ref_row(self, t: float) -> FloatArray:
@@ -286,23 +281,15 @@ class StreamingLoop:
         self._release()
         k, dt, N = self.k, self.dt, self.horizon_steps
         x_k = self._X[-1]
+        kin = self.layout.kinematic
         if self._u_now is None:  # first period: the reference input for t_1
-            self._u_now = self._ref_state(dt)[2:4].copy()
+            self._u_now = self._ref_state(dt)[kin].copy()
         u_k = self._u_now
         win_t = (np.arange(N + 1) + (k + 1)) * dt
-        X_w, U_w = self.reference.window(win_t)
-        t0 = time.perf_counter()
-        if k == 0:
-            u_next = self.controller.step(x_k, X_w, U_w, u_now=u_k)
-        else:
-            u_next = self.controller.step(x_k, X_w, U_w)
-        self._times.append(time.perf_counter() - t0)
-        sol = getattr(self.controller, "last_solution", None)
-        self._iters.append(int(getattr(sol, "iterations", 0)))
-        self._statuses.append(_status_name(getattr(sol, "status", "UNKNOWN")))
+        u_next = self._log.period(self.controller, self.reference, win_t, x_k, u_k)
         x_next = np.asarray(self.vi.step(x_k, u_k), dtype=float)
         self._U.append(np.asarray(u_k, dtype=float).copy())
-        self._U_ref.append(self._ref_state((k + 1) * dt)[2:4].copy())
+        self._U_ref.append(self._ref_state((k + 1) * dt)[kin].copy())
         self._X.append(x_next)
         self.k += 1
         # the reference at t_{k+1} as known at t_{k+1} (needs the points up to then)
@@ -320,24 +307,16 @@ class StreamingLoop:
         """The run so far, with the closed-loop cost (MODEL_SPEC §7 normalization)."""
         X = np.array(self._X)
         X_ref = np.array(self._X_ref)
-        U = np.array(self._U).reshape(-1, 2)
-        U_ref = np.array(self._U_ref).reshape(-1, 2)
-        M = len(U)
-        if M:
-            e = X[:-1] - X_ref[:-1]
-            du = U - U_ref
-            l_sum = 0.5 * float(np.einsum("ki,ij,kj->", e, self.Q, e)
-                                + np.einsum("ki,ij,kj->", du, self.R, du))
-            eN = X[-1] - X_ref[-1]
-            J = l_sum / M + 0.5 * float(eN @ self.Q @ eN)
-        else:
-            J = float("nan")
-        pos_err = X[:, :2] - X_ref[:, :2]
-        rms = float(np.sqrt(np.mean(np.sum(pos_err**2, axis=1))))
+        U = np.array(self._U).reshape(-1, self.layout.nu)
+        U_ref = np.array(self._U_ref).reshape(-1, self.layout.nu)
+        J = closed_loop_cost(X, U, X_ref, U_ref, self.Q, self.R)[0]
+        rms = float(np.sqrt(np.mean(mass_error(X, X_ref, self.layout) ** 2)))
         return StreamRun(
             t=np.arange(len(X), dtype=np.float64) * self.dt, X=X, U=U, X_ref=X_ref, U_ref=U_ref, X_est=X.copy(),
-            J_norm=J, rms_error_m=rms, solve_times_s=np.array(self._times),
-            iterations=np.array(self._iters, dtype=np.int64), statuses=list(self._statuses),
+            J_norm=J, rms_error_m=rms,
+            solve_times_s=np.array(self._log.controller_times_s, dtype=np.float64),
+            iterations=np.array(self._log.iterations, dtype=np.int64),
+            statuses=list(self._log.statuses),
             freq=self.freq, dt=self.dt, horizon_steps=self.horizon_steps, plant="vi",
             budget_s=self.budget_s, delay_s=self.delay_s, points=list(self._points),
         )

@@ -508,6 +508,59 @@ def _core() -> Any:
 # ---------------------------------------------------------------------------- the loop
 
 
+@dataclass
+class ControllerLog:
+    """The one engine of a control period, shared by :func:`run_closed_loop` and the
+    interactive :class:`craneopt.interactive.StreamingLoop`: the reference window, the
+    controller's answer and its record, one entry per period.
+
+    ``solve_times_s`` (``Solution.solve_time_s``, NaN without a solution),
+    ``controller_times_s`` (wall time of ``controller.step``), ``iterations`` (0 without a
+    solution), ``directions`` (``len(Solution.history)``, −1 if unavailable), ``costs``,
+    ``statuses`` (:func:`craneopt.systems.status_name`, ``"NONE"`` without a solution) and
+    ``events`` (the controller's ``last_fallback``).
+    """
+
+    solve_times_s: list[float] = field(default_factory=list)
+    controller_times_s: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    directions: list[int] = field(default_factory=list)
+    costs: list[float] = field(default_factory=list)
+    statuses: list[str] = field(default_factory=list)
+    events: list[str | None] = field(default_factory=list)
+
+    def period(
+        self,
+        controller: Controller,
+        ref: Reference,
+        times: FloatArray,
+        x_est: FloatArray,
+        u_now: FloatArray | None,
+    ) -> FloatArray:
+        """One period: ``controller.step(x_est, window(times), u_now)``; returns the next
+        input ``(nu,)`` and records what the controller reported."""
+        Xw, Uw = ref.window(times)
+        t1 = time.perf_counter()
+        u_next = np.asarray(controller.step(x_est, Xw, Uw, u_now), dtype=np.float64)
+        self.controller_times_s.append(time.perf_counter() - t1)
+        sol = getattr(controller, "last_solution", None)
+        if sol is not None:
+            self.solve_times_s.append(float(sol.solve_time_s))
+            self.iterations.append(int(sol.iterations))
+            hist = getattr(sol, "history", None)
+            self.directions.append(-1 if hist is None else len(hist))
+            self.costs.append(float(sol.cost))
+            self.statuses.append(status_name(sol.status))
+        else:
+            self.solve_times_s.append(math.nan)
+            self.iterations.append(0)
+            self.directions.append(-1)
+            self.costs.append(math.nan)
+            self.statuses.append("NONE")
+        self.events.append(getattr(controller, "last_fallback", None))
+        return u_next
+
+
 def run_closed_loop(
     crane: Any,
     ref: Reference,
@@ -594,14 +647,8 @@ def run_closed_loop(
     U = np.empty((L, lay.nu))
     X_est = np.empty((L + 1, lay.nx))
     Z = np.empty((L + 1, nq))
-    solve_t = np.full(L, np.nan)
-    ctrl_t = np.full(L, np.nan)
+    log = ControllerLog()
     over_t = np.full(L, np.nan)
-    iters = np.zeros(L, dtype=np.int64)
-    dirs = np.full(L, -1, dtype=np.int64)
-    costs = np.full(L, np.nan)
-    statuses: list[str] = []
-    events: list[str | None] = []
     rng = np.random.default_rng(seed)
     # A stream of its own, so that dropouts leave the noise draws of a seed unchanged.
     dropped = np.random.default_rng([int(seed), 1]).random(L + 1) < p_drop
@@ -688,33 +735,16 @@ def run_closed_loop(
         u_now = u_key
         if k < L:
             U[k] = u_now
-        Xw, Uw = ref.window(twin + (k + 1) * dt)
-        t1 = time.perf_counter()
-        u_key = np.asarray(controller.step(X_est[k], Xw, Uw, u_now), dtype=np.float64)
-        t2 = time.perf_counter()
-        sol = getattr(controller, "last_solution", None)
+        u_key = log.period(controller, ref, twin + (k + 1) * dt, X_est[k], u_now)
         j = k - 1
-        if sol is not None:
-            solve_t[j] = float(sol.solve_time_s)
-            iters[j] = int(sol.iterations)
-            hist = getattr(sol, "history", None)
-            if hist is not None:
-                dirs[j] = len(hist)
-            costs[j] = float(sol.cost)
-            statuses.append(status_name(sol.status))
-        else:
-            statuses.append("NONE")
-        events.append(getattr(controller, "last_fallback", None))
-        t3 = time.perf_counter()
-        ctrl_t[j] = t2 - t1
-        over_t[j] = (t1 - t0) + (t3 - t2)
+        over_t[j] = (time.perf_counter() - t0) - log.controller_times_s[-1]
         if k < L and not advance(k):
             done = k
             break
         if progress and (k % report_every == 0 or k == L):
             print(
-                f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * solve_t[j]:.2f}ms "
-                f"status={statuses[-1]}",
+                f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * log.solve_times_s[j]:.2f}ms "
+                f"status={log.statuses[-1]}",
                 file=sys.stderr,
             )
 
@@ -722,9 +752,8 @@ def run_closed_loop(
         # the plant failed: keep the periods completed before it
         L = done
         t, X, U, X_est, Z, received = t[: L + 1], X[: L + 1], U[:L], X_est[: L + 1], Z[: L + 1], received[: L + 1]
-        solve_t, ctrl_t, over_t = solve_t[:L], ctrl_t[:L], over_t[:L]
-        iters, dirs, costs = iters[:L], dirs[:L], costs[:L]
-        statuses, events = statuses[:L], events[:L]
+        over_t = over_t[:L]
+    events = log.events
     # the metrics' reference is taken at the end, so a stream filled during the run works
     if L > 0:
         X_ref, U_ref = ref.window(t)
@@ -746,13 +775,13 @@ def run_closed_loop(
         J_norm=float(J_norm),
         J_norm_alt=float(J_alt),
         rms_error_m=rms,
-        solve_times_s=_frozen(solve_t),
-        controller_times_s=_frozen(ctrl_t),
+        solve_times_s=_frozen(np.array(log.solve_times_s, dtype=np.float64)),
+        controller_times_s=_frozen(np.array(log.controller_times_s, dtype=np.float64)),
         overhead_s=_frozen(over_t),
-        iterations=_frozen(iters, np.int64),
-        directions=_frozen(dirs, np.int64),
-        costs=_frozen(costs),
-        statuses=statuses,
+        iterations=_frozen(log.iterations, np.int64),
+        directions=_frozen(log.directions, np.int64),
+        costs=_frozen(np.array(log.costs, dtype=np.float64)),
+        statuses=log.statuses,
         freq=freq_f,
         dt=dt,
         horizon_steps=N,
