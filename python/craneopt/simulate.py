@@ -533,7 +533,7 @@ class ControllerLog:
         self,
         controller: Controller,
         ref: Reference,
-        times: FloatArray,
+        times: ArrayLike,
         x_est: FloatArray,
         u_now: FloatArray | None,
     ) -> FloatArray:

@@ -1,0 +1,7 @@
+"""``python -m craneopt.cli``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

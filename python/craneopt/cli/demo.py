@@ -1,0 +1,210 @@
+"""``craneopt demo``: the paper's experiment (planar crane) or a 3-D tracking run."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._core import MidpointVI, PlanarCrane, optimize
+from .._optional import require
+from ..reference import Superellipse
+from ..simulate import simulate_rhc
+from ..systems import default_weights, status_name
+from ._common import (
+    CliError,
+    _estimator,
+    _progress_enabled,
+    _results_table,
+    _say,
+    _write_json,
+)
+
+# -------------------------------------------------------------------------------------------
+# demo
+
+#: The protocols the demo shows: the library's defaults, and the paper's (MODEL_SPEC §5/§7:
+#: p = v = 0 targets, reference inputs in the first two periods, cold starts), which
+#: reproduces the reference runs exactly.
+_PROTOCOLS: dict[str, tuple[str, dict[str, Any]]] = {
+    "default": ("consistent", {}),
+    "paper": ("paper", {"warm_start": False, "first_input": "reference"}),
+}
+_PROTOCOL_TITLES = {
+    "default": "Default protocol (consistent targets, solved first period, warm start)",
+    "paper": "Paper's protocol (p = v = 0 targets, reference first inputs, cold start; "
+             "reproduces rhc_runs.json)",
+}
+
+
+def _protocol(name: str) -> tuple[Any, dict[str, Any]]:
+    """The reference and the extra ``simulate_rhc`` keywords of a protocol."""
+    targets, kw = _PROTOCOLS[name]
+    return Superellipse(targets=targets), dict(kw)
+
+
+def _true_plant(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
+    """The issue-9 benchmark: RMS mass error on the continuous plant, 12 s, converged solves,
+    at 10 Hz/N=10 and 30 Hz/N=30, per protocol (mm)."""
+    crane = PlanarCrane()
+    out: dict[str, Any] = {}
+    for name in names:
+        ref, kw = _protocol(name)
+        out[name] = {}
+        for f, n in ((10.0, 10), (30.0, 30)):
+            run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                               plant="continuous", t_final=12.0, **kw)
+            out[name][f"{f:g}Hz_N{n}"] = 1e3 * float(run.rms_error_m)
+    return out
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .. import plotting
+    from ..animation import animate_crane
+    from ..sweep import (
+        horizon_steps_for,
+        progress_iter,
+        resolve_budget,
+        run_sweep,
+        summarize_run,
+        write_sweep_csv,
+        write_sweep_json,
+    )
+
+    require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    quick = bool(args.quick)
+    t_final = args.t_final if args.t_final is not None else (3.0 if quick else 10.0)
+    horizon_s = args.horizon if args.horizon is not None else (0.5 if quick else 1.0)
+    sweep_h = args.sweep_horizons or ([0.2, 0.6] if quick else [0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0])
+    sweep_t = args.sweep_t_final if args.sweep_t_final is not None else (2.0 if quick else 10.0)
+    fmt = args.format
+    t_start = time.perf_counter()
+
+    crane = PlanarCrane()
+    names = list(_PROTOCOLS) if args.protocol == "both" else [args.protocol]
+    written: list[Path] = []
+    runs_by: dict[str, dict[float, Any]] = {}
+    rows_by: dict[str, list[Any]] = {}
+    freqs = [float(f) for f in args.freqs]
+    _say(args, f"craneopt demo: superellipse, plant={args.plant}, horizon {horizon_s:g} s, "
+               f"t_final {t_final:g} s, tolerance {args.tolerance:g}, budget {args.budget}")
+    for name in names:
+        ref, kw = _protocol(name)
+        runs_by[name], rows_by[name] = {}, []
+        for f in progress_iter(freqs, desc=f"closed loop ({name})",
+                               enabled=_progress_enabled(args)):
+            n = horizon_steps_for(horizon_s, f)
+            b = resolve_budget(args.budget, f)
+            run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                                  plant=args.plant, budget_s=b, t_final=t_final,
+                                  noise_std=args.noise, estimator=_estimator(args), **kw)
+            runs_by[name][f] = run
+            rows_by[name].append(summarize_run(
+                run, freq=f, horizon_steps=n, plant=args.plant, tolerance=args.tolerance,
+                budget_s=b, noise_std=args.noise, t_final=t_final))
+        _say(args, f"\n{_PROTOCOL_TITLES[name]}, closed loop (compute time = controller "
+                   "solve per RHC step):")
+        _say(args, _results_table(rows_by[name]))
+
+    for name in names:
+        tag = "" if name == "default" else f"{name}_"
+        what = "" if name == "default" else ", the paper's protocol (its Fig. 5)"
+        for f, run in runs_by[name].items():
+            written.append(out / f"tracking_{tag}{f:g}hz.{fmt}")
+            plotting.plot_tracking(
+                run, path=written[-1],
+                title=f"Superellipse tracking at {f:g} Hz (N = {run.horizon_steps}){what}")
+        written.append(out / f"path{'' if not tag else '_' + name}.{fmt}")
+        plotting.plot_path(list(runs_by[name].values()), path=written[-1])
+
+    # a small Fig. 2 sweep per protocol (the paper's reproduces the reference runs)
+    ref_rows = None
+    if args.compare_reference:
+        from ..sweep import rows_from_reference_runs
+
+        rp = Path(args.compare_reference)
+        if not rp.is_file():
+            raise CliError(f"--compare-reference: file not found: {str(rp)!r}")
+        ref_rows = rows_from_reference_runs(rp, tolerance=args.tolerance)
+    srows: list[Any] = []
+    for name in names:
+        ref, kw = _protocol(name)
+        _say(args, f"\nFig. 2 sweep, {name} protocol: horizons {sweep_h} s at {freqs} Hz, "
+                   f"t_final {sweep_t:g} s")
+        t_sweep = time.perf_counter()
+        prow = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
+                         plant=args.plant, budget_s=args.budget, noise_std=args.noise,
+                         t_final=sweep_t, progress=_progress_enabled(args),
+                         simulate=simulate_rhc, estimator=_estimator(args), **kw)
+        _say(args, _results_table(prow))
+        _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
+        srows.extend(prow)
+        written.append(out / f"fig2_sweep{'' if name == 'default' else '_' + name}.{fmt}")
+        plotting.plot_cost_and_time_vs_horizon(
+            prow, path=written[-1], reference_rows=ref_rows if name == "paper" else None,
+            title=f"Horizon sweep, {name} protocol (t_final {sweep_t:g} s)")
+    written.append(write_sweep_csv(srows, out / "sweep.csv"))
+    written.append(write_sweep_json(srows, out / "sweep.json",
+                                    meta={"command": "demo", "plant": args.plant,
+                                          "protocols": names}))
+
+    # the true-plant benchmark of the defaults (benches/README.md, "Correct by default")
+    true_plant = _true_plant(args, names)
+    _say(args, "\nTrue continuous plant, 12 s, converged solves: RMS mass error "
+               "(acados in the same harness: 22.6 mm at 10 Hz/N=10, 22.2 mm at 30 Hz/N=30)")
+    for name, vals in true_plant.items():
+        _say(args, f"  {name:8s} " + "   ".join(f"{k.replace('_', ' ')}: {v:6.2f} mm"
+                                                 for k, v in vals.items()))
+    main_name = names[0]
+    runs = runs_by[main_name]
+    rows = rows_by[main_name]
+    ref, _ = _protocol(main_name)
+
+    # convergence of one window: 10 Hz (or the first frequency), from the closed-loop state
+    f0 = freqs[0]
+    run0 = runs[f0]
+    vi = MidpointVI(crane, dt=1.0 / f0)
+    k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
+    n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
+    times = run0.t[k0] + np.arange(n_win + 1) / f0
+    X_ref, U_ref = ref.window(times)
+    Q, R = default_weights(crane)
+    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
+                   max_iterations=50)
+    written.append(out / f"convergence.{fmt}")
+    plotting.plot_convergence(
+        sol, tolerance=1e-6, path=written[-1],
+        title=f"One window: {f0:g} Hz, N = {n_win}, from t = {run0.t[k0]:.1f} s "
+              f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
+
+    if not args.no_animation:
+        anim = animate_crane(run0, out / "crane.gif", max_frames=40 if quick else 120)
+        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
+
+    summary = {
+        "command": "demo", "quick": quick, "plant": args.plant, "t_final": t_final,
+        "horizon_s": horizon_s, "tolerance": args.tolerance, "budget": args.budget,
+        "noise_std": args.noise, "estimator": args.estimator,
+        "protocol": main_name,
+        "runs": [r.as_dict() for r in rows],
+        "protocol_runs": {k: [r.as_dict() for r in v] for k, v in rows_by.items()},
+        "true_plant_rms_mm": true_plant,
+        "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
+                   "iterations": int(sol.iterations), "cost": float(sol.cost),
+                   "status": status_name(sol.status),
+                   "solve_time_s": float(sol.solve_time_s)},
+        "files": [str(p) for p in written],
+        "elapsed_s": time.perf_counter() - t_start,
+    }
+    written.append(_write_json(out / "demo_summary.json", summary))
+    _say(args, f"\nwrote {len(written)} files to {out}/:")
+    for p in written:
+        _say(args, f"  {p}")
+    _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
+    return 0
