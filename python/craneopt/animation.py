@@ -1,5 +1,9 @@
 """Animation of a closed-loop crane run: trolley on its rail, string, mass, reference, path.
 
+The planar crane is drawn in its plane; the spatial crane in two views side by side, the
+top view (x, y: the robot seen from above, the string's shadow) and the side view (x, z: the
+robot on its rail height, the string).
+
 :func:`animate_crane` builds a matplotlib ``FuncAnimation`` from a run (anything shaped like
 :class:`craneopt.plotting.RunResult`); :func:`save_animation` writes it as GIF (Pillow, which
 comes with matplotlib) or MP4 (when ffmpeg is installed; otherwise it falls back to GIF).
@@ -17,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._optional import require
-from .plotting import XM, XR, YM, infer_robot_height
+from .plotting import XM, XR, YM, _axis_name, infer_robot_height
+from .systems import run_layout
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.animation import FuncAnimation
@@ -51,9 +56,18 @@ class CraneDrawing:
         Height of the rail.
     trolley_width:
         Width of the trolley rectangle in metres.
+    mass_columns, robot_columns:
+        The view: the state columns drawn along the axes' x and y for the mass and for the
+        robot; a robot column ``None`` is the rail height (a side view, with the rail drawn).
+        Default: the planar crane, ``(xm, ym)`` and ``(xr, rail)``.
+    labels:
+        The axis labels.
     """
 
-    def __init__(self, ax: Axes, robot_height: float, *, trolley_width: float = 0.12) -> None:
+    def __init__(self, ax: Axes, robot_height: float, *, trolley_width: float = 0.12,
+                 mass_columns: tuple[int, int] = (XM, YM),
+                 robot_columns: tuple[int, int | None] = (XR, None),
+                 labels: tuple[str, str] = ("x [m]", "y [m]")) -> None:
         require("matplotlib", "plot", "the crane drawing")
         from matplotlib.patches import Rectangle
 
@@ -61,7 +75,13 @@ class CraneDrawing:
         self.robot_height = float(robot_height)
         self.trolley_width = float(trolley_width)
         self.trolley_height = 0.5 * self.trolley_width
-        self.rail = ax.axhline(self.robot_height, color="0.25", linewidth=2.0, zorder=1)
+        self.mass_columns = mass_columns
+        self.robot_columns = robot_columns
+        self.side_view = robot_columns[1] is None
+        if not self.side_view:  # seen from above: the robot is a square, no rail
+            self.trolley_height = self.trolley_width
+        self.rail = (ax.axhline(self.robot_height, color="0.25", linewidth=2.0, zorder=1)
+                     if self.side_view else None)
         self.trolley = Rectangle(
             (-0.5 * self.trolley_width, self.robot_height - 0.5 * self.trolley_height),
             self.trolley_width, self.trolley_height, facecolor="tab:gray", edgecolor="k", zorder=4,
@@ -78,8 +98,8 @@ class CraneDrawing:
                                  label="reference point")
         self.text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.set_xlabel(labels[0])
+        ax.set_ylabel(labels[1])
         ax.grid(True, alpha=0.3)
 
     def set_limits(self, xs: ArrayLike, ys: ArrayLike, margin: float = 0.15) -> None:
@@ -89,7 +109,9 @@ class CraneDrawing:
         x0 = float(np.nanmin(xa)) - margin - self.trolley_width
         x1 = float(np.nanmax(xa)) + margin + self.trolley_width
         y0 = float(np.nanmin(ya)) - margin
-        y1 = max(float(np.nanmax(ya)), self.robot_height + self.trolley_height) + margin
+        y1 = float(np.nanmax(ya)) + margin
+        if self.side_view:
+            y1 = max(y1, self.robot_height + self.trolley_height + margin)
         self.ax.set_xlim(x0, x1)
         self.ax.set_ylim(y0, y1)
 
@@ -109,11 +131,16 @@ class CraneDrawing:
         trail_xy: tuple[ArrayLike, ArrayLike] | None = None,
         label: str = "",
     ) -> list[Artist]:
-        """Move the artists to ``state`` = [xm, ym, xr, r, ...]; return the changed artists."""
+        """Move the artists to ``state`` (a state vector, e.g. [xm, ym, xr, r, ...]); return
+        the changed artists. ``target`` and ``trail_xy`` are in the view's coordinates."""
         s = np.asarray(state, dtype=float)
-        xm, ym, xr = float(s[XM]), float(s[YM]), float(s[XR])
+        xm, ym = float(s[self.mass_columns[0]]), float(s[self.mass_columns[1]])
+        a, b = self.robot_columns
+        xr = float(s[a])
+        yr = self.robot_height if b is None else float(s[b])
         self.trolley.set_x(xr - 0.5 * self.trolley_width)
-        self.string.set_data([xr, xm], [self.robot_height, ym])
+        self.trolley.set_y(yr - 0.5 * self.trolley_height)
+        self.string.set_data([xr, xm], [yr, ym])
         self.mass.set_data([xm], [ym])
         if target is not None:
             tg = np.asarray(target, dtype=float)
@@ -141,7 +168,9 @@ def animate_crane(
     Parameters
     ----------
     result:
-        A run with ``t`` (L+1,), ``X`` (L+1, 8) and ``X_ref`` (L+1, 8).
+        A run with ``t`` (L+1,), ``X`` (L+1, nx) and ``X_ref`` (L+1, nx) of a crane
+        (:func:`craneopt.systems.run_layout`): the planar crane in its plane, the spatial one
+        in a top and a side view.
     path:
         Save to this file (``.gif`` or ``.mp4``; see :func:`save_animation`).
     stride:
@@ -164,8 +193,10 @@ def animate_crane(
     t = np.asarray(result.t, dtype=float)
     X = np.asarray(result.X, dtype=float)
     Xr = np.asarray(result.X_ref, dtype=float)
-    if X.ndim != 2 or X.shape[1] < 4 or len(X) != len(t):
-        raise ValueError(f"result.X must have shape (len(t), 8), got {X.shape} with len(t)={len(t)}")
+    if X.ndim != 2 or len(X) != len(t):
+        raise ValueError(f"result.X must have shape (len(t), nx), got {X.shape} with len(t)={len(t)}")
+    lay = run_layout(result)
+    nd = lay.nd
     if stride is None:
         stride = auto_stride(len(t), max_frames)
     if stride < 1:
@@ -176,23 +207,49 @@ def animate_crane(
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.1
     if fps is None:
         fps = 1.0 / (stride * dt) if dt > 0 else 10.0
-    h0 = robot_height if robot_height is not None else infer_robot_height(X)
+    h0 = robot_height if robot_height is not None else infer_robot_height(X, lay)
 
+    # views: (mass columns, robot columns); planar: its plane; 3-D: top (x, y), side (x, z)
+    views: list[tuple[tuple[int, int], tuple[int, int | None]]]
+    if nd == 2:
+        views = [((0, 1), (nd, None))]
+    else:
+        views = [((0, 1), (nd, nd + 1)), ((0, nd - 1), (nd, None))]
+        figsize = (figsize[0] * 1.8, figsize[1])
     fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
-    ax = fig.add_subplot(1, 1, 1)
-    drawing = CraneDrawing(ax, h0)
-    drawing.set_reference_curve(Xr[:, XM], Xr[:, YM])
-    drawing.set_limits(np.concatenate([X[:, XM], X[:, XR], Xr[:, XM]]),
-                       np.concatenate([X[:, YM], Xr[:, YM]]))
-    fig.legend(loc="outside lower center", ncols=4, fontsize="x-small")
+    drawings: list[CraneDrawing] = []
+    for i, (mc, rc) in enumerate(views):
+        ax = fig.add_subplot(1, len(views), i + 1)
+        names = (_axis_name(lay.state_names[mc[0]]), _axis_name(lay.state_names[mc[1]]))
+        d = CraneDrawing(ax, h0, mass_columns=mc, robot_columns=rc,
+                         labels=(f"{names[0]} [m]", f"{names[1]} [m]"))
+        d.set_reference_curve(Xr[:, mc[0]], Xr[:, mc[1]])
+        robot_x = X[:, rc[0]]
+        robot_y = X[:, rc[1]] if rc[1] is not None else np.empty(0)
+        d.set_limits(np.concatenate([X[:, mc[0]], robot_x, Xr[:, mc[0]]]),
+                     np.concatenate([X[:, mc[1]], robot_y, Xr[:, mc[1]]]))
+        if len(views) > 1:
+            ax.set_title("Top view" if rc[1] is not None else "Side view", fontsize="small")
+        drawings.append(d)
+    drawing = drawings[0]
+    fig.legend(*drawing.ax.get_legend_handles_labels(), loc="outside lower center", ncols=4,
+               fontsize="x-small")
     freq = getattr(result, "freq", None)
-    ax.set_title(title or ("Planar crane" + (f", {float(freq):g} Hz RHC" if freq else "")))
+    name = "Planar crane" if nd == 2 else "Spatial crane"
+    what = title or (name + (f", {float(freq):g} Hz RHC" if freq else ""))
+    if len(drawings) == 1:
+        drawing.ax.set_title(what)
+    else:
+        fig.suptitle(what)
 
     def draw(k: int) -> list[Artist]:
-        return drawing.update(
-            X[k], target=(Xr[k, XM], Xr[k, YM]),
-            trail_xy=(X[: k + 1, XM], X[: k + 1, YM]), label=f"t = {t[k]:5.2f} s",
-        )
+        out: list[Artist] = []
+        for d in drawings:
+            a, b = d.mass_columns
+            out += d.update(X[k], target=(Xr[k, a], Xr[k, b]),
+                            trail_xy=(X[: k + 1, a], X[: k + 1, b]),
+                            label=f"t = {t[k]:5.2f} s" if d is drawing else "")
+        return out
 
     def init() -> list[Artist]:
         return draw(0)
@@ -204,7 +261,8 @@ def animate_crane(
 
     def render_gif(p: Path, gif_fps: float) -> Path:
         # fast path: draw the static background once and blit the moving artists
-        return _render_gif_blit(fig, drawing.moving_artists(), draw, frames, p, gif_fps)
+        moving = [a for d in drawings for a in d.moving_artists()]
+        return _render_gif_blit(fig, moving, draw, frames, p, gif_fps)
 
     anim._craneopt_render_gif = render_gif  # type: ignore[attr-defined]
     if path is not None:

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._optional import require
+from .systems import Layout, run_layout
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
@@ -42,7 +43,8 @@ __all__ = [
     "DEFAULT_DPI",
 ]
 
-#: State column indices, x = [xm, ym, xr, r, pxm, pym, vxr, vr].
+#: The planar crane's state column indices, x = [xm, ym, xr, r, pxm, pym, vxr, vr] (other
+#: systems: :func:`craneopt.systems.run_layout`).
 XM, YM, XR, R = 0, 1, 2, 3
 
 #: One colour per control frequency, stable across figures (10 Hz blue, 30 Hz orange, ...).
@@ -187,16 +189,27 @@ def _with_settings(title: str, runs: Sequence[Any]) -> str:
     return title + "\n" + "; ".join(labels)
 
 
-def infer_robot_height(X: NDArray[np.float64]) -> float:
-    """Robot rail height from states on the constraint manifold (mass below the robot).
+def infer_robot_height(X: NDArray[np.float64], layout: Layout | None = None) -> float:
+    """Robot height from crane states on the constraint manifold (mass below the robot).
 
-    ``(xm - xr)^2 + (ym - h0)^2 = r^2`` with ``ym < h0`` gives
-    ``h0 = ym + sqrt(r^2 - (xm - xr)^2)``; the median over the rows is returned.
+    With the mass's horizontal coordinates ``m_h``, its height ``z``, the robot's horizontal
+    position ``r_h`` and the string length ``r``: ``|m_h − r_h|² + (z − h0)² = r²`` with
+    ``z < h0`` gives ``h0 = z + sqrt(r² − |m_h − r_h|²)``; the median over the rows is
+    returned. ``layout`` default: the planar crane's (``X (K, 8)``), or the built-in system
+    with that many states.
     """
     X = np.asarray(X, dtype=float)
-    dx = X[:, XM] - X[:, XR]
-    h = X[:, YM] + np.sqrt(np.maximum(X[:, R] ** 2 - dx**2, 0.0))
+    lay = layout if layout is not None else run_layout({"X": X})
+    nd = lay.nd
+    dh = X[:, : nd - 1] - X[:, nd : lay.nq - 1]
+    r = X[:, lay.nq - 1]
+    h = X[:, nd - 1] + np.sqrt(np.maximum(r**2 - np.sum(dh**2, axis=1), 0.0))
     return float(np.median(h))
+
+
+def _axis_name(state_name: str) -> str:
+    """``"xm"`` -> ``"x"``: the axis a mass coordinate is measured along."""
+    return state_name[:-1] if len(state_name) > 1 and state_name.endswith("m") else state_name
 
 
 # --------------------------------------------------------------------------------------------
@@ -381,14 +394,19 @@ def plot_tracking(
 
     Returns
     -------
-    The figure, with two axes sharing the time axis: ``[x_mass, y_mass]``.
+    The figure, with one axes per mass coordinate sharing the time axis: ``[x_mass,
+    y_mass]`` for the planar crane, ``[x_mass, y_mass, z_mass]`` for the spatial one (taller
+    by the same ratio).
     """
     runs = _as_list(results)
     if not runs:
         raise ValueError("results must contain at least one run, got an empty sequence")
-    fig, axs = _new_figure(2, 1, figsize, sharex=True)
-    ax_x: Axes = axs[0, 0]
-    ax_y: Axes = axs[1, 0]
+    lay = run_layout(runs[0])
+    nd = lay.nd
+    cols = list(range(nd))
+    fig, axs = _new_figure(nd, 1, (figsize[0], figsize[1] * nd / 2.0), sharex=True)
+    panels: list[Axes] = [axs[j, 0] for j in cols]
+    ax_x = panels[0]
     for i, run in enumerate(runs):
         color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
         t = np.asarray(run.t, dtype=float)
@@ -399,24 +417,24 @@ def plot_tracking(
             j = _get(run, "J_norm")
             if j is not None and math.isfinite(float(j)):
                 label += f" (J_norm = {float(j):.3g})"
-        for ax, col in ((ax_x, XM), (ax_y, YM)):
+        for ax, col in zip(panels, cols):
             ax.plot(t, Xr[:, col], "--", color=color, alpha=0.8, label=f"reference {_run_label(run)}")
             ax.plot(t, X[:, col], "-", color=color, linewidth=1.6, label=label)
         X_est = _get(run, "X_est")
         if show_estimate and X_est is not None:
             Xe = np.asarray(X_est, dtype=float)
-            if Xe.shape == X.shape and not np.allclose(Xe[:, :2], X[:, :2], rtol=0, atol=1e-12):
-                for ax, col in ((ax_x, XM), (ax_y, YM)):
+            if Xe.shape == X.shape and not np.allclose(Xe[:, :nd], X[:, :nd], rtol=0, atol=1e-12):
+                for ax, col in zip(panels, cols):
                     ax.plot(t, Xe[:, col], ":", color="k" if len(runs) == 1 else color,
                             linewidth=1.1, alpha=0.8, label=f"estimate {_run_label(run)}")
-        if show_robot:
-            ax_x.plot(t, X[:, XR], "-", color=color, linewidth=0.7, alpha=0.5,
-                      label=f"robot xr {_run_label(run)}")
-    ax_x.set_ylabel("mass x [m]")
-    ax_y.set_ylabel("mass y [m]")
-    ax_y.set_xlabel("time [s]")
-    for ax in (ax_x, ax_y):
+        if show_robot:  # the robot's horizontal coordinates above the mass's
+            for ax, col in zip(panels[:-1], cols[:-1]):
+                ax.plot(t, X[:, nd + col], "-", color=color, linewidth=0.7, alpha=0.5,
+                        label=f"robot {lay.state_names[nd + col]} {_run_label(run)}")
+    for ax, col in zip(panels, cols):
+        ax.set_ylabel(f"mass {_axis_name(lay.state_names[col])} [m]")
         ax.grid(True, alpha=0.4)
+    panels[-1].set_xlabel("time [s]")
     ax_x.legend(fontsize="small", loc="best")
     ax_x.set_title(_with_settings(title or "Mass tracking: reference (dashed) and closed loop", runs),
                    fontsize="medium")
@@ -572,11 +590,17 @@ def plot_path(
     -------
     The figure: with ``show_robot``, axes ``[robot track, path]``, else ``[path]``. The path
     axes has equal aspect, the reference dotted black, one solid line per run and a dot at
-    each run's start.
+    each run's start. For a 3-D crane (three mass coordinates) the figure shows the two
+    relevant projections instead, axes ``[top view (x, y), side view (x, z)]``, with the
+    robot's track (thin) in the top view when ``show_robot``.
     """
     runs = _as_list(results)
     if not runs:
         raise ValueError("results must contain at least one run, got an empty sequence")
+    lay = run_layout(runs[0])
+    if lay.nd > 2:
+        return _plot_path_views(runs, lay, path=path, dpi=dpi, show_robot=show_robot,
+                                title=title, figsize=figsize)
     ax_rob: Axes | None = None
     if show_robot:
         # not sharex: with a shared x the equal aspect can only shrink y and crops tall paths
@@ -616,5 +640,36 @@ def plot_path(
         ax_rob.grid(True, alpha=0.4)
         ax_rob.legend(fontsize="x-small", loc="best")
     fig.suptitle(_with_settings(title or "Mass path in the plane", runs), fontsize="medium")
+    save_figure(fig, path, dpi=dpi)
+    return fig
+
+
+def _plot_path_views(runs: list[Any], lay: Layout, *, path: str | Path | None, dpi: int | None,
+                     show_robot: bool, title: str | None,
+                     figsize: tuple[float, float]) -> Figure:
+    """:func:`plot_path` of a 3-D crane: the top view (x, y) and the side view (x, z)."""
+    nd = lay.nd
+    views = ((0, 1, "Top view"), (0, nd - 1, "Side view"))
+    fig, axs = _new_figure(1, 2, (figsize[0] * 1.6, figsize[1] * 0.8))
+    first_ref = np.asarray(runs[0].X_ref, dtype=float)
+    for ax, (a, b, name) in zip(axs[0], views):
+        ax.plot(first_ref[:, a], first_ref[:, b], ":", color="k", linewidth=1.5,
+                label="reference")
+        for i, run in enumerate(runs):
+            color = _FREQ_COLORS[i % len(_FREQ_COLORS)]
+            X = np.asarray(run.X, dtype=float)
+            ax.plot(X[:, a], X[:, b], "-", color=color, label=f"mass {_run_label(run)}")
+            ax.plot(X[0, a], X[0, b], "o", color=color, markersize=4)
+            if show_robot and b < nd - 1:  # the robot's horizontal track, in the top view
+                ax.plot(X[:, nd + a], X[:, nd + b], "-", color=color, linewidth=0.8, alpha=0.5,
+                        label=f"robot {_run_label(run)}")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{_axis_name(lay.state_names[a])} [m]")
+        ax.set_ylabel(f"{_axis_name(lay.state_names[b])} [m]")
+        ax.set_title(name, fontsize="medium")
+        ax.grid(True, alpha=0.4)
+    axs[0, 0].legend(fontsize="small", loc="best")
+    fig.suptitle(_with_settings(title or "Mass path: top and side views", runs),
+                 fontsize="medium")
     save_figure(fig, path, dpi=dpi)
     return fig

@@ -139,21 +139,24 @@ def _frozen(a: ArrayLike, dtype: Any = np.float64) -> Any:
 class SimulationResult:
     """Result of :func:`simulate_rhc` (arrays are read-only; SI units).
 
-    Trajectories (``L`` = number of control periods):
+    Trajectories (``L`` = number of control periods; ``nx, nu, nq`` the system's sizes,
+    8, 2, 4 for the planar crane, 12, 3, 6 for the spatial one; ``state_names`` and
+    ``input_names`` give the columns):
 
     * ``t (L+1,)`` [s]: ``t_i = i·dt``.
-    * ``X (L+1, 8)``: plant states at ``t_i`` (discrete-state view
+    * ``X (L+1, nx)``: plant states at ``t_i`` (discrete-state view, planar
       ``[xm, ym, xr, r, pxm, pym, vxr, vr]``; for the continuous plant the momentum is
       ``m·(dxm/dt, dym/dt)`` and the kinematic velocities are those of the period just ended).
-    * ``U (L, 2)``: inputs ``u_i = (xr, r)(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
-    * ``X_ref (L+1, 8)``, ``U_ref (L, 2)``: the reference rows at ``t_i`` (their momenta and
+    * ``U (L, nu)``: inputs ``u_i = q_k(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
+    * ``X_ref (L+1, nx)``, ``U_ref (L, nu)``: the reference rows at ``t_i`` (their momenta and
       velocities per the reference's ``targets``) and
       ``u_ref,i = q_k,ref(t_{i+1})``.
-    * ``X_est (L+1, 8)``: the state estimates the controller used at ``t_i`` (row 0 is the
+    * ``X_est (L+1, nx)``: the state estimates the controller used at ``t_i`` (row 0 is the
       initial estimate; callback 0 uses no state). Equal to ``X`` for ideal measurement.
-    * ``Z (L+1, 4)``: the configuration measurements ``[xm, ym, xr, r]`` at ``t_i`` (equal to
-      ``X[:, :4]`` without noise).
-    * ``mass_error_m (L+1,)`` [m]: ``|(xm, ym)_i − (xm, ym)_ref,i|``.
+    * ``Z (L+1, nq)``: the configuration measurements at ``t_i`` (equal to ``X[:, :nq]``
+      without noise).
+    * ``mass_error_m (L+1,)`` [m]: ``|q_d,i − q_d,ref,i|``, the distance of the mass (the
+      dynamic configurations) from its reference (:func:`mass_error`).
 
     Scalars: ``J_norm`` (MODEL_SPEC §7), ``J_norm_alt = (Σ l + m)/L``, ``rms_error_m`` [m] =
     ``sqrt(mean_i mass_error_m[i]²)`` over the L+1 states.
@@ -192,7 +195,7 @@ class SimulationResult:
     Settings echoed: ``freq`` [Hz], ``dt`` [s], ``horizon_steps``, ``plant`` (``"vi"`` or
     ``"continuous"``), ``budget_s`` (the budget actually used, seconds or None),
     ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
-    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``, ``first_input`` (``"solve"`` or
+    ``seed``, ``t_final`` [s], ``Q (nx, nx)``, ``R (nu, nu)``, ``first_input`` (``"solve"`` or
     ``"reference"``) and ``targets`` (the reference's ``targets``, None if it has none),
     ``dropout_rate``, ``measurement_delay_steps``.
     """
@@ -237,6 +240,8 @@ class SimulationResult:
     received: BoolArray = field(default_factory=lambda: _frozen([], np.bool_), repr=False)
     dropout_rate: float = 0.0
     measurement_delay_steps: int = 0
+    state_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
 
     @property
     def L(self) -> int:
@@ -434,7 +439,7 @@ def closed_loop_cost(
 ) -> tuple[float, float]:
     """``(J_norm, J_norm_alt)`` of a closed-loop run (MODEL_SPEC §7), ``Qf = Q``.
 
-    ``X, X_ref (M+1, 8)``, ``U, U_ref (M, 2)``.
+    ``X, X_ref (M+1, nx)``, ``U, U_ref (M, nu)``.
     """
     M = U.shape[0]
     if M == 0:
@@ -589,7 +594,7 @@ def run_closed_loop(
 
     ``vi`` provides ``step(x, u)`` (and ``linearize`` for the EKF); with ``plant="vi"`` it is
     also the plant; its ``dt`` must be ``1/freq``. ``controller.step(x_est, X_ref_window,
-    U_ref_window, u_now)`` returns the next input ``(2,)``; if it has a ``last_solution``
+    U_ref_window, u_now)`` returns the next input ``(nu,)``; if it has a ``last_solution``
     (a Solution) its time, iterations, cost and status are recorded, and its
     ``last_fallback`` (if any) in ``events``. ``first_input="solve"``
     optimizes the setup window with ``vi``, ``Q``, ``R``, ``tolerance`` and
@@ -804,6 +809,8 @@ def run_closed_loop(
         received=_frozen(received, np.bool_),
         dropout_rate=p_drop,
         measurement_delay_steps=delay,
+        state_names=lay.state_names,
+        input_names=lay.input_names,
     )
 
 
@@ -842,7 +849,8 @@ def simulate_rhc(
     Parameters
     ----------
     crane
-        A :class:`craneopt.PlanarCrane` (mass, gravity, damping, robot_height).
+        A :class:`craneopt.PlanarCrane` or ``SpatialCrane`` (mass, gravity, damping,
+        robot_height; the sizes come from it, :func:`craneopt.systems.layout`).
     ref
         A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`);
         its ``robot_height`` must be the crane's (``ValueError`` otherwise).
@@ -855,7 +863,7 @@ def simulate_rhc(
         Optimizer stop on |DJ · direction| < tolerance (a real number > 0).
     plant
         ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
-        continuous crane (:class:`craneopt.plant.ContinuousCrane`).
+        continuous crane (:class:`craneopt.plant.ContinuousCrane`, planar crane only).
     budget_s
         None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
         (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
@@ -863,12 +871,14 @@ def simulate_rhc(
         The protocol's final time [s], in (0, MAX_T_FINAL = 3600]; L = len(arange(0,
         dt·(int(t_final/dt)+1), dt)) periods, at most MAX_PERIODS = 10⁶.
     Q, R
-        Weights (8, 8), (2, 2) (diagonal vectors accepted); default MODEL_SPEC §4; Qf = Q.
+        Weights (nx, nx), (nu, nu) (diagonal vectors accepted); default
+        :func:`craneopt.systems.default_weights` of the crane (MODEL_SPEC §4 for the planar
+        crane); Qf = Q.
     warm_start
         False: the paper's initial iterate (rollout of the reference inputs); True: the
         controller's shifted previous solution.
     noise_std
-        Std [m] of Gaussian noise on the four measured configurations (0: ideal).
+        Std [m] of Gaussian noise on the ``nq`` measured configurations (0: ideal).
     estimator
         None: the controller sees the measured configurations and the plant's exact momenta
         and kinematic velocities; ``"ekf"``: an :class:`ExtendedKalmanFilter` with

@@ -25,6 +25,7 @@ __all__ = [
     "Layout",
     "layout",
     "known_layout",
+    "run_layout",
     "default_weights",
     "status_name",
     "crane_configuration",
@@ -191,6 +192,26 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
         if isinstance(n, (int, np.integer)) and int(n) != getattr(lay, attr):
             raise ValueError(f"{name}: {attr} = {n} disagrees with its names ({lay.describe()})")
     return lay
+
+
+def run_layout(run: Any) -> Layout:
+    """The layout of a run's states (a :class:`craneopt.SimulationResult` or anything with
+    ``X``, optionally ``U``, ``state_names`` and ``input_names``): its names if it has them,
+    else the built-in system with that many states (and inputs)."""
+    get = run.get if isinstance(run, dict) else lambda k, d=None: getattr(run, k, d)
+    states, inputs = get("state_names"), get("input_names")
+    if states and inputs:
+        return Layout("run", tuple(states), tuple(inputs))
+    X = np.asarray(get("X"))
+    U = get("U")
+    nu = None if U is None or np.ndim(U) != 2 else np.shape(U)[1]
+    for name, (sn, un) in _KNOWN_NAMES.items():
+        if X.ndim == 2 and X.shape[1] == len(sn) and nu in (None, len(un)):
+            return Layout(name, sn, un)
+    raise ValueError(
+        f"cannot tell the system of a run with states of shape {X.shape} (give the run "
+        f"state_names and input_names, or use a built-in system: {sorted(_KNOWN_NAMES)})"
+    )
 
 
 def known_layout(system_name: str) -> Layout:
