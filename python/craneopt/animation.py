@@ -182,7 +182,8 @@ def animate_crane(
 
     Returns
     -------
-    The ``FuncAnimation`` (its figure is ``anim._fig``; it is not registered with pyplot).
+    The ``FuncAnimation`` (its figure is ``anim._fig``; it is not registered with pyplot;
+    ``anim.drawings`` the :class:`CraneDrawing` of each view).
     The saved path, if any, is in ``anim.saved_path`` (it may end in ``.gif`` when MP4 was
     asked for and ffmpeg is missing).
     """
@@ -257,6 +258,7 @@ def animate_crane(
     anim = FuncAnimation(fig, draw, frames=frames, init_func=init, interval=1000.0 / fps,
                          blit=False, repeat=False)
     anim.fps = fps  # type: ignore[attr-defined]
+    anim.drawings = drawings  # type: ignore[attr-defined]
     anim.saved_path = None  # type: ignore[attr-defined]
 
     def render_gif(p: Path, gif_fps: float) -> Path:

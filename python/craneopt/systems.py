@@ -174,6 +174,8 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
     for attr in ("system", "crane"):  # an integrator (or a stand-in for one) holds its system
         if not hasattr(system, "state_names") and hasattr(system, attr):
             system = getattr(system, attr)
+    if isinstance(system, Layout):
+        return system
     name = type(system).__name__
     states = getattr(system, "state_names", None)
     inputs = getattr(system, "input_names", None)

@@ -7,6 +7,7 @@ it can be called from Python and tests. Examples::
     craneopt demo                       # the paper's experiment -> out/ (about 15 s)
     craneopt demo --quick --out /tmp/d  # a few seconds
     craneopt demo --plant continuous --noise 0.002 --estimator ekf
+    craneopt demo --system spatial      # the 3-D crane tracks a closed 3-D curve
     craneopt sweep --freqs 10 30 --horizons 0.2 0.5 1 2 --budget realtime --out out/sweep
     craneopt sweep --compare-reference tests/data/rhc_runs.json   # overlay the trep runs
     craneopt interactive --freq 10 --horizon-steps 10 --record mouse.json

@@ -75,6 +75,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
+    if getattr(args, "system", "planar") == "spatial":
+        return _cmd_demo_spatial(args)
     require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -199,6 +201,99 @@ def _cmd_demo(args: argparse.Namespace) -> int:
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
                    "status": status_name(sol.status),
                    "solve_time_s": float(sol.solve_time_s)},
+        "files": [str(p) for p in written],
+        "elapsed_s": time.perf_counter() - t_start,
+    }
+    written.append(_write_json(out / "demo_summary.json", summary))
+    _say(args, f"\nwrote {len(written)} files to {out}/:")
+    for p in written:
+        _say(args, f"  {p}")
+    _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
+    return 0
+
+
+def spatial_crane() -> Any:
+    """A ``SpatialCrane()`` (``CliError`` if the compiled core has none)."""
+    from .. import _core
+
+    cls = getattr(_core, "SpatialCrane", None)
+    if cls is None:
+        raise CliError("--system spatial: this build of craneopt._core has no SpatialCrane")
+    return cls()
+
+
+def _cmd_demo_spatial(args: argparse.Namespace) -> int:
+    """``craneopt demo --system spatial``: the spatial crane tracks a closed 3-D curve
+    (:class:`craneopt.reference.Lissajous3D`) with the default protocol; the table, the
+    tracking figures (x, y, z), the top and side views of the path, the convergence of one
+    window and the animation in two views."""
+    from .. import plotting
+    from ..animation import animate_crane
+    from ..reference import Lissajous3D
+    from ..sweep import horizon_steps_for, progress_iter, resolve_budget, summarize_run
+
+    require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
+    crane = spatial_crane()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    quick = bool(args.quick)
+    t_final = args.t_final if args.t_final is not None else (3.0 if quick else 10.0)
+    horizon_s = args.horizon if args.horizon is not None else (0.5 if quick else 1.0)
+    fmt = args.format
+    t_start = time.perf_counter()
+    ref = Lissajous3D(robot_height=float(crane.robot_height))
+    freqs = [float(f) for f in args.freqs]
+    _say(args, f"craneopt demo --system spatial: {ref!r}, plant={args.plant}, horizon "
+               f"{horizon_s:g} s, t_final {t_final:g} s, tolerance {args.tolerance:g}, "
+               f"budget {args.budget}")
+    runs: dict[float, Any] = {}
+    rows: list[Any] = []
+    for f in progress_iter(freqs, desc="closed loop (spatial)", enabled=_progress_enabled(args)):
+        n = horizon_steps_for(horizon_s, f)
+        b = resolve_budget(args.budget, f)
+        run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
+                           plant=args.plant, budget_s=b, t_final=t_final,
+                           noise_std=args.noise, estimator=_estimator(args))
+        runs[f] = run
+        rows.append(summarize_run(run, freq=f, horizon_steps=n, plant=args.plant,
+                                  tolerance=args.tolerance, budget_s=b, noise_std=args.noise,
+                                  t_final=t_final))
+    _say(args, "\nSpatial crane, closed loop (compute time = controller solve per RHC step):")
+    _say(args, _results_table(rows))
+    written: list[Path] = []
+    for f, run in runs.items():
+        written.append(out / f"tracking_spatial_{f:g}hz.{fmt}")
+        plotting.plot_tracking(run, path=written[-1],
+                               title=f"3-D tracking at {f:g} Hz (N = {run.horizon_steps})")
+    written.append(out / f"path_spatial.{fmt}")
+    plotting.plot_path(list(runs.values()), path=written[-1])
+
+    f0 = freqs[0]
+    run0 = runs[f0]
+    vi = MidpointVI(crane, dt=1.0 / f0)
+    k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
+    n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
+    X_ref, U_ref = ref.window(run0.t[k0] + np.arange(n_win + 1) / f0,
+                              mass=float(crane.mass), gravity=float(crane.gravity))
+    Q, R = default_weights(crane)
+    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
+                   max_iterations=50)
+    written.append(out / f"convergence_spatial.{fmt}")
+    plotting.plot_convergence(
+        sol, tolerance=1e-6, path=written[-1],
+        title=f"One 3-D window: {f0:g} Hz, N = {n_win}, from t = {run0.t[k0]:.1f} s "
+              f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
+    if not args.no_animation:
+        anim = animate_crane(run0, out / "crane_spatial.gif", max_frames=40 if quick else 120)
+        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
+    summary = {
+        "command": "demo", "system": "spatial", "quick": quick, "plant": args.plant,
+        "t_final": t_final, "horizon_s": horizon_s, "tolerance": args.tolerance,
+        "budget": args.budget, "noise_std": args.noise, "estimator": args.estimator,
+        "reference": repr(ref), "runs": [r.as_dict() for r in rows],
+        "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
+                   "iterations": int(sol.iterations), "cost": float(sol.cost),
+                   "status": status_name(sol.status), "solve_time_s": float(sol.solve_time_s)},
         "files": [str(p) for p in written],
         "elapsed_s": time.perf_counter() - t_start,
     }

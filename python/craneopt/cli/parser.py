@@ -71,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--protocol", default="both", choices=("both", "default", "paper"),
                    help="the library's defaults, the paper's protocol (which reproduces the "
                         "reference runs; its figures are tagged _paper), or both (default)")
+    d.add_argument("--system", default="planar", choices=("planar", "spatial"),
+                   help="planar: the paper's superellipse experiment (both protocols, the "
+                        "sweep); spatial: the 3-D crane tracking a closed 3-D curve "
+                        "(Lissajous3D), its figures and animation (default: planar)")
     d.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("sweep", help="the Fig. 2 sweep: cost and compute time vs horizon",
