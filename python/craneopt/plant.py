@@ -36,10 +36,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._optional import require
+from .systems import known_layout, layout
 
 __all__ = ["ContinuousCrane", "crane_parameters"]
 
 FloatArray = NDArray[np.float64]
+
+
+#: The layout this plant models (its equations are the planar crane's).
+PLANAR = known_layout("PlanarCrane")
 
 
 def crane_parameters(crane: Any) -> tuple[float, float, float, float]:
@@ -105,6 +110,11 @@ class ContinuousCrane:
         atol: float = 1e-12,
         method: str = "DOP853",
     ) -> None:
+        lay = layout(crane, default=PLANAR)
+        if lay.state_names != PLANAR.state_names:
+            raise ValueError(
+                f"crane: the continuous plant models PlanarCrane only, got {lay.describe()}"
+            )
         self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
         self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
         dtf = float(dt)
@@ -138,7 +148,7 @@ class ContinuousCrane:
         the direction across the string to give θ̇, with the kinematic velocities
         ``x0[6:8]`` as the velocities of the period just ended.
         """
-        x = _vector("x0", x0, 8)
+        x = _vector("x0", x0, PLANAR.nx)
         if x[3] <= 0.0:
             raise ValueError(f"x0[3] (string length r) must be > 0, got {x[3]!r}")
         self.xr = float(x[2])
@@ -196,7 +206,7 @@ class ContinuousCrane:
         ``u (2,)`` [m] with ``u[1] > 0``; ``dt`` [s] defaults to the plant's period. Returns
         the discrete-view state ``(8,)`` at the end of the period.
         """
-        uu = _vector("u", u, 2)
+        uu = _vector("u", u, PLANAR.nu)
         if uu[1] <= 0.0:
             raise ValueError(f"u[1] (string length) must be > 0, got {uu[1]!r}")
         h = self.dt if dt is None else float(dt)
@@ -231,10 +241,10 @@ class ContinuousCrane:
     def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
         """Reset to ``x0 (8,)`` and apply ``U (N, 2)``: states ``(N+1, 8)`` at the period ends."""
         UU = np.asarray(U, dtype=np.float64)
-        if UU.ndim != 2 or UU.shape[1] != 2:
-            raise ValueError(f"U must have shape (N, 2), got shape {UU.shape}")
+        if UU.ndim != 2 or UU.shape[1] != PLANAR.nu:
+            raise ValueError(f"U must have shape (N, {PLANAR.nu}), got shape {UU.shape}")
         self.reset(x0)
-        X = np.empty((UU.shape[0] + 1, 8))
+        X = np.empty((UU.shape[0] + 1, PLANAR.nx))
         X[0] = self.state()
         for k in range(UU.shape[0]):
             X[k + 1] = self.advance(UU[k])
