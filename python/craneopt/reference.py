@@ -236,10 +236,57 @@ def _consistent_from_mass(
     return consistent_window(te, q, mass, gravity, n_dynamic=masses.shape[1])
 
 
+class _MassPath:
+    """A reference defined by the mass's path: ``_masses(t, increasing) -> (K, nd)`` and
+    ``robot_height``; the configurations, the window rows and their targets follow (the
+    robot above the mass, :func:`craneopt.systems.crane_configuration`)."""
+
+    robot_height: float
+    targets: str
+    mass: float | None
+    gravity: float | None
+
+    def _masses(self, t: FloatArray, increasing: bool = False) -> FloatArray:
+        raise NotImplementedError
+
+    def mass_position(self, t: ArrayLike) -> FloatArray:
+        """Mass target [m] at time(s) ``t`` [s]: ``(nd,)`` or ``(K, nd)`` (``(xm, ym)`` planar,
+        ``(xm, ym, zm)`` 3-D)."""
+        tt, scalar = _scalar_or_vector(t)
+        out = self._masses(tt)
+        return out[0] if scalar else out
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """Configuration [m] at time(s) ``t``: ``(nq,)`` or ``(K, nq)`` (``[xm, ym, xr, r]``
+        planar, ``[xm, ym, zm, xr, yr, r]`` 3-D)."""
+        tt, scalar = _scalar_or_vector(t)
+        out = crane_configuration(self._masses(tt), self.robot_height)
+        return out[0] if scalar else out
+
+    def window(
+        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Reference window on ``times (N+1,)`` [s], strictly increasing.
+
+        Returns ``X_ref (N+1, nx)`` and ``U_ref (N, nu)`` with ``U_ref[i] = q_k(times[i+1])``
+        (``(N+1, 8)``, ``(N, 2)`` planar with ``U_ref[i] = (xr, r)(times[i+1])``;
+        ``(N+1, 12)``, ``(N, 3)`` 3-D). ``X_ref[i] = [q_ref(t_i), p_i, v_i]`` with the
+        consistent momenta and velocities (module doc), or ``[q_ref(t_i), 0, ..., 0]`` for
+        ``targets="paper"``. ``mass`` and ``gravity`` override the reference's own (used by
+        :func:`craneopt.simulate_rhc`).
+        """
+        t = _times_array(times)
+        if self.targets == "paper":
+            return _paper_rows(self._masses(t, True), self.robot_height)
+        te = _extended_times(t)
+        m, g = _dynamics(self, mass, gravity)
+        return _consistent_from_mass(te, self._masses(te, True), self.robot_height, m, g)
+
+
 # ---------------------------------------------------------------------------- superellipse
 
 
-class Superellipse:
+class Superellipse(_MassPath):
     """The paper's superellipse reference for the mass (MODEL_SPEC §5).
 
     With ``θ(t) = 2π t / period + π/2`` for ``0 <= t <= period`` (``θ = π/2`` for ``t < 0``,
@@ -334,44 +381,14 @@ class Superellipse:
         ym = dy + (self.robot_height - self.r0)
         return xm, ym
 
-    def mass_position(self, t: ArrayLike) -> FloatArray:
-        """Mass target ``(xm, ym)`` [m] at time(s) ``t`` [s]: ``(2,)`` or ``(K, 2)``."""
-        tt, scalar = _scalar_or_vector(t)
-        xm, ym = self._mass(tt)
-        out = np.stack([xm, ym], axis=1)
-        return out[0] if scalar else out
-
-    def configuration(self, t: ArrayLike) -> FloatArray:
-        """Configuration ``[xm, ym, xr, r]`` [m] at time(s) ``t``: ``(4,)`` or ``(K, 4)``."""
-        tt, scalar = _scalar_or_vector(t)
-        xm, ym = self._mass(tt)
-        out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
-        return out[0] if scalar else out
-
-    def window(
-        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
-    ) -> tuple[FloatArray, FloatArray]:
-        """Reference window on ``times (N+1,)`` [s], strictly increasing.
-
-        Returns ``X_ref (N+1, 8)`` and ``U_ref (N, 2)`` with ``U_ref[i] = (xr, r)(times[i+1])``.
-        ``X_ref[i] = [q_ref(t_i), p_i, v_i]`` with the consistent momenta and velocities
-        (module doc), or ``[q_ref(t_i), 0, 0, 0, 0]`` for ``targets="paper"``. ``mass`` and
-        ``gravity`` override the reference's own (used by :func:`craneopt.simulate_rhc`).
-        """
-        t = _times_array(times)
-        if self.targets == "paper":
-            xm, ym = self._mass(t, increasing=True)
-            return _window_from_mass(xm, ym, self.robot_height)
-        te = _extended_times(t)
-        xm, ym = self._mass(te, increasing=True)
-        m, g = _dynamics(self, mass, gravity)
-        return _consistent_from_mass(te, np.stack([xm, ym], axis=1), self.robot_height, m, g)
+    def _masses(self, t: FloatArray, increasing: bool = False) -> FloatArray:
+        return np.stack(self._mass(t, increasing), axis=1)
 
 
 # ---------------------------------------------------------------------------- 3-D
 
 
-class Lissajous3D:
+class Lissajous3D(_MassPath):
     """A smooth closed 3-D curve for the mass of the spatial crane: a figure-eight.
 
     With ``θ(t) = 2π t / period`` for ``0 <= t <= period`` (``θ = 0`` before, ``2π`` after:
@@ -426,7 +443,7 @@ class Lissajous3D:
             f"mass={self.mass!r}, gravity={self.gravity!r})"
         )
 
-    def _mass(self, t: FloatArray) -> FloatArray:
+    def _masses(self, t: FloatArray, increasing: bool = False) -> FloatArray:
         theta = 2.0 * np.pi * np.clip(t, 0.0, self.period) / self.period
         out = np.empty((t.shape[0], 3))
         out[:, 0] = self.ax * np.sin(theta)
@@ -434,35 +451,11 @@ class Lissajous3D:
         out[:, 2] = (self.robot_height - self.r0) - self.az * (1.0 - np.cos(theta))
         return out
 
-    def mass_position(self, t: ArrayLike) -> FloatArray:
-        """Mass target ``(xm, ym, zm)`` [m] at time(s) ``t`` [s]: ``(3,)`` or ``(K, 3)``."""
-        tt, scalar = _scalar_or_vector(t)
-        out = self._mass(tt)
-        return out[0] if scalar else out
-
-    def configuration(self, t: ArrayLike) -> FloatArray:
-        """Configuration ``[xm, ym, zm, xr, yr, r]`` [m] at time(s) ``t``: ``(6,)``/``(K, 6)``."""
-        tt, scalar = _scalar_or_vector(t)
-        out = crane_configuration(self._mass(tt), self.robot_height)
-        return out[0] if scalar else out
-
-    def window(
-        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
-    ) -> tuple[FloatArray, FloatArray]:
-        """Reference window on ``times (N+1,)`` [s], strictly increasing: ``X_ref (N+1, 12)``,
-        ``U_ref (N, 3)``; the same contract and keywords as :meth:`Superellipse.window`."""
-        t = _times_array(times)
-        if self.targets == "paper":
-            return _paper_rows(self._mass(t), self.robot_height)
-        te = _extended_times(t)
-        m, g = _dynamics(self, mass, gravity)
-        return _consistent_from_mass(te, self._mass(te), self.robot_height, m, g)
-
 
 # ---------------------------------------------------------------------------- streaming
 
 
-class StreamingReference:
+class StreamingReference(_MassPath):
     """A reference built from timestamped mass targets ``(t, xm, ym)`` that arrive live.
 
     Points are appended from any thread (a mouse handler, a file replay, code) with
@@ -719,37 +712,10 @@ class StreamingReference:
         r = np.maximum(self.robot_height - ym, self.min_string_length)
         return xm, self.robot_height - r
 
-    def mass_position(self, t: ArrayLike) -> FloatArray:
-        """Served mass target ``(xm, ym)`` [m] at controller time(s) ``t``: ``(2,)``/``(K, 2)``."""
-        tt, scalar = _scalar_or_vector(t)
-        xm, ym = self._mass(tt)
-        out = np.stack([xm, ym], axis=1)
-        return out[0] if scalar else out
-
-    def configuration(self, t: ArrayLike) -> FloatArray:
-        """Served configuration ``[xm, ym, xr, r]`` [m] at time(s) ``t``: ``(4,)``/``(K, 4)``."""
-        tt, scalar = _scalar_or_vector(t)
-        xm, ym = self._mass(tt)
-        out = np.stack([xm, ym, xm, self.robot_height - ym], axis=1)
-        return out[0] if scalar else out
-
-    def window(
-        self, times: ArrayLike, *, mass: float | None = None, gravity: float | None = None
-    ) -> tuple[FloatArray, FloatArray]:
-        """Reference window on controller ``times (N+1,)`` [s]: ``X_ref (N+1, 8)``, ``U_ref (N, 2)``.
-
-        Same layout and keywords as :meth:`Superellipse.window`. Raises
-        :class:`ReferenceUnavailableError` if the window reaches past the drawn data and
-        ``hold`` is False.
-        """
-        t = _times_array(times)
-        if self.targets == "paper":
-            xm, ym = self._mass(t)
-            return _window_from_mass(xm, ym, self.robot_height)
-        te = _extended_times(t)
-        xm, ym = self._mass(te)
-        m, g = _dynamics(self, mass, gravity)
-        return _consistent_from_mass(te, np.stack([xm, ym], axis=1), self.robot_height, m, g)
+    def _masses(self, t: FloatArray, increasing: bool = False) -> FloatArray:
+        """Served mass targets at controller times (Raises :class:`ReferenceUnavailableError`
+        past the drawn data with ``hold`` False)."""
+        return np.stack(self._mass(t), axis=1)
 
     # -------------------------------------------------------------- persistence
 

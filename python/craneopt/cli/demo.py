@@ -64,7 +64,6 @@ def _true_plant(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .. import plotting
-    from ..animation import animate_crane
     from ..sweep import (
         horizon_steps_for,
         progress_iter,
@@ -168,26 +167,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     rows = rows_by[main_name]
     ref, _ = _protocol(main_name)
 
-    # convergence of one window: 10 Hz (or the first frequency), from the closed-loop state
     f0 = freqs[0]
     run0 = runs[f0]
-    vi = MidpointVI(crane, dt=1.0 / f0)
-    k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
-    n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
-    times = run0.t[k0] + np.arange(n_win + 1) / f0
-    X_ref, U_ref = ref.window(times)
-    Q, R = default_weights(crane)
-    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
-                   max_iterations=50)
-    written.append(out / f"convergence.{fmt}")
-    plotting.plot_convergence(
-        sol, tolerance=1e-6, path=written[-1],
-        title=f"One window: {f0:g} Hz, N = {n_win}, from t = {run0.t[k0]:.1f} s "
-              f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
-
-    if not args.no_animation:
-        anim = animate_crane(run0, out / "crane.gif", max_frames=40 if quick else 120)
-        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
+    sol, n_win, k0 = _window_and_animation(args, crane, ref, run0, t_final, written, "")
 
     summary = {
         "command": "demo", "quick": quick, "plant": args.plant, "t_final": t_final,
@@ -212,6 +194,34 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _window_and_animation(args: argparse.Namespace, crane: Any, ref: Any, run0: Any,
+                          t_final: float, written: list[Path], tag: str) -> tuple[Any, int, int]:
+    """The convergence figure of one window (from ``run0``'s state at 3 s or mid-run) and the
+    animation of ``run0``; appends the files to ``written``; returns ``(solution, N, k0)``."""
+    from .. import plotting
+    from ..animation import animate_crane
+    from ..sweep import horizon_steps_for
+
+    out, fmt, quick, f0 = Path(args.out), args.format, bool(args.quick), float(run0.freq)
+    vi = MidpointVI(crane, dt=1.0 / f0)
+    k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
+    n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
+    X_ref, U_ref = ref.window(run0.t[k0] + np.arange(n_win + 1) / f0,
+                              mass=float(crane.mass), gravity=float(crane.gravity))
+    Q, R = default_weights(crane)
+    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
+                   max_iterations=50)
+    written.append(out / f"convergence{tag}.{fmt}")
+    plotting.plot_convergence(
+        sol, tolerance=1e-6, path=written[-1],
+        title=f"One window: {f0:g} Hz, N = {n_win}, from t = {run0.t[k0]:.1f} s "
+              f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
+    if not args.no_animation:
+        anim = animate_crane(run0, out / f"crane{tag}.gif", max_frames=40 if quick else 120)
+        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
+    return sol, n_win, k0
+
+
 def spatial_crane() -> Any:
     """A ``SpatialCrane()`` (``CliError`` if the compiled core has none)."""
     from .. import _core
@@ -228,7 +238,6 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
     tracking figures (x, y, z), the top and side views of the path, the convergence of one
     window and the animation in two views."""
     from .. import plotting
-    from ..animation import animate_crane
     from ..reference import Lissajous3D
     from ..sweep import horizon_steps_for, progress_iter, resolve_budget, summarize_run
 
@@ -270,22 +279,7 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
 
     f0 = freqs[0]
     run0 = runs[f0]
-    vi = MidpointVI(crane, dt=1.0 / f0)
-    k0 = min(len(run0.t) - 1, int(round(min(3.0, t_final / 2) * f0)))
-    n_win = horizon_steps_for(2.0 if not quick else 1.0, f0)
-    X_ref, U_ref = ref.window(run0.t[k0] + np.arange(n_win + 1) / f0,
-                              mass=float(crane.mass), gravity=float(crane.gravity))
-    Q, R = default_weights(crane)
-    sol = optimize(vi, np.asarray(run0.X[k0]), X_ref, U_ref, Q, R, tolerance=1e-6,
-                   max_iterations=50)
-    written.append(out / f"convergence_spatial.{fmt}")
-    plotting.plot_convergence(
-        sol, tolerance=1e-6, path=written[-1],
-        title=f"One 3-D window: {f0:g} Hz, N = {n_win}, from t = {run0.t[k0]:.1f} s "
-              f"({sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms)")
-    if not args.no_animation:
-        anim = animate_crane(run0, out / "crane_spatial.gif", max_frames=40 if quick else 120)
-        written.append(anim.saved_path)  # type: ignore[attr-defined]  # set by animate_crane
+    sol, n_win, k0 = _window_and_animation(args, crane, ref, run0, t_final, written, "_spatial")
     summary = {
         "command": "demo", "system": "spatial", "quick": quick, "plant": args.plant,
         "t_final": t_final, "horizon_s": horizon_s, "tolerance": args.tolerance,
