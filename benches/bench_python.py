@@ -56,6 +56,40 @@ def _fmt_ns(ns: float) -> str:
     return f"{ns:10.0f} ns" if ns < 1e5 else f"{ns / 1e6:10.3f} ms"
 
 
+def bench_spatial(core: Any, calls: int, repeats: int, quick: bool) -> dict[str, Any]:
+    """The 3-D crane next to the planar one: step, linearize, one window, one warm RHC period
+    (10 Hz, N = 10) on :class:`craneopt.reference.Lissajous3D`."""
+    import craneopt
+    from craneopt.reference import Lissajous3D
+    from craneopt.systems import default_weights
+
+    crane = core.SpatialCrane()
+    vi = core.MidpointVI(crane, dt=0.1)
+    ref = Lissajous3D()
+    X_ref, U_ref = ref.window(np.arange(21) * 0.1)
+    x = X_ref[0].copy()
+    u = U_ref[0]
+    Q, R = default_weights(crane)
+    print("## spatial crane (SpatialCrane, 12 states, 3 inputs)")
+    out: dict[str, Any] = {}
+    out["vi_step_ns"] = per_call_ns(lambda: vi.step(x, u), calls // 4, repeats)
+    out["vi_linearize_ns"] = per_call_ns(lambda: vi.linearize(x, u), calls // 10, repeats)
+    print(f"vi.step                   {_fmt_ns(out['vi_step_ns'])}")
+    print(f"vi.linearize              {_fmt_ns(out['vi_linearize_ns'])}")
+    ts = timed_s(lambda: craneopt.optimize(vi, x, X_ref, U_ref, Q, R, tolerance=1e-6),
+                 5 if quick else 20)
+    out["optimize_N20_ms"] = 1e3 * statistics.median(ts)
+    print(f"optimize N=20 wall       {out['optimize_N20_ms']:8.3f} ms median")
+    run = craneopt.simulate_rhc(crane, ref, freq=10.0, horizon_steps=10,
+                                t_final=3.0 if quick else 10.0)
+    warm = run.solve_times_s[5:]  # past the start-up periods: warm, converged solves
+    out["rhc_step_warm_ms"] = 1e3 * float(np.median(warm))
+    out["rhc_iterations_mean"] = float(np.mean(run.iterations[5:]))
+    print(f"warm RHC solve (10 Hz, N=10) {out['rhc_step_warm_ms']:8.3f} ms median, "
+          f"{out['rhc_iterations_mean']:.2f} iterations, rms {1e3 * run.rms_error_m:.2f} mm")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -161,6 +195,10 @@ def main(argv: list[str] | None = None) -> int:
               f"(solver {1e3 * float(np.mean(run.solve_times_s)):.3f} ms mean, "
               f"J_norm {run.J_norm:.4f})")
         results["simulate_rhc_ms_per_period"] = 1e3 * wall / L
+    if hasattr(_core, "SpatialCrane"):
+        results["spatial"] = bench_spatial(_core, calls, repeats, args.quick)
+    else:
+        print("## spatial crane: not in this build, skipped")
     if args.json:
         from pathlib import Path
 

@@ -12,9 +12,11 @@ Three references are provided, all with the same interface (``window``, ``config
 "MODEL_SPEC §n" is a section of the model specification, ``docs/model_spec.md`` in the
 source repository (not shipped in the wheel).
 
-State layout of a reference window row: ``[xm, ym, xr, r, pxm, pym, vxr, vr]``. Input rows
-are ``[xr, r]``; ``U_ref[i]`` is the kinematic configuration at ``times[i + 1]``. Units:
-seconds, metres, kg·m/s.
+State layout of a reference window row: the system's state, ``[xm, ym, xr, r, pxm, pym,
+vxr, vr]`` for the planar crane (Superellipse, StreamingReference) and ``[xm, ym, zm, xr, yr,
+r, pxm, pym, pzm, vxr, vyr, vr]`` for the spatial one (Lissajous3D). Input rows are the
+kinematic configurations (``[xr, r]``, ``[xr, yr, r]``); ``U_ref[i]`` is the kinematic
+configuration at ``times[i + 1]``. Units: seconds, metres, kg·m/s.
 
 Momentum and velocity targets (``targets=``):
 
@@ -25,8 +27,10 @@ Momentum and velocity targets (``targets=``):
   configurations ``q_{i−1}, q_i`` of the path (the VI applies all forcing on the ``p_k``
   side of a step, ``f⁺ = 0``, so it has no force term)::
 
-      p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_y
+      p_i = D2 L_d(q_{i−1}, q_i) = m (q_d(i) − q_d(i−1)) / Δ_i − ½ Δ_i m g e_z
       v_i = (q_k(i) − q_k(i−1)) / Δ_i          (the kinematic velocity arriving at t_i)
+
+  (``e_z`` the vertical: ``ym`` for the planar crane, ``zm`` for the spatial one.)
 
   For a path that is a VI trajectory these are exactly the VI's own ``p`` and ``v`` rows.
   At rest the momentum is ``(0, −½ Δ m g)``, the VI's rest momentum. ``m`` and ``g`` are the
