@@ -172,8 +172,9 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
         return obj
     system = obj
     for attr in ("system", "crane"):  # an integrator (or a stand-in for one) holds its system
-        if not hasattr(system, "state_names") and hasattr(system, attr):
+        if hasattr(system, attr):
             system = getattr(system, attr)
+            break
     if isinstance(system, Layout):
         return system
     name = type(system).__name__
