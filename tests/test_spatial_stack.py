@@ -209,6 +209,13 @@ def test_closed_loop_rejects_parts_of_another_system() -> None:
                         R=np.ones(2))
 
 
+def test_interactive_loop_is_planar() -> None:
+    from craneopt.interactive import StreamingLoop
+
+    with pytest.raises(ValueError, match="interactive loop is planar.*SpatialCrane"):
+        StreamingLoop(SpatialCrane())
+
+
 def test_mass_error_is_the_3d_distance() -> None:
     X, Xr = np.zeros((2, 12)), np.zeros((2, 12))
     X[1, :3] = [1.0, 2.0, 2.0]

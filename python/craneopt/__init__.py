@@ -3,7 +3,8 @@
 The compiled core (``craneopt._core``, Rust) provides the models, the midpoint variational
 integrator with exact linearizations, discrete LQR, the projection-based optimizer and the
 receding-horizon controller. The Python modules build references, simulations, state
-estimation, figures and the command line on top of it.
+estimation, figures and the command line on top of it, for any system: sizes and the
+meaning of the state come from the system (:mod:`craneopt.systems`).
 
 Only numpy is required. The optional dependencies load when first used: scipy for the
 continuous plant (``pip install 'craneopt[sim]'``), matplotlib for figures, the animation
@@ -32,7 +33,7 @@ from .estimation import ExtendedKalmanFilter, process_noise
 from .interactive import StreamingLoop, run_points
 from .plant import ContinuousCrane
 from .plotting import plot_convergence, plot_cost_and_time_vs_horizon, plot_path, plot_tracking
-from .reference import ReferenceUnavailableError, StreamingReference, Superellipse
+from .reference import Lissajous3D, ReferenceUnavailableError, StreamingReference, Superellipse
 from .simulate import SimulationResult, run_closed_loop, simulate_rhc
 from .sweep import SweepRow, run_sweep
 
@@ -42,6 +43,7 @@ __all__ = [
     "CraneoptError",
     "ExtendedKalmanFilter",
     "IterationRecord",
+    "Lissajous3D",
     "LqrError",
     "MidpointVI",
     "PlanarCrane",

@@ -188,7 +188,9 @@ class StreamingLoop:
         self.horizon_steps = int(horizon_steps)
         self.budget_s = budget_s
         self.robot_height = float(getattr(crane, "robot_height", 1.0))
-        self.layout = systems.layout(crane)
+        self.layout = systems.layout(crane, default=known_layout("PlanarCrane"))
+        if self.layout.nd != 2:  # the mouse draws in a plane: (t, x, y) points
+            raise ValueError(f"crane: the interactive loop is planar, got {self.layout.describe()}")
         Qd, Rd = default_weights(self.layout)
         self.Q = Qd if Q is None else np.asarray(Q, dtype=float)
         self.R = Rd if R is None else np.asarray(R, dtype=float)
