@@ -40,6 +40,14 @@ class SpatialCrane:
     nx, nu, nq = 12, 3, 6
 
 
+class Cart:
+    """A stand-in for a system without a continuous plant."""
+
+    mass, gravity, damping, robot_height = M, G, 0.0, H0
+    state_names = ("x", "s", "p", "v")
+    input_names = ("s",)
+
+
 # ------------------------------------------------------------------------------ layout, weights
 
 
@@ -198,8 +206,8 @@ def test_ekf_sizes_follow_the_system_and_match_a_linear_kalman_filter() -> None:
 def test_closed_loop_rejects_parts_of_another_system() -> None:
     with pytest.raises(ValueError, match=r"reference and the system disagree.*SpatialCrane"):
         run_closed_loop(SpatialCrane(), Superellipse(), SimpleNamespace(dt=0.1), None)
-    with pytest.raises(ValueError, match="continuous.*PlanarCrane only.*SpatialCrane"):
-        run_closed_loop(SpatialCrane(), Lissajous3D(), SimpleNamespace(dt=0.1), None,
+    with pytest.raises(ValueError, match="continuous.*not for Cart"):
+        run_closed_loop(Cart(), Lissajous3D(), SimpleNamespace(dt=0.1), None,
                         plant="continuous")
     with pytest.raises(ValueError, match=r"Q must have shape \(12, 12\)"):
         run_closed_loop(SpatialCrane(), Lissajous3D(), SimpleNamespace(dt=0.1), None,
@@ -221,6 +229,51 @@ def test_mass_error_is_the_3d_distance() -> None:
     X[1, :3] = [1.0, 2.0, 2.0]
     X[1, 3:] = 99.0  # robot, string and momenta do not count
     np.testing.assert_array_equal(mass_error(X, Xr, SPATIAL), [0.0, 3.0])
+
+
+# ------------------------------------------------------------------------------ continuous plant
+
+
+def test_continuous_spatial_plant_in_the_plane_is_the_planar_plant() -> None:
+    pytest.importorskip("scipy")
+    from craneopt.plant import ContinuousCrane, ContinuousSpatialCrane, continuous_plant
+
+    crane = SimpleNamespace(mass=M, gravity=G, damping=0.05, robot_height=H0)
+    t = np.arange(1, 31) * 0.1
+    U2 = np.stack([0.3 * np.sin(t), 1.0 - 0.2 * np.sin(0.5 * t)], axis=1)
+    U3 = np.stack([U2[:, 0], 0.0 * t, U2[:, 1]], axis=1)
+    x2 = np.array([0.05, H0 - np.sqrt(1 - 0.05**2), 0.0, 1.0, 0.01, 0.0, 0.0, 0.0])
+    x3 = np.zeros(12)
+    plane = [0, 2, 3, 5, 6, 8, 9, 11]  # (xm, zm, xr, r, pxm, pzm, vxr, vr)
+    x3[plane] = x2
+    X2 = ContinuousCrane(crane, 0.1).rollout(x2, U2)
+    X3 = ContinuousSpatialCrane(crane, 0.1).rollout(x3, U3)
+    np.testing.assert_allclose(X3[:, plane], X2, rtol=0, atol=1e-11)  # measured 1.5e-13
+    np.testing.assert_array_equal(X3[:, [1, 4, 7, 10]], 0.0)
+    assert isinstance(continuous_plant(SpatialCrane(), 0.1), ContinuousSpatialCrane)
+    assert isinstance(continuous_plant(crane, 0.1), ContinuousCrane)
+    with pytest.raises(ValueError, match=r"x0 must have shape \(12,\)"):
+        ContinuousSpatialCrane(crane, 0.1, np.zeros(8))
+    with pytest.raises(ValueError, match="ContinuousCrane models PlanarCrane only"):
+        ContinuousCrane(SpatialCrane(), 0.1)
+
+
+def test_continuous_spatial_plant_conserves_energy_and_keeps_the_string() -> None:
+    pytest.importorskip("scipy")
+    from craneopt.plant import ContinuousSpatialCrane
+
+    crane = SimpleNamespace(mass=M, gravity=G, damping=0.0, robot_height=H0)
+    plant = ContinuousSpatialCrane(crane, 0.1)
+    x = np.zeros(12)
+    x[:3] = [0.2, 0.1, H0 - np.sqrt(1 - 0.05)]
+    x[5] = 1.0
+    x[7] = 0.05 * M  # a sideways push: a conical swing
+    plant.reset(x)
+    e0 = plant.energy()
+    for _ in range(50):
+        xs = plant.advance([0.0, 0.0, 1.0])
+        assert np.linalg.norm(xs[:3] - [0.0, 0.0, H0]) == pytest.approx(1.0, abs=1e-14)
+    assert abs(plant.energy() - e0) < 1e-10 * e0  # measured 3e-13 J of 0.04 J
 
 
 # ------------------------------------------------------------------------------ figures
@@ -298,8 +351,8 @@ def test_simulate_rhc_tracks_the_3d_curve_on_the_vi() -> None:
     assert float(np.sqrt(np.mean((noisy.X_est[:, :3] - noisy.X[:, :3]) ** 2))) < 1e-3
     with pytest.raises(ValueError, match="disagree"):
         simulate_rhc(crane, Superellipse(), t_final=1.0)
-    with pytest.raises(ValueError, match="PlanarCrane only"):
-        simulate_rhc(crane, Lissajous3D(), plant="continuous", t_final=1.0)
+    cont = simulate_rhc(crane, Lissajous3D(), plant="continuous", t_final=2.0)
+    assert cont.X.shape == (21, 12) and cont.error is None and cont.rms_error_m < 0.05
 
 
 @needs_spatial
@@ -313,8 +366,9 @@ def test_cli_demo_spatial_quick(tmp_path: Path) -> None:
         assert (tmp_path / name).stat().st_size > 1000
 
 
-def test_cli_demo_spatial_without_the_crane_or_with_the_continuous_plant(tmp_path: Path) -> None:
+@pytest.mark.skipif(HAS_SPATIAL, reason="the extension has SpatialCrane")
+def test_cli_demo_spatial_without_the_crane(tmp_path: Path) -> None:
     argv = ["demo", "--system", "spatial", "--quick", "--out", str(tmp_path), "-q",
-            "--no-animation", "--plant", "continuous"]
-    assert cli.main(argv) == 2  # no SpatialCrane, or no continuous spatial plant
+            "--no-animation"]
+    assert cli.main(argv) == 2
     assert not (tmp_path / "demo_summary.json").exists()

@@ -38,13 +38,14 @@ from numpy.typing import ArrayLike, NDArray
 from ._optional import require
 from .systems import known_layout, layout
 
-__all__ = ["ContinuousCrane", "crane_parameters"]
+__all__ = ["ContinuousCrane", "ContinuousSpatialCrane", "continuous_plant", "crane_parameters"]
 
 FloatArray = NDArray[np.float64]
 
 
-#: The layout this plant models (its equations are the planar crane's).
+#: The layouts the continuous plants model (their equations are the cranes').
 PLANAR = known_layout("PlanarCrane")
+SPATIAL = known_layout("SpatialCrane")
 
 
 def crane_parameters(crane: Any) -> tuple[float, float, float, float]:
@@ -113,7 +114,8 @@ class ContinuousCrane:
         lay = layout(crane, default=PLANAR)
         if lay.state_names != PLANAR.state_names:
             raise ValueError(
-                f"crane: the continuous plant models PlanarCrane only, got {lay.describe()}"
+                f"crane: ContinuousCrane models PlanarCrane only, got {lay.describe()} "
+                f"(continuous_plant picks the plant of a system)"
             )
         self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
         self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
@@ -249,3 +251,144 @@ class ContinuousCrane:
         for k in range(UU.shape[0]):
             X[k + 1] = self.advance(UU[k])
         return X
+
+
+class ContinuousSpatialCrane:
+    """The continuous 3-D crane (``SpatialCrane``'s model) integrated with ``solve_ivp``.
+
+    A point mass m hangs on a string of length r from a massless robot at
+    ``p = (xr, yr, robot_height)``; ``(xr, yr, r)`` are kinematic inputs, linear in time within
+    a period (as for :class:`ContinuousCrane`). With ``d = mass − p``, ``n = d / |d|``, the
+    mass velocity v and damping ``−c v``::
+
+        m v̇ = −m g e_z − c v + λ n,     λ/m = (ṙ² − |ḋ|² + d · (g e_z + (c/m) v)) / |d|
+
+    (the tension that keeps ``|d|² = r²``: ``d · d̈ + |ḋ|² = ṙ²`` with ``p̈ = r̈ = 0``). The
+    integration is in Cartesian ``(d, v)``; each period starts on the constraint (``d``
+    scaled to length r). At a period boundary the velocity across the string is continuous
+    and the radial one follows the new inputs, ``n · v⁺ = n · ṗ⁺ + ṙ⁺``. Restricted to the
+    plane y = 0 it is :class:`ContinuousCrane` with (xm, zm) <-> (xm, ym).
+
+    Discrete-state view ``(12,)``: ``[xm, ym, zm, xr, yr, r, m v, vxr, vyr, vr]`` with the
+    velocities of the period just ended. Parameters as for :class:`ContinuousCrane`.
+    """
+
+    def __init__(
+        self,
+        crane: Any,
+        dt: float,
+        x0: ArrayLike | None = None,
+        *,
+        rtol: float = 1e-11,
+        atol: float = 1e-12,
+        method: str = "DOP853",
+    ) -> None:
+        self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
+        self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
+        dtf = float(dt)
+        if not (math.isfinite(dtf) and dtf > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        self.dt: float = dtf
+        for name, tol in (("rtol", rtol), ("atol", atol)):
+            if not (math.isfinite(float(tol)) and float(tol) > 0.0):
+                raise ValueError(f"{name} must be > 0 and finite, got {tol!r}")
+        self.rtol, self.atol, self.method = float(rtol), float(atol), method
+        self.t = 0.0
+        if x0 is None:
+            x0 = np.zeros(SPATIAL.nx)
+            x0[SPATIAL.nd - 1] = self.robot_height - 1.0
+            x0[SPATIAL.nq - 1] = 1.0
+        self.reset(x0)
+
+    def _robot(self) -> FloatArray:
+        return np.array([self.q_k[0], self.q_k[1], self.robot_height])
+
+    def reset(self, x0: ArrayLike, t0: float = 0.0) -> None:
+        """Set the plant from a discrete-view state ``x0 (12,)`` at time ``t0`` [s]: the mass
+        is projected on the string's sphere along the string, its velocity's radial part set
+        by the kinematic velocities ``x0[9:12]``."""
+        x = _vector("x0", x0, SPATIAL.nx)
+        lay = SPATIAL
+        self.q_k = np.array(x[lay.kinematic])
+        self.v_k = np.array(x[lay.velocities])
+        if self.q_k[-1] <= 0.0:
+            raise ValueError(f"x0[{lay.nq - 1}] (string length r) must be > 0, got {self.q_k[-1]!r}")
+        d = x[lay.dynamic] - self._robot()
+        nrm = float(np.linalg.norm(d))
+        if nrm == 0.0:
+            raise ValueError("x0: the mass is at the robot (no string direction)")
+        self.d = d * (self.q_k[-1] / nrm)
+        self.v = self._radial(x[lay.momenta] / self.mass, self.v_k)
+        self.t = float(t0)
+
+    def _radial(self, v: FloatArray, v_k: FloatArray) -> FloatArray:
+        """``v`` with its radial part set to the kinematic one, ``n · ṗ + ṙ``."""
+        n = self.d / float(np.linalg.norm(self.d))
+        vp = np.array([v_k[0], v_k[1], 0.0])
+        return np.asarray(v - (n @ v) * n + (n @ vp + v_k[-1]) * n, dtype=np.float64)
+
+    def state(self) -> FloatArray:
+        """The discrete-view state ``(12,)`` at the current time."""
+        return np.concatenate([self._robot() + self.d, self.q_k, self.mass * self.v, self.v_k])
+
+    def energy(self) -> float:
+        """Mechanical energy ``½ m |v|² + m g zm`` [J] at the current time."""
+        zm = self.robot_height + float(self.d[-1])
+        return float(0.5 * self.mass * self.v @ self.v + self.mass * self.gravity * zm)
+
+    def advance(self, u: ArrayLike, dt: float | None = None) -> FloatArray:
+        """Integrate one period with ``(xr, yr, r)`` moving linearly to ``u`` at its end.
+
+        ``u (3,)`` [m] with ``u[2] > 0``; returns the discrete-view state ``(12,)``.
+        """
+        uu = _vector("u", u, SPATIAL.nu)
+        if uu[-1] <= 0.0:
+            raise ValueError(f"u[{SPATIAL.nu - 1}] (string length) must be > 0, got {uu[-1]!r}")
+        h = self.dt if dt is None else float(dt)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        v_k = (uu - self.q_k) / h
+        vp = np.array([v_k[0], v_k[1], 0.0])
+        vr = float(v_k[-1])
+        g, cm = self.gravity, self.damping / self.mass
+        ez = np.array([0.0, 0.0, 1.0])
+
+        def rhs(_t: float, y: FloatArray) -> FloatArray:
+            d, v = y[:3], y[3:]
+            dd = v - vp
+            lam = (vr * vr - dd @ dd + d @ (g * ez + cm * v)) / float(d @ d)
+            return np.concatenate([dd, -g * ez - cm * v + lam * d])
+
+        v0 = self._radial(self.v, v_k)
+        sol = self._solve_ivp(rhs, (self.t, self.t + h), np.concatenate([self.d, v0]),
+                              method=self.method, rtol=self.rtol, atol=self.atol)
+        if not sol.success:  # pragma: no cover - DOP853 on a smooth ODE
+            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
+        self.q_k, self.v_k = np.array(uu, dtype=np.float64), v_k
+        d = sol.y[:3, -1]
+        self.d = d * (self.q_k[-1] / float(np.linalg.norm(d)))  # back on the constraint
+        self.v = np.array(sol.y[3:, -1])
+        self.t += h
+        return self.state()
+
+    def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
+        """Reset to ``x0 (12,)`` and apply ``U (N, 3)``: states ``(N+1, 12)``."""
+        UU = np.asarray(U, dtype=np.float64)
+        if UU.ndim != 2 or UU.shape[1] != SPATIAL.nu:
+            raise ValueError(f"U must have shape (N, {SPATIAL.nu}), got shape {UU.shape}")
+        self.reset(x0)
+        X = np.empty((UU.shape[0] + 1, SPATIAL.nx))
+        X[0] = self.state()
+        for k in range(UU.shape[0]):
+            X[k + 1] = self.advance(UU[k])
+        return X
+
+
+def continuous_plant(crane: Any, dt: float, x0: ArrayLike | None = None,
+                     **kwargs: Any) -> ContinuousCrane | ContinuousSpatialCrane:
+    """The continuous plant of ``crane`` (:class:`ContinuousCrane` for the planar crane,
+    :class:`ContinuousSpatialCrane` for the spatial one); ``ValueError`` naming any other."""
+    lay = layout(crane, default=PLANAR)
+    if lay.state_names == SPATIAL.state_names:
+        return ContinuousSpatialCrane(crane, dt, x0, **kwargs)
+    return ContinuousCrane(crane, dt, x0, **kwargs)

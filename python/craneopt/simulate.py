@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .estimation import ExtendedKalmanFilter, process_noise
-from .plant import ContinuousCrane, crane_parameters
+from .plant import ContinuousCrane, ContinuousSpatialCrane, continuous_plant, crane_parameters
 from .reference import Reference
 from .systems import Layout, default_weights, known_layout, layout, status_name
 
@@ -484,10 +484,11 @@ def _layout(crane: Any) -> Layout:
 
 
 def _check_plant(plant: str, lay: Layout) -> None:
-    """The continuous plant exists for the planar crane only (``ValueError`` naming the system)."""
-    if plant == "continuous" and lay.system_name != "PlanarCrane":
+    """The continuous plant exists for the planar and the spatial crane (``ValueError``
+    naming any other system)."""
+    if plant == "continuous" and lay.system_name not in ("PlanarCrane", "SpatialCrane"):
         raise ValueError(
-            f"plant='continuous' is implemented for PlanarCrane only, not for "
+            f"plant='continuous' is implemented for PlanarCrane and SpatialCrane, not for "
             f"{lay.system_name}; use plant='vi'"
         )
 
@@ -666,9 +667,9 @@ def run_closed_loop(
     # initial state: the reference configuration at t = 0, the mass at rest (p = v = 0)
     X[0] = 0.0
     X[0, cfg] = _reference_rows(ref, lay, dt)[0, cfg]
-    cplant: ContinuousCrane | None = None
+    cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
     if plant == "continuous":
-        cplant = ContinuousCrane(crane, dt, X[0])
+        cplant = continuous_plant(crane, dt, X[0])
 
     ekf: ExtendedKalmanFilter | None = None
     if isinstance(estimator, ExtendedKalmanFilter):
@@ -863,7 +864,7 @@ def simulate_rhc(
         Optimizer stop on |DJ · direction| < tolerance (a real number > 0).
     plant
         ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
-        continuous crane (:class:`craneopt.plant.ContinuousCrane`, planar crane only).
+        continuous crane (:func:`craneopt.plant.continuous_plant`: the planar or the spatial one).
     budget_s
         None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
         (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
