@@ -57,13 +57,14 @@ class RunResult(Protocol):
 
     ``craneopt.simulate_rhc`` returns an object of this shape (``SimulationResult``).
     ``X_est`` may be absent or ``None``; ``freq``, ``horizon_steps`` and ``J_norm`` are only
-    used for labels.
+    used for labels. The system is the run's ``state_names``/``input_names`` if it has them,
+    else the built-in crane with that many states (:func:`craneopt.systems.run_layout`).
     """
 
     t: NDArray[np.float64]  # (L+1,)
-    X: NDArray[np.float64]  # (L+1, 8) plant states at t_k
-    U: NDArray[np.float64]  # (L, 2)
-    X_ref: NDArray[np.float64]  # (L+1, 8)
+    X: NDArray[np.float64]  # (L+1, nx) plant states at t_k
+    U: NDArray[np.float64]  # (L, nu)
+    X_ref: NDArray[np.float64]  # (L+1, nx)
     J_norm: float
     rms_error_m: float
     solve_times_s: NDArray[np.float64]  # (L,)
