@@ -22,6 +22,7 @@ from craneopt.animation import animate_crane
 from craneopt.estimation import ExtendedKalmanFilter, measurement_matrix, process_noise
 from craneopt.reference import Lissajous3D, Superellipse, consistent_window
 from craneopt.simulate import DEFAULT_Q, DEFAULT_R, mass_error, run_closed_loop, simulate_rhc
+from craneopt.sweep import run_sweep
 from craneopt.systems import default_weights, known_layout, layout, run_layout
 
 SPATIAL = known_layout("SpatialCrane")
@@ -351,6 +352,9 @@ def test_simulate_rhc_tracks_the_3d_curve_on_the_vi() -> None:
     assert float(np.sqrt(np.mean((noisy.X_est[:, :3] - noisy.X[:, :3]) ** 2))) < 1e-3
     with pytest.raises(ValueError, match="disagree"):
         simulate_rhc(crane, Superellipse(), t_final=1.0)
+    rows = run_sweep(crane, Lissajous3D(), freqs=[10.0], horizons_s=[0.5, 1.0], t_final=2.0)
+    assert [r.horizon_steps for r in rows] == [5, 10]
+    assert all(np.isfinite(r.J_norm) and r.rms_error_m < 0.05 for r in rows)
     cont = simulate_rhc(crane, Lissajous3D(), plant="continuous", t_final=2.0)
     assert cont.X.shape == (21, 12) and cont.error is None and cont.rms_error_m < 0.05
 
