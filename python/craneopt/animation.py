@@ -78,7 +78,8 @@ class CraneDrawing:
         self.mass_columns = mass_columns
         self.robot_columns = robot_columns
         self.side_view = robot_columns[1] is None
-        if not self.side_view:  # seen from above: the robot is a square, no rail
+        if not self.side_view:  # seen from above: the robot is a small square, no rail
+            self.trolley_width *= 0.5
             self.trolley_height = self.trolley_width
         self.rail = (ax.axhline(self.robot_height, color="0.25", linewidth=2.0, zorder=1)
                      if self.side_view else None)
