@@ -211,12 +211,11 @@ def animate_crane(
         fps = 1.0 / (stride * dt) if dt > 0 else 10.0
     h0 = robot_height if robot_height is not None else infer_robot_height(X, lay)
 
-    # views: (mass columns, robot columns); planar: its plane; 3-D: top (x, y), side (x, z)
-    views: list[tuple[tuple[int, int], tuple[int, int | None]]]
-    if nd == 2:
-        views = [((0, 1), (nd, None))]
-    else:
-        views = [((0, 1), (nd, nd + 1)), ((0, nd - 1), (nd, None))]
+    # views: (mass columns, robot columns): the side view (x, vertical), and the top view
+    # (x, y) when the mass moves in two horizontal directions (the spatial crane)
+    views: list[tuple[tuple[int, int], tuple[int, int | None]]] = [((0, nd - 1), (nd, None))]
+    if nd - 1 > 1:
+        views.insert(0, ((0, 1), (nd, nd + 1)))
         figsize = (figsize[0] * 1.8, figsize[1])
     fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
     drawings: list[CraneDrawing] = []
@@ -237,7 +236,7 @@ def animate_crane(
     fig.legend(*drawing.ax.get_legend_handles_labels(), loc="outside lower center", ncols=4,
                fontsize="x-small")
     freq = getattr(result, "freq", None)
-    name = "Planar crane" if nd == 2 else "Spatial crane"
+    name = "Planar crane" if len(views) == 1 else "Spatial crane"
     what = title or (name + (f", {float(freq):g} Hz RHC" if freq else ""))
     if len(drawings) == 1:
         drawing.ax.set_title(what)

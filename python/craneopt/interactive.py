@@ -189,7 +189,7 @@ class StreamingLoop:
         self.budget_s = budget_s
         self.robot_height = float(getattr(crane, "robot_height", 1.0))
         self.layout = systems.layout(crane, default=known_layout("PlanarCrane"))
-        if self.layout.nd != 2:  # the mouse draws in a plane: (t, x, y) points
+        if self.layout.state_names != known_layout("PlanarCrane").state_names:  # (t, x, y)
             raise ValueError(f"crane: the interactive loop is planar, got {self.layout.describe()}")
         Qd, Rd = default_weights(self.layout)
         self.Q = Qd if Q is None else np.asarray(Q, dtype=float)

@@ -599,7 +599,7 @@ def plot_path(
     if not runs:
         raise ValueError("results must contain at least one run, got an empty sequence")
     lay = run_layout(runs[0])
-    if lay.nd > 2:
+    if lay.nd - 1 > 1:  # two horizontal directions: top and side views
         return _plot_path_views(runs, lay, path=path, dpi=dpi, show_robot=show_robot,
                                 title=title, figsize=figsize)
     ax_rob: Axes | None = None
