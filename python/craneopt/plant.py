@@ -79,7 +79,55 @@ def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
     return a
 
 
-class ContinuousCrane:
+class _ContinuousPlant:
+    """What the continuous plants share: the parameters, the integrator settings and the
+    rollout over periods (each plant has its ``LAYOUT``, ``reset``, ``state``, ``advance``)."""
+
+    LAYOUT = PLANAR
+    mass: float
+    gravity: float
+    damping: float
+    robot_height: float
+
+    def _setup(self, crane: Any, dt: float, rtol: float, atol: float, method: str) -> None:
+        self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
+        self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
+        dtf = float(dt)
+        if not (math.isfinite(dtf) and dtf > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        self.dt: float = dtf
+        for name, tol in (("rtol", rtol), ("atol", atol)):
+            if not (math.isfinite(float(tol)) and float(tol) > 0.0):
+                raise ValueError(f"{name} must be > 0 and finite, got {tol!r}")
+        self.rtol: float = float(rtol)
+        self.atol: float = float(atol)
+        self.method: str = method
+
+    def reset(self, x0: ArrayLike, t0: float = 0.0) -> None:
+        raise NotImplementedError
+
+    def state(self) -> FloatArray:
+        raise NotImplementedError
+
+    def advance(self, u: ArrayLike, dt: float | None = None) -> FloatArray:
+        raise NotImplementedError
+
+    def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
+        """Reset to ``x0 (nx,)`` and apply ``U (N, nu)``: states ``(N+1, nx)`` at the period
+        ends (8 and 2 for the planar crane, 12 and 3 for the spatial one)."""
+        lay = self.LAYOUT
+        UU = np.asarray(U, dtype=np.float64)
+        if UU.ndim != 2 or UU.shape[1] != lay.nu:
+            raise ValueError(f"U must have shape (N, {lay.nu}), got shape {UU.shape}")
+        self.reset(x0)
+        X = np.empty((UU.shape[0] + 1, lay.nx))
+        X[0] = self.state()
+        for k in range(UU.shape[0]):
+            X[k + 1] = self.advance(UU[k])
+        return X
+
+
+class ContinuousCrane(_ContinuousPlant):
     """The continuous crane integrated with ``scipy.integrate.solve_ivp`` (scipy: the
     ``craneopt[sim]`` extra; ImportError naming it when scipy is missing).
 
@@ -117,18 +165,7 @@ class ContinuousCrane:
                 f"crane: ContinuousCrane models PlanarCrane only, got {lay.describe()} "
                 f"(continuous_plant picks the plant of a system)"
             )
-        self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
-        self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
-        dtf = float(dt)
-        if not (math.isfinite(dtf) and dtf > 0.0):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
-        self.dt: float = dtf
-        for name, tol in (("rtol", rtol), ("atol", atol)):
-            if not (math.isfinite(float(tol)) and float(tol) > 0.0):
-                raise ValueError(f"{name} must be > 0 and finite, got {tol!r}")
-        self.rtol: float = float(rtol)
-        self.atol: float = float(atol)
-        self.method: str = method
+        self._setup(crane, dt, rtol, atol, method)
         self.t: float = 0.0
         self.theta: float = 0.0
         self.omega: float = 0.0
@@ -240,20 +277,8 @@ class ContinuousCrane:
         self.t = t0 + h
         return self.state()
 
-    def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
-        """Reset to ``x0 (8,)`` and apply ``U (N, 2)``: states ``(N+1, 8)`` at the period ends."""
-        UU = np.asarray(U, dtype=np.float64)
-        if UU.ndim != 2 or UU.shape[1] != PLANAR.nu:
-            raise ValueError(f"U must have shape (N, {PLANAR.nu}), got shape {UU.shape}")
-        self.reset(x0)
-        X = np.empty((UU.shape[0] + 1, PLANAR.nx))
-        X[0] = self.state()
-        for k in range(UU.shape[0]):
-            X[k + 1] = self.advance(UU[k])
-        return X
 
-
-class ContinuousSpatialCrane:
+class ContinuousSpatialCrane(_ContinuousPlant):
     """The continuous 3-D crane (``SpatialCrane``'s model) integrated with ``solve_ivp``.
 
     A point mass m hangs on a string of length r from a massless robot at
@@ -273,6 +298,8 @@ class ContinuousSpatialCrane:
     velocities of the period just ended. Parameters as for :class:`ContinuousCrane`.
     """
 
+    LAYOUT = SPATIAL
+
     def __init__(
         self,
         crane: Any,
@@ -283,16 +310,7 @@ class ContinuousSpatialCrane:
         atol: float = 1e-12,
         method: str = "DOP853",
     ) -> None:
-        self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
-        self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
-        dtf = float(dt)
-        if not (math.isfinite(dtf) and dtf > 0.0):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
-        self.dt: float = dtf
-        for name, tol in (("rtol", rtol), ("atol", atol)):
-            if not (math.isfinite(float(tol)) and float(tol) > 0.0):
-                raise ValueError(f"{name} must be > 0 and finite, got {tol!r}")
-        self.rtol, self.atol, self.method = float(rtol), float(atol), method
+        self._setup(crane, dt, rtol, atol, method)
         self.t = 0.0
         if x0 is None:
             x0 = np.zeros(SPATIAL.nx)
@@ -370,18 +388,6 @@ class ContinuousSpatialCrane:
         self.v = np.array(sol.y[3:, -1])
         self.t += h
         return self.state()
-
-    def rollout(self, x0: ArrayLike, U: ArrayLike) -> FloatArray:
-        """Reset to ``x0 (12,)`` and apply ``U (N, 3)``: states ``(N+1, 12)``."""
-        UU = np.asarray(U, dtype=np.float64)
-        if UU.ndim != 2 or UU.shape[1] != SPATIAL.nu:
-            raise ValueError(f"U must have shape (N, {SPATIAL.nu}), got shape {UU.shape}")
-        self.reset(x0)
-        X = np.empty((UU.shape[0] + 1, SPATIAL.nx))
-        X[0] = self.state()
-        for k in range(UU.shape[0]):
-            X[k + 1] = self.advance(UU[k])
-        return X
 
 
 def continuous_plant(crane: Any, dt: float, x0: ArrayLike | None = None,
