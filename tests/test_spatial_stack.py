@@ -148,6 +148,15 @@ def test_spatial_rows_in_the_plane_are_the_planar_rows() -> None:
 
 
 @needs_spatial
+def test_known_layouts_are_the_compiled_systems() -> None:
+    for cls in (_core.PlanarCrane, _core.SpatialCrane):
+        lay = known_layout(cls.__name__)
+        assert layout(cls()) == lay
+        assert layout(_core.MidpointVI(cls(), dt=0.1)) == lay
+        assert (cls.nx, cls.nu, cls.nq) == (lay.nx, lay.nu, lay.nq)
+
+
+@needs_spatial
 def test_vi_rollout_as_reference_gives_back_its_momenta() -> None:
     crane = _core.SpatialCrane()
     dt = 0.05

@@ -46,7 +46,8 @@ MOMENTUM_WEIGHT = 0.1
 KINEMATIC_VELOCITY_WEIGHT = 1.0
 INPUT_WEIGHT = 0.1
 
-# The names of systems whose compiled class does not report them yet (older extensions).
+# The built-in systems' names, for when no system object is at hand (the planar defaults,
+# a run without names); a test checks them against the compiled classes.
 _KNOWN_NAMES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "PlanarCrane": (("xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"), ("xr", "r")),
     "SpatialCrane": (
