@@ -18,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="craneopt",
         description="Real-time trajectory optimization and receding-horizon control of a "
-                    "planar crane with discrete mechanics.",
+                    "crane (planar or 3-D) with discrete mechanics.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
