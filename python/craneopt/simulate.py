@@ -44,8 +44,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .estimation import ExtendedKalmanFilter, process_noise
-from .plant import ContinuousCrane, crane_parameters
+from .plant import ContinuousCrane, ContinuousSpatialCrane, continuous_plant, crane_parameters
 from .reference import Reference
+from .systems import Layout, default_weights, known_layout, layout, status_name
 
 __all__ = [
     "RHC_DEFAULTS",
@@ -60,6 +61,7 @@ __all__ = [
     "closed_loop_cost",
     "DEFAULT_Q",
     "DEFAULT_R",
+    "mass_error",
     "number_of_periods",
 ]
 
@@ -67,11 +69,11 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-#: Seed weights (MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1).
-DEFAULT_Q: FloatArray = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
+#: The planar crane's default weights (:func:`craneopt.systems.default_weights`, the seed's
+#: MODEL_SPEC §4): Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1). A run
+#: defaults to its own system's weights by the same rule.
+DEFAULT_Q, DEFAULT_R = default_weights(known_layout("PlanarCrane"))
 DEFAULT_Q.setflags(write=False)
-#: Seed weights (MODEL_SPEC §4): R = diag(0.1, 0.1).
-DEFAULT_R: FloatArray = np.diag([0.1, 0.1])
 DEFAULT_R.setflags(write=False)
 
 
@@ -137,21 +139,24 @@ def _frozen(a: ArrayLike, dtype: Any = np.float64) -> Any:
 class SimulationResult:
     """Result of :func:`simulate_rhc` (arrays are read-only; SI units).
 
-    Trajectories (``L`` = number of control periods):
+    Trajectories (``L`` = number of control periods; ``nx, nu, nq`` the system's sizes,
+    8, 2, 4 for the planar crane, 12, 3, 6 for the spatial one; ``state_names`` and
+    ``input_names`` give the columns):
 
     * ``t (L+1,)`` [s]: ``t_i = i·dt``.
-    * ``X (L+1, 8)``: plant states at ``t_i`` (discrete-state view
+    * ``X (L+1, nx)``: plant states at ``t_i`` (discrete-state view, planar
       ``[xm, ym, xr, r, pxm, pym, vxr, vr]``; for the continuous plant the momentum is
       ``m·(dxm/dt, dym/dt)`` and the kinematic velocities are those of the period just ended).
-    * ``U (L, 2)``: inputs ``u_i = (xr, r)(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
-    * ``X_ref (L+1, 8)``, ``U_ref (L, 2)``: the reference rows at ``t_i`` (their momenta and
+    * ``U (L, nu)``: inputs ``u_i = q_k(t_{i+1})`` applied on ``[t_i, t_{i+1}]``.
+    * ``X_ref (L+1, nx)``, ``U_ref (L, nu)``: the reference rows at ``t_i`` (their momenta and
       velocities per the reference's ``targets``) and
       ``u_ref,i = q_k,ref(t_{i+1})``.
-    * ``X_est (L+1, 8)``: the state estimates the controller used at ``t_i`` (row 0 is the
+    * ``X_est (L+1, nx)``: the state estimates the controller used at ``t_i`` (row 0 is the
       initial estimate; callback 0 uses no state). Equal to ``X`` for ideal measurement.
-    * ``Z (L+1, 4)``: the configuration measurements ``[xm, ym, xr, r]`` at ``t_i`` (equal to
-      ``X[:, :4]`` without noise).
-    * ``mass_error_m (L+1,)`` [m]: ``|(xm, ym)_i − (xm, ym)_ref,i|``.
+    * ``Z (L+1, nq)``: the configuration measurements at ``t_i`` (equal to ``X[:, :nq]``
+      without noise).
+    * ``mass_error_m (L+1,)`` [m]: ``|q_d,i − q_d,ref,i|``, the distance of the mass (the
+      dynamic configurations) from its reference (:func:`mass_error`).
 
     Scalars: ``J_norm`` (MODEL_SPEC §7), ``J_norm_alt = (Σ l + m)/L``, ``rms_error_m`` [m] =
     ``sqrt(mean_i mass_error_m[i]²)`` over the L+1 states.
@@ -190,7 +195,7 @@ class SimulationResult:
     Settings echoed: ``freq`` [Hz], ``dt`` [s], ``horizon_steps``, ``plant`` (``"vi"`` or
     ``"continuous"``), ``budget_s`` (the budget actually used, seconds or None),
     ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
-    ``seed``, ``t_final`` [s], ``Q (8, 8)``, ``R (2, 2)``, ``first_input`` (``"solve"`` or
+    ``seed``, ``t_final`` [s], ``Q (nx, nx)``, ``R (nu, nu)``, ``first_input`` (``"solve"`` or
     ``"reference"``) and ``targets`` (the reference's ``targets``, None if it has none),
     ``dropout_rate``, ``measurement_delay_steps``.
     """
@@ -235,6 +240,8 @@ class SimulationResult:
     received: BoolArray = field(default_factory=lambda: _frozen([], np.bool_), repr=False)
     dropout_rate: float = 0.0
     measurement_delay_steps: int = 0
+    state_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
 
     @property
     def L(self) -> int:
@@ -385,6 +392,7 @@ def _first_inputs(
     Rm: FloatArray,
     tolerance: float,
     max_iterations: int,
+    lay: Layout,
 ) -> tuple[FloatArray, FloatArray, str | None]:
     """``(u_0, u_1, event)``: the reference's (``"reference"``, the paper's code) or the plan
     of a setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``).
@@ -398,7 +406,7 @@ def _first_inputs(
         return np.array(U3[0]), np.array(U3[1]), None
     Xw, Uw = ref.window(np.arange(N + 2) * dt)
     core = _core()
-    hold = np.array(x0[2:4], dtype=np.float64)
+    hold = np.array(x0[lay.kinematic], dtype=np.float64)
     try:
         sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations)
         return np.array(sol.U[0]), np.array(sol.U[1]), None
@@ -431,7 +439,7 @@ def closed_loop_cost(
 ) -> tuple[float, float]:
     """``(J_norm, J_norm_alt)`` of a closed-loop run (MODEL_SPEC §7), ``Qf = Q``.
 
-    ``X, X_ref (M+1, 8)``, ``U, U_ref (M, 2)``.
+    ``X, X_ref (M+1, nx)``, ``U, U_ref (M, nu)``.
     """
     M = U.shape[0]
     if M == 0:
@@ -458,12 +466,43 @@ def _weight(name: str, value: ArrayLike | None, default: FloatArray, n: int) -> 
     return a
 
 
-def _status_name(status: Any) -> str:
-    name = getattr(status, "name", None)
-    if isinstance(name, str):
-        return name
-    s = str(status)
-    return s.rsplit(".", 1)[-1]
+def mass_error(X: FloatArray, X_ref: FloatArray, system: Any) -> FloatArray:
+    """``|q_d − q_d,ref|`` [m] per row: the distance of the mass from its reference.
+
+    ``X, X_ref (K, nx)``; ``system`` gives the layout (:func:`craneopt.systems.layout`)."""
+    lay = _layout(system)
+    d = X[:, lay.dynamic] - X_ref[:, lay.dynamic]
+    err = np.abs(d[:, 0])
+    for j in range(1, lay.nd):  # hypot pairwise: the planar crane's value to the bit
+        err = np.hypot(err, d[:, j])
+    return err
+
+
+def _layout(crane: Any) -> Layout:
+    # a duck-typed crane (mass, gravity, damping, robot_height only) is the planar one
+    return layout(crane, default=known_layout("PlanarCrane"))
+
+
+def _check_plant(plant: str, lay: Layout) -> None:
+    """The continuous plant exists for the planar and the spatial crane (``ValueError``
+    naming any other system)."""
+    if plant == "continuous" and lay.system_name not in ("PlanarCrane", "SpatialCrane"):
+        raise ValueError(
+            f"plant='continuous' is implemented for PlanarCrane and SpatialCrane, not for "
+            f"{lay.system_name}; use plant='vi'"
+        )
+
+
+def _reference_rows(ref: Reference, lay: Layout, dt: float) -> FloatArray:
+    """The reference's rows at 0, dt, 2 dt; ``ValueError`` if they do not fit the system."""
+    Xr, Ur = ref.window(np.arange(3) * dt)
+    if Xr.ndim != 2 or Xr.shape[1] != lay.nx or Ur.shape[1:] != (lay.nu,):
+        raise ValueError(
+            f"the reference and the system disagree: ref.window gives rows of {Xr.shape[1:]} "
+            f"states and {Ur.shape[1:]} inputs, but {lay.describe()} has {lay.nx} states and "
+            f"{lay.nu} inputs (e.g. Superellipse for PlanarCrane, Lissajous3D for SpatialCrane)"
+        )
+    return np.asarray(Xr)
 
 
 def _core() -> Any:
@@ -473,6 +512,59 @@ def _core() -> Any:
 
 
 # ---------------------------------------------------------------------------- the loop
+
+
+@dataclass
+class ControllerLog:
+    """The one engine of a control period, shared by :func:`run_closed_loop` and the
+    interactive :class:`craneopt.interactive.StreamingLoop`: the reference window, the
+    controller's answer and its record, one entry per period.
+
+    ``solve_times_s`` (``Solution.solve_time_s``, NaN without a solution),
+    ``controller_times_s`` (wall time of ``controller.step``), ``iterations`` (0 without a
+    solution), ``directions`` (``len(Solution.history)``, −1 if unavailable), ``costs``,
+    ``statuses`` (:func:`craneopt.systems.status_name`, ``"NONE"`` without a solution) and
+    ``events`` (the controller's ``last_fallback``).
+    """
+
+    solve_times_s: list[float] = field(default_factory=list)
+    controller_times_s: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    directions: list[int] = field(default_factory=list)
+    costs: list[float] = field(default_factory=list)
+    statuses: list[str] = field(default_factory=list)
+    events: list[str | None] = field(default_factory=list)
+
+    def period(
+        self,
+        controller: Controller,
+        ref: Reference,
+        times: ArrayLike,
+        x_est: FloatArray,
+        u_now: FloatArray | None,
+    ) -> FloatArray:
+        """One period: ``controller.step(x_est, window(times), u_now)``; returns the next
+        input ``(nu,)`` and records what the controller reported."""
+        Xw, Uw = ref.window(times)
+        t1 = time.perf_counter()
+        u_next = np.asarray(controller.step(x_est, Xw, Uw, u_now), dtype=np.float64)
+        self.controller_times_s.append(time.perf_counter() - t1)
+        sol = getattr(controller, "last_solution", None)
+        if sol is not None:
+            self.solve_times_s.append(float(sol.solve_time_s))
+            self.iterations.append(int(sol.iterations))
+            hist = getattr(sol, "history", None)
+            self.directions.append(-1 if hist is None else len(hist))
+            self.costs.append(float(sol.cost))
+            self.statuses.append(status_name(sol.status))
+        else:
+            self.solve_times_s.append(math.nan)
+            self.iterations.append(0)
+            self.directions.append(-1)
+            self.costs.append(math.nan)
+            self.statuses.append("NONE")
+        self.events.append(getattr(controller, "last_fallback", None))
+        return u_next
 
 
 def run_closed_loop(
@@ -503,7 +595,7 @@ def run_closed_loop(
 
     ``vi`` provides ``step(x, u)`` (and ``linearize`` for the EKF); with ``plant="vi"`` it is
     also the plant; its ``dt`` must be ``1/freq``. ``controller.step(x_est, X_ref_window,
-    U_ref_window, u_now)`` returns the next input ``(2,)``; if it has a ``last_solution``
+    U_ref_window, u_now)`` returns the next input ``(nu,)``; if it has a ``last_solution``
     (a Solution) its time, iterations, cost and status are recorded, and its
     ``last_fallback`` (if any) in ``events``. ``first_input="solve"``
     optimizes the setup window with ``vi``, ``Q``, ``R``, ``tolerance`` and
@@ -528,8 +620,11 @@ def run_closed_loop(
         raise ValueError(f"noise_std must be >= 0 and finite (m), got {noise_std!r}")
     if not (estimator is None or estimator == "ekf" or isinstance(estimator, ExtendedKalmanFilter)):
         raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
-    Qm = _weight("Q", Q, DEFAULT_Q, 8)
-    Rm = _weight("R", R, DEFAULT_R, 2)
+    lay = _layout(crane)
+    _check_plant(plant, lay)
+    Qd, Rd = default_weights(lay)
+    Qm = _weight("Q", Q, Qd, lay.nx)
+    Rm = _weight("R", R, Rd, lay.nu)
     mass = crane_parameters(crane)[0]
     p_drop = float(dropout_rate)
     if not (math.isfinite(p_drop) and 0.0 <= p_drop < 1.0):
@@ -553,18 +648,13 @@ def run_closed_loop(
     t = np.arange(L + 1) * dt
     twin = np.arange(N + 1) * dt
 
-    X = np.empty((L + 1, 8))
-    U = np.empty((L, 2))
-    X_est = np.empty((L + 1, 8))
-    Z = np.empty((L + 1, 4))
-    solve_t = np.full(L, np.nan)
-    ctrl_t = np.full(L, np.nan)
+    nq, cfg = lay.nq, lay.configurations
+    X = np.empty((L + 1, lay.nx))
+    U = np.empty((L, lay.nu))
+    X_est = np.empty((L + 1, lay.nx))
+    Z = np.empty((L + 1, nq))
+    log = ControllerLog()
     over_t = np.full(L, np.nan)
-    iters = np.zeros(L, dtype=np.int64)
-    dirs = np.full(L, -1, dtype=np.int64)
-    costs = np.full(L, np.nan)
-    statuses: list[str] = []
-    events: list[str | None] = []
     rng = np.random.default_rng(seed)
     # A stream of its own, so that dropouts leave the noise draws of a seed unchanged.
     dropped = np.random.default_rng([int(seed), 1]).random(L + 1) < p_drop
@@ -576,39 +666,43 @@ def run_closed_loop(
 
     # initial state: the reference configuration at t = 0, the mass at rest (p = v = 0)
     X[0] = 0.0
-    X[0, :4] = ref.window(np.arange(3) * dt)[0][0, :4]
-    cplant: ContinuousCrane | None = None
+    X[0, cfg] = _reference_rows(ref, lay, dt)[0, cfg]
+    cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
     if plant == "continuous":
-        cplant = ContinuousCrane(crane, dt, X[0])
+        cplant = continuous_plant(crane, dt, X[0])
 
     ekf: ExtendedKalmanFilter | None = None
     if isinstance(estimator, ExtendedKalmanFilter):
         ekf = estimator
     elif estimator == "ekf":
         sig_m = max(sigma, 1e-6)
-        P0 = np.diag([sig_m**2] * 4 + [(mass * sig_m / dt) ** 2] * 2 + [(sig_m / dt) ** 2] * 2)
+        P0 = np.empty(lay.nx)
+        P0[cfg] = sig_m**2
+        P0[lay.momenta] = (mass * sig_m / dt) ** 2
+        P0[lay.velocities] = (sig_m / dt) ** 2
         ekf = ExtendedKalmanFilter(
             vi,
-            process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5),
-            sig_m**2 * np.eye(4),
+            process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5,
+                          system=lay),
+            sig_m**2 * np.eye(nq),
             X[0],
-            P0,
+            np.diag(P0),
             max_delay_steps=delay,
         )
 
     def measure(k: int) -> None:
-        Z[k] = X[k, :4]
+        Z[k] = X[k, cfg]
         if sigma > 0.0:
-            Z[k] += sigma * rng.standard_normal(4)
+            Z[k] += sigma * rng.standard_normal(nq)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it)
+    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
     else:
         X_est[0] = X[0]
-        X_est[0, :4] = Z[0]
+        X_est[0, cfg] = Z[0]
 
     plant_errors: tuple[type[BaseException], ...] = (RuntimeError, _core().CraneoptError)
     error: str | None = None
@@ -641,39 +735,22 @@ def run_closed_loop(
         elif received[k]:
             # Without an estimator the controller takes the latest measurement as it is.
             X_est[k] = X[i]
-            X_est[k, :4] = Z[i]
+            X_est[k, cfg] = Z[i]
         else:
             X_est[k] = X_est[k - 1]
         u_now = u_key
         if k < L:
             U[k] = u_now
-        Xw, Uw = ref.window(twin + (k + 1) * dt)
-        t1 = time.perf_counter()
-        u_key = np.asarray(controller.step(X_est[k], Xw, Uw, u_now), dtype=np.float64)
-        t2 = time.perf_counter()
-        sol = getattr(controller, "last_solution", None)
+        u_key = log.period(controller, ref, twin + (k + 1) * dt, X_est[k], u_now)
         j = k - 1
-        if sol is not None:
-            solve_t[j] = float(sol.solve_time_s)
-            iters[j] = int(sol.iterations)
-            hist = getattr(sol, "history", None)
-            if hist is not None:
-                dirs[j] = len(hist)
-            costs[j] = float(sol.cost)
-            statuses.append(_status_name(sol.status))
-        else:
-            statuses.append("NONE")
-        events.append(getattr(controller, "last_fallback", None))
-        t3 = time.perf_counter()
-        ctrl_t[j] = t2 - t1
-        over_t[j] = (t1 - t0) + (t3 - t2)
+        over_t[j] = (time.perf_counter() - t0) - log.controller_times_s[-1]
         if k < L and not advance(k):
             done = k
             break
         if progress and (k % report_every == 0 or k == L):
             print(
-                f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * solve_t[j]:.2f}ms "
-                f"status={statuses[-1]}",
+                f"simulate_rhc: {k}/{L} t={k * dt:.2f}s solve={1e3 * log.solve_times_s[j]:.2f}ms "
+                f"status={log.statuses[-1]}",
                 file=sys.stderr,
             )
 
@@ -681,16 +758,15 @@ def run_closed_loop(
         # the plant failed: keep the periods completed before it
         L = done
         t, X, U, X_est, Z, received = t[: L + 1], X[: L + 1], U[:L], X_est[: L + 1], Z[: L + 1], received[: L + 1]
-        solve_t, ctrl_t, over_t = solve_t[:L], ctrl_t[:L], over_t[:L]
-        iters, dirs, costs = iters[:L], dirs[:L], costs[:L]
-        statuses, events = statuses[:L], events[:L]
+        over_t = over_t[:L]
+    events = log.events
     # the metrics' reference is taken at the end, so a stream filled during the run works
     if L > 0:
         X_ref, U_ref = ref.window(t)
     else:  # a window needs two points
-        X_ref, U_ref = ref.window(np.arange(2) * dt)[0][:1], np.empty((0, 2))
+        X_ref, U_ref = ref.window(np.arange(2) * dt)[0][:1], np.empty((0, lay.nu))
     J_norm, J_alt = closed_loop_cost(X, U, X_ref, U_ref, Qm, Rm)
-    err = np.hypot(X[:, 0] - X_ref[:, 0], X[:, 1] - X_ref[:, 1])
+    err = mass_error(X, X_ref, lay)
     rms = float(np.sqrt(np.mean(err**2)))
     est_name: str | None = None if estimator is None else "ekf"
     return SimulationResult(
@@ -705,13 +781,13 @@ def run_closed_loop(
         J_norm=float(J_norm),
         J_norm_alt=float(J_alt),
         rms_error_m=rms,
-        solve_times_s=_frozen(solve_t),
-        controller_times_s=_frozen(ctrl_t),
+        solve_times_s=_frozen(np.array(log.solve_times_s, dtype=np.float64)),
+        controller_times_s=_frozen(np.array(log.controller_times_s, dtype=np.float64)),
         overhead_s=_frozen(over_t),
-        iterations=_frozen(iters, np.int64),
-        directions=_frozen(dirs, np.int64),
-        costs=_frozen(costs),
-        statuses=statuses,
+        iterations=_frozen(log.iterations, np.int64),
+        directions=_frozen(log.directions, np.int64),
+        costs=_frozen(np.array(log.costs, dtype=np.float64)),
+        statuses=log.statuses,
         freq=freq_f,
         dt=dt,
         horizon_steps=N,
@@ -734,6 +810,8 @@ def run_closed_loop(
         received=_frozen(received, np.bool_),
         dropout_rate=p_drop,
         measurement_delay_steps=delay,
+        state_names=lay.state_names,
+        input_names=lay.input_names,
     )
 
 
@@ -772,7 +850,8 @@ def simulate_rhc(
     Parameters
     ----------
     crane
-        A :class:`craneopt.PlanarCrane` (mass, gravity, damping, robot_height).
+        A :class:`craneopt.PlanarCrane` or ``SpatialCrane`` (mass, gravity, damping,
+        robot_height; the sizes come from it, :func:`craneopt.systems.layout`).
     ref
         A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`);
         its ``robot_height`` must be the crane's (``ValueError`` otherwise).
@@ -785,7 +864,7 @@ def simulate_rhc(
         Optimizer stop on |DJ · direction| < tolerance (a real number > 0).
     plant
         ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
-        continuous crane (:class:`craneopt.plant.ContinuousCrane`).
+        continuous crane (:func:`craneopt.plant.continuous_plant`: the planar or the spatial one).
     budget_s
         None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
         (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
@@ -793,12 +872,14 @@ def simulate_rhc(
         The protocol's final time [s], in (0, MAX_T_FINAL = 3600]; L = len(arange(0,
         dt·(int(t_final/dt)+1), dt)) periods, at most MAX_PERIODS = 10⁶.
     Q, R
-        Weights (8, 8), (2, 2) (diagonal vectors accepted); default MODEL_SPEC §4; Qf = Q.
+        Weights (nx, nx), (nu, nu) (diagonal vectors accepted); default
+        :func:`craneopt.systems.default_weights` of the crane (MODEL_SPEC §4 for the planar
+        crane); Qf = Q.
     warm_start
         False: the paper's initial iterate (rollout of the reference inputs); True: the
         controller's shifted previous solution.
     noise_std
-        Std [m] of Gaussian noise on the four measured configurations (0: ideal).
+        Std [m] of Gaussian noise on the ``nq`` measured configurations (0: ideal).
     estimator
         None: the controller sees the measured configurations and the plant's exact momenta
         and kinematic velocities; ``"ekf"``: an :class:`ExtendedKalmanFilter` with
@@ -851,8 +932,11 @@ def simulate_rhc(
     if not isinstance(warm_start, (bool, np.bool_)):
         raise TypeError(f"warm_start must be a bool, got {type(warm_start).__name__}")
     _check_reference(ref, crane)
-    Qm = _weight("Q", Q, DEFAULT_Q, 8)
-    Rm = _weight("R", R, DEFAULT_R, 2)
+    lay = _layout(crane)
+    _check_plant(plant, lay)
+    Qd, Rd = default_weights(lay)
+    Qm = _weight("Q", Q, Qd, lay.nx)
+    Rm = _weight("R", R, Rd, lay.nu)
 
     core = _core()
     dt = 1.0 / freq_f
