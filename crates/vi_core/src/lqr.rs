@@ -214,7 +214,7 @@ pub(crate) fn fast_path() -> bool {
 /// Results of the two builds differ only by rounding (fused multiply-adds).
 macro_rules! multiversion {
     (
-        fn $name:ident / $fast:ident = $kernel:ident
+        $vis:vis fn $name:ident / $fast:ident = $kernel:ident
         < $(const $c:ident : usize),* $(; $t:ident : $bound:path)? >
         ( $($arg:ident : $ty:ty),* $(,)? ) -> $ret:ty $(where $($w:tt)*)?
     ) => {
@@ -227,7 +227,7 @@ macro_rules! multiversion {
 
         #[inline]
         #[allow(clippy::too_many_arguments)]
-        fn $name<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+        $vis fn $name<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
             #[cfg(target_arch = "x86_64")]
             {
                 if $crate::lqr::fast_path() {

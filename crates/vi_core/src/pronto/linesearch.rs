@@ -1,0 +1,93 @@
+//! The Armijo line search through the projection (MODEL_SPEC §6 step 7): trial steps
+//! `λ = β^i` of the direction are projected to trajectories and the first one with
+//! sufficient decrease is accepted.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::SVector;
+
+use super::budget::{Clock, UnitStats};
+use super::projection::project;
+use super::settings::Settings;
+use super::workspace::Workspace;
+use crate::cost::TrackingCost;
+use crate::system::DiscreteSystem;
+
+/// How one line search ended.
+pub(super) struct Armijo {
+    /// The accepted exponent `i` and the trial's cost (the trial is in the trial buffers).
+    pub accepted: Option<(u32, f64)>,
+    /// The budget stopped the search before a trial was accepted.
+    pub timed_out: bool,
+    /// Trial projections run (failed rollouts included).
+    pub trials: u32,
+}
+
+/// Whether a unit predicted to take `pred` from `now` would end past the deadline.
+pub(super) fn stop_before(deadline: Option<Instant>, now: Instant, pred: Duration) -> bool {
+    match deadline {
+        Some(dl) => now.checked_add(pred).is_none_or(|t| t > dl),
+        None => false,
+    }
+}
+
+/// Armijo with projection from `x0` along the direction `(ws.dx, ws.du)` of the iterate
+/// `(ws.x, ws.u)` of cost `cost` and directional derivative `dcost`. Each trial's duration
+/// is recorded in `trial_stats`; before any was measured it is predicted as `roll` (one
+/// initial projection).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn armijo<S, C, const NX: usize, const NU: usize>(
+    system: &S,
+    tracking: &TrackingCost<NX, NU>,
+    s: &Settings<NX, NU>,
+    clock: &C,
+    deadline: Option<Instant>,
+    x0: &SVector<f64, NX>,
+    ws: &mut Workspace<S::StageData, NX, NU>,
+    cost: f64,
+    dcost: f64,
+    trial_stats: &mut UnitStats,
+    roll: Duration,
+) -> Armijo
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    let mut accepted: Option<(u32, f64)> = None;
+    let mut timed_out = false;
+    let mut trials = 0u32;
+    for i in 0..s.armijo_max_steps {
+        let now = clock.now();
+        let pred = trial_stats.predict(s.predictor).unwrap_or(roll);
+        if stop_before(deadline, now, pred) {
+            timed_out = true;
+            break;
+        }
+        let lam = s.armijo_beta.powf(i as f64);
+        let res = project(
+            system,
+            tracking,
+            x0,
+            &ws.x,
+            &ws.u,
+            &ws.kproj,
+            Some((&ws.dx, &ws.du, lam)),
+            &mut ws.xt,
+            &mut ws.ut,
+            &mut ws.datat,
+        );
+        trial_stats.push(clock.now().saturating_duration_since(now));
+        trials += 1;
+        if let Ok(jt) = res
+            && jt < cost + s.armijo_alpha * lam * dcost
+        {
+            accepted = Some((i as u32, jt));
+            break;
+        }
+    }
+    Armijo {
+        accepted,
+        timed_out,
+        trials,
+    }
+}

@@ -1,0 +1,77 @@
+//! The projection operator (MODEL_SPEC §6, Algorithm 2's `P`): a curve `(x̄, ū)` is mapped
+//! to a trajectory of the system by the LQR feedback `u = ū − K(x − x̄)`.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::cost::TrackingCost;
+use crate::error::StepError;
+use crate::lqr::multiversion;
+use crate::system::{DiscreteSystem, rollout_stage};
+
+/// `(dX, dU, λ)` of an Armijo trial, or `None` to project `(x̄, ū)` itself.
+type TrialStep<'a, const NX: usize, const NU: usize> =
+    Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
+
+multiversion! {
+    pub(super) fn project / project_fast = project_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+        system: &S,
+        cost: &TrackingCost<NX, NU>,
+        x0: &SVector<f64, NX>,
+        xb: &[SVector<f64, NX>],
+        ub: &[SVector<f64, NU>],
+        k: &[SMatrix<f64, NU, NX>],
+        dir: TrialStep<'_, NX, NU>,
+        xo: &mut [SVector<f64, NX>],
+        uo: &mut [SVector<f64, NU>],
+        data: &mut [S::StageData],
+    ) -> Result<f64, (usize, StepError)>
+}
+
+/// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
+/// feedback `K` from `x0`, into `(xo, uo, data)`; returns the cost of the result.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn project_kernel<S, const NX: usize, const NU: usize>(
+    system: &S,
+    cost: &TrackingCost<NX, NU>,
+    x0: &SVector<f64, NX>,
+    xb: &[SVector<f64, NX>],
+    ub: &[SVector<f64, NU>],
+    k: &[SMatrix<f64, NU, NX>],
+    dir: TrialStep<'_, NX, NU>,
+    xo: &mut [SVector<f64, NX>],
+    uo: &mut [SVector<f64, NU>],
+    data: &mut [S::StageData],
+) -> Result<f64, (usize, StepError)>
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    let n = ub.len();
+    xo[0] = *x0;
+    let mut j = 0.0;
+    for i in 0..n {
+        let (bx, bu) = match dir {
+            Some((dx, du, lam)) => (xb[i] + dx[i] * lam, ub[i] + du[i] * lam),
+            None => (xb[i], ub[i]),
+        };
+        let u = bu - k[i] * (xo[i] - bx);
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err((i, StepError::NonFinite("input")));
+        }
+        // A trial that leaves the domain is infeasible: the line search shrinks the step.
+        if !system.input_in_domain(&u) {
+            return Err((i, StepError::OutOfDomain("input")));
+        }
+        let (guess, stage) = rollout_stage(data, i);
+        let xn = system
+            .step_guessed(&xo[i], &u, guess, stage)
+            .map_err(|e| (i, e))?;
+        if !xn.iter().all(|v| v.is_finite()) {
+            return Err((i, StepError::NonFinite("state")));
+        }
+        j += cost.stage(i, &xo[i], &u);
+        uo[i] = u;
+        xo[i + 1] = xn;
+    }
+    Ok(j + cost.terminal(&xo[n]))
+}

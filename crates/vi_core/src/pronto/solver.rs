@@ -1,0 +1,491 @@
+//! The optimizer: its state, the solve loop of Algorithm 2 (initial projection, then
+//! direction and line search until a status), accessors and checkpoints.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::budget::{Budget, Clock, StdClock, UnitStats};
+use super::direction::direction;
+use super::linesearch::{Armijo, armijo, stop_before};
+use super::projection::project;
+use super::result::{
+    DirectionView, HistoryEntry, InitialGuess, ProntoError, SolveInfo, SolveStatus,
+};
+use super::settings::{Method, Settings};
+use super::workspace::{Workspace, reserve_history};
+use crate::cost::{TrackingCost, check_finite, check_len};
+use crate::error::InputError;
+use crate::system::{DiscreteSystem, rollout};
+
+/// The projection-based trajectory optimizer over a [`DiscreteSystem`].
+///
+/// Generic over the system `S`, the dimensions and the clock `C` (default [`StdClock`]).
+/// One optimizer per thread; it keeps its last solution for warm starts.
+pub struct Pronto<S, const NX: usize, const NU: usize, C = StdClock>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    system: S,
+    cost: TrackingCost<NX, NU>,
+    settings: Settings<NX, NU>,
+    clock: C,
+    ws: Workspace<S::StageData, NX, NU>,
+    history: Vec<HistoryEntry>,
+    info: Option<SolveInfo>,
+    has_solution: bool,
+    has_gains: bool,
+}
+
+impl<S, const NX: usize, const NU: usize> Pronto<S, NX, NU, StdClock>
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    /// An optimizer on the real clock for the horizon of `cost` (`N = cost.horizon()`).
+    ///
+    /// # Errors
+    /// [`InputError`] when the settings are invalid.
+    pub fn new(
+        system: S,
+        cost: TrackingCost<NX, NU>,
+        settings: Settings<NX, NU>,
+    ) -> Result<Self, InputError> {
+        Self::with_clock(system, cost, settings, StdClock)
+    }
+}
+
+impl<S, const NX: usize, const NU: usize, C> Pronto<S, NX, NU, C>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    /// An optimizer with an injected clock (for example a [`FakeClock`]).
+    ///
+    /// # Errors
+    /// [`InputError`] when the settings are invalid, [`InputError::TooLarge`] when the
+    /// workspace of the horizon exceeds [`MAX_WORKSPACE_BYTES`],
+    /// [`InputError::OutOfMemory`] when it cannot be allocated.
+    pub fn with_clock(
+        system: S,
+        cost: TrackingCost<NX, NU>,
+        settings: Settings<NX, NU>,
+        clock: C,
+    ) -> Result<Self, InputError> {
+        settings.validate()?;
+        let n = cost.horizon();
+        let ws = Workspace::new(n)?;
+        let mut history = Vec::new();
+        reserve_history(&mut history, settings.max_iterations)?;
+        Ok(Self {
+            system,
+            ws,
+            history,
+            cost,
+            settings,
+            clock,
+            info: None,
+            has_solution: false,
+            has_gains: false,
+        })
+    }
+
+    /// Horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.cost.horizon()
+    }
+    /// The system.
+    pub fn system(&self) -> &S {
+        &self.system
+    }
+    /// The system, mutably (for example to change its parameters between solves).
+    pub fn system_mut(&mut self) -> &mut S {
+        &mut self.system
+    }
+    /// The cost (weights and references).
+    pub fn cost(&self) -> &TrackingCost<NX, NU> {
+        &self.cost
+    }
+    /// The clock.
+    pub fn clock(&self) -> &C {
+        &self.clock
+    }
+    /// The settings.
+    pub fn settings(&self) -> &Settings<NX, NU> {
+        &self.settings
+    }
+
+    /// Replaces the settings (allocates only if `max_iterations` grew).
+    ///
+    /// # Errors
+    /// [`InputError`] when the settings are invalid (the old ones are kept).
+    pub fn set_settings(&mut self, settings: Settings<NX, NU>) -> Result<(), InputError> {
+        settings.validate()?;
+        reserve_history(&mut self.history, settings.max_iterations)?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// Copies new references into the cost (`N + 1` states, `N` inputs). No allocation.
+    ///
+    /// # Errors
+    /// [`InputError`] on wrong lengths or non-finite values.
+    pub fn set_reference(
+        &mut self,
+        x_ref: &[SVector<f64, NX>],
+        u_ref: &[SVector<f64, NU>],
+    ) -> Result<(), InputError> {
+        self.cost.set_reference(x_ref, u_ref)
+    }
+
+    /// States of the stored iterate (`N + 1`).
+    pub fn x(&self) -> &[SVector<f64, NX>] {
+        &self.ws.x
+    }
+    /// Inputs of the stored iterate (`N`).
+    pub fn u(&self) -> &[SVector<f64, NU>] {
+        &self.ws.u
+    }
+    /// Projection gains of the last direction computation (`N`; see the API rule for
+    /// `sol.K`). Zeros when [`SolveInfo::has_gains`] is false.
+    pub fn gains(&self) -> &[SMatrix<f64, NU, NX>] {
+        &self.ws.kproj
+    }
+    /// Per-direction history of the last solve.
+    pub fn history(&self) -> &[HistoryEntry] {
+        &self.history
+    }
+    /// Summary of the last successful solve (`None` before the first, or after an `Err`).
+    pub fn info(&self) -> Option<&SolveInfo> {
+        self.info.as_ref()
+    }
+    /// Whether a stored solution exists (for [`InitialGuess::Previous`]).
+    pub fn has_solution(&self) -> bool {
+        self.has_solution
+    }
+    /// Forgets the stored solution, so the next warm start fails with
+    /// [`ProntoError::NoPreviousSolution`].
+    pub fn reset_warm_start(&mut self) {
+        self.has_solution = false;
+        self.has_gains = false;
+    }
+    /// Views of the last direction computation.
+    pub fn last_direction(&self) -> DirectionView<'_, NX, NU> {
+        DirectionView {
+            a: &self.ws.a,
+            b: &self.ws.b,
+            k_proj: &self.ws.kproj,
+            q_model: &self.ws.qxx,
+            s_model: &self.ws.sxu,
+            r_model: &self.ws.ruu,
+            dx: &self.ws.dx,
+            du: &self.ws.du,
+        }
+    }
+
+    fn validate_guess(
+        &self,
+        x0: &SVector<f64, NX>,
+        init: &InitialGuess<'_, NX, NU>,
+    ) -> Result<(), ProntoError> {
+        let n = self.horizon();
+        if !x0.iter().all(|v| v.is_finite()) {
+            return Err(InputError::NonFinite("x0").into());
+        }
+        if !self.system.state_in_domain(x0) {
+            return Err(InputError::Invalid {
+                name: "x0",
+                expected: S::DOMAIN,
+                got: "a state outside the system's domain".into(),
+            }
+            .into());
+        }
+        match *init {
+            InitialGuess::Inputs(u) => {
+                check_len("U_init", n, u.len())?;
+                check_finite("U_init", u)?;
+                if let Some(k) = u.iter().position(|u| !self.system.input_in_domain(u)) {
+                    return Err(InputError::Invalid {
+                        name: "U_init",
+                        expected: S::DOMAIN,
+                        got: format!("an input outside the system's domain at stage {k}"),
+                    }
+                    .into());
+                }
+            }
+            InitialGuess::Project { x, u, k } => {
+                check_len("X_init", n + 1, x.len())?;
+                check_len("U_init", n, u.len())?;
+                check_len("K_init", n, k.len())?;
+                check_finite("X_init", x)?;
+                check_finite("U_init", u)?;
+                if !k.iter().all(|m| m.iter().all(|v| v.is_finite())) {
+                    return Err(InputError::NonFinite("K_init").into());
+                }
+            }
+            InitialGuess::Previous { .. } => {
+                if !self.has_solution {
+                    return Err(ProntoError::NoPreviousSolution);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Builds the projected initial iterate in the trial buffers; returns its cost.
+    fn initial_iterate(
+        &mut self,
+        x0: &SVector<f64, NX>,
+        init: InitialGuess<'_, NX, NU>,
+    ) -> Result<f64, ProntoError> {
+        let n = self.horizon();
+        let ws = &mut self.ws;
+        let res = match init {
+            InitialGuess::Inputs(u) => {
+                ws.ut.copy_from_slice(u);
+                rollout(&self.system, x0, &ws.ut, &mut ws.xt, &mut ws.datat)
+                    .map(|()| self.cost.value(&ws.xt, &ws.ut))
+            }
+            InitialGuess::Project { x, u, k } => {
+                ws.kproj.copy_from_slice(k);
+                project(
+                    &self.system,
+                    &self.cost,
+                    x0,
+                    x,
+                    u,
+                    &ws.kproj,
+                    None,
+                    &mut ws.xt,
+                    &mut ws.ut,
+                    &mut ws.datat,
+                )
+            }
+            InitialGuess::Previous { shift } => {
+                if !self.has_gains {
+                    ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
+                }
+                let s = shift.min(n);
+                if s > 0 {
+                    ws.x.copy_within(s.., 0);
+                    let last = ws.x[n];
+                    ws.x[n + 1 - s..].iter_mut().for_each(|v| *v = last);
+                    ws.u.copy_within(s.., 0);
+                    let last = ws.u[n - 1];
+                    ws.u[n - s..].iter_mut().for_each(|v| *v = last);
+                    ws.kproj.copy_within(s.., 0);
+                    let last = ws.kproj[n - 1];
+                    ws.kproj[n - s..].iter_mut().for_each(|v| *v = last);
+                }
+                project(
+                    &self.system,
+                    &self.cost,
+                    x0,
+                    &ws.x,
+                    &ws.u,
+                    &ws.kproj,
+                    None,
+                    &mut ws.xt,
+                    &mut ws.ut,
+                    &mut ws.datat,
+                )
+            }
+        };
+        match res {
+            Ok(j) => {
+                ws.accept_trial();
+                Ok(j)
+            }
+            Err((stage, source)) => Err(ProntoError::InitialRollout { stage, source }),
+        }
+    }
+
+    /// Optimizes from `x0` starting at `init` within `budget` (the clock starts on entry).
+    /// On `Ok`, [`Pronto::x`], [`Pronto::u`], [`Pronto::gains`] and [`Pronto::history`]
+    /// hold the result. Allocates nothing.
+    ///
+    /// # Errors
+    /// [`ProntoError::Input`] on bad arguments, [`ProntoError::NoPreviousSolution`],
+    /// [`ProntoError::InitialRollout`] when the initial projection fails (then no solution
+    /// is stored).
+    pub fn solve(
+        &mut self,
+        x0: &SVector<f64, NX>,
+        init: InitialGuess<'_, NX, NU>,
+        budget: Budget,
+    ) -> Result<SolveInfo, ProntoError> {
+        let t_start = self.clock.now();
+        self.history.clear();
+        self.info = None;
+        self.validate_guess(x0, &init)?;
+        let deadline = budget.deadline(t_start);
+        let j0 = match self.initial_iterate(x0, init) {
+            Ok(j) => j,
+            Err(e) => {
+                self.has_solution = false;
+                self.has_gains = false;
+                return Err(e);
+            }
+        };
+        self.has_solution = true;
+        // Gains used by the initial projection are not gains of this solve.
+        self.has_gains = false;
+        let t_roll = self.clock.now();
+        let roll = t_roll.saturating_duration_since(t_start);
+        let first_dir = roll.mul_f64(self.settings.first_direction_factor);
+
+        let s = &self.settings;
+        let mut dir_stats = UnitStats::default();
+        let mut trial_stats = UnitStats::default();
+        let mut cost = j0;
+        let mut iterations = 0usize;
+        let mut trials_total = 0usize;
+        let mut last_dcost = f64::NAN;
+        let status = loop {
+            if iterations >= s.max_iterations {
+                break SolveStatus::MaxIterations;
+            }
+            let j_dir = self.history.len();
+            let requested = s.method_for(j_dir);
+            let now = self.clock.now();
+            let pred = dir_stats.predict(s.predictor).unwrap_or(first_dir);
+            if stop_before(deadline, now, pred) {
+                break SolveStatus::TimeLimit;
+            }
+            let dres = direction(
+                &self.system,
+                &self.cost,
+                s,
+                &mut self.ws,
+                requested,
+                &mut self.has_gains,
+            );
+            let t_end = self.clock.now();
+            dir_stats.push(t_end.saturating_duration_since(now));
+            let (dcost, used, ok) = match dres {
+                Ok((d, m)) => (d, m, true),
+                Err(d) => (d, Method::Steepest, false),
+            };
+            last_dcost = dcost;
+            self.history.push(HistoryEntry {
+                cost,
+                dcost,
+                requested_method: requested,
+                method: used,
+                armijo_exponent: None,
+                cost_after: cost,
+                trials: 0,
+            });
+            if !ok {
+                break SolveStatus::LineSearchFailed;
+            }
+            if dcost.abs() < s.tolerance {
+                break SolveStatus::Converged;
+            }
+            let Armijo {
+                accepted,
+                timed_out,
+                trials,
+            } = armijo(
+                &self.system,
+                &self.cost,
+                s,
+                &self.clock,
+                deadline,
+                x0,
+                &mut self.ws,
+                cost,
+                dcost,
+                &mut trial_stats,
+                roll,
+            );
+            trials_total += trials as usize;
+            let entry = self.history.last_mut().expect("entry pushed above");
+            entry.trials = trials;
+            match accepted {
+                Some((i, jt)) => {
+                    self.ws.accept_trial();
+                    entry.armijo_exponent = Some(i);
+                    entry.cost_after = jt;
+                    cost = jt;
+                    iterations += 1;
+                }
+                None if timed_out => break SolveStatus::TimeLimit,
+                None => break SolveStatus::LineSearchFailed,
+            }
+        };
+        let info = SolveInfo {
+            status,
+            iterations,
+            directions: self.history.len(),
+            cost,
+            initial_cost: j0,
+            dcost: last_dcost,
+            trials: trials_total,
+            solve_time: self.clock.now().saturating_duration_since(t_start),
+            has_gains: self.has_gains,
+        };
+        if !self.has_gains {
+            self.ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
+        }
+        self.info = Some(info);
+        Ok(info)
+    }
+}
+
+/// Export and import of the stored solution (for checkpoints: the Python bindings pickle a
+/// controller's warm-start state with these).
+impl<S, const NX: usize, const NU: usize, C> Pronto<S, NX, NU, C>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+{
+    /// Whether the stored solution has projection gains of its solve (the warm start
+    /// projects with them; zero gains otherwise).
+    pub fn has_gains(&self) -> bool {
+        self.has_gains
+    }
+
+    /// Replaces the stored solution: states `x` (`N + 1`), inputs `u` (`N`), gains `k`
+    /// (`N`), whether it exists and has gains, the summary and the history of its solve.
+    /// The per-stage data is not part of a solution (every solve rebuilds it by its initial
+    /// projection), so the next warm-started solve equals the one the exporting optimizer
+    /// would have run. Allocates only when `history` is longer than the reserved capacity.
+    ///
+    /// # Errors
+    /// [`InputError`] on wrong lengths or non-finite trajectories (nothing is changed).
+    #[allow(clippy::too_many_arguments)]
+    pub fn restore_solution(
+        &mut self,
+        x: &[SVector<f64, NX>],
+        u: &[SVector<f64, NU>],
+        k: &[SMatrix<f64, NU, NX>],
+        has_solution: bool,
+        has_gains: bool,
+        info: Option<SolveInfo>,
+        history: &[HistoryEntry],
+    ) -> Result<(), InputError> {
+        let n = self.horizon();
+        check_len("X", n + 1, x.len())?;
+        check_len("U", n, u.len())?;
+        check_len("K", n, k.len())?;
+        check_finite("X", x)?;
+        check_finite("U", u)?;
+        if !k.iter().all(|m| m.iter().all(|v| v.is_finite())) {
+            return Err(InputError::NonFinite("K"));
+        }
+        self.history.clear();
+        self.history
+            .try_reserve(history.len())
+            .map_err(|_| InputError::OutOfMemory {
+                name: "history",
+                bytes: history.len().saturating_mul(size_of::<HistoryEntry>()),
+            })?;
+        self.history.extend_from_slice(history);
+        self.ws.x.copy_from_slice(x);
+        self.ws.u.copy_from_slice(u);
+        self.ws.kproj.copy_from_slice(k);
+        self.has_solution = has_solution;
+        self.has_gains = has_gains;
+        self.info = info;
+        Ok(())
+    }
+}

@@ -1,0 +1,101 @@
+//! The optimizer's buffers, sized once per horizon and reused by every solve.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::result::HistoryEntry;
+use crate::cost::try_vec;
+use crate::error::InputError;
+
+/// The byte budget of one optimizer's workspace (4 GiB): a horizon that needs more is
+/// refused with [`InputError::TooLarge`] before anything is allocated.
+pub const MAX_WORKSPACE_BYTES: usize = 1 << 32;
+
+pub(super) struct Workspace<D, const NX: usize, const NU: usize> {
+    pub(super) x: Vec<SVector<f64, NX>>,
+    pub(super) u: Vec<SVector<f64, NU>>,
+    pub(super) data: Vec<D>,
+    pub(super) xt: Vec<SVector<f64, NX>>,
+    pub(super) ut: Vec<SVector<f64, NU>>,
+    pub(super) datat: Vec<D>,
+    pub(super) a: Vec<SMatrix<f64, NX, NX>>,
+    pub(super) b: Vec<SMatrix<f64, NX, NU>>,
+    pub(super) kproj: Vec<SMatrix<f64, NU, NX>>,
+    pub(super) qx: Vec<SVector<f64, NX>>,
+    pub(super) ru: Vec<SVector<f64, NU>>,
+    pub(super) qxx: Vec<SMatrix<f64, NX, NX>>,
+    pub(super) sxu: Vec<SMatrix<f64, NX, NU>>,
+    pub(super) ruu: Vec<SMatrix<f64, NU, NU>>,
+    pub(super) klq: Vec<SMatrix<f64, NU, NX>>,
+    pub(super) clq: Vec<SVector<f64, NU>>,
+    pub(super) dx: Vec<SVector<f64, NX>>,
+    pub(super) du: Vec<SVector<f64, NU>>,
+}
+
+impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> {
+    /// Bytes of workspace per stage (the `+ 1` terminal entries are covered by
+    /// [`MAX_WORKSPACE_BYTES`]' slack).
+    const STAGE_BYTES: usize = 4 * size_of::<SVector<f64, NX>>()
+        + 5 * size_of::<SVector<f64, NU>>()
+        + 2 * size_of::<D>()
+        + 2 * size_of::<SMatrix<f64, NX, NX>>()
+        + 2 * size_of::<SMatrix<f64, NX, NU>>()
+        + 2 * size_of::<SMatrix<f64, NU, NX>>()
+        + size_of::<SMatrix<f64, NU, NU>>();
+
+    /// The workspace of horizon `n`, allocated fallibly: [`InputError::TooLarge`] above the
+    /// byte budget (before anything is allocated), [`InputError::OutOfMemory`] when the
+    /// allocator refuses.
+    pub(super) fn new(n: usize) -> Result<Self, InputError> {
+        let limit = MAX_WORKSPACE_BYTES / Self::STAGE_BYTES.max(1);
+        if n > limit {
+            return Err(InputError::TooLarge {
+                name: "horizon",
+                limit,
+                got: n,
+            });
+        }
+        let h = "horizon";
+        Ok(Self {
+            x: try_vec(h, n + 1, SVector::zeros())?,
+            u: try_vec(h, n, SVector::zeros())?,
+            data: try_vec(h, n, D::default())?,
+            xt: try_vec(h, n + 1, SVector::zeros())?,
+            ut: try_vec(h, n, SVector::zeros())?,
+            datat: try_vec(h, n, D::default())?,
+            a: try_vec(h, n, SMatrix::zeros())?,
+            b: try_vec(h, n, SMatrix::zeros())?,
+            kproj: try_vec(h, n, SMatrix::zeros())?,
+            qx: try_vec(h, n + 1, SVector::zeros())?,
+            ru: try_vec(h, n, SVector::zeros())?,
+            qxx: try_vec(h, n + 1, SMatrix::zeros())?,
+            sxu: try_vec(h, n, SMatrix::zeros())?,
+            ruu: try_vec(h, n, SMatrix::zeros())?,
+            klq: try_vec(h, n, SMatrix::zeros())?,
+            clq: try_vec(h, n, SVector::zeros())?,
+            dx: try_vec(h, n + 1, SVector::zeros())?,
+            du: try_vec(h, n, SVector::zeros())?,
+        })
+    }
+
+    /// Makes the trial buffers the current iterate.
+    pub(super) fn accept_trial(&mut self) {
+        std::mem::swap(&mut self.x, &mut self.xt);
+        std::mem::swap(&mut self.u, &mut self.ut);
+        std::mem::swap(&mut self.data, &mut self.datat);
+    }
+}
+
+/// Makes room for the history of a solve of `max_iterations` steps (one entry per
+/// direction: at most `max_iterations + 1`), fallibly.
+pub(super) fn reserve_history(
+    h: &mut Vec<HistoryEntry>,
+    max_iterations: usize,
+) -> Result<(), InputError> {
+    let need = max_iterations.saturating_add(1);
+    let more = need.saturating_sub(h.len());
+    h.try_reserve_exact(more)
+        .map_err(|_| InputError::OutOfMemory {
+            name: "max_iterations",
+            bytes: need.saturating_mul(size_of::<HistoryEntry>()),
+        })
+}
