@@ -13,6 +13,7 @@
 //!   the projection and the optimizer see.
 //! * [`lqr`]: time-varying Riccati recursions, the LQ subproblem and the infinite-horizon DARE.
 //! * [`cost`]: the quadratic tracking cost.
+//! * [`limits`]: input, rate and state limits and their log barriers.
 //! * [`pronto`]: the projection-based trajectory optimizer with a hard wall-clock budget.
 //! * [`rhc`]: the receding-horizon controller (Algorithm 1).
 //!
@@ -23,6 +24,7 @@
 pub mod cancel;
 pub mod cost;
 pub mod error;
+pub mod limits;
 pub mod lqr;
 pub mod mechanics;
 pub mod pronto;
@@ -31,6 +33,7 @@ pub mod system;
 pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
+pub use limits::{KinematicMap, Limits};
 pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane};
 pub use system::DiscreteSystem;
 pub use vi::{CraneVI, MidpointStageData, MidpointVI};

@@ -7,6 +7,7 @@ use nalgebra::SMatrix;
 use super::settings::{Method, Settings};
 use super::workspace::Workspace;
 use crate::cost::TrackingCost;
+use crate::limits::Barrier;
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::{DiscreteSystem, StepGuess};
 
@@ -17,6 +18,7 @@ multiversion! {
         s: &Settings<NX, NU>,
         ws: &mut Workspace<S::StageData, NX, NU>,
         requested: Method,
+        barrier: Option<&Barrier<'_, NX, NU>>,
         has_gains: &mut bool,
     ) -> Result<(f64, Method), f64>
 }
@@ -31,6 +33,7 @@ fn direction_kernel<S, const NX: usize, const NU: usize>(
     s: &Settings<NX, NU>,
     ws: &mut Workspace<S::StageData, NX, NU>,
     requested: Method,
+    barrier: Option<&Barrier<'_, NX, NU>>,
     has_gains: &mut bool,
 ) -> Result<(f64, Method), f64>
 where
@@ -83,6 +86,15 @@ where
         ws.ru[k] = lu;
     }
     ws.qx[n] = cost.terminal_gradient(&ws.x[n]);
+    // With limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
+    if let Some(b) = barrier {
+        for k in 0..n {
+            let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
+            ws.qx[k] += d.lx;
+            ws.ru[k] += d.lu;
+        }
+        ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
+    }
 
     let mut method = requested;
     loop {
@@ -131,6 +143,18 @@ where
                     let acl = ws.a[k] - ws.b[k] * kp;
                     z = ws.qx[k] - kp.tr_mul(&ws.ru[k]) + acl.tr_mul(&z);
                 }
+            }
+        }
+        if let (Some(b), true) = (barrier, method != Method::Steepest) {
+            for k in 0..n {
+                let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
+                ws.qxx[k] += d.lxx;
+                ws.sxu[k] += d.lxu;
+                ws.ruu[k] += d.luu;
+            }
+            let h = b.terminal_derivatives(&ws.x[n]).1;
+            for i in 0..NX {
+                ws.qxx[n][(i, i)] += h[i];
             }
         }
         // 4. LQ subproblem and descent direction.

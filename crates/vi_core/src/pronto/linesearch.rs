@@ -11,12 +11,14 @@ use super::projection::project;
 use super::settings::Settings;
 use super::workspace::Workspace;
 use crate::cost::TrackingCost;
+use crate::limits::Barrier;
 use crate::system::DiscreteSystem;
 
 /// How one line search ended.
 pub(super) struct Armijo {
-    /// The accepted exponent `i` and the trial's cost (the trial is in the trial buffers).
-    pub accepted: Option<(u32, f64)>,
+    /// The accepted exponent `i`, the trial's tracking cost and barrier (the trial is in
+    /// the trial buffers).
+    pub accepted: Option<(u32, f64, f64)>,
     /// The budget stopped the search before a trial was accepted.
     pub timed_out: bool,
     /// Trial projections run (failed rollouts included).
@@ -32,7 +34,9 @@ pub(super) fn stop_before(deadline: Option<Instant>, now: Instant, pred: Duratio
 }
 
 /// Armijo with projection from `x0` along the direction `(ws.dx, ws.du)` of the iterate
-/// `(ws.x, ws.u)` of cost `cost` and directional derivative `dcost`. Each trial's duration
+/// `(ws.x, ws.u)` of merit `cost` (`J + μB` with limits) and directional derivative `dcost`
+/// of the merit. A trial outside the limits (barrier `+∞`) is rejected like a failed
+/// rollout, so every accepted iterate is strictly feasible. Each trial's duration
 /// is recorded in `trial_stats`; before any was measured it is predicted as `roll` (one
 /// initial projection).
 #[allow(clippy::too_many_arguments)]
@@ -46,6 +50,7 @@ pub(super) fn armijo<S, C, const NX: usize, const NU: usize>(
     ws: &mut Workspace<S::StageData, NX, NU>,
     cost: f64,
     dcost: f64,
+    barrier: Option<&Barrier<'_, NX, NU>>,
     trial_stats: &mut UnitStats,
     roll: Duration,
 ) -> Armijo
@@ -53,7 +58,8 @@ where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
 {
-    let mut accepted: Option<(u32, f64)> = None;
+    let mut accepted: Option<(u32, f64, f64)> = None;
+    let mu = barrier.map_or(0.0, |b| b.weight);
     let mut timed_out = false;
     let mut trials = 0u32;
     for i in 0..s.armijo_max_steps {
@@ -72,16 +78,18 @@ where
             &ws.u,
             &ws.kproj,
             Some((&ws.dx, &ws.du, lam)),
+            barrier,
             &mut ws.xt,
             &mut ws.ut,
             &mut ws.datat,
         );
         trial_stats.push(clock.now().saturating_duration_since(now));
         trials += 1;
-        if let Ok(jt) = res
-            && jt < cost + s.armijo_alpha * lam * dcost
+        if let Ok((jt, bt)) = res
+            && bt < f64::INFINITY
+            && jt + mu * bt < cost + s.armijo_alpha * lam * dcost
         {
-            accepted = Some((i as u32, jt));
+            accepted = Some((i as u32, jt, bt));
             break;
         }
     }

@@ -14,6 +14,7 @@ use super::settings::{Method, Settings};
 use super::workspace::{Workspace, reserve_history};
 use crate::cost::{TrackingCost, check_finite, check_len};
 use crate::error::InputError;
+use crate::limits::{Barrier, BarrierSchedule, Limits};
 use crate::system::{DiscreteSystem, rollout};
 
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
@@ -34,6 +35,9 @@ where
     info: Option<SolveInfo>,
     has_solution: bool,
     has_gains: bool,
+    limits: Option<Limits<NX, NU>>,
+    schedule: BarrierSchedule,
+    max_violation: f64,
 }
 
 impl<S, const NX: usize, const NU: usize> Pronto<S, NX, NU, StdClock>
@@ -85,6 +89,9 @@ where
             info: None,
             has_solution: false,
             has_gains: false,
+            limits: None,
+            schedule: BarrierSchedule::default(),
+            max_violation: 0.0,
         })
     }
 
@@ -119,9 +126,70 @@ where
     /// [`InputError`] when the settings are invalid (the old ones are kept).
     pub fn set_settings(&mut self, settings: Settings<NX, NU>) -> Result<(), InputError> {
         settings.validate()?;
-        reserve_history(&mut self.history, settings.max_iterations)?;
+        let need = self.history_need(settings.max_iterations);
+        reserve_history(&mut self.history, need)?;
         self.settings = settings;
         Ok(())
+    }
+
+    /// History entries beyond `max_iterations + 1` (one direction per barrier reduction).
+    fn history_need(&self, max_iterations: usize) -> usize {
+        match self.limits {
+            Some(_) => max_iterations.saturating_add(self.schedule.reductions()),
+            None => max_iterations,
+        }
+    }
+
+    /// Sets or clears the limits of every later solve (allocates only to make room for the
+    /// continuation's extra history entries).
+    ///
+    /// With limits, every returned trajectory satisfies the input limits (box and rate)
+    /// whatever the status, and the state limits whenever the projected start does (the
+    /// barrier keeps every accepted iterate strictly inside); otherwise the state barrier
+    /// is dropped for that solve, the inputs stay hard and [`Pronto::max_violation`]
+    /// reports the states' violation. [`SolveInfo::cost`] stays the tracking cost.
+    ///
+    /// # Errors
+    /// [`InputError::OutOfMemory`] (the old limits are kept).
+    pub fn set_limits(&mut self, limits: Option<Limits<NX, NU>>) -> Result<(), InputError> {
+        let old = std::mem::replace(&mut self.limits, limits);
+        let need = self.history_need(self.settings.max_iterations);
+        if let Err(e) = reserve_history(&mut self.history, need) {
+            self.limits = old;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Sets the barrier continuation.
+    ///
+    /// # Errors
+    /// [`InputError`] on a bad schedule (the old one is kept).
+    pub fn set_barrier_schedule(&mut self, schedule: BarrierSchedule) -> Result<(), InputError> {
+        schedule.validate()?;
+        let old = std::mem::replace(&mut self.schedule, schedule);
+        let need = self.history_need(self.settings.max_iterations);
+        if let Err(e) = reserve_history(&mut self.history, need) {
+            self.schedule = old;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> Option<&Limits<NX, NU>> {
+        self.limits.as_ref()
+    }
+
+    /// The barrier continuation.
+    pub fn barrier_schedule(&self) -> &BarrierSchedule {
+        &self.schedule
+    }
+
+    /// Worst limit violation of the stored iterate after the last solve (0.0 without
+    /// limits or when every limit holds).
+    pub fn max_violation(&self) -> f64 {
+        self.max_violation
     }
 
     /// Copies new references into the cost (`N + 1` states, `N` inputs). No allocation.
@@ -198,6 +266,9 @@ where
             }
             .into());
         }
+        if let Some(l) = &self.limits {
+            l.check_start(x0)?;
+        }
         match *init {
             InitialGuess::Inputs(u) => {
                 check_len("U_init", n, u.len())?;
@@ -230,19 +301,41 @@ where
         Ok(())
     }
 
-    /// Builds the projected initial iterate in the trial buffers; returns its cost.
+    /// Builds the projected initial iterate in the trial buffers; returns its cost and its
+    /// barrier (with limits, the inputs are saturated into the strict interior, so the
+    /// start is a strictly input-feasible trajectory).
     fn initial_iterate(
         &mut self,
         x0: &SVector<f64, NX>,
         init: InitialGuess<'_, NX, NU>,
-    ) -> Result<f64, ProntoError> {
+        barrier: Option<&Barrier<'_, NX, NU>>,
+    ) -> Result<(f64, f64), ProntoError> {
         let n = self.horizon();
         let ws = &mut self.ws;
         let res = match init {
+            InitialGuess::Inputs(u) if barrier.is_some() => {
+                // The open-loop guess, saturated: a projection with zero gains.
+                ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
+                ws.ut.copy_from_slice(u);
+                project(
+                    &self.system,
+                    &self.cost,
+                    x0,
+                    &ws.x,
+                    &ws.ut,
+                    &ws.kproj,
+                    None,
+                    barrier,
+                    &mut ws.xt,
+                    &mut ws.u,
+                    &mut ws.datat,
+                )
+                .inspect(|_| ws.ut.copy_from_slice(&ws.u))
+            }
             InitialGuess::Inputs(u) => {
                 ws.ut.copy_from_slice(u);
                 rollout(&self.system, x0, &ws.ut, &mut ws.xt, &mut ws.datat)
-                    .map(|()| self.cost.value(&ws.xt, &ws.ut))
+                    .map(|()| (self.cost.value(&ws.xt, &ws.ut), 0.0))
             }
             InitialGuess::Project { x, u, k } => {
                 ws.kproj.copy_from_slice(k);
@@ -254,6 +347,7 @@ where
                     u,
                     &ws.kproj,
                     None,
+                    barrier,
                     &mut ws.xt,
                     &mut ws.ut,
                     &mut ws.datat,
@@ -283,6 +377,7 @@ where
                     &ws.u,
                     &ws.kproj,
                     None,
+                    barrier,
                     &mut ws.xt,
                     &mut ws.ut,
                     &mut ws.datat,
@@ -290,9 +385,9 @@ where
             }
         };
         match res {
-            Ok(j) => {
+            Ok(jb) => {
                 ws.accept_trial();
-                Ok(j)
+                Ok(jb)
             }
             Err((stage, source)) => Err(ProntoError::InitialRollout { stage, source }),
         }
@@ -317,8 +412,19 @@ where
         self.info = None;
         self.validate_guess(x0, &init)?;
         let deadline = budget.deadline(t_start);
-        let j0 = match self.initial_iterate(x0, init) {
-            Ok(j) => j,
+        let limits = self.limits;
+        let mut mu = self.schedule.initial_weight;
+        let mut states = limits.is_some_and(|l| l.has_state_limits());
+        let bar = |mu, states| {
+            limits.as_ref().map(|l| Barrier {
+                limits: l,
+                weight: mu,
+                states,
+            })
+        };
+        let init_res = self.initial_iterate(x0, init, bar(mu, states).as_ref());
+        let (j0, mut bval) = match init_res {
+            Ok(jb) => jb,
             Err(e) => {
                 self.has_solution = false;
                 self.has_gains = false;
@@ -335,6 +441,13 @@ where
         let s = &self.settings;
         let mut dir_stats = UnitStats::default();
         let mut trial_stats = UnitStats::default();
+        // A start outside the state limits: the states leave the barrier for this solve.
+        if let Some(b) = bar(mu, states)
+            && bval == f64::INFINITY
+        {
+            states = false;
+            bval = Barrier { states, ..b }.value(&self.ws.x, &self.ws.u);
+        }
         let mut cost = j0;
         let mut iterations = 0usize;
         let mut trials_total = 0usize;
@@ -356,6 +469,7 @@ where
                 s,
                 &mut self.ws,
                 requested,
+                bar(mu, states).as_ref(),
                 &mut self.has_gains,
             );
             let t_end = self.clock.now();
@@ -378,6 +492,12 @@ where
                 break SolveStatus::LineSearchFailed;
             }
             if dcost.abs() < s.tolerance {
+                // Continuation: the barrier problem of weight μ is solved; go on with a
+                // smaller weight until the last one has converged.
+                if limits.is_some() && mu > self.schedule.final_weight {
+                    mu = (mu * self.schedule.factor).max(self.schedule.final_weight);
+                    continue;
+                }
                 break SolveStatus::Converged;
             }
             let Armijo {
@@ -392,8 +512,9 @@ where
                 deadline,
                 x0,
                 &mut self.ws,
-                cost,
+                cost + mu * bval,
                 dcost,
+                bar(mu, states).as_ref(),
                 &mut trial_stats,
                 roll,
             );
@@ -401,11 +522,12 @@ where
             let entry = self.history.last_mut().expect("entry pushed above");
             entry.trials = trials;
             match accepted {
-                Some((i, jt)) => {
+                Some((i, jt, bt)) => {
                     self.ws.accept_trial();
                     entry.armijo_exponent = Some(i);
                     entry.cost_after = jt;
                     cost = jt;
+                    bval = bt;
                     iterations += 1;
                 }
                 None if timed_out => break SolveStatus::TimeLimit,
@@ -426,6 +548,7 @@ where
         if !self.has_gains {
             self.ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
         }
+        self.max_violation = limits.map_or(0.0, |l| l.max_violation(&self.ws.x, &self.ws.u));
         self.info = Some(info);
         Ok(info)
     }
