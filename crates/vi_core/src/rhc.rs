@@ -19,6 +19,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::cost::TrackingCost;
 use crate::error::{InputError, StepError};
+use crate::limits::Limits;
 use crate::pronto::{
     Budget, Clock, InitialGuess, Pronto, ProntoError, Settings, SolveInfo, SolveStatus, StdClock,
 };
@@ -278,7 +279,7 @@ where
             });
         let x_pred = match predicted {
             Ok(x) => x,
-            Err(e) => return Ok(self.degrade(FallbackCause::Prediction, e, &u_now)),
+            Err(e) => return Ok(self.degrade(FallbackCause::Prediction, e, x_est, &u_now)),
         };
         self.x_pred = x_pred;
         let budget = match self.budget {
@@ -322,12 +323,12 @@ where
             Ok(info) => info,
             Err(ProntoError::Input(e)) => return Err(e.into()),
             Err(ProntoError::InitialRollout { source, .. }) => {
-                return Ok(self.degrade(FallbackCause::Solve, source, &u_now));
+                return Ok(self.degrade(FallbackCause::Solve, source, x_est, &u_now));
             }
             // Unreachable (a warm start is only asked for with a stored solution); degrade
             // all the same.
             Err(ProntoError::NoPreviousSolution) => {
-                return Ok(self.degrade(FallbackCause::Solve, StepError::NoRoot, &u_now));
+                return Ok(self.degrade(FallbackCause::Solve, StepError::NoRoot, x_est, &u_now));
             }
         };
         if info.status == SolveStatus::LineSearchFailed {
@@ -349,6 +350,7 @@ where
         &mut self,
         cause: FallbackCause,
         error: StepError,
+        x_est: &SVector<f64, NX>,
         u_now: &SVector<f64, NU>,
     ) -> SVector<f64, NU> {
         let n = self.plan.len();
@@ -358,7 +360,15 @@ where
         let mut steps_ok = |u: &SVector<f64, NU>| {
             !have_pred || system.step(&x_pred, u, &mut self.pred_data).is_ok()
         };
-        let shifted = (self.plan_next < n).then(|| self.plan[self.plan_next]);
+        // Under limits a fallback input is saturated into the window of the state it is
+        // applied from (the predicted one; the estimate when the prediction failed).
+        let x_from = if have_pred { x_pred } else { *x_est };
+        let sat = |u: SVector<f64, NU>| match self.pronto.limits() {
+            Some(l) => l.saturate(&x_from, &u),
+            None => u,
+        };
+        let u_now = &sat(*u_now);
+        let shifted = (self.plan_next < n).then(|| sat(self.plan[self.plan_next]));
         let (u_next, fallback) = match shifted {
             Some(u) if steps_ok(&u) => (u, Fallback::ShiftedPlan(cause)),
             _ if steps_ok(u_now) => (*u_now, Fallback::Hold(cause)),
@@ -441,6 +451,17 @@ where
     pub fn budget(&self) -> Option<Duration> {
         self.budget
     }
+    /// Sets or clears the limits of every later period. The optimizer keeps them (the warm
+    /// start and the cold starts are saturated and re-projected by every solve), and a
+    /// fallback input (shifted plan or hold) is saturated into the input limits of the
+    /// state it is applied from, so every input the controller returns satisfies them.
+    ///
+    /// # Errors
+    /// As [`Pronto::set_limits`].
+    pub fn set_limits(&mut self, limits: Option<Limits<NX, NU>>) -> Result<(), InputError> {
+        self.pronto.set_limits(limits)
+    }
+
     /// Changes the time budget per step.
     pub fn set_budget(&mut self, budget: Option<Duration>) {
         self.budget = budget;
