@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
+use vi_core::limits::{BarrierSchedule, KinematicMap, Limits};
 use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::rhc::{RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
@@ -210,5 +211,105 @@ fn rhc_group(c: &mut Criterion, name: &str, first_method_iterations: usize, hori
     g.finish();
 }
 
-criterion_group!(benches, bench_iteration, bench_solve, bench_rhc);
+/// Issue 10's speed goal: a constrained warm RHC step at 30 Hz, N = 30 against an
+/// unconstrained one, in the same run (rail ±0.42 m against the reference's ±0.5 m, string
+/// range [0.9, 1.1] m, drive speeds ≤ 1 m/s).
+fn bench_rhc_limits(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rhc_limits_30hz_n30");
+    let (q, r) = weights();
+    let (dt, n, period) = (1.0 / 30.0, 30usize, 300usize);
+    let xr: Vec<_> = (0..period + n + 2)
+        .map(|i| {
+            let q = q_ref(i as f64 * dt);
+            SVector::from_column_slice(&[q[0], q[1], q[2], q[3], 0.0, 0.0, 0.0, 0.0])
+        })
+        .collect();
+    let ur: Vec<_> = (0..period + n + 2)
+        .map(|i| {
+            let q = q_ref((i + 1) as f64 * dt);
+            SVector::<f64, 2>::new(q[2], q[3])
+        })
+        .collect();
+    let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
+    let limits = Limits::new(
+        Some(SVector::<f64, 2>::new(-0.42, 0.9)),
+        Some(SVector::<f64, 2>::new(0.42, 1.1)),
+        Some(SVector::<f64, 2>::new(1.0, 1.0)),
+        None,
+        None,
+    )
+    .unwrap()
+    .with_kinematics(KinematicMap::of_midpoint(&vi))
+    .unwrap();
+    for (label, lim) in [("free", None), ("limits", Some(limits))] {
+        let cfg = RhcConfig {
+            horizon: n,
+            budget: None,
+            warm_start: true,
+            settings: Settings {
+                max_iterations: 100,
+                ..Settings::default()
+            },
+            ..RhcConfig::default()
+        };
+        let mut ctrl = RecedingHorizonController::new(vi, q, r, q, cfg).unwrap();
+        ctrl.set_limits(lim).unwrap();
+        // A warm start is near the last weight's optimum: continue from a small weight.
+        ctrl.optimizer_mut()
+            .set_barrier_schedule(BarrierSchedule {
+                initial_weight: 1e-4,
+                factor: 0.1,
+                final_weight: 1e-6,
+            })
+            .unwrap();
+        let mut x = xr[0];
+        let mut u = ur[0];
+        let mut k = 0usize;
+        let (mut iters, mut steps) = (0usize, 0usize);
+        let mut step = |ctrl: &mut RecedingHorizonController<CraneVI, 8, 2>| {
+            let kk = k % period;
+            let un = ctrl
+                .step(
+                    &x,
+                    &xr[kk + 1..kk + 2 + n],
+                    &ur[kk + 1..kk + 1 + n],
+                    Some(&u),
+                )
+                .unwrap();
+            x = vi.step(&x, &u, &mut Default::default()).unwrap();
+            u = un;
+            k += 1;
+            un
+        };
+        for _ in 0..20 {
+            step(&mut ctrl);
+        }
+        g.bench_function(label, |b| {
+            b.iter_custom(|it| {
+                let mut total = Duration::ZERO;
+                for _ in 0..it {
+                    let t = Instant::now();
+                    black_box(step(&mut ctrl));
+                    total += t.elapsed();
+                    iters += ctrl.last_solution().map_or(0, |i| i.iterations);
+                    steps += 1;
+                }
+                total
+            })
+        });
+        eprintln!(
+            "rhc_limits {label}: mean iterations {:.2} per step",
+            iters as f64 / steps.max(1) as f64
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_iteration,
+    bench_solve,
+    bench_rhc,
+    bench_rhc_limits
+);
 criterion_main!(benches);

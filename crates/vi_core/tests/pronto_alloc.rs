@@ -12,6 +12,7 @@ use std::time::Duration;
 use common::{PendulumChain, reference};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
+use vi_core::limits::{KinematicMap, Limits};
 use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
 use vi_core::rhc::{Fallback, FallbackCause, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
@@ -223,4 +224,64 @@ fn vi_step_and_derivatives_allocate_nothing() {
         assert!(vi.step(&x, &far, &mut data).is_err());
     });
     assert_eq!(allocs, 0, "heap allocations in the VI hot path");
+}
+
+#[test]
+fn controller_steps_under_limits_allocate_nothing() {
+    let dt = 0.1;
+    let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
+    let qc = SMatrix::<f64, 8, 8>::from_diagonal(&SVector::from_column_slice(&[
+        20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
+    ]));
+    let rc = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let n = 20;
+    // The rail reference swings ±0.2 m against a ±0.15 m box: the limits bind.
+    let xm = |t: f64| 0.2 * (0.5 * t).sin();
+    let xref: Vec<SVector<f64, 8>> = (0..80)
+        .map(|i| {
+            let v = xm(i as f64 * dt);
+            SVector::from_column_slice(&[v, 0.0, v, 1.0, 0.0, 0.0, 0.0, 0.0])
+        })
+        .collect();
+    let uref: Vec<SVector<f64, 2>> = (0..80)
+        .map(|i| SVector::<f64, 2>::new(xm((i + 1) as f64 * dt), 1.0))
+        .collect();
+    let mut xl = SVector::<f64, 8>::repeat(f64::NEG_INFINITY);
+    xl[1] = -0.1;
+    let limits = Limits::new(
+        Some(SVector::<f64, 2>::new(-0.15, 0.9)),
+        Some(SVector::<f64, 2>::new(0.15, 1.1)),
+        Some(SVector::<f64, 2>::new(1.0, 1.0)),
+        Some(xl),
+        None,
+    )
+    .unwrap()
+    .with_kinematics(KinematicMap::of_midpoint(&vi))
+    .unwrap();
+    let cfg = RhcConfig {
+        horizon: n,
+        budget: Some(Duration::from_millis(50)),
+        ..RhcConfig::default()
+    };
+    let mut ctrl = RecedingHorizonController::new(vi, qc, rc, qc, cfg).unwrap();
+    ctrl.set_limits(Some(limits)).unwrap();
+    let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    let mut u = uref[0];
+    let mut total = 0;
+    for k in 0..20 {
+        let (un, allocs) = count(|| {
+            ctrl.step(
+                &x,
+                &xref[k + 1..k + 2 + n],
+                &uref[k + 1..k + 1 + n],
+                Some(&u),
+            )
+            .unwrap()
+        });
+        total += allocs;
+        x = vi.step(&x, &u, &mut Default::default()).unwrap();
+        assert_eq!(limits.input_violation(&x, &un), 0.0);
+        u = un;
+    }
+    assert_eq!(total, 0, "controller steps under limits allocated");
 }
