@@ -12,7 +12,7 @@ use common::data::{load, vecn, vecs};
 use common::{max_diff, reroll};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
-use vi_core::limits::{KinematicMap, Limits};
+use vi_core::limits::{BarrierSchedule, KinematicMap, Limits};
 use vi_core::pronto::{
     Budget, FakeClock, InitialGuess, Method, Pronto, ProntoError, Settings, SolveStatus,
 };
@@ -150,13 +150,19 @@ fn tracking_gradient(w: &Window, xs: &[V8], us: &[V2]) -> Vec<V2> {
     g
 }
 
-#[test]
-fn the_box_constrained_optimum_satisfies_kkt() {
+/// KKT residuals of the box-constrained solve ending at barrier weight `final_weight`:
+/// `(active bounds, max |∇J| on free inputs, worst multiplier of the wrong sign, scale)`.
+fn kkt(final_weight: f64) -> (usize, f64, f64, f64) {
     let w = window("w10_N20");
     let l = box_limits();
     let g0 = tracking_gradient(&w, &reroll(&w.vi, &w.x0, &w.uinit), &w.uinit);
     let scale = g0.iter().map(|g| g.amax()).fold(0.0, f64::max);
     let mut p = optimizer(&w, Some(l), 200);
+    p.set_barrier_schedule(BarrierSchedule {
+        final_weight,
+        ..BarrierSchedule::default()
+    })
+    .unwrap();
     let info = p
         .solve(&w.x0, InitialGuess::Inputs(&w.uinit), Budget::Unlimited)
         .unwrap();
@@ -165,12 +171,11 @@ fn the_box_constrained_optimum_satisfies_kkt() {
     let (mut active, mut worst_free, mut worst_sign) = (0, 0.0f64, 0.0f64);
     for (u, g) in p.u().iter().zip(&g) {
         for i in 0..2 {
-            let (lo, hi) = (l.u_lower()[i] - u[i], l.u_upper()[i] - u[i]);
-            if -lo < 1e-3 {
-                // Active lower bound: multiplier g_i ≥ 0.
+            if u[i] - l.u_lower()[i] < 1e-3 {
+                // Active lower bound: its multiplier g_i must be ≥ 0.
                 active += 1;
                 worst_sign = worst_sign.max(-g[i]);
-            } else if hi < 1e-3 {
+            } else if l.u_upper()[i] - u[i] < 1e-3 {
                 active += 1;
                 worst_sign = worst_sign.max(g[i]);
             } else {
@@ -179,15 +184,21 @@ fn the_box_constrained_optimum_satisfies_kkt() {
         }
     }
     eprintln!(
-        "cost {} active {active} free |g| {worst_free:e} sign {worst_sign:e} scale {scale:e}",
+        "mu {final_weight:e}: cost {} active {active} free |g| {worst_free:e} sign {worst_sign:e} scale {scale:e}",
         info.cost
     );
+    (active, worst_free, worst_sign, scale)
+}
+
+#[test]
+fn the_box_constrained_optimum_satisfies_kkt() {
+    let (active, free, sign, scale) = kkt(1e-6);
     assert!(active > 0, "the limits must bind in this window");
-    assert!(
-        worst_free < 1e-3 * scale,
-        "projected gradient {worst_free:e}"
-    );
-    assert!(worst_sign < 1e-6 * scale, "multiplier sign {worst_sign:e}");
+    assert!(free < 1e-3 * scale, "projected gradient {free:e}");
+    assert!(sign < 1e-6 * scale, "multiplier sign {sign:e}");
+    // The residual shrinks with the barrier weight.
+    let (_, free_coarse, _, _) = kkt(1e-3);
+    assert!(free < 0.5 * free_coarse, "{free:e} vs {free_coarse:e}");
 }
 
 #[test]
