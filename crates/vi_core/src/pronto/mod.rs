@@ -16,7 +16,7 @@
 //! On every `Ok` path the stored iterate ([`Pronto::x`], [`Pronto::u`]) is the best
 //! feasible one found: a projected trajectory, `x_{k+1} = f(x_k, u_k)` exactly as
 //! computed by the system's `step` (accepted steps strictly decrease the cost), inside the
-//! system's domain ([`DiscreteSystem::input_in_domain`]): `x0` and the initial inputs are
+//! system's domain ([`DiscreteSystem::input_in_domain`](crate::system::DiscreteSystem::input_in_domain)): `x0` and the initial inputs are
 //! validated, and a projection that leaves the domain fails like a failed step.
 //!
 //! # Where each step lives
@@ -29,6 +29,15 @@
 //! | the wall-clock budget and its predictor | `budget.rs` |
 //! | buffers | `workspace.rs` |
 //! | statuses, summaries, errors, initial guesses | `result.rs` |
+//!
+//! # Limits
+//! With [`Pronto::set_limits`] the same steps solve the barrier problem of
+//! [`crate::limits`]: the projection saturates the inputs (input limits hold on every
+//! trajectory), the direction adds the barrier's gradient and Hessian to the cost's, the
+//! line search rejects trials outside the limits and compares `J + μB`, and the solver
+//! lowers `μ` along a [`crate::limits::BarrierSchedule`] each time a weight has converged.
+//! [`SolveInfo::cost`] stays the tracking cost; [`Pronto::max_violation`] reports limits
+//! that could not be met (a start outside the state limits).
 
 mod budget;
 mod direction;

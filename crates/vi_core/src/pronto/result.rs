@@ -74,7 +74,7 @@ pub struct SolveInfo {
     pub trials: usize,
     /// Wall time of the whole solve (on the optimizer's clock).
     pub solve_time: Duration,
-    /// Whether [`Pronto::gains`] holds projection gains of this solve (false only when no
+    /// Whether [`Pronto::gains`](super::Pronto::gains) holds projection gains of this solve (false only when no
     /// direction was computed).
     pub has_gains: bool,
 }

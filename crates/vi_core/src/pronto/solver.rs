@@ -62,11 +62,11 @@ where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
 {
-    /// An optimizer with an injected clock (for example a [`FakeClock`]).
+    /// An optimizer with an injected clock (for example a [`FakeClock`](super::FakeClock)).
     ///
     /// # Errors
     /// [`InputError`] when the settings are invalid, [`InputError::TooLarge`] when the
-    /// workspace of the horizon exceeds [`MAX_WORKSPACE_BYTES`],
+    /// workspace of the horizon exceeds [`MAX_WORKSPACE_BYTES`](super::MAX_WORKSPACE_BYTES),
     /// [`InputError::OutOfMemory`] when it cannot be allocated.
     pub fn with_clock(
         system: S,
