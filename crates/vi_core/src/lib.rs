@@ -15,6 +15,7 @@
 //!   the projection and the optimizer see.
 //! * [`lqr`]: time-varying Riccati recursions, the LQ subproblem and the infinite-horizon DARE.
 //! * [`cost`]: the quadratic tracking cost.
+//! * [`limits`]: input, rate and state limits and their log barriers.
 //! * [`pronto`]: the projection-based trajectory optimizer with a hard wall-clock budget.
 //! * [`rhc`]: the receding-horizon controller (Algorithm 1).
 //!
@@ -26,6 +27,7 @@ pub mod cancel;
 pub mod cost;
 pub mod error;
 pub mod integrators;
+pub mod limits;
 pub mod lqr;
 pub mod mechanics;
 pub mod pronto;
@@ -34,6 +36,7 @@ pub mod system;
 pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
+pub use limits::{KinematicMap, Limits};
 pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane, SpatialCrane};
 pub use system::DiscreteSystem;
 pub use vi::{CraneVI, MidpointStageData, MidpointVI, SpatialCraneVI};
