@@ -34,8 +34,6 @@ from craneopt.systems import default_weights, known_layout, layout, run_layout
 
 SPATIAL = known_layout("SpatialCrane")
 PLANAR = known_layout("PlanarCrane")
-HAS_SPATIAL = hasattr(_core, "SpatialCrane")
-needs_spatial = pytest.mark.skipif(not HAS_SPATIAL, reason="the extension has no SpatialCrane")
 M, G, H0 = 0.1244, 9.81, 1.0
 
 
@@ -147,7 +145,6 @@ def test_spatial_rows_in_the_plane_are_the_planar_rows() -> None:
         consistent_window(te, q3, M, G, n_dynamic=6)
 
 
-@needs_spatial
 def test_known_layouts_are_the_compiled_systems() -> None:
     for cls in (_core.PlanarCrane, _core.SpatialCrane):
         lay = known_layout(cls.__name__)
@@ -156,7 +153,6 @@ def test_known_layouts_are_the_compiled_systems() -> None:
         assert (cls.nx, cls.nu, cls.nq) == (lay.nx, lay.nu, lay.nq)
 
 
-@needs_spatial
 def test_vi_rollout_as_reference_gives_back_its_momenta() -> None:
     crane = _core.SpatialCrane()
     dt = 0.05
@@ -350,7 +346,6 @@ def test_animation_draws_the_crane_in_two_views(tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ the compiled crane
 
 
-@needs_spatial
 def test_simulate_rhc_tracks_the_3d_curve_on_the_vi() -> None:
     crane = _core.SpatialCrane()
     run = simulate_rhc(crane, Lissajous3D(), freq=10.0, horizon_steps=10, t_final=4.0)
@@ -377,7 +372,6 @@ def test_simulate_rhc_tracks_the_3d_curve_on_the_vi() -> None:
     assert cont.X.shape == (number_of_periods(10.0, 2.0) + 1, 12) and cont.error is None and cont.rms_error_m < 0.05
 
 
-@needs_spatial
 def test_cli_demo_spatial_quick(tmp_path: Path) -> None:
     rc = cli.main(["demo", "--system", "spatial", "--quick", "--freqs", "10", "--out",
                    str(tmp_path), "-q"])
@@ -386,11 +380,3 @@ def test_cli_demo_spatial_quick(tmp_path: Path) -> None:
     assert summary["system"] == "spatial"
     for name in ("tracking_spatial_10hz.png", "path_spatial.png", "crane_spatial.gif"):
         assert (tmp_path / name).stat().st_size > 1000
-
-
-@pytest.mark.skipif(HAS_SPATIAL, reason="the extension has SpatialCrane")
-def test_cli_demo_spatial_without_the_crane(tmp_path: Path) -> None:
-    argv = ["demo", "--system", "spatial", "--quick", "--out", str(tmp_path), "-q",
-            "--no-animation"]
-    assert cli.main(argv) == 2
-    assert not (tmp_path / "demo_summary.json").exists()

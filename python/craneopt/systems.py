@@ -38,12 +38,17 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: The default weights (:func:`default_weights`), per part of the state: the seed's
-#: Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1) for the planar crane.
+# The default weights (:func:`default_weights`), per part of the state: the seed's
+# Q = diag(20, 20, 0.1, 0.1, 0.1, 0.1, 1, 1), R = diag(0.1, 0.1) for the planar crane.
+#: Default weight on each mass position coordinate [1/m²].
 MASS_POSITION_WEIGHT = 20.0
+#: Default weight on each kinematic configuration (robot position, string length) [1/m²].
 KINEMATIC_CONFIGURATION_WEIGHT = 0.1
+#: Default weight on each discrete momentum of the mass [1/(kg·m/s)²].
 MOMENTUM_WEIGHT = 0.1
+#: Default weight on each kinematic velocity [1/(m/s)²].
 KINEMATIC_VELOCITY_WEIGHT = 1.0
+#: Default weight on each input (the kinematic configuration at the next step) [1/m²].
 INPUT_WEIGHT = 0.1
 
 # The built-in systems' names, for when no system object is at hand (the planar defaults,
