@@ -493,6 +493,31 @@ def _check_plant(plant: str, lay: Layout) -> None:
         )
 
 
+def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
+    """The plant's crane: ``crane`` when None, else one of the same system with valid
+    parameters and the model's ``robot_height`` (the reference and the initial state are
+    built on the model crane; a plant whose robot hangs elsewhere would start off its
+    string constraint), so mass, damping and gravity may differ."""
+    if plant_crane is None or plant_crane is crane:
+        return crane
+    try:
+        _, _, _, h_plant = crane_parameters(plant_crane)
+    except (TypeError, ValueError) as e:
+        raise type(e)(f"plant_crane: {e}") from None
+    if _layout(plant_crane).system_name != lay.system_name:
+        raise ValueError(
+            f"plant_crane must be the same system as the crane ({lay.system_name}), got "
+            f"{type(plant_crane).__name__}"
+        )
+    h_model = crane_parameters(crane)[3]
+    if h_plant != h_model:
+        raise ValueError(
+            f"plant_crane.robot_height = {h_plant!r} differs from the crane's {h_model!r}; "
+            "only mass, gravity and damping may differ between the plant and the model"
+        )
+    return plant_crane
+
+
 def _reference_rows(ref: Reference, lay: Layout, dt: float) -> FloatArray:
     """The reference's rows at 0, dt, 2 dt; ``ValueError`` if they do not fit the system."""
     Xr, Ur = ref.window(np.arange(3) * dt)
@@ -590,6 +615,7 @@ def run_closed_loop(
     max_iterations: int = RHC_DEFAULTS.max_iterations,
     dropout_rate: float = 0.0,
     measurement_delay_steps: int = 0,
+    plant_crane: Any = None,
 ) -> SimulationResult:
     """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
 
@@ -602,7 +628,8 @@ def run_closed_loop(
     ``max_iterations``; ``budget_s`` and ``warm_start`` are only echoed in the result. Other
     arguments as in :func:`simulate_rhc`; parts that disagree (``vi.dt`` and ``freq``, the
     controller's horizon, the reference's and the crane's ``robot_height``) raise
-    ``ValueError``.
+    ``ValueError``. ``plant_crane`` (default: ``crane``) is the simulated plant when it
+    differs from the controller's model (see :func:`simulate_rhc`).
     """
     freq_f, tf, L = _timing(freq, t_final)
     N = _int_at_least("horizon_steps", horizon_steps, 1)
@@ -622,6 +649,7 @@ def run_closed_loop(
         raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
     lay = _layout(crane)
     _check_plant(plant, lay)
+    pcrane = _check_plant_crane(plant_crane, crane, lay)
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
@@ -669,7 +697,9 @@ def run_closed_loop(
     X[0, cfg] = _reference_rows(ref, lay, dt)[0, cfg]
     cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
     if plant == "continuous":
-        cplant = continuous_plant(crane, dt, X[0])
+        cplant = continuous_plant(pcrane, dt, X[0])
+    # the VI plant of a mismatched crane is its own integrator; the controller keeps ``vi``
+    pvi = vi if pcrane is crane else _core().MidpointVI(pcrane, dt=dt)
 
     ekf: ExtendedKalmanFilter | None = None
     if isinstance(estimator, ExtendedKalmanFilter):
@@ -714,7 +744,7 @@ def run_closed_loop(
             if cplant is not None:
                 X[k + 1] = cplant.advance(U[k])
             else:
-                X[k + 1] = vi.step(X[k], U[k])
+                X[k + 1] = pvi.step(X[k], U[k])
         except plant_errors as e:
             error = f"plant failed on [{k * dt:.6g}, {(k + 1) * dt:.6g}] s: {type(e).__name__}: {e}"
             return False
@@ -836,6 +866,7 @@ def simulate_rhc(
     first_input: str = "solve",
     dropout_rate: float = 0.0,
     measurement_delay_steps: int = 0,
+    plant_crane: Any = None,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -905,6 +936,11 @@ def simulate_rhc(
         Periods a measurement takes to arrive: the estimator at ``t_k`` gets the one taken at
         ``t_{k−d}`` (none before ``t_d``). Without an estimator the controller uses that
         state as if current; the EKF updates its past estimate and predicts forward again.
+    plant_crane
+        The simulated plant's crane when it differs from the controller's model ``crane``
+        (model mismatch; default: ``crane``). Same system and ``robot_height`` (the reference
+        guard and the initial state use the model crane); mass, gravity and damping may
+        differ. With ``plant="vi"`` the plant is a ``MidpointVI`` of ``plant_crane``.
 
     The controller degrades instead of raising when a window cannot be solved (see
     ``SimulationResult.events``); a plant failure ends the run with the partial result and
@@ -973,4 +1009,5 @@ def simulate_rhc(
         max_iterations=int(max_iterations),
         dropout_rate=dropout_rate,
         measurement_delay_steps=measurement_delay_steps,
+        plant_crane=plant_crane,
     )

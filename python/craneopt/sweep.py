@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import importlib
 import json
 import math
@@ -204,6 +205,7 @@ def run_sweep(
     *,
     simulate: Callable[..., Any] | None = None,
     on_run: Callable[[SweepRow, Any], None] | None = None,
+    executor: Any = None,
     **sim_kwargs: Any,
 ) -> list[SweepRow]:
     """Run the closed loop for every (frequency, horizon) pair and summarize each run.
@@ -226,7 +228,13 @@ def run_sweep(
     simulate:
         The simulation function (default ``craneopt.simulate_rhc``); tests inject fakes.
     on_run:
-        Called with ``(row, result)`` after each run (for example to keep the results).
+        Called with ``(row, result)`` after each run (for example to keep the results); with
+        an ``executor``, in this process, in case order, once all runs are done.
+    executor:
+        None (serial), a ``concurrent.futures.Executor`` (e.g. a ``ProcessPoolExecutor``) or
+        a ``dask.distributed.Client`` (:func:`craneopt.studies.map_cases`): the runs go to its
+        workers (``simulate``, ``crane`` and ``ref`` must pickle); the rows are those of the
+        serial run, in the same order (up to the measured times).
     sim_kwargs:
         Further keyword arguments of ``simulate_rhc`` (``Q``, ``R``, ``warm_start``, ...).
 
@@ -252,21 +260,52 @@ def run_sweep(
             if n not in seen:
                 seen.add(n)
                 tasks.append((f, n))
+    from .studies.executors import map_cases
+
+    fn = functools.partial(
+        _sweep_case, simulate, crane, ref, on_run is not None,
+        dict(tolerance=tolerance, plant=plant, budget_s=budget_s, noise_std=noise_std,
+             t_final=t_final),
+        sim_kwargs,
+    )
     rows: list[SweepRow] = []
-    for f, n in progress_iter(tasks, desc="sweep", enabled=progress):
-        b = resolve_budget(budget_s, f)
-        run = simulate(
-            crane, ref, freq=f, horizon_steps=n, tolerance=tolerance, plant=plant,
-            budget_s=b, t_final=t_final, noise_std=noise_std, **sim_kwargs,
-        )
-        row = summarize_run(
-            run, freq=f, horizon_steps=n, plant=plant, tolerance=float(tolerance),
-            budget_s=b, noise_std=float(noise_std), t_final=float(t_final),
-        )
+    if executor is None:  # serial: on_run sees each run as soon as it is done
+        for task in progress_iter(tasks, desc="sweep", enabled=progress):
+            row, run = fn(task)
+            rows.append(row)
+            if on_run is not None:
+                on_run(row, run)
+        return rows
+    for row, run in map_cases(fn, tasks, executor, progress=progress, desc="sweep"):
         rows.append(row)
         if on_run is not None:
             on_run(row, run)
     return rows
+
+
+def _sweep_case(
+    simulate: Callable[..., Any],
+    crane: Any,
+    ref: Any,
+    keep_run: bool,
+    settings: dict[str, Any],
+    sim_kwargs: dict[str, Any],
+    task: tuple[float, int],
+) -> tuple[SweepRow, Any]:
+    """One (frequency, horizon) run of :func:`run_sweep` (module level: it pickles)."""
+    f, n = task
+    b = resolve_budget(settings["budget_s"], f)
+    tolerance, plant = settings["tolerance"], settings["plant"]
+    noise_std, t_final = settings["noise_std"], settings["t_final"]
+    run = simulate(
+        crane, ref, freq=f, horizon_steps=n, tolerance=tolerance, plant=plant,
+        budget_s=b, t_final=t_final, noise_std=noise_std, **sim_kwargs,
+    )
+    row = summarize_run(
+        run, freq=f, horizon_steps=n, plant=plant, tolerance=float(tolerance),
+        budget_s=b, noise_std=float(noise_std), t_final=float(t_final),
+    )
+    return row, (run if keep_run else None)
 
 
 _CSV_FIELDS = [f.name for f in dataclasses.fields(SweepRow)]

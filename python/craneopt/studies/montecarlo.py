@@ -1,0 +1,412 @@
+"""Monte-Carlo robustness studies: closed loops whose plant differs from the controller's model.
+
+Each run draws a plant (mass and damping scale factors of the model crane), a measurement
+noise level and a dropout rate from given distributions, simulates the receding-horizon
+loop with ``simulate_rhc(..., plant_crane=...)`` and is summarized as a
+:class:`MonteCarloRow`. The draws are made up front from ``SeedSequence(seed).spawn(n_runs)``
+(one child per run), so the table is the same on one or many workers and in any order.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import functools
+import math
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._optional import require
+from .executors import map_cases
+
+__all__ = [
+    "DistributionError",
+    "Fixed",
+    "Uniform",
+    "Normal",
+    "Distribution",
+    "MonteCarloRow",
+    "TIMING_FIELDS",
+    "draw_cases",
+    "run_monte_carlo",
+    "write_table_csv",
+    "write_table_parquet",
+    "plot_robustness",
+]
+
+
+class DistributionError(ValueError):
+    """A distribution with invalid parameters (the message names the parameter)."""
+
+
+def _finite(name: str, v: object) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+        raise DistributionError(f"{name} must be a real number, got {type(v).__name__}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise DistributionError(f"{name} must be finite, got {f!r}")
+    return f
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """Always ``value``."""
+
+    value: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", _finite("Fixed.value", self.value))
+
+    def sample(self, rng: np.random.Generator) -> float:
+        """One draw (consumes one uniform variate, so the other draws do not shift)."""
+        rng.random()
+        return self.value
+
+    def support(self) -> tuple[float, float]:
+        return self.value, self.value
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """Uniform on ``[low, high]`` (``low <= high``)."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        lo, hi = _finite("Uniform.low", self.low), _finite("Uniform.high", self.high)
+        if lo > hi:
+            raise DistributionError(f"Uniform.low must be <= high, got low={lo!r}, high={hi!r}")
+        object.__setattr__(self, "low", lo)
+        object.__setattr__(self, "high", hi)
+
+    def sample(self, rng: np.random.Generator) -> float:
+        return float(self.low + (self.high - self.low) * rng.random())
+
+    def support(self) -> tuple[float, float]:
+        return self.low, self.high
+
+
+@dataclass(frozen=True)
+class Normal:
+    """Normal with ``mean`` and ``std >= 0``, truncated to ``[low, high]`` by rejection."""
+
+    mean: float
+    std: float
+    low: float = -math.inf
+    high: float = math.inf
+
+    def __post_init__(self) -> None:
+        m, s = _finite("Normal.mean", self.mean), _finite("Normal.std", self.std)
+        if s < 0:
+            raise DistributionError(f"Normal.std must be >= 0, got {s!r}")
+        lo, hi = float(self.low), float(self.high)
+        if math.isnan(lo) or math.isnan(hi) or not lo <= m <= hi:
+            raise DistributionError(
+                f"Normal: need low <= mean <= high, got low={lo!r}, mean={m!r}, high={hi!r}"
+            )
+        for k, v in (("mean", m), ("std", s), ("low", lo), ("high", hi)):
+            object.__setattr__(self, k, v)
+
+    def sample(self, rng: np.random.Generator) -> float:
+        while True:  # the mean is inside [low, high], so this ends quickly
+            x = float(self.mean + self.std * rng.standard_normal())
+            if self.low <= x <= self.high:
+                return x
+
+    def support(self) -> tuple[float, float]:
+        return self.low, self.high
+
+
+Distribution = Fixed | Uniform | Normal
+
+
+def _dist(name: str, d: object, low: float, high: float, high_open: bool = False) -> Distribution:
+    """``d`` as a distribution (a number is Fixed) whose support lies in [low, high]."""
+    if not isinstance(d, (Fixed, Uniform, Normal)):
+        if isinstance(d, (int, float)) and not isinstance(d, bool):
+            d = Fixed(float(d))
+        else:
+            raise TypeError(f"{name} must be a number, Fixed, Uniform or Normal, got "
+                            f"{type(d).__name__}")
+    a, b = d.support()
+    if a < low or b > high or (high_open and b >= high):
+        raise DistributionError(
+            f"{name}: the support [{a:g}, {b:g}] must lie in [{low:g}, {high:g}"
+            f"{')' if high_open else ']'} (bound a Normal with low/high)"
+        )
+    return d
+
+
+#: Fields of :class:`MonteCarloRow` that are wall-clock measurements (they differ between
+#: repeated runs; every other field is reproducible from the seed).
+TIMING_FIELDS: tuple[str, ...] = ("time_mean_s", "time_median_s", "time_max_s")
+
+
+@dataclass(frozen=True)
+class MonteCarloRow:
+    """One Monte-Carlo run: its draws, seed and outcome.
+
+    ``mass_scale``/``damping_scale`` multiply the model crane's mass [kg] and damping [kg/s]
+    to give the plant's (``plant_mass``, ``plant_damping``); ``noise_std`` [m] and
+    ``dropout_rate`` are the measurement's. ``J_norm`` (the closed-loop cost),
+    ``rms_error_m``/``max_error_m`` (the mass's tracking error [m]); ``time_*`` the solve
+    times [s]; ``statuses`` counts of the solver statuses (``NAME:count;...``);
+    ``fallbacks`` the controller's degraded periods; ``error`` the plant failure (empty:
+    none); ``success``: no plant failure and ``max_error_m <= success_tol_m``.
+    """
+
+    run: int
+    seed: int
+    mass_scale: float
+    damping_scale: float
+    plant_mass: float
+    plant_damping: float
+    noise_std: float
+    dropout_rate: float
+    J_norm: float
+    rms_error_m: float
+    max_error_m: float
+    time_mean_s: float
+    time_median_s: float
+    time_max_s: float
+    n_steps: int
+    n_converged: int
+    statuses: str
+    fallbacks: int
+    error: str
+    success: bool
+    success_tol_m: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _status_name(s: Any) -> str:
+    return str(getattr(s, "name", s)).split(".")[-1]
+
+
+def _run_case(settings: dict[str, Any], case: dict[str, Any]) -> MonteCarloRow:
+    """One closed loop (module level: it is pickled to the workers)."""
+    from .. import _core
+    from ..simulate import simulate_rhc
+
+    crane = settings["crane"]
+    mismatch_ok = settings["crane_type"] is _core.PlanarCrane
+    plant_mass = crane.mass * case["mass_scale"]
+    plant_damping = crane.damping * case["damping_scale"]
+    if not mismatch_ok:
+        raise TypeError("run_monte_carlo: crane must be a craneopt.PlanarCrane")
+    plant_crane = _core.PlanarCrane(mass=plant_mass, gravity=crane.gravity,
+                                    damping=plant_damping, robot_height=crane.robot_height)
+    run = simulate_rhc(
+        crane, settings["ref"], plant_crane=plant_crane, seed=case["sim_seed"],
+        noise_std=case["noise_std"], dropout_rate=case["dropout_rate"], **settings["sim"],
+    )
+    err = np.asarray(run.mass_error_m, dtype=float)
+    times = np.asarray(run.solve_times_s, dtype=float)
+    counts = Counter(_status_name(s) for s in run.statuses)
+    max_err = float(err.max()) if err.size else float("nan")
+    tol = settings["success_tol_m"]
+    return MonteCarloRow(
+        run=case["run"],
+        seed=case["sim_seed"],
+        mass_scale=case["mass_scale"],
+        damping_scale=case["damping_scale"],
+        plant_mass=plant_mass,
+        plant_damping=plant_damping,
+        noise_std=case["noise_std"],
+        dropout_rate=case["dropout_rate"],
+        J_norm=float(run.J_norm),
+        rms_error_m=float(run.rms_error_m),
+        max_error_m=max_err,
+        time_mean_s=float(times.mean()) if times.size else float("nan"),
+        time_median_s=float(np.median(times)) if times.size else float("nan"),
+        time_max_s=float(times.max()) if times.size else float("nan"),
+        n_steps=int(times.size),
+        n_converged=int(sum(v for k, v in counts.items() if k.upper() == "CONVERGED")),
+        statuses=";".join(f"{k}:{counts[k]}" for k in sorted(counts)),
+        fallbacks=int(run.fallbacks),
+        error=run.error or "",
+        success=bool(run.error is None and max_err <= tol),
+        success_tol_m=float(tol),
+    )
+
+
+def draw_cases(
+    n_runs: int,
+    seed: int,
+    mass_scale: Distribution,
+    damping_scale: Distribution,
+    noise_std: Distribution,
+    dropout_rate: Distribution,
+) -> list[dict[str, Any]]:
+    """The per-run draws: run ``i`` uses only ``SeedSequence(seed).spawn(n_runs)[i]``."""
+    cases = []
+    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n_runs)):
+        rng = np.random.default_rng(child)
+        cases.append({
+            "run": i,
+            "mass_scale": mass_scale.sample(rng),
+            "damping_scale": damping_scale.sample(rng),
+            "noise_std": noise_std.sample(rng),
+            "dropout_rate": dropout_rate.sample(rng),
+            # the noise/dropout seed of simulate_rhc, from the same child
+            "sim_seed": int(child.generate_state(1, np.uint32)[0]),
+        })
+    return cases
+
+
+def run_monte_carlo(
+    crane: Any,
+    ref: Any,
+    n_runs: int = 100,
+    *,
+    mass_scale: float | Distribution = 1.0,
+    damping_scale: float | Distribution = 1.0,
+    noise_std: float | Distribution = 0.0,
+    dropout_rate: float | Distribution = 0.0,
+    seed: int = 0,
+    executor: Any = None,
+    progress: bool = False,
+    success_tol_m: float = 0.05,
+    freq: float = 10.0,
+    horizon_steps: int = 10,
+    plant: str = "vi",
+    t_final: float = 10.0,
+    **sim_kwargs: Any,
+) -> list[MonteCarloRow]:
+    """Run ``n_runs`` closed loops with drawn plant mismatch, noise and dropouts.
+
+    Parameters
+    ----------
+    crane, ref
+        The controller's model (a :class:`craneopt.PlanarCrane`) and the reference.
+    n_runs
+        The number of runs (>= 1).
+    mass_scale, damping_scale
+        Distributions (or fixed numbers) of the plant's mass and damping relative to the
+        model's (support in (0, 100] and [0, 100]).
+    noise_std
+        Distribution of the measurement noise std [m] (support >= 0).
+    dropout_rate
+        Distribution of the measurement dropout probability (support in [0, 1)).
+    seed
+        The study seed; the table depends on it only (not on ``executor``).
+    executor
+        None, a ``concurrent.futures.Executor`` or a ``dask.distributed.Client``
+        (:func:`craneopt.studies.map_cases`).
+    success_tol_m
+        A run succeeds when the plant did not fail and the max mass error is at most this [m].
+    freq, horizon_steps, plant, t_final, sim_kwargs
+        Passed to :func:`craneopt.simulate_rhc` (``estimator``, ``budget_s``, ...).
+
+    Returns
+    -------
+    One row per run, in run order.
+    """
+    from .. import _core
+
+    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
+        raise ValueError(f"n_runs must be an int >= 1, got {n_runs!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+    if not isinstance(crane, _core.PlanarCrane):
+        raise TypeError(f"crane must be a craneopt.PlanarCrane, got {type(crane).__name__}")
+    if not (success_tol_m > 0 and math.isfinite(success_tol_m)):
+        raise ValueError(f"success_tol_m must be > 0 (m), got {success_tol_m!r}")
+    dists = (
+        _dist("mass_scale", mass_scale, 1e-9, 100.0),
+        _dist("damping_scale", damping_scale, 0.0, 100.0),
+        _dist("noise_std", noise_std, 0.0, math.inf),
+        _dist("dropout_rate", dropout_rate, 0.0, 1.0, high_open=True),
+    )
+    cases = draw_cases(int(n_runs), int(seed), *dists)
+    settings = {
+        "crane": crane, "crane_type": type(crane), "ref": ref,
+        "success_tol_m": float(success_tol_m),
+        "sim": dict(freq=freq, horizon_steps=horizon_steps, plant=plant, t_final=t_final,
+                    **sim_kwargs),
+    }
+    # validate the settings once here, so a bad argument fails before any case is sent
+    _run_case({**settings, "sim": {**settings["sim"], "t_final": 1.0 / float(freq)}},
+              {**cases[0], "run": 0})
+    fn = functools.partial(_run_case, settings)
+    return map_cases(fn, cases, executor, progress=progress, desc="montecarlo")
+
+
+_FIELDS = [f.name for f in dataclasses.fields(MonteCarloRow)]
+
+
+def write_table_csv(rows: Iterable[MonteCarloRow], path: str | Path) -> Path:
+    """Write the rows as CSV (floats as ``repr``, exact); returns the path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with p.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=_FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow(r.as_dict())
+    return p
+
+
+def write_table_parquet(rows: Sequence[MonteCarloRow], path: str | Path) -> Path:
+    """Write the rows as Parquet (needs pyarrow: the ``distributed`` extra); returns the path."""
+    pa = require("pyarrow", "distributed", "write_table_parquet")
+    pq = require("pyarrow.parquet", "distributed", "write_table_parquet")
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    cols = {k: [getattr(r, k) for r in rows] for k in _FIELDS}
+    pq.write_table(pa.table(cols), str(p))
+    return p
+
+
+def plot_robustness(rows: Sequence[MonteCarloRow], path: str | Path | None = None) -> Any:
+    """Two panels: RMS error vs mass mismatch [%], and success rate vs noise std [mm].
+
+    Returns the matplotlib figure (saved to ``path`` when given).
+    """
+    require("matplotlib", "plot", "plot_robustness")
+    import matplotlib
+
+    if path is not None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        raise ValueError("rows must contain at least one run, got none")
+    mm = np.array([100.0 * (r.mass_scale - 1.0) for r in rows])
+    rms = np.array([1e3 * r.rms_error_m for r in rows])
+    noise = np.array([1e3 * r.noise_std for r in rows])
+    ok = np.array([r.success for r in rows], dtype=float)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    sc = a.scatter(mm, rms, c=noise, s=14, cmap="viridis")
+    fig.colorbar(sc, ax=a, label="noise std [mm]")
+    a.set_xlabel("plant mass − model mass [%]")
+    a.set_ylabel("RMS tracking error [mm]")
+    a.set_title("Tracking error vs mass mismatch")
+    edges = np.unique(np.quantile(noise, np.linspace(0, 1, min(8, len(rows)) + 1)))
+    if edges.size < 2:
+        edges = np.array([noise.min(), noise.min() + 1e-9])
+    idx = np.clip(np.searchsorted(edges, noise, side="right") - 1, 0, edges.size - 2)
+    centers, rates, counts = [], [], []
+    for j in range(edges.size - 1):
+        sel = idx == j
+        if sel.any():
+            centers.append(0.5 * (edges[j] + edges[j + 1]))
+            rates.append(100.0 * ok[sel].mean())
+            counts.append(int(sel.sum()))
+    b.plot(centers, rates, "o-")
+    b.set_ylim(-5, 105)
+    b.set_xlabel("noise std [mm]")
+    b.set_ylabel(f"success rate [%] (max error ≤ {1e3 * rows[0].success_tol_m:g} mm)")
+    b.set_title(f"Success rate vs noise ({len(rows)} runs)")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(str(path), dpi=120)
+    return fig
