@@ -7,6 +7,7 @@ import argparse
 from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int
 from .demo import _cmd_demo
 from .interactive import _cmd_interactive
+from .montecarlo import _cmd_montecarlo, add_executor_args
 from .sweep import _cmd_sweep
 
 # -------------------------------------------------------------------------------------------
@@ -103,7 +104,44 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the library's defaults, or the paper's protocol (p = v = 0 targets, "
                         "reference first inputs, cold starts), which reproduces the reference "
                         "runs (default: default)")
+    add_executor_args(s)
     s.set_defaults(func=_cmd_sweep)
+
+    m = sub.add_parser("montecarlo", help="robustness: closed loops with model mismatch, noise "
+                       "and dropouts", description="Closed loops whose plant's mass and damping "
+                       "differ from the controller's model, with measurement noise and dropouts "
+                       "drawn per run from a study seed; writes montecarlo.csv, "
+                       "montecarlo.parquet, montecarlo_summary.json and robustness.png.")
+    common(m, "out/montecarlo")
+    m.add_argument("--runs", type=_positive_int, default=None, metavar="N",
+                   help="number of closed loops (default: 200; quick: 8)")
+    m.add_argument("--quick", action="store_true", help="8 runs of 2 s (unless given)")
+    m.add_argument("--seed", type=int, default=0, help="study seed (default: 0)")
+    m.add_argument("--mass-mismatch", type=_nonneg_float, default=0.5, metavar="FRAC",
+                   help="plant mass uniform in model·[1-FRAC, 1+FRAC] (default: 0.5)")
+    m.add_argument("--damping-mismatch", type=_nonneg_float, default=0.5, metavar="FRAC",
+                   help="plant damping uniform in model·[1-FRAC, 1+FRAC] (default: 0.5)")
+    m.add_argument("--max-noise", type=_nonneg_float, default=0.005, metavar="STD",
+                   help="noise std uniform in [0, STD] m (default: 0.005)")
+    m.add_argument("--max-dropout", type=_nonneg_float, default=0.2, metavar="P",
+                   help="dropout rate uniform in [0, P] (default: 0.2)")
+    m.add_argument("--success-tol", type=_positive_float, default=0.08, metavar="M",
+                   help="a run succeeds when its mass error over the second half of the run "
+                        "stays at most M m (default: 0.08)")
+    m.add_argument("--freq", type=_positive_float, default=10.0, metavar="HZ",
+                   help="control frequency (default: 10)")
+    m.add_argument("--horizon-steps", type=_positive_int, default=10, metavar="N",
+                   help="horizon in steps (default: 10)")
+    m.add_argument("--plant", default="vi", choices=("vi", "continuous"),
+                   help="simulated plant (default: vi)")
+    m.add_argument("--t-final", type=_positive_float, default=None, metavar="S",
+                   help="simulated time of each run (default: 10; quick: 2)")
+    m.add_argument("--estimator", default="none", choices=("none", "ekf"),
+                   help="state estimator (default: none)")
+    m.add_argument("--protocol", default="default", choices=("default", "paper"),
+                   help="the library's defaults or the paper's protocol (default: default)")
+    add_executor_args(m)
+    m.set_defaults(func=_cmd_montecarlo)
 
     i = sub.add_parser("interactive", help="draw the mass path with the mouse; the crane follows",
                        description="Open a window in which the mouse draws the mass's path; the "

@@ -11,6 +11,7 @@ from .._optional import require
 from ..simulate import simulate_rhc
 from ._common import CliError, _estimator, _progress_enabled, _results_table, _say
 from .demo import _protocol
+from .montecarlo import _executor
 
 # -------------------------------------------------------------------------------------------
 # sweep
@@ -32,11 +33,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.compare_reference and args.protocol != "paper":
         _say(args, "note: the reference runs were made with the paper's protocol "
                    "(--protocol paper reproduces them)")
-    rows = run_sweep(crane, ref, freqs=args.freqs, horizons_s=args.horizons,
-                     tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
-                     noise_std=args.noise, t_final=args.t_final,
-                     progress=_progress_enabled(args), simulate=simulate_rhc,
-                     estimator=_estimator(args), **kw)
+    with _executor(args) as ex:
+        rows = run_sweep(crane, ref, freqs=args.freqs, horizons_s=args.horizons,
+                         tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
+                         noise_std=args.noise, t_final=args.t_final,
+                         progress=_progress_enabled(args), simulate=simulate_rhc,
+                         estimator=_estimator(args), executor=ex, **kw)
     _say(args, _results_table(rows))
     meta = {"command": "sweep", "freqs": args.freqs, "horizons_s": args.horizons,
             "plant": args.plant, "tolerance": args.tolerance, "budget": args.budget,

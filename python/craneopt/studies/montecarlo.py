@@ -155,10 +155,11 @@ class MonteCarloRow:
     ``mass_scale``/``damping_scale`` multiply the model crane's mass [kg] and damping [kg/s]
     to give the plant's (``plant_mass``, ``plant_damping``); ``noise_std`` [m] and
     ``dropout_rate`` are the measurement's. ``J_norm`` (the closed-loop cost),
-    ``rms_error_m``/``max_error_m`` (the mass's tracking error [m]); ``time_*`` the solve
+    ``rms_error_m``/``max_error_m`` (the mass's tracking error [m]), ``settled_max_error_m``
+    its maximum over the second half of the run (after the start-up transient); ``time_*`` the solve
     times [s]; ``statuses`` counts of the solver statuses (``NAME:count;...``);
     ``fallbacks`` the controller's degraded periods; ``error`` the plant failure (empty:
-    none); ``success``: no plant failure and ``max_error_m <= success_tol_m``.
+    none); ``success``: no plant failure and ``settled_max_error_m <= success_tol_m``.
     """
 
     run: int
@@ -172,6 +173,7 @@ class MonteCarloRow:
     J_norm: float
     rms_error_m: float
     max_error_m: float
+    settled_max_error_m: float
     time_mean_s: float
     time_median_s: float
     time_max_s: float
@@ -212,6 +214,7 @@ def _run_case(settings: dict[str, Any], case: dict[str, Any]) -> MonteCarloRow:
     times = np.asarray(run.solve_times_s, dtype=float)
     counts = Counter(_status_name(s) for s in run.statuses)
     max_err = float(err.max()) if err.size else float("nan")
+    settled = float(err[len(err) // 2 :].max()) if err.size else float("nan")
     tol = settings["success_tol_m"]
     return MonteCarloRow(
         run=case["run"],
@@ -225,6 +228,7 @@ def _run_case(settings: dict[str, Any], case: dict[str, Any]) -> MonteCarloRow:
         J_norm=float(run.J_norm),
         rms_error_m=float(run.rms_error_m),
         max_error_m=max_err,
+        settled_max_error_m=settled,
         time_mean_s=float(times.mean()) if times.size else float("nan"),
         time_median_s=float(np.median(times)) if times.size else float("nan"),
         time_max_s=float(times.max()) if times.size else float("nan"),
@@ -233,7 +237,7 @@ def _run_case(settings: dict[str, Any], case: dict[str, Any]) -> MonteCarloRow:
         statuses=";".join(f"{k}:{counts[k]}" for k in sorted(counts)),
         fallbacks=int(run.fallbacks),
         error=run.error or "",
-        success=bool(run.error is None and max_err <= tol),
+        success=bool(run.error is None and settled <= tol),
         success_tol_m=float(tol),
     )
 
@@ -274,7 +278,7 @@ def run_monte_carlo(
     seed: int = 0,
     executor: Any = None,
     progress: bool = False,
-    success_tol_m: float = 0.05,
+    success_tol_m: float = 0.08,
     freq: float = 10.0,
     horizon_steps: int = 10,
     plant: str = "vi",
@@ -302,7 +306,8 @@ def run_monte_carlo(
         None, a ``concurrent.futures.Executor`` or a ``dask.distributed.Client``
         (:func:`craneopt.studies.map_cases`).
     success_tol_m
-        A run succeeds when the plant did not fail and the max mass error is at most this [m].
+        A run succeeds when the plant did not fail and the mass error over the second half
+        of the run stays at most this [m] (the nominal loop's is 0.05 m at 10 Hz, N = 10).
     freq, horizon_steps, plant, t_final, sim_kwargs
         Passed to :func:`craneopt.simulate_rhc` (``estimator``, ``budget_s``, ...).
 
@@ -404,7 +409,7 @@ def plot_robustness(rows: Sequence[MonteCarloRow], path: str | Path | None = Non
     b.plot(centers, rates, "o-")
     b.set_ylim(-5, 105)
     b.set_xlabel("noise std [mm]")
-    b.set_ylabel(f"success rate [%] (max error ≤ {1e3 * rows[0].success_tol_m:g} mm)")
+    b.set_ylabel(f"success rate [%] (settled error ≤ {1e3 * rows[0].success_tol_m:g} mm)")
     b.set_title(f"Success rate vs noise ({len(rows)} runs)")
     fig.tight_layout()
     if path is not None:
