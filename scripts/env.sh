@@ -10,4 +10,5 @@ fi
 # shellcheck disable=SC1091
 . .venv/bin/activate
 python -m pip install -q "maturin>=1.9,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" \
-    "pytest>=7" "hypothesis>=6" "mypy>=1.8" ruff tqdm
+    "pytest>=7" "hypothesis>=6" "mypy>=1.8" ruff tqdm \
+    "dask[distributed]" pyarrow  # the distributed extra: tests/test_studies.py

@@ -36,6 +36,7 @@ from .plant import ContinuousCrane
 from .plotting import plot_convergence, plot_cost_and_time_vs_horizon, plot_path, plot_tracking
 from .reference import Lissajous3D, ReferenceUnavailableError, StreamingReference, Superellipse
 from .simulate import SimulationResult, run_closed_loop, simulate_rhc
+from .studies import MonteCarloRow, run_monte_carlo
 from .sweep import SweepRow, run_sweep
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "Lissajous3D",
     "LqrError",
     "MidpointVI",
+    "MonteCarloRow",
     "PlanarCrane",
     "RecedingHorizonController",
     "ReferenceUnavailableError",
@@ -69,6 +71,7 @@ __all__ = [
     "plot_tracking",
     "process_noise",
     "run_closed_loop",
+    "run_monte_carlo",
     "run_points",
     "run_sweep",
     "simulate_rhc",

@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Parallel studies: the Fig. 2 sweep on the continuous plant, serial vs worker processes,
+and a Monte-Carlo of many closed loops on worker processes.
+
+Sweep: ``run_sweep`` at 10 Hz and 30 Hz over the default horizons (0.2 .. 2 s, 14 closed
+loops of 10 s) on ``plant="continuous"``, serially and on a ``ProcessPoolExecutor`` (or a
+dask ``LocalCluster`` with ``--dask``) of ``--workers`` processes; the rows are checked to
+be the serial ones (up to the measured times) before the ratio is reported. The pool is
+started before the clock (a long study pays it once). Monte-Carlo: ``run_monte_carlo`` of
+``--runs`` loops (mass and damping ±50 %, noise ≤ 5 mm, dropouts ≤ 20 %, 10 Hz, N = 10,
+10 s on the VI plant) on the same workers.
+
+Usage::
+
+    python benches/bench_studies.py                 # 2 workers, 200 Monte-Carlo runs
+    python benches/bench_studies.py --quick         # 2 s loops, 40 runs
+    python benches/bench_studies.py --dask --json out/bench_studies.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import contextlib
+import json
+import os
+import time
+from collections.abc import Iterator
+from typing import Any
+
+from craneopt import PlanarCrane, Superellipse, run_sweep
+from craneopt.studies import TIMING_FIELDS, Uniform, run_monte_carlo
+
+SWEEP_TIMES = {"time_mean_s", "time_std_s", "time_median_s", "time_max_s",
+               "ctrl_time_mean_s", "ctrl_time_max_s", "feasible", "feasible_max"}
+
+
+@contextlib.contextmanager
+def executor(workers: int, dask: bool) -> Iterator[Any]:
+    if dask:
+        import distributed
+
+        with distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                      processes=True, dashboard_address=None) as cluster, \
+                distributed.Client(cluster) as client:
+            yield client
+    else:
+        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(abs, range(workers)))  # start the processes before the clock
+            yield pool
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--runs", type=int, default=None)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--dask", action="store_true", help="a dask LocalCluster, not a pool")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args()
+    t_final = 2.0 if a.quick else 10.0
+    runs = a.runs or (40 if a.quick else 200)
+    crane, ref = PlanarCrane(), Superellipse()
+    kw: dict[str, Any] = dict(freqs=(10.0, 30.0), plant="continuous", t_final=t_final)
+    out: dict[str, Any] = {"workers": a.workers, "dask": a.dask, "t_final": t_final,
+                           "cpus": os.cpu_count(), "load_before": os.getloadavg()}
+
+    # warm the caches (imports, the first solve) outside the timings
+    run_sweep(crane, ref, freqs=(10.0,), horizons_s=(0.2,), plant="continuous", t_final=0.5)
+    t0 = time.perf_counter()
+    serial = run_sweep(crane, ref, **kw)
+    t_serial = time.perf_counter() - t0
+    with executor(a.workers, a.dask) as ex:
+        t0 = time.perf_counter()
+        par = run_sweep(crane, ref, executor=ex, **kw)
+        t_par = time.perf_counter() - t0
+
+        def key(r: Any) -> dict[str, Any]:
+            return {k: v for k, v in r.as_dict().items() if k not in SWEEP_TIMES}
+
+        assert [key(r) for r in par] == [key(r) for r in serial], "rows differ from serial"
+        mc: dict[str, Any] = dict(
+            mass_scale=Uniform(0.5, 1.5), damping_scale=Uniform(0.5, 1.5),
+            noise_std=Uniform(0.0, 0.005), dropout_rate=Uniform(0.0, 0.2), seed=0,
+            t_final=t_final)
+        t0 = time.perf_counter()
+        rows = run_monte_carlo(crane, ref, runs, executor=ex, **mc)
+        t_mc = time.perf_counter() - t0
+    out.update({
+        "sweep_runs": len(serial), "sweep_serial_s": t_serial, "sweep_parallel_s": t_par,
+        "sweep_ratio": t_par / t_serial, "mc_runs": runs, "mc_s": t_mc,
+        "mc_per_run_s": t_mc / runs, "mc_successes": sum(r.success for r in rows),
+        "mc_timing_fields": list(TIMING_FIELDS), "load_after": os.getloadavg(),
+    })
+    print(f"sweep ({len(serial)} loops, continuous plant, {t_final:g} s): serial "
+          f"{t_serial:.2f} s, {a.workers} {'dask' if a.dask else 'pool'} workers {t_par:.2f} s, "
+          f"ratio {t_par / t_serial:.3f}")
+    print(f"monte-carlo ({runs} loops): {t_mc:.2f} s on {a.workers} workers "
+          f"({1e3 * t_mc / runs:.0f} ms per loop), {out['mc_successes']} successes")
+    print(f"load average before {out['load_before']}, after {out['load_after']}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,243 @@
+"""Parallel studies: the same rows serially, on a process pool and on a real dask cluster;
+Monte-Carlo reproducibility, its physical response to model mismatch, and bad input."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import concurrent.futures as cf
+import dataclasses
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import distributed  # the distributed extra (scripts/env.sh installs it for the tests)
+import numpy as np
+import pytest
+from craneopt import PlanarCrane, Superellipse, cli, simulate_rhc
+from craneopt.studies import (
+    TIMING_FIELDS,
+    DistributionError,
+    Fixed,
+    MonteCarloRow,
+    Normal,
+    SchedulerUnreachableError,
+    Uniform,
+    draw_cases,
+    map_cases,
+    open_executor,
+    plot_robustness,
+    run_monte_carlo,
+    write_table_csv,
+    write_table_parquet,
+)
+from craneopt.sweep import SweepRow, run_sweep
+
+SWEEP_TIMES = {"time_mean_s", "time_std_s", "time_median_s", "time_max_s",
+               "ctrl_time_mean_s", "ctrl_time_max_s", "feasible", "feasible_max"}
+
+
+@pytest.fixture(scope="module")
+def pool() -> Iterator[cf.ProcessPoolExecutor]:
+    with cf.ProcessPoolExecutor(max_workers=2) as ex:
+        yield ex
+
+
+@pytest.fixture(scope="module")
+def dask_client() -> Iterator[Any]:
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        yield client
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _slow_first(x: int) -> int:
+    time.sleep(0.3 if x == 0 else 0.0)  # finishes last: the order must still be the cases'
+    return -x
+
+
+def _sweep_key(r: SweepRow) -> dict[str, Any]:
+    return {k: v for k, v in r.as_dict().items() if k not in SWEEP_TIMES}
+
+
+def _mc_key(r: MonteCarloRow) -> dict[str, Any]:
+    return {k: v for k, v in r.as_dict().items() if k not in TIMING_FIELDS}
+
+
+def test_map_cases_order_on_every_executor(pool: Any, dask_client: Any) -> None:
+    cases = list(range(7))
+    for ex in (None, pool, dask_client):
+        assert map_cases(_square, cases, ex) == [c * c for c in cases]
+        assert map_cases(_slow_first, cases, ex, progress=True) == [-c for c in cases]
+
+
+def test_sweep_identical_serial_pool_dask(pool: Any, dask_client: Any) -> None:
+    crane, ref = PlanarCrane(), Superellipse()
+    kw: dict[str, Any] = dict(freqs=(10.0, 20.0), horizons_s=(0.2, 0.5), t_final=1.0)
+    serial = run_sweep(crane, ref, **kw)
+    assert len(serial) == 4
+    seen: list[SweepRow] = []
+    for ex in (pool, dask_client):
+        rows = run_sweep(crane, ref, executor=ex, on_run=lambda r, run: seen.append(r), **kw)
+        assert [_sweep_key(r) for r in rows] == [_sweep_key(r) for r in serial]
+    assert [(r.freq, r.horizon_steps) for r in seen[:4]] == [(10.0, 2), (10.0, 5), (20.0, 4),
+                                                            (20.0, 10)]
+    # an independent check of one row: the direct simulation
+    direct = simulate_rhc(crane, ref, freq=20.0, horizon_steps=4, t_final=1.0)
+    assert serial[2].J_norm == direct.J_norm and serial[2].rms_error_m == direct.rms_error_m
+
+
+MC = dict(mass_scale=Uniform(0.6, 1.6), damping_scale=Normal(1.0, 0.3, low=0.0, high=3.0),
+          noise_std=Uniform(0.0, 0.004), dropout_rate=Uniform(0.0, 0.3), freq=10.0,
+          horizon_steps=5, t_final=1.0)
+
+
+def test_monte_carlo_same_table_on_1_or_many_workers(
+    pool: Any, dask_client: Any, tmp_path: Path
+) -> None:
+    crane, ref = PlanarCrane(), Superellipse()
+    serial = run_monte_carlo(crane, ref, 6, seed=7, **MC)  # type: ignore[arg-type]
+    assert [r.run for r in serial] == list(range(6))
+    assert len({r.seed for r in serial}) == 6 and len({r.mass_scale for r in serial}) == 6
+    for ex in (pool, dask_client):
+        rows = run_monte_carlo(crane, ref, 6, seed=7, executor=ex, **MC)  # type: ignore[arg-type]
+        assert [_mc_key(r) for r in rows] == [_mc_key(r) for r in serial]
+    # a prefix of a larger study is the smaller study (one SeedSequence child per run)
+    more = run_monte_carlo(crane, ref, 8, seed=7, **MC)  # type: ignore[arg-type]
+    assert [_mc_key(r) for r in more[:6]] == [_mc_key(r) for r in serial]
+    other = run_monte_carlo(crane, ref, 6, seed=8, **MC)  # type: ignore[arg-type]
+    assert [r.mass_scale for r in other] != [r.mass_scale for r in serial]
+    # each row is the simulation of its draws
+    r = serial[3]
+    plant = PlanarCrane(mass=crane.mass * r.mass_scale, damping=crane.damping * r.damping_scale)
+    run = simulate_rhc(crane, ref, freq=10.0, horizon_steps=5, t_final=1.0, plant_crane=plant,
+                       noise_std=r.noise_std, dropout_rate=r.dropout_rate, seed=r.seed)
+    assert run.J_norm == r.J_norm and float(np.max(run.mass_error_m)) == r.max_error_m
+    # CSV bytes are the same once the wall-clock columns are fixed
+    nan = float("nan")
+    fixed = [[dataclasses.replace(x, **dict.fromkeys(TIMING_FIELDS, nan)) for x in rows_]
+             for rows_ in (serial, more[:6])]
+    a = write_table_csv(fixed[0], tmp_path / "a.csv").read_bytes()
+    b = write_table_csv(fixed[1], tmp_path / "b.csv").read_bytes()
+    assert a == b and a.count(b"\n") == 7
+    pq = pytest.importorskip("pyarrow.parquet")
+    t = pq.read_table(str(write_table_parquet(serial, tmp_path / "t.parquet")))
+    assert t.num_rows == 6 and t.column("J_norm").to_pylist() == [x.J_norm for x in serial]
+    assert t.column("statuses").to_pylist() == [x.statuses for x in serial]
+    plot_robustness(serial, tmp_path / "rob.png")
+    assert (tmp_path / "rob.png").stat().st_size > 0
+
+
+def test_draws_follow_their_distributions() -> None:
+    cases = draw_cases(4000, 3, Uniform(0.5, 1.5), Normal(1.0, 0.2, low=0.0, high=2.0),
+                       Fixed(0.01), Uniform(0.0, 0.2))
+    m = np.array([c["mass_scale"] for c in cases])
+    d = np.array([c["damping_scale"] for c in cases])
+    assert m.min() >= 0.5 and m.max() <= 1.5 and abs(m.mean() - 1.0) < 0.02
+    assert abs(m.var() - 1.0 / 12.0) < 0.005  # uniform variance (b - a)^2 / 12
+    assert abs(d.mean() - 1.0) < 0.02 and abs(d.std() - 0.2) < 0.01
+    assert all(c["noise_std"] == 0.01 for c in cases)
+
+
+def test_rms_grows_with_mass_mismatch() -> None:
+    """The controller's model is exact at mass_scale = 1: a plant 2x lighter or heavier
+    tracks worse on average over seeded noisy runs, and the cost grows with |mismatch|."""
+    crane, ref = PlanarCrane(), Superellipse()
+
+    def mean_of(scale: float) -> tuple[float, float]:
+        rows = run_monte_carlo(crane, ref, 3, seed=11, mass_scale=scale, noise_std=0.002,
+                               freq=10.0, horizon_steps=5, t_final=3.0)
+        return (float(np.mean([r.rms_error_m for r in rows])),
+                float(np.mean([r.J_norm for r in rows])))
+
+    rms1, j1 = mean_of(1.0)
+    rms_light, j_light = mean_of(0.5)
+    rms_heavy, j_heavy = mean_of(2.0)
+    rms_bit, j_bit = mean_of(1.2)
+    assert rms_light > rms1 and rms_heavy > rms1
+    assert j_heavy > j_bit > j1 and j_light > j1
+
+
+def test_plant_crane_equal_to_model_is_the_plain_run() -> None:
+    crane, ref = PlanarCrane(), Superellipse()
+    a = simulate_rhc(crane, ref, t_final=1.0)
+    b = simulate_rhc(crane, ref, t_final=1.0, plant_crane=PlanarCrane())
+    np.testing.assert_array_equal(a.X, b.X)
+    c = simulate_rhc(crane, ref, t_final=1.0, plant_crane=PlanarCrane(damping=0.2))
+    assert not np.array_equal(a.X, c.X)
+    with pytest.raises(ValueError, match="robot_height"):
+        simulate_rhc(crane, ref, t_final=1.0, plant_crane=PlanarCrane(robot_height=1.1))
+    with pytest.raises(TypeError, match="plant_crane"):
+        simulate_rhc(crane, ref, t_final=1.0, plant_crane=object())
+
+
+def test_bad_input() -> None:
+    crane, ref = PlanarCrane(), Superellipse()
+    with pytest.raises(TypeError, match="executor"):
+        map_cases(_square, [1], executor="pool")
+    with pytest.raises(TypeError, match="executor"):
+        run_sweep(crane, ref, freqs=(10.0,), horizons_s=(0.2,), t_final=0.5, executor=4)
+    with pytest.raises(DistributionError, match="low"):
+        Uniform(2.0, 1.0)
+    with pytest.raises(DistributionError, match="std"):
+        Normal(1.0, -0.1)
+    with pytest.raises(DistributionError, match="finite"):
+        Fixed(float("nan"))
+    with pytest.raises(DistributionError, match="dropout_rate"):
+        run_monte_carlo(crane, ref, 2, dropout_rate=Uniform(0.0, 1.0))
+    with pytest.raises(DistributionError, match="mass_scale"):
+        run_monte_carlo(crane, ref, 2, mass_scale=Normal(1.0, 0.1))  # unbounded below 0
+    with pytest.raises(ValueError, match="n_runs"):
+        run_monte_carlo(crane, ref, 0)
+    with pytest.raises(ValueError, match="horizon_steps"):
+        run_monte_carlo(crane, ref, 2, horizon_steps=0)
+    with pytest.raises(ValueError, match="workers"):
+        with open_executor(workers=0):
+            pass
+    with pytest.raises(ValueError, match="at most one"):
+        with open_executor(workers=2, local_cluster=2):
+            pass
+
+
+def test_unreachable_scheduler_fails_within_timeout(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    t0 = time.perf_counter()
+    with pytest.raises(SchedulerUnreachableError, match="scheduler 'tcp://127.0.0.1:9'"):
+        with open_executor(scheduler="tcp://127.0.0.1:9", timeout_s=1.0):
+            pass
+    assert time.perf_counter() - t0 < 30.0  # generous: a loaded machine, but not forever
+    out = tmp_path / "mc"
+    assert cli.main(["montecarlo", "--quick", "--scheduler", "tcp://127.0.0.1:9",
+                     "--scheduler-timeout", "1", "--out", str(out), "-q"]) == 2
+    assert "scheduler" in capsys.readouterr().err
+    assert not (out / "montecarlo.csv").exists()
+
+
+def test_cli_montecarlo_and_sweep_workers(tmp_path: Path) -> None:
+    out = tmp_path / "mc"
+    assert cli.main(["montecarlo", "--runs", "4", "--t-final", "1", "--horizon-steps", "5",
+                     "--workers", "2", "--out", str(out), "-q", "--no-progress"]) == 0
+    for name in ("montecarlo.csv", "montecarlo.parquet", "robustness.png",
+                 "montecarlo_summary.json"):
+        assert (out / name).stat().st_size > 0
+    serial = tmp_path / "mc1"
+    assert cli.main(["montecarlo", "--runs", "4", "--t-final", "1", "--horizon-steps", "5",
+                     "--out", str(serial), "-q", "--no-progress"]) == 0
+
+    def body(p: Path) -> list[list[str]]:
+        lines = [ln.split(",") for ln in p.read_text().splitlines()]
+        drop = [lines[0].index(k) for k in TIMING_FIELDS]
+        return [[v for j, v in enumerate(ln) if j not in drop] for ln in lines]
+
+    assert body(out / "montecarlo.csv") == body(serial / "montecarlo.csv")
+    sw = tmp_path / "sw"
+    assert cli.main(["sweep", "--freqs", "10", "--horizons", "0.2", "0.5", "--t-final", "1",
+                     "--workers", "2", "--out", str(sw), "-q", "--no-progress"]) == 0
+    assert (sw / "sweep.csv").read_text().count("\n") == 3
