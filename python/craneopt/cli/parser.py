@@ -119,10 +119,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--seed", type=int, default=0, help="study seed (default: 0)")
     m.add_argument("--mass-mismatch", type=_nonneg_float, default=0.5, metavar="FRAC",
                    help="plant mass uniform in model·[1-FRAC, 1+FRAC] (default: 0.5)")
-    m.add_argument("--damping-mismatch", type=_nonneg_float, default=0.5, metavar="FRAC",
-                   help="plant damping uniform in model·[1-FRAC, 1+FRAC] (default: 0.5)")
-    m.add_argument("--max-noise", type=_nonneg_float, default=0.005, metavar="STD",
-                   help="noise std uniform in [0, STD] m (default: 0.005)")
+    m.add_argument("--damping-mismatch", type=_nonneg_float, default=0.3, metavar="FRAC",
+                   help="plant damping uniform in model·[1-FRAC, 1+FRAC] (default: 0.3)")
+    m.add_argument("--max-noise", type=_nonneg_float, default=0.02, metavar="STD",
+                   help="noise std uniform in [0, STD] m (default: 0.02)")
     m.add_argument("--max-dropout", type=_nonneg_float, default=0.2, metavar="P",
                    help="dropout rate uniform in [0, P] (default: 0.2)")
     m.add_argument("--success-tol", type=_positive_float, default=0.08, metavar="M",

@@ -14,15 +14,11 @@ import contextlib
 import importlib
 import sys
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, TypeVar
+from typing import Any
 
 from .._optional import require
 
 __all__ = ["SchedulerUnreachableError", "is_dask_client", "map_cases", "open_executor"]
-
-C = TypeVar("C")
-R = TypeVar("R")
-
 
 class SchedulerUnreachableError(ConnectionError):
     """The dask ``scheduler`` address could not be reached within the timeout."""
@@ -64,13 +60,13 @@ class _Progress:
 
 
 def map_cases(
-    fn: Callable[[C], R],
-    cases: Sequence[C],
+    fn: Callable[[Any], Any],
+    cases: Sequence[Any],
     executor: Any = None,
     *,
     progress: bool = False,
     desc: str = "cases",
-) -> list[R]:
+) -> list[Any]:
     """``[fn(c) for c in cases]``, run on ``executor``, in case order.
 
     Parameters

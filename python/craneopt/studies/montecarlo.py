@@ -68,6 +68,7 @@ class Fixed:
         return self.value
 
     def support(self) -> tuple[float, float]:
+        """The interval holding every draw."""
         return self.value, self.value
 
 
@@ -86,9 +87,11 @@ class Uniform:
         object.__setattr__(self, "high", hi)
 
     def sample(self, rng: np.random.Generator) -> float:
+        """One draw."""
         return float(self.low + (self.high - self.low) * rng.random())
 
     def support(self) -> tuple[float, float]:
+        """The interval holding every draw."""
         return self.low, self.high
 
 
@@ -114,15 +117,18 @@ class Normal:
             object.__setattr__(self, k, v)
 
     def sample(self, rng: np.random.Generator) -> float:
+        """One draw (rejection sampling into [low, high])."""
         while True:  # the mean is inside [low, high], so this ends quickly
             x = float(self.mean + self.std * rng.standard_normal())
             if self.low <= x <= self.high:
                 return x
 
     def support(self) -> tuple[float, float]:
+        """The interval holding every draw."""
         return self.low, self.high
 
 
+#: A distribution of one drawn quantity.
 Distribution = Fixed | Uniform | Normal
 
 
@@ -186,6 +192,7 @@ class MonteCarloRow:
     success_tol_m: float
 
     def as_dict(self) -> dict[str, Any]:
+        """The row as a plain dict."""
         return dataclasses.asdict(self)
 
 
