@@ -5,8 +5,9 @@ and a Monte-Carlo of many closed loops on worker processes.
 Sweep: ``run_sweep`` at 10 Hz and 30 Hz over the default horizons (0.2 .. 2 s, 14 closed
 loops of 10 s) on ``plant="continuous"``, serially and on a ``ProcessPoolExecutor`` (or a
 dask ``LocalCluster`` with ``--dask``) of ``--workers`` processes; the rows are checked to
-be the serial ones (up to the measured times) before the ratio is reported. The pool is
-started before the clock (a long study pays it once). Monte-Carlo: ``run_monte_carlo`` of
+be the serial ones (up to the measured times) before the ratio is reported. The worker
+processes are started and warmed (imports, one short loop) before the clock, as the serial
+process is (a long study pays that once). Monte-Carlo: ``run_monte_carlo`` of
 ``--runs`` loops (mass and damping ±50 %, noise ≤ 5 mm, dropouts ≤ 20 %, 10 Hz, N = 10,
 10 s on the VI plant) on the same workers.
 
@@ -46,8 +47,16 @@ def executor(workers: int, dask: bool) -> Iterator[Any]:
             yield client
     else:
         with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(abs, range(workers)))  # start the processes before the clock
             yield pool
+
+
+def warm(_: int) -> float:
+    """Import the package and run one short loop in a worker (outside the timings)."""
+    t0 = time.perf_counter()
+    run_sweep(PlanarCrane(), Superellipse(), freqs=(10.0,), horizons_s=(0.2,),
+              plant="continuous", t_final=0.5)
+    time.sleep(0.2)  # keep this worker busy so the next warm-up goes to another one
+    return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -71,6 +80,11 @@ def main() -> None:
     serial = run_sweep(crane, ref, **kw)
     t_serial = time.perf_counter() - t0
     with executor(a.workers, a.dask) as ex:
+        # start and warm every worker process before the clock (a long study pays it once)
+        if a.dask:
+            ex.gather(ex.map(warm, range(2 * a.workers), pure=False))
+        else:
+            list(ex.map(warm, range(2 * a.workers)))
         t0 = time.perf_counter()
         par = run_sweep(crane, ref, executor=ex, **kw)
         t_par = time.perf_counter() - t0
