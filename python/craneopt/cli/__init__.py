@@ -1,4 +1,4 @@
-"""The ``craneopt`` command line: ``demo``, ``sweep`` and ``interactive``.
+"""The ``craneopt`` command line: ``demo``, ``sweep``, ``montecarlo`` and ``interactive``.
 
 Run ``craneopt --help`` or ``craneopt SUBCOMMAND --help``. The same entry point is
 ``python -m craneopt``. :func:`main` takes an argument list and returns the exit status, so
@@ -10,6 +10,9 @@ it can be called from Python and tests. Examples::
     craneopt demo --system spatial      # the 3-D crane tracks a closed 3-D curve
     craneopt sweep --freqs 10 30 --horizons 0.2 0.5 1 2 --budget realtime --out out/sweep
     craneopt sweep --compare-reference tests/data/rhc_runs.json   # overlay the trep runs
+    craneopt sweep --plant continuous --workers 2                 # on 2 local processes
+    craneopt montecarlo --runs 200 --workers 2 --out out/mc       # robustness to mismatch
+    craneopt montecarlo --quick --local-cluster 2                 # on a dask LocalCluster
     craneopt interactive --freq 10 --horizon-steps 10 --record mouse.json
     craneopt interactive --replay mouse.json --out out/replay     # headless, deterministic
 
@@ -20,7 +23,9 @@ Files written: ``demo`` -> ``tracking_<f>hz.png``, ``path.png``, ``fig2_sweep.pn
 defaults) and ``tracking_paper_<f>hz.png``, ``path_paper.png``, ``fig2_sweep_paper.png`` (the
 paper's protocol, its Fig. 5 and Fig. 2), ``sweep.csv``, ``sweep.json`` (both protocols),
 ``convergence.png``, ``crane.gif``, ``demo_summary.json`` (with the true-plant RMS of both);
-``sweep`` -> ``sweep.csv``, ``sweep.json``, ``fig2_sweep.png``; ``interactive`` ->
+``sweep`` -> ``sweep.csv``, ``sweep.json``, ``fig2_sweep.png``; ``montecarlo`` ->
+``montecarlo.csv``, ``montecarlo.parquet``, ``montecarlo_summary.json``, ``robustness.png``;
+``interactive`` ->
 ``<tag>_tracking.png``, ``<tag>_path.png``, ``<tag>.gif``, ``<tag>_run.json`` (deterministic:
 states, inputs, reference, metrics) and ``<tag>_timing.json`` (solve times), with ``<tag>``
 ``interactive`` or ``replay``; ``--record FILE`` the mouse points.

@@ -123,6 +123,11 @@ def map_cases(
     return results
 
 
+def _warm_worker() -> None:
+    """Import the package in a new worker process before its first case."""
+    importlib.import_module("craneopt.simulate")
+
+
 @contextlib.contextmanager
 def open_executor(
     workers: int | None = None,
@@ -166,7 +171,7 @@ def open_executor(
         ) as cluster, distributed.Client(cluster) as client:
             yield client
     elif workers is not None and workers > 1:
-        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+        with cf.ProcessPoolExecutor(max_workers=workers, initializer=_warm_worker) as pool:
             yield pool
     else:
         yield None
