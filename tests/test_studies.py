@@ -63,6 +63,12 @@ def _slow_first(x: int) -> int:
     return -x
 
 
+def _boom(x: int) -> int:
+    if x == 2:
+        raise ValueError("case 2 failed")
+    return x
+
+
 def _sweep_key(r: SweepRow) -> dict[str, Any]:
     return {k: v for k, v in r.as_dict().items() if k not in SWEEP_TIMES}
 
@@ -76,6 +82,8 @@ def test_map_cases_order_on_every_executor(pool: Any, dask_client: Any) -> None:
     for ex in (None, pool, dask_client):
         assert map_cases(_square, cases, ex) == [c * c for c in cases]
         assert map_cases(_slow_first, cases, ex, progress=True) == [-c for c in cases]
+        with pytest.raises(ValueError, match="case 2 failed"):  # a case's error reaches us
+            map_cases(_boom, cases, ex)
 
 
 def test_sweep_identical_serial_pool_dask(pool: Any, dask_client: Any) -> None:
@@ -198,6 +206,10 @@ def test_bad_input() -> None:
         run_monte_carlo(crane, ref, 0)
     with pytest.raises(ValueError, match="horizon_steps"):
         run_monte_carlo(crane, ref, 2, horizon_steps=0)
+    with pytest.raises(ValueError, match="freq"):
+        run_monte_carlo(crane, ref, 2, freq=0.0)
+    with pytest.raises(TypeError, match="crane"):
+        run_monte_carlo(object(), ref, 2)
     with pytest.raises(ValueError, match="workers"):
         with open_executor(workers=0):
             pass

@@ -346,8 +346,9 @@ def run_monte_carlo(
                     **sim_kwargs),
     }
     # validate the settings once here, so a bad argument fails before any case is sent
-    _run_case({**settings, "sim": {**settings["sim"], "t_final": 1.0 / float(freq)}},
-              {**cases[0], "run": 0})
+    f = float(freq) if isinstance(freq, (int, float)) and not isinstance(freq, bool) else 0.0
+    check_tf = 1.0 / f if f > 0 and math.isfinite(f) else t_final  # one period, or its error
+    _run_case({**settings, "sim": {**settings["sim"], "t_final": check_tf}}, cases[0])
     fn = functools.partial(_run_case, settings)
     return map_cases(fn, cases, executor, progress=progress, desc="montecarlo")
 
