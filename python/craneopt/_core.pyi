@@ -230,9 +230,36 @@ class Solution:
     def status(self) -> Status: ...
     @property
     def history(self) -> list[IterationRecord]: ...
+    @property
+    def max_violation(self) -> float: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     @classmethod
     def _from_state(cls, state: tuple[Any, ...]) -> Solution: ...
+
+@final
+class Limits:
+    """Box limits on inputs (nu,) and states (nx,) and a rate limit (nu,) on kinematic
+    inputs; None or +-inf entries are unbounded. Immutable; pickles and copies."""
+
+    def __new__(
+        cls,
+        u_lower: ArrayLike | None = None,
+        u_upper: ArrayLike | None = None,
+        rate_max: ArrayLike | None = None,
+        x_lower: ArrayLike | None = None,
+        x_upper: ArrayLike | None = None,
+    ) -> Limits: ...
+    @property
+    def u_lower(self) -> NDArray[np.float64] | None: ...
+    @property
+    def u_upper(self) -> NDArray[np.float64] | None: ...
+    @property
+    def rate_max(self) -> NDArray[np.float64] | None: ...
+    @property
+    def x_lower(self) -> NDArray[np.float64] | None: ...
+    @property
+    def x_upper(self) -> NDArray[np.float64] | None: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
 
 def optimize(
     vi: MidpointVI,
@@ -252,6 +279,7 @@ def optimize(
     armijo_alpha: float = 1e-05,
     armijo_beta: float = 0.7,
     armijo_max_steps: int = 30,
+    limits: Limits | None = None,
 ) -> Solution: ...
 
 @final
@@ -279,6 +307,7 @@ class RecedingHorizonController:
         armijo_alpha: float = 1e-05,
         armijo_beta: float = 0.7,
         armijo_max_steps: int = 30,
+        limits: Limits | None = None,
     ) -> RecedingHorizonController: ...
     def step(
         self,
@@ -289,6 +318,8 @@ class RecedingHorizonController:
     ) -> NDArray[np.float64]: ...
     @property
     def last_solution(self) -> Solution | None: ...
+    @property
+    def limits(self) -> Limits | None: ...
     @property
     def last_fallback(self) -> str | None: ...
     @property

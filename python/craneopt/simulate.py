@@ -197,7 +197,8 @@ class SimulationResult:
     ``tolerance``, ``warm_start``, ``noise_std`` [m], ``estimator`` (``None`` or ``"ekf"``),
     ``seed``, ``t_final`` [s], ``Q (nx, nx)``, ``R (nu, nu)``, ``first_input`` (``"solve"`` or
     ``"reference"``) and ``targets`` (the reference's ``targets``, None if it has none),
-    ``dropout_rate``, ``measurement_delay_steps``.
+    ``dropout_rate``, ``measurement_delay_steps``, ``limits`` (the :class:`craneopt.Limits`
+    of the run, or None).
     """
 
     t: FloatArray
@@ -242,6 +243,7 @@ class SimulationResult:
     measurement_delay_steps: int = 0
     state_names: tuple[str, ...] = ()
     input_names: tuple[str, ...] = ()
+    limits: Any = None
 
     @property
     def L(self) -> int:
@@ -381,6 +383,39 @@ def _check_parts(vi: Any, controller: Any, dt: float, horizon_steps: int) -> Non
         )
 
 
+def _saturate(u: FloatArray, q_prev: FloatArray, limits: Any, dt: float) -> FloatArray:
+    """``u (nu,)`` clipped into the input box of ``limits`` and the rate window about the
+    kinematic configuration ``q_prev (nu,)`` it starts from (``u`` itself without limits)."""
+    if limits is None:
+        return u
+    lo = np.full(u.shape, -np.inf)
+    hi = np.full(u.shape, np.inf)
+    if limits.u_lower is not None:
+        lo = np.maximum(lo, limits.u_lower)
+    if limits.u_upper is not None:
+        hi = np.minimum(hi, limits.u_upper)
+    if limits.rate_max is not None:
+        lo = np.maximum(lo, q_prev - limits.rate_max * dt)
+        hi = np.minimum(hi, q_prev + limits.rate_max * dt)
+    return np.asarray(np.clip(u, lo, np.maximum(lo, hi)), dtype=np.float64)
+
+
+def _check_limits(limits: Any, lay: Layout) -> None:
+    """``limits`` is None or a :class:`craneopt.Limits` of the system's sizes."""
+    if limits is None:
+        return
+    if not isinstance(limits, _core().Limits):
+        raise TypeError(f"limits must be a craneopt.Limits or None, got {type(limits).__name__}")
+    for name, n in (("u_lower", lay.nu), ("u_upper", lay.nu), ("rate_max", lay.nu),
+                    ("x_lower", lay.nx), ("x_upper", lay.nx)):
+        v = getattr(limits, name)
+        if v is not None and v.shape != (n,):
+            raise ValueError(
+                f"limits.{name}: Limits built for {v.shape[0]} entries, the system has "
+                f"{'nx' if name[0] == 'x' else 'nu'} = {n}: expected shape ({n},)"
+            )
+
+
 def _first_inputs(
     first_input: str,
     ref: Reference,
@@ -393,6 +428,7 @@ def _first_inputs(
     tolerance: float,
     max_iterations: int,
     lay: Layout,
+    limits: Any = None,
 ) -> tuple[FloatArray, FloatArray, str | None]:
     """``(u_0, u_1, event)``: the reference's (``"reference"``, the paper's code) or the plan
     of a setup window of N+1 steps on ``[0, (N+1)·dt]`` optimized from ``x0`` (``"solve"``).
@@ -400,24 +436,28 @@ def _first_inputs(
     Like the controller, the setup degrades instead of raising: when the reference inputs
     cannot be rolled out it optimizes from the held kinematic configuration
     (``event = "setup_failed:optimized_from_hold"``), and when even that fails it holds
-    (``"setup_failed:hold"``)."""
+    (``"setup_failed:hold"``). With ``limits`` the setup window is optimized with them, and
+    the reference's and held inputs are saturated into them (:func:`_saturate`)."""
+    hold = np.array(x0[lay.kinematic], dtype=np.float64)
     if first_input == "reference":
         _, U3 = ref.window(np.arange(3) * dt)
-        return np.array(U3[0]), np.array(U3[1]), None
+        u0 = _saturate(np.array(U3[0]), hold, limits, dt)
+        return u0, _saturate(np.array(U3[1]), u0, limits, dt), None
     Xw, Uw = ref.window(np.arange(N + 2) * dt)
     core = _core()
-    hold = np.array(x0[lay.kinematic], dtype=np.float64)
     try:
-        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations)
+        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, tolerance=tolerance, max_iterations=max_iterations,
+                            limits=limits)
         return np.array(sol.U[0]), np.array(sol.U[1]), None
     except core.ConvergenceError:
         pass
+    u_hold = _saturate(hold, hold, limits, dt)
     try:
-        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, U_init=np.tile(hold, (N + 1, 1)),
-                            tolerance=tolerance, max_iterations=max_iterations)
+        sol = core.optimize(vi, x0, Xw, Uw, Qm, Rm, U_init=np.tile(u_hold, (N + 1, 1)),
+                            tolerance=tolerance, max_iterations=max_iterations, limits=limits)
         return np.array(sol.U[0]), np.array(sol.U[1]), "setup_failed:optimized_from_hold"
     except core.ConvergenceError:
-        return hold, hold.copy(), "setup_failed:hold"
+        return u_hold, u_hold.copy(), "setup_failed:hold"
 
 
 def _first_input_name(first_input: object) -> str:
@@ -590,6 +630,7 @@ def run_closed_loop(
     max_iterations: int = RHC_DEFAULTS.max_iterations,
     dropout_rate: float = 0.0,
     measurement_delay_steps: int = 0,
+    limits: Any = None,
 ) -> SimulationResult:
     """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
 
@@ -600,7 +641,8 @@ def run_closed_loop(
     ``last_fallback`` (if any) in ``events``. ``first_input="solve"``
     optimizes the setup window with ``vi``, ``Q``, ``R``, ``tolerance`` and
     ``max_iterations``; ``budget_s`` and ``warm_start`` are only echoed in the result. Other
-    arguments as in :func:`simulate_rhc`; parts that disagree (``vi.dt`` and ``freq``, the
+    arguments as in :func:`simulate_rhc`; ``limits`` (a :class:`craneopt.Limits` or None)
+    applies to the first inputs (the controller is given its own); parts that disagree (``vi.dt`` and ``freq``, the
     controller's horizon, the reference's and the crane's ``robot_height``) raise
     ``ValueError``.
     """
@@ -622,6 +664,7 @@ def run_closed_loop(
         raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
     lay = _layout(crane)
     _check_plant(plant, lay)
+    _check_limits(limits, lay)
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
@@ -696,7 +739,8 @@ def run_closed_loop(
             Z[k] += sigma * rng.standard_normal(nq)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay)
+    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay,
+                                             limits)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
@@ -812,6 +856,7 @@ def run_closed_loop(
         measurement_delay_steps=delay,
         state_names=lay.state_names,
         input_names=lay.input_names,
+        limits=limits,
     )
 
 
@@ -836,6 +881,7 @@ def simulate_rhc(
     first_input: str = "solve",
     dropout_rate: float = 0.0,
     measurement_delay_steps: int = 0,
+    limits: Any = None,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -905,6 +951,11 @@ def simulate_rhc(
         Periods a measurement takes to arrive: the estimator at ``t_k`` gets the one taken at
         ``t_{k−d}`` (none before ``t_d``). Without an estimator the controller uses that
         state as if current; the EKF updates its past estimate and predicts forward again.
+    limits
+        A :class:`craneopt.Limits` (input sizes ``nu``, state sizes ``nx``) or None. Applied
+        from the first period on: the controller's every input is inside the input limits,
+        the setup window of ``first_input="solve"`` is optimized with them and the
+        ``"reference"`` first inputs are saturated into them.
 
     The controller degrades instead of raising when a window cannot be solved (see
     ``SimulationResult.events``); a plant failure ends the run with the partial result and
@@ -934,6 +985,7 @@ def simulate_rhc(
     _check_reference(ref, crane)
     lay = _layout(crane)
     _check_plant(plant, lay)
+    _check_limits(limits, lay)
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
@@ -950,6 +1002,7 @@ def simulate_rhc(
         tolerance=tol,
         max_iterations=int(max_iterations),
         warm_start=bool(warm_start),
+        limits=limits,
     )
     return run_closed_loop(
         crane,
@@ -973,4 +1026,5 @@ def simulate_rhc(
         max_iterations=int(max_iterations),
         dropout_rate=dropout_rate,
         measurement_delay_steps=measurement_delay_steps,
+        limits=limits,
     )

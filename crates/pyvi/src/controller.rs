@@ -17,6 +17,7 @@ use crate::convert::{Arg, all_finite, count, pd_weight, psd_weight, vector, vect
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
 use crate::integrators::PyMidpointVI;
 use crate::interrupt::{self, Watched};
+use crate::limits::PyLimits;
 use crate::settings::{
     SettingsArgs, default_methods, item, matrix_item, midpoint_vi, parse_budget, reference_window,
     settings_from_state, settings_state,
@@ -54,6 +55,7 @@ struct Ctrl {
     inner: AnyRhc,
     last: Option<Py<PySolution>>,
     vi: Py<PyMidpointVI>,
+    limits: Option<Py<PyLimits>>,
 }
 
 /// The weights and the configuration of a new controller, as passed.
@@ -65,6 +67,7 @@ struct NewArgs<'a, 'py> {
     budget_s: Option<Arg<f64>>,
     warm_start: Arg<bool>,
     settings: SettingsArgs<'a, 'py>,
+    limits: Option<&'a PyLimits>,
 }
 
 /// A new core controller at the sizes of the system `S`.
@@ -86,7 +89,10 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         settings: a.settings.read::<NX, NU>()?,
         ..RhcConfig::default()
     };
-    let c = RecedingHorizonController::new(Watched(*vi), q, r, qf, config).map_err(input_error)?;
+    let limits = a.limits.map(|l| l.to_core(vi)).transpose()?;
+    let mut c =
+        RecedingHorizonController::new(Watched(*vi), q, r, qf, config).map_err(input_error)?;
+    c.set_limits(limits).map_err(input_error)?;
     Ok(S::wrap_rhc(c))
 }
 
@@ -194,6 +200,7 @@ fn dict_item<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyDi
 fn restore<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     vi: &S,
     d: &Bound<'_, PyDict>,
+    limits: Option<&PyLimits>,
 ) -> PyResult<AnyRhc> {
     let budget: Option<(u64, u32)> = item(d, "budget")?;
     let budget = match budget {
@@ -216,6 +223,9 @@ fn restore<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         config,
     )
     .map_err(input_error)?;
+    // Limits before the state: setting them resets nothing the state restores.
+    let limits = limits.map(|l| l.to_core(vi)).transpose()?;
+    c.set_limits(limits).map_err(input_error)?;
     let cs = controller_state_from::<NX, NU>(&dict_item(d, "state")?)?;
     c.restore(&cs).map_err(input_error)?;
     Ok(S::wrap_rhc(c))
@@ -344,9 +354,19 @@ impl PyRecedingHorizonController {
         }
     }
 
-    fn from_parts(vi: Py<PyMidpointVI>, inner: AnyRhc, last: Option<Py<PySolution>>) -> Self {
+    fn from_parts(
+        vi: Py<PyMidpointVI>,
+        inner: AnyRhc,
+        last: Option<Py<PySolution>>,
+        limits: Option<Py<PyLimits>>,
+    ) -> Self {
         Self {
-            state: Mutex::new(Ctrl { inner, last, vi }),
+            state: Mutex::new(Ctrl {
+                inner,
+                last,
+                vi,
+                limits,
+            }),
         }
     }
 }
@@ -359,7 +379,8 @@ impl PyRecedingHorizonController {
         tolerance = Arg::of(1e-6), max_iterations = Arg::of(100), warm_start = Arg::of(true), *,
         Qf = None, methods = default_methods(), projection_Q = None, projection_R = None,
         armijo_alpha = Arg::of(1e-5), armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30),
-    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
+        limits = None,
+    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None)")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         vi: &Bound<'_, PyAny>,
@@ -377,6 +398,7 @@ impl PyRecedingHorizonController {
         armijo_alpha: Arg<f64>,
         armijo_beta: Arg<f64>,
         armijo_max_steps: Arg<i128>,
+        limits: Option<Bound<'_, PyLimits>>,
     ) -> PyResult<Self> {
         guard(|| {
             let vi = midpoint_vi(vi)?;
@@ -397,9 +419,15 @@ impl PyRecedingHorizonController {
                     armijo_beta,
                     armijo_max_steps,
                 },
+                limits: limits.as_ref().map(|l| l.get()),
             };
             let inner = with_vi!(&vi.get().inner, |v| build(v, args))?;
-            Ok(Self::from_parts(vi.clone().unbind(), inner, None))
+            Ok(Self::from_parts(
+                vi.clone().unbind(),
+                inner,
+                None,
+                limits.map(Bound::unbind),
+            ))
         })
     }
 
@@ -478,6 +506,11 @@ impl PyRecedingHorizonController {
             Ok(())
         })
     }
+    /// The controller's `Limits`, or None.
+    #[getter]
+    fn limits(&self, py: Python<'_>) -> PyResult<Option<Py<PyLimits>>> {
+        Ok(self.lock()?.limits.as_ref().map(|l| l.clone_ref(py)))
+    }
     /// Forgets the previous input and solution: the next call needs u_now and starts cold.
     fn reset(&self) -> PyResult<()> {
         let mut g = self.lock()?;
@@ -494,6 +527,7 @@ impl PyRecedingHorizonController {
             d.set_item("vi", g.vi.clone_ref(py))?;
             with_rhc!(&g.inner, |c| reduce_into(py, c, &d))?;
             d.set_item("last", g.last.as_ref().map(|s| s.clone_ref(py)))?;
+            d.set_item("limits", g.limits.as_ref().map(|l| l.clone_ref(py)))?;
             (slf.as_any().get_type().getattr("_from_state")?, (d,)).into_pyobject(py)
         })
     }
@@ -508,9 +542,26 @@ impl PyRecedingHorizonController {
                 .ok_or_else(|| value_error("state", "missing 'vi'"))?
                 .cast_into::<PyMidpointVI>()
                 .map_err(|_| value_error("state", "bad 'vi'"))?;
-            let inner = with_vi!(&vi.get().inner, |v| restore(v, d))?;
+            // States pickled before limits existed have no 'limits'.
+            let limits: Option<Bound<'_, PyLimits>> = match d.get_item("limits")? {
+                Some(l) if !l.is_none() => Some(
+                    l.cast_into::<PyLimits>()
+                        .map_err(|_| value_error("state", "bad 'limits'"))?,
+                ),
+                _ => None,
+            };
+            let inner = with_vi!(&vi.get().inner, |v| restore(
+                v,
+                d,
+                limits.as_ref().map(|l| l.get())
+            ))?;
             let last: Option<Py<PySolution>> = item(d, "last")?;
-            Ok(Self::from_parts(vi.unbind(), inner, last))
+            Ok(Self::from_parts(
+                vi.unbind(),
+                inner,
+                last,
+                limits.map(Bound::unbind),
+            ))
         })
     }
 }

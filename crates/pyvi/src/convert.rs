@@ -274,6 +274,17 @@ fn with_array<T>(
     shape: &[Option<usize>],
     f: impl FnOnce(ArrayViewD<'_, f64>) -> PyResult<T>,
 ) -> PyResult<T> {
+    with_array_of(name, obj, shape, false, f)
+}
+
+/// [`with_array`], accepting `±inf` entries when `allow_inf` (NaN never).
+fn with_array_of<T>(
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+    shape: &[Option<usize>],
+    allow_inf: bool,
+    f: impl FnOnce(ArrayViewD<'_, f64>) -> PyResult<T>,
+) -> PyResult<T> {
     let arr = real_array(name, obj)?;
     let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = arr.extract().map_err(|_| {
         PyTypeError::new_err(format!(
@@ -312,7 +323,14 @@ fn with_array<T>(
             ),
         ));
     }
-    if let Some((i, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+    if allow_inf {
+        if let Some(i) = view.iter().position(|v| v.is_nan()) {
+            return Err(value_error(
+                name,
+                format!("values must not be NaN (use inf for unbounded), got NaN at index {i}"),
+            ));
+        }
+    } else if let Some((i, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(value_error(
             name,
             format!("all values must be finite, got {v} at flat index {i}"),
@@ -325,6 +343,13 @@ fn with_array<T>(
 pub fn vector<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<SVector<f64, N>> {
     with_array(name, obj, &[Some(N)], |v| {
         Ok(SVector::from_iterator(v.iter().copied()))
+    })
+}
+
+/// Reads a 1-D array of any length whose entries are real or `±inf` (not NaN).
+pub fn bounds_vector(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    with_array_of(name, obj, &[None], true, |v| {
+        try_collect(name, v.len(), |i| v[[i]])
     })
 }
 

@@ -12,6 +12,7 @@ mod convert;
 mod errors;
 mod integrators;
 mod interrupt;
+mod limits;
 mod lqr;
 mod optimize;
 mod settings;
@@ -36,6 +37,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<solution::PyIterationRecord>()?;
     m.add_class::<solution::PySolution>()?;
     m.add_class::<controller::PyRecedingHorizonController>()?;
+    m.add_class::<limits::PyLimits>()?;
     m.add_function(wrap_pyfunction!(optimize::optimize, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_tv_lqr, m)?)?;
     m.add_function(wrap_pyfunction!(lqr::py_dare, m)?)?;

@@ -7,6 +7,7 @@ use vi_core::pronto::{Budget, InitialGuess, Pronto};
 use crate::convert::{Arg, pd_weight, psd_weight, vector, vectors};
 use crate::errors::{guard, input_error, pronto_error};
 use crate::interrupt::{self, Watched};
+use crate::limits::PyLimits;
 use crate::settings::{SettingsArgs, default_methods, midpoint_vi, parse_budget, reference_window};
 use crate::solution::PySolution;
 use crate::systems::Model;
@@ -30,6 +31,7 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     p: Problem<'_, '_>,
     budget_s: Option<Arg<f64>>,
     settings: SettingsArgs<'_, '_>,
+    limits: Option<&PyLimits>,
 ) -> PyResult<PySolution> {
     let x0 = vector::<NX>("x0", p.x0)?;
     S::check_state("x0", &x0)?;
@@ -55,11 +57,13 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     )?;
     let budget = parse_budget(budget_s)?.map_or(Budget::Unlimited, Budget::Time);
     let settings = settings.read::<NX, NU>()?;
+    let limits = limits.map(|l| l.to_core(vi)).transpose()?;
     let system = Watched(*vi);
     let mut cost = TrackingCost::new(q, r, qf, n).map_err(input_error)?;
     cost.set_reference(&x_ref, &u_ref).map_err(input_error)?;
     let sol = interrupt::run(py, || {
         let mut p = Pronto::new(system, cost, settings)?;
+        p.set_limits(limits)?;
         let info = p.solve(&x0, InitialGuess::Inputs(&u_init), budget)?;
         Ok(PySolution::from_pronto(&p, info))
     })?
@@ -89,6 +93,8 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
 ///     methods: (first iteration, later iterations), each "steepest", "quasi" or "newton".
 ///     projection_Q, projection_R: weights of the projection LQR (default identity).
 ///     armijo_alpha, armijo_beta, armijo_max_steps: the Armijo line search (1 to 1000 steps).
+///     limits: a `Limits` (input limits hard on every returned U, state limits held
+///         whenever the start allows; `Solution.max_violation` reports the worst), or None.
 ///
 /// Raises:
 ///     TypeError/ValueError on bad arguments (naming them); MemoryError when the workspace
@@ -99,8 +105,8 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     vi, x0, X_ref, U_ref, Q, R, Qf = None, U_init = None, budget_s = None,
     max_iterations = Arg::of(50), tolerance = Arg::of(1e-6), methods = default_methods(),
     projection_Q = None, projection_R = None, armijo_alpha = Arg::of(1e-5),
-    armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30),
-), text_signature = "(vi, x0, X_ref, U_ref, Q, R, Qf=None, U_init=None, budget_s=None, max_iterations=50, tolerance=1e-06, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30)")]
+    armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30), limits = None,
+), text_signature = "(vi, x0, X_ref, U_ref, Q, R, Qf=None, U_init=None, budget_s=None, max_iterations=50, tolerance=1e-06, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None)")]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn optimize(
     py: Python<'_>,
@@ -121,6 +127,7 @@ pub fn optimize(
     armijo_alpha: Arg<f64>,
     armijo_beta: Arg<f64>,
     armijo_max_steps: Arg<i128>,
+    limits: Option<PyRef<'_, PyLimits>>,
 ) -> PyResult<PySolution> {
     guard(|| {
         let vi = midpoint_vi(vi)?;
@@ -144,7 +151,12 @@ pub fn optimize(
             armijo_max_steps,
         };
         with_vi!(&vi.get().inner, |v| solve(
-            py, v, problem, budget_s, settings
+            py,
+            v,
+            problem,
+            budget_s,
+            settings,
+            limits.as_deref()
         ))
     })
 }

@@ -254,6 +254,8 @@ pub struct PySolution {
     k: Vec<f64>,
     info: SolveInfo,
     history: Vec<HistoryEntry>,
+    /// Worst violation of the limits by the trajectory (0 without limits).
+    max_violation: f64,
 }
 
 impl PySolution {
@@ -273,6 +275,7 @@ impl PySolution {
             k: flat(p.gains()),
             info,
             history: p.history().to_vec(),
+            max_violation: p.max_violation(),
         }
     }
 
@@ -304,6 +307,7 @@ type SolutionState = (
     Vec<f64>,
     InfoState,
     Vec<HistoryState>,
+    f64,
 );
 
 #[pymethods]
@@ -377,6 +381,12 @@ impl PySolution {
     fn status(&self) -> PyStatus {
         self.info.status.into()
     }
+    /// Worst violation of the limits (input or state bound, or rate) by X, U: >= 0, 0.0
+    /// when every limit holds (and without limits).
+    #[getter]
+    fn max_violation(&self) -> f64 {
+        self.max_violation
+    }
     /// One record per descent-direction computation, in order.
     #[getter]
     fn history(&self) -> Vec<PyIterationRecord> {
@@ -396,6 +406,7 @@ impl PySolution {
                 s.k.clone(),
                 info_state(&s.info),
                 s.history.iter().map(history_state).collect(),
+                s.max_violation,
             );
             (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
         })
@@ -426,6 +437,7 @@ impl PySolution {
                     .into_iter()
                     .map(history_from_state)
                     .collect::<PyResult<_>>()?,
+                max_violation: state.6,
             })
         })
     }

@@ -11,7 +11,7 @@ use nalgebra::SVector;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use vi_core::rhc::RecedingHorizonController;
-use vi_core::{CraneVI, DiscreteSystem, PlanarCrane, SpatialCrane, SpatialCraneVI};
+use vi_core::{CraneVI, DiscreteSystem, KinematicMap, PlanarCrane, SpatialCrane, SpatialCraneVI};
 
 use crate::controller::AnyRhc;
 use crate::convert::{Arg, real, vector};
@@ -51,6 +51,8 @@ pub trait Model<const NX: usize, const NU: usize>:
     fn wrap_rhc(c: RecedingHorizonController<Watched<Self>, NX, NU>) -> AnyRhc;
     /// The integrator enum's variant of this system.
     fn wrap_vi(self) -> AnyVI;
+    /// Where the kinematic inputs sit in the state, and the period (for rate limits).
+    fn kinematics(&self) -> KinematicMap<NU>;
 
     /// Checks that the string length of state `x` (argument `name`) is positive.
     fn check_state(name: &str, x: &SVector<f64, NX>) -> PyResult<()> {
@@ -98,6 +100,9 @@ macro_rules! midpoint_model {
             const R_STATE: usize = $rs;
             const R_INPUT: usize = $ri;
 
+            fn kinematics(&self) -> KinematicMap<$nu> {
+                KinematicMap::of_midpoint(self)
+            }
             fn multipliers(data: &Self::StageData) -> Vec<f64> {
                 data.lambda().as_slice().to_vec()
             }

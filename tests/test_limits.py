@@ -1,0 +1,224 @@
+"""Actuator and state limits (issue 10): the constrained optimum against scipy's SLSQP on
+the same discrete problem, hard input limits for every status, the tracking cost, the
+closed loop, errors and pickling."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import craneopt
+import numpy as np
+import pytest
+from conftest import Q_SEED, R_SEED
+
+DT = 0.1
+RAIL = craneopt.Limits(u_lower=[-0.42, 0.5], u_upper=[0.42, 1.5])
+
+
+def window(t0: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x0 (the reference row at t0) and the superellipse window on [t0, t0 + n dt]."""
+    X, U = craneopt.Superellipse().window(t0 + DT * np.arange(n + 1))
+    return X[0].copy(), X, U
+
+
+def tracking_cost(X: np.ndarray, U: np.ndarray, X_ref: np.ndarray, U_ref: np.ndarray) -> float:
+    """J of MODEL_SPEC §4 (Qf = Q) in numpy."""
+    dx, du = X - X_ref, U - U_ref
+    return float(0.5 * np.einsum("ki,ij,kj->", dx, Q_SEED, dx)
+                 + 0.5 * np.einsum("ki,ij,kj->", du, R_SEED, du))
+
+
+def slsqp(vi: craneopt.MidpointVI, x0: np.ndarray, X_ref: np.ndarray, U_ref: np.ndarray,
+          lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
+    """min J(U) over the box with the VI rollout as the dynamics (scipy SLSQP, adjoint
+    gradient from vi.linearize)."""
+    optimize = pytest.importorskip("scipy.optimize")
+    n, nu = U_ref.shape
+
+    def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
+        U = z.reshape(n, nu)
+        try:
+            X = vi.rollout(x0, U)
+        except craneopt.ConvergenceError:  # a wild trial step: make the line search back off
+            return 1e6, np.zeros_like(z)
+        lam = Q_SEED @ (X[n] - X_ref[n])
+        g = np.empty_like(U)
+        for k in range(n - 1, -1, -1):
+            A, B = vi.linearize(X[k], U[k])
+            g[k] = R_SEED @ (U[k] - U_ref[k]) + B.T @ lam
+            lam = Q_SEED @ (X[k] - X_ref[k]) + A.T @ lam
+        return tracking_cost(X, U, X_ref, U_ref), g.ravel()
+
+    z0 = np.clip(U_ref, lo, hi).ravel()
+    bounds = list(zip(np.tile(lo, n), np.tile(hi, n), strict=True))
+    res = optimize.minimize(fun, z0, jac=True, method="SLSQP", bounds=bounds,
+                            options={"ftol": 1e-14, "maxiter": 1000})
+    assert res.success, res.message
+    return float(res.fun), res.x.reshape(n, nu)
+
+
+@pytest.mark.parametrize(("t0", "lo", "hi"), [
+    (1.8, [-0.42, 0.5], [0.42, 1.5]),   # the rail: the reference reaches xr = -0.5
+    (4.3, [-0.6, 0.9], [0.6, 1.15]),     # the string: the reference reaches r = 1.25
+], ids=["rail", "string"])
+def test_constrained_optimum_matches_slsqp(crane: craneopt.PlanarCrane, t0: float,
+                                           lo: list[float], hi: list[float]) -> None:
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    x0, X_ref, U_ref = window(t0, 15)
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    assert np.any(U_ref < lo_a) or np.any(U_ref > hi_a)  # the limits bind
+    limits = craneopt.Limits(u_lower=lo, u_upper=hi)
+    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=limits,
+                            tolerance=1e-10, max_iterations=300)
+    free = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, tolerance=1e-10,
+                             max_iterations=300)
+    j_s, U_s = slsqp(vi, x0, X_ref, U_ref, lo_a, hi_a)
+    assert np.all(sol.U >= lo_a) and np.all(sol.U <= hi_a)
+    assert sol.max_violation == 0.0
+    assert abs(sol.cost - j_s) / j_s < 2e-3, (sol.cost, j_s)
+    # the unconstrained optimum leaves the box and is cheaper: the limits matter
+    assert np.any(free.U < lo_a) or np.any(free.U > hi_a)
+    assert free.cost < j_s
+    # SLSQP's optimum touches the bounds where craneopt's does
+    assert np.max(np.abs(sol.U - U_s)) < 0.05
+
+
+@pytest.mark.parametrize("kw", [dict(budget_s=1e-9), dict(max_iterations=1),
+                                dict(tolerance=1e-9, max_iterations=200)],
+                         ids=["time_limit", "one_iteration", "converged"])
+def test_inputs_inside_for_every_status(crane: craneopt.PlanarCrane, kw: dict) -> None:
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    x0, X_ref, U_ref = window(1.8, 20)
+    rate = np.array([0.6, 0.3])
+    limits = craneopt.Limits(u_lower=[-0.42, 0.5], u_upper=[0.42, 1.5], rate_max=rate)
+    # the initial iterate (U_ref) leaves the box: the returned U never does
+    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=limits, **kw)
+    assert np.all(sol.U[:, 0] >= -0.42) and np.all(sol.U[:, 0] <= 0.42)
+    q = np.vstack([x0[2:4], sol.U])
+    assert np.all(np.abs(np.diff(q, axis=0)) <= rate * DT * (1 + 1e-12))
+    assert np.max(np.abs(vi.rollout(x0, sol.U) - sol.X)) < 1e-9
+    assert sol.max_violation == 0.0
+    if "budget_s" in kw:
+        assert sol.status == craneopt.Status.TIME_LIMIT
+    if kw.get("tolerance") == 1e-9:
+        assert sol.converged
+
+
+def test_cost_is_the_tracking_cost(crane: craneopt.PlanarCrane) -> None:
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    x0, X_ref, U_ref = window(1.8, 15)
+    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=RAIL, tolerance=1e-9)
+    j = tracking_cost(sol.X, sol.U, X_ref, U_ref)
+    assert abs(sol.cost - j) <= 1e-12 * j
+
+
+def test_max_violation_reports_the_states(crane: craneopt.PlanarCrane) -> None:
+    """A state box the start violates: max_violation is the worst excess, from numpy."""
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    x0, X_ref, U_ref = window(1.8, 15)
+    x_lo = np.full(8, -np.inf)
+    x_hi = np.full(8, np.inf)
+    x_lo[0] = x0[0] + 0.01  # x0 itself is outside by 0.01 m
+    limits = craneopt.Limits(x_lower=x_lo, x_upper=x_hi)
+    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=limits, max_iterations=5)
+    excess = float(np.max(np.maximum(x_lo - sol.X, 0.0)))
+    assert excess >= 0.01 - 1e-15
+    assert sol.max_violation == pytest.approx(excess, rel=1e-12, abs=1e-15)
+
+
+def test_closed_loop_never_leaves_the_rail() -> None:
+    run = craneopt.simulate_rhc(craneopt.PlanarCrane(), craneopt.Superellipse(),
+                                plant="continuous", limits=RAIL)
+    assert run.limits is RAIL
+    assert run.error is None and len(run.U) > 100
+    assert np.max(np.abs(run.U_ref[:, 0])) > 0.49  # the reference asks for ±0.5 m
+    assert np.all(np.abs(run.U[:, 0]) <= 0.42)
+    assert np.all((run.U[:, 1] >= 0.5) & (run.U[:, 1] <= 1.5))
+    assert np.max(np.abs(run.U[:, 0])) > 0.41  # it rides the limit
+
+
+def test_reference_first_inputs_are_saturated(crane: craneopt.PlanarCrane) -> None:
+    rate = np.array([0.2, 1.0])
+    limits = craneopt.Limits(rate_max=rate)
+    run = craneopt.simulate_rhc(crane, craneopt.Superellipse(), t_final=1.0,
+                                first_input="reference", limits=limits)
+    q = np.vstack([run.X[0, 2:4], run.U])
+    assert np.all(np.abs(np.diff(q, axis=0)) <= rate * DT * (1 + 1e-12))
+
+
+@pytest.mark.parametrize(("kw", "name"), [
+    (dict(u_lower=[0.0, 1.0], u_upper=[0.0, 2.0]), "u_lower"),
+    (dict(x_lower=np.zeros(8), x_upper=-np.ones(8)), "x_lower"),
+    (dict(rate_max=[1.0, 0.0]), "rate_max"),
+    (dict(rate_max=[1.0, -np.inf]), "rate_max"),
+    (dict(u_lower=[np.nan, 0.5]), "u_lower"),
+    (dict(u_upper=[[0.4, 1.5]]), "u_upper"),
+    (dict(u_lower=[-0.4, 0.5], u_upper=[0.4, 1.5, 2.0]), "u_upper"),
+    (dict(u_lower=[np.inf, 0.5]), "u_lower"),
+], ids=["u_order", "x_order", "rate_zero", "rate_neg", "nan", "shape", "pair_size", "inf"])
+def test_bad_limits_are_named(kw: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        craneopt.Limits(**kw)
+
+
+def test_limits_of_the_wrong_system_are_named(crane: craneopt.PlanarCrane) -> None:
+    x0, X_ref, U_ref = window(1.8, 10)
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    with pytest.raises(ValueError, match="u_lower.*nu = 2"):
+        craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED,
+                          limits=craneopt.Limits(u_lower=[-1.0, -1.0, 0.5]))
+    with pytest.raises(ValueError, match="x_upper.*nx = 8"):
+        craneopt.RecedingHorizonController(vi, Q_SEED, R_SEED, limits=craneopt.Limits(x_upper=np.ones(12)))
+    spatial = craneopt.MidpointVI(craneopt.SpatialCrane(), dt=DT)
+    with pytest.raises(ValueError, match="u_lower.*nu = 3"):
+        craneopt.RecedingHorizonController(spatial, np.eye(12), np.eye(3), limits=RAIL)
+    with pytest.raises(ValueError, match="u_lower.*nu = 3"):
+        craneopt.simulate_rhc(craneopt.SpatialCrane(), craneopt.Lissajous3D(), limits=RAIL)
+    with pytest.raises(TypeError, match="limits"):
+        craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=[0.0, 1.0])
+    # a box the start cannot reach within one period at rate_max
+    far = craneopt.Limits(u_lower=[0.8, 0.5], u_upper=[0.9, 1.5], rate_max=[0.1, 1.0])
+    with pytest.raises(ValueError, match="u_lower"):
+        craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=far)
+
+
+@pytest.mark.parametrize("clone", [lambda o: pickle.loads(pickle.dumps(o)), copy.deepcopy])
+def test_limits_pickle(clone) -> None:  # type: ignore[no-untyped-def]
+    lim = craneopt.Limits(u_lower=[-0.42, -np.inf], u_upper=[0.42, 1.5], rate_max=[np.inf, 2.0],
+                          x_upper=np.full(8, np.inf))
+    lim2 = clone(lim)
+    for name in ("u_lower", "u_upper", "rate_max", "x_upper"):
+        assert np.array_equal(getattr(lim2, name), getattr(lim, name))
+    assert lim2.x_lower is None
+    assert repr(lim2) == repr(lim)
+
+
+def test_controller_with_limits_pickles_bit_for_bit(crane: craneopt.PlanarCrane) -> None:
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    n = 12
+    limits = craneopt.Limits(u_lower=[-0.42, 0.5], u_upper=[0.42, 1.5], rate_max=[0.8, 0.5])
+    kw = dict(horizon_steps=n, budget_s=None, tolerance=1e-12, max_iterations=3, limits=limits)
+    ctrl = craneopt.RecedingHorizonController(vi, Q_SEED, R_SEED, **kw)
+    ref = craneopt.Superellipse()
+    x = ref.window(np.arange(2) * DT)[0][0].copy()
+    u = x[2:4].copy()
+
+    def win(k: int) -> tuple[np.ndarray, np.ndarray]:
+        return ref.window(DT * (k + 1 + np.arange(n + 1)))
+
+    for k in range(3):
+        u_next = ctrl.step(x, *win(k), u_now=u if k == 0 else None)
+        x, u = vi.step(x, u), u_next
+    clones = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
+    for c in clones:
+        assert c.limits is not None and np.array_equal(c.limits.rate_max, [0.8, 0.5])
+    for k in range(3, 6):
+        u_ref = ctrl.step(x, *win(k))
+        assert np.all(np.abs(u_ref - u) <= np.array([0.8, 0.5]) * DT * (1 + 1e-12))
+        assert abs(u_ref[0]) <= 0.42
+        for c in clones:
+            assert np.array_equal(c.step(x, *win(k)), u_ref)
+            assert np.array_equal(c.last_solution.U, ctrl.last_solution.U)
+            assert c.last_solution.max_violation == ctrl.last_solution.max_violation
+        x, u = vi.step(x, u), u_ref
