@@ -125,6 +125,7 @@ def test_max_violation_reports_the_states(crane: craneopt.PlanarCrane) -> None:
     excess = float(np.max(np.maximum(x_lo - sol.X, 0.0)))
     assert excess >= 0.01 - 1e-15
     assert sol.max_violation == pytest.approx(excess, rel=1e-12, abs=1e-15)
+    assert pickle.loads(pickle.dumps(sol)).max_violation == sol.max_violation
 
 
 def test_closed_loop_never_leaves_the_rail() -> None:

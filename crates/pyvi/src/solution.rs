@@ -307,7 +307,6 @@ type SolutionState = (
     Vec<f64>,
     InfoState,
     Vec<HistoryState>,
-    f64,
 );
 
 #[pymethods]
@@ -406,14 +405,20 @@ impl PySolution {
                 s.k.clone(),
                 info_state(&s.info),
                 s.history.iter().map(history_state).collect(),
-                s.max_violation,
             );
-            (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+            let args = (state, s.max_violation);
+            (slf.as_any().get_type().getattr("_from_state")?, args).into_pyobject(slf.py())
         })
     }
-    /// Rebuilds a Solution from `__reduce__`'s state (for pickle).
+    /// Rebuilds a Solution from `__reduce__`'s state (for pickle; `max_violation` apart, so
+    /// that pickles from before limits load).
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: SolutionState) -> PyResult<Self> {
+    #[pyo3(signature = (state, max_violation = 0.0))]
+    fn _from_state(
+        _cls: &Bound<'_, PyType>,
+        state: SolutionState,
+        max_violation: f64,
+    ) -> PyResult<Self> {
         guard(|| {
             let ((nx, nu), x, u, k) = (state.0, state.1, state.2, state.3);
             let ok = nx >= 1
@@ -424,6 +429,9 @@ impl PySolution {
                 && k.len() == (u.len() / nu) * nu * nx;
             if !ok {
                 return Err(value_error("state", "inconsistent trajectory lengths"));
+            }
+            if max_violation.is_nan() || max_violation < 0.0 {
+                return Err(value_error("max_violation", "must be >= 0"));
             }
             Ok(Self {
                 nx,
@@ -437,7 +445,7 @@ impl PySolution {
                     .into_iter()
                     .map(history_from_state)
                     .collect::<PyResult<_>>()?,
-                max_violation: state.6,
+                max_violation,
             })
         })
     }
