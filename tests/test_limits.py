@@ -5,7 +5,11 @@ closed loop, errors and pickling."""
 from __future__ import annotations
 
 import copy
+import json
+import os
 import pickle
+from pathlib import Path
+from typing import Any
 
 import craneopt
 import numpy as np
@@ -223,3 +227,34 @@ def test_controller_with_limits_pickles_bit_for_bit(crane: craneopt.PlanarCrane)
             assert np.array_equal(c.last_solution.U, ctrl.last_solution.U)
             assert c.last_solution.max_violation == ctrl.last_solution.max_violation
         x, u = vi.step(x, u), u_ref
+
+
+def test_cli_sweep_with_limits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                               capsys: pytest.CaptureFixture[str]) -> None:
+    """``craneopt sweep --rail --string --max-speed``: every run's inputs stay inside."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    pytest.importorskip("matplotlib")
+    from craneopt import cli
+    from craneopt.cli import sweep as cli_sweep
+
+    runs: list[Any] = []
+
+    def recording(*a: Any, **kw: Any) -> Any:
+        runs.append(craneopt.simulate_rhc(*a, **kw))
+        return runs[-1]
+
+    monkeypatch.setattr(cli_sweep, "simulate_rhc", recording)
+    out = tmp_path / "sw"
+    rc = cli.main(["sweep", "--freqs", "10", "--horizons", "0.5", "--t-final", "3.0", "-q",
+                   "--out", str(out), "--dpi", "40", "--rail", "-0.2", "0.2",
+                   "--string", "0.9", "1.1", "--max-speed", "0.5", "0.2"])
+    assert rc == 0 and len(runs) == 1
+    U = runs[0].U
+    assert np.min(runs[0].U_ref[:, 0]) < -0.4  # the reference leaves the rail
+    assert np.all(np.abs(U[:, 0]) <= 0.2) and np.all((U[:, 1] >= 0.9) & (U[:, 1] <= 1.1))
+    q = np.vstack([runs[0].X[0, 2:4], U])
+    assert np.all(np.abs(np.diff(q, axis=0)) <= np.array([0.5, 0.2]) * DT * (1 + 1e-12))
+    meta = json.loads((out / "sweep.json").read_text())["meta"]
+    assert meta["rail"] == [-0.2, 0.2] and meta["max_speed"] == [0.5, 0.2]
+    assert cli.main(["sweep", "--rail", "0.2", "-0.2", "-q", "--out", str(out)]) == 2
+    assert "--rail" in capsys.readouterr().err

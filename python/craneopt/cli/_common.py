@@ -20,6 +20,35 @@ class CliError(Exception):
 # helpers
 
 
+def add_limit_options(sp: argparse.ArgumentParser) -> None:
+    """``--rail``, ``--string``, ``--max-speed``: the planar crane's actuator limits."""
+    sp.add_argument("--rail", type=float, nargs=2, default=None, metavar=("X_MIN", "X_MAX"),
+                    help="robot rail limits [m] on xr (default: none)")
+    sp.add_argument("--string", type=float, nargs=2, default=None, metavar=("R_MIN", "R_MAX"),
+                    help="string length limits [m] on r (default: none)")
+    sp.add_argument("--max-speed", type=float, nargs=2, default=None,
+                    metavar=("V_ROBOT", "V_WINCH"),
+                    help="speed limits [m/s] of the robot and the winch (default: none)")
+
+
+def _limits(args: argparse.Namespace) -> Any:
+    """The :class:`craneopt.Limits` of ``--rail``/``--string``/``--max-speed``, or None."""
+    rail = getattr(args, "rail", None)
+    string = getattr(args, "string", None)
+    speed = getattr(args, "max_speed", None)
+    if rail is None and string is None and speed is None:
+        return None
+    from .._core import Limits
+
+    inf = math.inf
+    lo = [rail[0] if rail else -inf, string[0] if string else -inf]
+    hi = [rail[1] if rail else inf, string[1] if string else inf]
+    try:
+        return Limits(u_lower=lo, u_upper=hi, rate_max=speed)
+    except ValueError as e:
+        raise CliError(f"--rail/--string/--max-speed: {e}") from e
+
+
 def _say(args: argparse.Namespace, *msg: Any) -> None:
     if not getattr(args, "quiet", False):
         print(*msg, flush=True)

@@ -18,6 +18,7 @@ from ..systems import default_weights, status_name
 from ._common import (
     CliError,
     _estimator,
+    _limits,
     _progress_enabled,
     _results_table,
     _say,
@@ -74,7 +75,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
+    limits = _limits(args)
     if getattr(args, "system", "planar") == "spatial":
+        if limits is not None:
+            raise CliError("--rail/--string/--max-speed: the planar crane's limits; not with "
+                           "--system spatial")
         return _cmd_demo_spatial(args)
     require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
     out = Path(args.out)
@@ -104,7 +109,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             b = resolve_budget(args.budget, f)
             run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
                                   plant=args.plant, budget_s=b, t_final=t_final,
-                                  noise_std=args.noise, estimator=_estimator(args), **kw)
+                                  noise_std=args.noise, estimator=_estimator(args),
+                                  limits=limits, **kw)
             runs_by[name][f] = run
             rows_by[name].append(summarize_run(
                 run, freq=f, horizon_steps=n, plant=args.plant, tolerance=args.tolerance,
@@ -142,7 +148,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         prow = run_sweep(crane, ref, freqs=freqs, horizons_s=sweep_h, tolerance=args.tolerance,
                          plant=args.plant, budget_s=args.budget, noise_std=args.noise,
                          t_final=sweep_t, progress=_progress_enabled(args),
-                         simulate=simulate_rhc, estimator=_estimator(args), **kw)
+                         simulate=simulate_rhc, estimator=_estimator(args), limits=limits,
+                         **kw)
         _say(args, _results_table(prow))
         _say(args, f"(sweep: {time.perf_counter() - t_sweep:.1f} s)")
         srows.extend(prow)

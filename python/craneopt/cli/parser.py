@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int
+from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int, add_limit_options
 from .demo import _cmd_demo
 from .interactive import _cmd_interactive
 from .sweep import _cmd_sweep
@@ -75,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="planar: the paper's superellipse experiment (both protocols, the "
                         "sweep); spatial: the 3-D crane tracking a closed 3-D curve "
                         "(Lissajous3D), its figures and animation (default: planar)")
+    add_limit_options(d)
     d.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("sweep", help="the Fig. 2 sweep: cost and compute time vs horizon",
@@ -103,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the library's defaults, or the paper's protocol (p = v = 0 targets, "
                         "reference first inputs, cold starts), which reproduces the reference "
                         "runs (default: default)")
+    add_limit_options(s)
     s.set_defaults(func=_cmd_sweep)
 
     i = sub.add_parser("interactive", help="draw the mass path with the mouse; the crane follows",

@@ -9,7 +9,7 @@ from pathlib import Path
 from .._core import PlanarCrane
 from .._optional import require
 from ..simulate import simulate_rhc
-from ._common import CliError, _estimator, _progress_enabled, _results_table, _say
+from ._common import CliError, _estimator, _limits, _progress_enabled, _results_table, _say
 from .demo import _protocol
 
 # -------------------------------------------------------------------------------------------
@@ -36,12 +36,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      tolerance=args.tolerance, plant=args.plant, budget_s=args.budget,
                      noise_std=args.noise, t_final=args.t_final,
                      progress=_progress_enabled(args), simulate=simulate_rhc,
-                     estimator=_estimator(args), **kw)
+                     estimator=_estimator(args), limits=_limits(args), **kw)
     _say(args, _results_table(rows))
     meta = {"command": "sweep", "freqs": args.freqs, "horizons_s": args.horizons,
             "plant": args.plant, "tolerance": args.tolerance, "budget": args.budget,
             "noise_std": args.noise, "estimator": args.estimator, "t_final": args.t_final,
-            "protocol": args.protocol, "elapsed_s": time.perf_counter() - t_start}
+            "protocol": args.protocol, "rail": args.rail, "string": args.string,
+            "max_speed": args.max_speed, "elapsed_s": time.perf_counter() - t_start}
     files = [write_sweep_csv(rows, out / "sweep.csv"),
              write_sweep_json(rows, out / "sweep.json", meta=meta)]
     ref_rows = None
