@@ -141,6 +141,22 @@ def test_closed_loop_never_leaves_the_rail() -> None:
     assert np.all(np.abs(run.U[:, 0]) <= 0.42)
     assert np.all((run.U[:, 1] >= 0.5) & (run.U[:, 1] <= 1.5))
     assert np.max(np.abs(run.U[:, 0])) > 0.41  # it rides the limit
+    # the figures draw the rail and shade where the robot rides it
+    pytest.importorskip("matplotlib")
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    import matplotlib.pyplot as plt
+    from craneopt import plotting
+
+    at_limit = np.abs(np.abs(run.U[:, 0]) - 0.42) <= 1e-3 * 0.84
+    for fig, ax, horizontal in ((plotting.plot_tracking(run), 0, True),
+                                (plotting.plot_path(run), 0, False)):
+        a = fig.axes[ax]
+        pos = [ln.get_ydata()[0] if horizontal else ln.get_xdata()[0]
+               for ln in a.lines if ln.get_label() == "rail limit" or ln.get_linestyle() == "-."]
+        assert sorted(pos) == [-0.42, 0.42]
+        spans = [p for p in a.patches if p.get_facecolor()[3] == pytest.approx(0.12)]
+        assert len(spans) >= 1 and at_limit.any()
+        plt.close(fig)
 
 
 def test_reference_first_inputs_are_saturated(crane: craneopt.PlanarCrane) -> None:

@@ -370,6 +370,60 @@ def plot_cost_and_time_vs_horizon(
 # Fig. 5: tracking vs time
 
 
+def _rail_limits(run: Any) -> tuple[float, float] | None:
+    """The robot's rail limits ``(lower, upper)`` [m] (input 0, ``xr``) of a run's
+    ``limits`` (``±inf`` where unbounded), or None when the run has no rail limit."""
+    limits = _get(run, "limits")
+    if limits is None:
+        return None
+    lo, hi = _get(limits, "u_lower"), _get(limits, "u_upper")
+    lo_v = -math.inf if lo is None else float(np.asarray(lo, dtype=float)[0])
+    hi_v = math.inf if hi is None else float(np.asarray(hi, dtype=float)[0])
+    if not (math.isfinite(lo_v) or math.isfinite(hi_v)):
+        return None
+    return lo_v, hi_v
+
+
+def _binding_intervals(run: Any, bounds: tuple[float, float]) -> list[tuple[float, float]]:
+    """The periods ``[t_k, t_{k+1}]`` [s] (merged) in which the robot input ``U[k, 0]``
+    rides a rail limit: within 0.1 % of the rail's width (1 mm for a one-sided rail)."""
+    t = np.asarray(run.t, dtype=float)
+    u = np.asarray(run.U, dtype=float)[:, 0]
+    lo, hi = bounds
+    width = hi - lo
+    tol = 1e-3 * width if math.isfinite(width) else 1e-3
+    on = (np.abs(u - lo) <= tol) | (np.abs(u - hi) <= tol)
+    out: list[tuple[float, float]] = []
+    for k in np.flatnonzero(on):
+        t0, t1 = float(t[k]), float(t[k + 1])
+        if out and out[-1][1] == t0:
+            out[-1] = (out[-1][0], t1)
+        else:
+            out.append((t0, t1))
+    return out
+
+
+def _draw_rail(ax: Axes, runs: list[Any], *, vertical: bool) -> None:
+    """Rail limit lines (horizontal in time plots, vertical when x is the position) and the
+    shaded periods where the first run with a rail limit rides it."""
+    for run in runs:
+        bounds = _rail_limits(run)
+        if bounds is None:
+            continue
+        line = ax.axvline if vertical else ax.axhline
+        span = ax.axhspan if vertical else ax.axvspan
+        label: str | None = "rail limit"
+        for b in bounds:
+            if math.isfinite(b):
+                line(b, color="0.3", linestyle="-.", linewidth=1.0, label=label)
+                label = None
+        label = "at the rail limit"
+        for t0, t1 in _binding_intervals(run, bounds):
+            span(t0, t1, color="tab:red", alpha=0.12, linewidth=0, label=label)
+            label = None
+        return
+
+
 def plot_tracking(
     results: Any,
     *,
@@ -392,6 +446,10 @@ def plot_tracking(
         from the plant state.
     show_robot:
         Also draw the robot position ``xr`` on the x panel (thin).
+
+    Runs with rail limits (``run.limits``) get the limits as
+    horizontal lines on the x panel and the periods where the robot rides them shaded
+    (within 0.1 % of the rail width).
 
     Returns
     -------
@@ -432,6 +490,7 @@ def plot_tracking(
             for ax, col in zip(panels[:-1], cols[:-1]):
                 ax.plot(t, X[:, nd + col], "-", color=color, linewidth=0.7, alpha=0.5,
                         label=f"robot {lay.state_names[nd + col]} {_run_label(run)}")
+    _draw_rail(ax_x, runs, vertical=False)
     for ax, col in zip(panels, cols):
         ax.set_ylabel(f"mass {_axis_name(lay.state_names[col])} [m]")
         ax.grid(True, alpha=0.4)
@@ -582,7 +641,9 @@ def plot_path(
         One run or a sequence of runs.
     show_robot:
         Add a panel above the path with the robot's track on its rail: the trolley position
-        xr (horizontal, the same x axis as the path) against time, next to the mass x.
+        xr (horizontal, the same x axis as the path) against time, next to the mass x;
+        rail limits of the runs (``run.limits``) as vertical lines, the periods where
+        the robot rides them shaded.
     robot_height:
         Rail height, shown in the robot panel's title; by default inferred from the states
         (:func:`infer_robot_height`).
@@ -636,6 +697,7 @@ def plot_path(
         rob.set_xlim(ax.get_xlim())
         h0 = robot_height if robot_height is not None else infer_robot_height(
             np.asarray(runs[0].X))
+        _draw_rail(ax_rob, runs, vertical=True)
         ax_rob.set_ylabel("time [s]")
         ax_rob.set_title(f"Robot track on the rail (y = {h0:.3g} m)", fontsize="medium")
         ax_rob.grid(True, alpha=0.4)
