@@ -324,6 +324,11 @@ fn controller_state_from<const NX: usize, const NU: usize>(
 /// (r > 0): the next input of the last optimized plan, or u_now held. `last_fallback` says
 /// which, and `last_solution` is None for that step.
 ///
+/// `limits` (keyword, a `craneopt.Limits` of the system's sizes, or None): every input the
+/// controller returns (optimized or fallback) is inside the input limits; the solves hold
+/// the state limits whenever the start allows (`last_solution.max_violation`). Pickled with
+/// the controller.
+///
 /// Limits: 1 <= horizon_steps <= 1_000_000, budget_s None or in [1e-9, 1e9] s,
 /// 1 <= max_iterations <= 1_000_000, 1 <= armijo_max_steps <= 1000.
 ///
