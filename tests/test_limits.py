@@ -136,6 +136,9 @@ def test_closed_loop_never_leaves_the_rail() -> None:
     run = craneopt.simulate_rhc(craneopt.PlanarCrane(), craneopt.Superellipse(),
                                 plant="continuous", limits=RAIL)
     assert run.limits is RAIL
+    d = json.loads(json.dumps(run.to_dict()))
+    assert d["limits"] == {"u_lower": [-0.42, 0.5], "u_upper": [0.42, 1.5], "rate_max": None,
+                           "x_lower": None, "x_upper": None}
     assert run.error is None and len(run.U) > 100
     assert np.max(np.abs(run.U_ref[:, 0])) > 0.49  # the reference asks for ±0.5 m
     assert np.all(np.abs(run.U[:, 0]) <= 0.42)

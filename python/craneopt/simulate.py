@@ -251,10 +251,14 @@ class SimulationResult:
         return int(self.U.shape[0])
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-serialisable dict of all fields (arrays as nested lists)."""
+        """A JSON-serialisable dict of all fields (arrays as nested lists, ``limits`` as a
+        dict of its arrays)."""
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "limits" and v is not None:  # the Limits' arrays (None: unbounded)
+                v = {k: None if getattr(v, k) is None else getattr(v, k).tolist()
+                     for k in ("u_lower", "u_upper", "rate_max", "x_lower", "x_upper")}
             out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
         return out
 
