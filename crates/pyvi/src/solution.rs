@@ -254,6 +254,8 @@ pub struct PySolution {
     k: Vec<f64>,
     info: SolveInfo,
     history: Vec<HistoryEntry>,
+    /// Worst violation of the limits by the trajectory (0 without limits).
+    max_violation: f64,
 }
 
 impl PySolution {
@@ -273,6 +275,7 @@ impl PySolution {
             k: flat(p.gains()),
             info,
             history: p.history().to_vec(),
+            max_violation: p.max_violation(),
         }
     }
 
@@ -377,6 +380,12 @@ impl PySolution {
     fn status(&self) -> PyStatus {
         self.info.status.into()
     }
+    /// Worst violation of the limits (input or state bound, or rate) by X, U: >= 0, 0.0
+    /// when every limit holds (and without limits).
+    #[getter]
+    fn max_violation(&self) -> f64 {
+        self.max_violation
+    }
     /// One record per descent-direction computation, in order.
     #[getter]
     fn history(&self) -> Vec<PyIterationRecord> {
@@ -397,12 +406,19 @@ impl PySolution {
                 info_state(&s.info),
                 s.history.iter().map(history_state).collect(),
             );
-            (slf.as_any().get_type().getattr("_from_state")?, (state,)).into_pyobject(slf.py())
+            let args = (state, s.max_violation);
+            (slf.as_any().get_type().getattr("_from_state")?, args).into_pyobject(slf.py())
         })
     }
-    /// Rebuilds a Solution from `__reduce__`'s state (for pickle).
+    /// Rebuilds a Solution from `__reduce__`'s state (for pickle; `max_violation` apart, so
+    /// that pickles from before limits load).
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: SolutionState) -> PyResult<Self> {
+    #[pyo3(signature = (state, max_violation = 0.0))]
+    fn _from_state(
+        _cls: &Bound<'_, PyType>,
+        state: SolutionState,
+        max_violation: f64,
+    ) -> PyResult<Self> {
         guard(|| {
             let ((nx, nu), x, u, k) = (state.0, state.1, state.2, state.3);
             let ok = nx >= 1
@@ -413,6 +429,9 @@ impl PySolution {
                 && k.len() == (u.len() / nu) * nu * nx;
             if !ok {
                 return Err(value_error("state", "inconsistent trajectory lengths"));
+            }
+            if max_violation.is_nan() || max_violation < 0.0 {
+                return Err(value_error("max_violation", "must be >= 0"));
             }
             Ok(Self {
                 nx,
@@ -426,6 +445,7 @@ impl PySolution {
                     .into_iter()
                     .map(history_from_state)
                     .collect::<PyResult<_>>()?,
+                max_violation,
             })
         })
     }

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int
+from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int, add_limit_options
 from .demo import _cmd_demo
 from .interactive import _cmd_interactive
 from .montecarlo import _cmd_montecarlo, add_executor_args
@@ -76,6 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="planar: the paper's superellipse experiment (both protocols, the "
                         "sweep); spatial: the 3-D crane tracking a closed 3-D curve "
                         "(Lissajous3D), its figures and animation (default: planar)")
+    add_limit_options(d)
     d.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("sweep", help="the Fig. 2 sweep: cost and compute time vs horizon",
@@ -105,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "reference first inputs, cold starts), which reproduces the reference "
                         "runs (default: default)")
     add_executor_args(s)
+    add_limit_options(s)
     s.set_defaults(func=_cmd_sweep)
 
     m = sub.add_parser("montecarlo", help="robustness: closed loops with model mismatch, noise "
