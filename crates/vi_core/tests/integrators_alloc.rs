@@ -1,57 +1,16 @@
 //! The explicit integrators' step and derivatives allocate nothing: a counting global
 //! allocator (this test binary only) checks the heap is untouched, including the output
-//! map and the dual-number checks.
+//! map and the dual-number checks (the allocator lives in `tests/common/alloc.rs`).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
 
+use common::alloc::{Counting, count};
 use nalgebra::{SMatrix, SVector};
 use vi_core::integrators::{ExplicitEuler, ExplicitRk, ExplicitScheme, OutputMap, Rk4};
 use vi_core::{DiscreteSystem, PlanarCrane};
 
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    // Only allocations of the measuring thread count (the harness's own threads may allocate).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::SeqCst);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::SeqCst);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    let r = f();
-    COUNTING.with(|c| c.set(false));
-    (r, ALLOCS.load(Ordering::SeqCst))
-}
 
 fn hot_calls<S: ExplicitScheme>(s: &ExplicitRk<S, PlanarCrane>) -> f64 {
     let x = SVector::<f64, 6>::new(0.35, 0.3, 0.1, 0.9, 0.2, -0.1);

@@ -7,6 +7,7 @@
 //! + (1 + 0.3 cos θ_i) u_j + 0.1 u_j³`; `ω' = ω + h acc`, `θ' = θ + h ω'`.
 #![allow(dead_code)]
 
+pub mod alloc;
 pub mod data;
 pub mod fd;
 
