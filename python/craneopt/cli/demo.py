@@ -42,6 +42,18 @@ _PROTOCOL_TITLES = {
 }
 
 
+def _write_summary(args: argparse.Namespace, out: Path, summary: dict[str, Any],
+                   written: list[Path], t_start: float) -> int:
+    """Writes ``demo_summary.json`` (``summary`` lists ``written``), says which files the demo
+    wrote and how long it took; the demo's exit status (0)."""
+    written.append(_write_json(out / "demo_summary.json", summary))
+    _say(args, f"\nwrote {len(written)} files to {out}/:")
+    for p in written:
+        _say(args, f"  {p}")
+    _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
+    return 0
+
+
 def _protocol(name: str) -> tuple[Any, dict[str, Any]]:
     """The reference and the extra ``simulate_rhc`` keywords of a protocol."""
     targets, kw = _PROTOCOLS[name]
@@ -193,12 +205,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         "files": [str(p) for p in written],
         "elapsed_s": time.perf_counter() - t_start,
     }
-    written.append(_write_json(out / "demo_summary.json", summary))
-    _say(args, f"\nwrote {len(written)} files to {out}/:")
-    for p in written:
-        _say(args, f"  {p}")
-    _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
-    return 0
+    return _write_summary(args, out, summary, written, t_start)
 
 
 def _window_and_animation(args: argparse.Namespace, crane: Any, ref: Any, run0: Any,
@@ -298,9 +305,4 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
         "files": [str(p) for p in written],
         "elapsed_s": time.perf_counter() - t_start,
     }
-    written.append(_write_json(out / "demo_summary.json", summary))
-    _say(args, f"\nwrote {len(written)} files to {out}/:")
-    for p in written:
-        _say(args, f"  {p}")
-    _say(args, f"done in {time.perf_counter() - t_start:.1f} s")
-    return 0
+    return _write_summary(args, out, summary, written, t_start)
