@@ -48,39 +48,7 @@ fn bench(c: &mut Criterion) {
             black_box((&xn, &a, &bm));
         })
     });
-    c.bench_function("linearize", |b| {
-        let mut a = SMatrix::<f64, 8, 8>::zeros();
-        let mut bm = SMatrix::<f64, 8, 2>::zeros();
-        b.iter(|| {
-            vi.linearize(
-                black_box(&x),
-                black_box(&u),
-                black_box(&data),
-                &mut a,
-                &mut bm,
-            )
-            .unwrap();
-            black_box((&a, &bm));
-        })
-    });
-    c.bench_function("second_order", |b| {
-        let mut fxx = SMatrix::<f64, 8, 8>::zeros();
-        let mut fxu = SMatrix::<f64, 8, 2>::zeros();
-        let mut fuu = SMatrix::<f64, 2, 2>::zeros();
-        b.iter(|| {
-            vi.second_order(
-                black_box(&x),
-                black_box(&u),
-                black_box(&data),
-                black_box(&z),
-                &mut fxx,
-                &mut fxu,
-                &mut fuu,
-            )
-            .unwrap();
-            black_box((&fxx, &fxu, &fuu));
-        })
-    });
+    bench_derivatives(c, "", &vi, &x, &u, &z, &data);
 }
 
 /// The planar swinging state turned by 0.6 rad about the vertical, plus an out-of-plane
@@ -121,31 +89,41 @@ fn bench_spatial(c: &mut Criterion) {
         let mut d = MidpointStageData::default();
         b.iter(|| vi.step(black_box(&x), black_box(&u), &mut d).unwrap())
     });
-    c.bench_function("spatial_linearize", |b| {
-        let mut a = SMatrix::<f64, 12, 12>::zeros();
-        let mut bm = SMatrix::<f64, 12, 3>::zeros();
+    bench_derivatives(c, "spatial_", &vi, &x, &u, &z, &data);
+}
+
+/// `linearize` and `second_order` of `vi` at a converged stage, named `{prefix}linearize`
+/// and `{prefix}second_order`.
+fn bench_derivatives<S, const NX: usize, const NU: usize>(
+    c: &mut Criterion,
+    prefix: &str,
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    z: &SVector<f64, NX>,
+    data: &S::StageData,
+) where
+    S: DiscreteSystem<NX, NU>,
+{
+    c.bench_function(&format!("{prefix}linearize"), |b| {
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut bm = SMatrix::<f64, NX, NU>::zeros();
         b.iter(|| {
-            vi.linearize(
-                black_box(&x),
-                black_box(&u),
-                black_box(&data),
-                &mut a,
-                &mut bm,
-            )
-            .unwrap();
+            vi.linearize(black_box(x), black_box(u), black_box(data), &mut a, &mut bm)
+                .unwrap();
             black_box((&a, &bm));
         })
     });
-    c.bench_function("spatial_second_order", |b| {
-        let mut fxx = SMatrix::<f64, 12, 12>::zeros();
-        let mut fxu = SMatrix::<f64, 12, 3>::zeros();
-        let mut fuu = SMatrix::<f64, 3, 3>::zeros();
+    c.bench_function(&format!("{prefix}second_order"), |b| {
+        let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+        let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+        let mut fuu = SMatrix::<f64, NU, NU>::zeros();
         b.iter(|| {
             vi.second_order(
-                black_box(&x),
-                black_box(&u),
-                black_box(&data),
-                black_box(&z),
+                black_box(x),
+                black_box(u),
+                black_box(data),
+                black_box(z),
                 &mut fxx,
                 &mut fxu,
                 &mut fuu,
