@@ -13,7 +13,8 @@ use vi_core::cost::MAX_HORIZON;
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, SpatialCraneVI};
 
-use crate::convert::{Arg, all_finite, count, pd_weight, psd_weight, vector, vector_out};
+use crate::convert::{Arg, all_finite, count};
+use crate::embed::{Embedding, Weight};
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
 use crate::integrators::PyMidpointVI;
 use crate::interrupt::{self, Watched};
@@ -75,10 +76,11 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     vi: &S,
     a: NewArgs<'_, '_>,
 ) -> PyResult<AnyRhc> {
-    let q = psd_weight::<NX>("Q", a.q)?;
-    let r = pd_weight::<NU>("R", a.r)?;
+    let e = vi.embedding();
+    let q = Embedding::weight::<NX>("Q", a.q, e.x, Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", a.r, e.u, Weight::Definite)?;
     let qf = match a.qf {
-        Some(m) => psd_weight::<NX>("Qf", m)?,
+        Some(m) => Embedding::weight::<NX>("Qf", m, e.x, Weight::Semidefinite)?,
         None => q,
     };
     let horizon = count("horizon_steps", a.horizon_steps, 1, MAX_HORIZON)?;
@@ -86,12 +88,12 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         horizon,
         budget: parse_budget(a.budget_s)?,
         warm_start: a.warm_start.get("warm_start")?,
-        settings: a.settings.read::<NX, NU>()?,
+        settings: a.settings.read::<NX, NU>(e)?,
         ..RhcConfig::default()
     };
     let limits = a.limits.map(|l| l.to_core(vi)).transpose()?;
-    let mut c =
-        RecedingHorizonController::new(Watched(*vi), q, r, qf, config).map_err(input_error)?;
+    let mut c = RecedingHorizonController::new(Watched(vi.clone()), q, r, qf, config)
+        .map_err(input_error)?;
     c.set_limits(limits).map_err(input_error)?;
     Ok(S::wrap_rhc(c))
 }
@@ -108,19 +110,24 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     u_now: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let n = c.horizon();
-    let x_est = vector::<NX>("x_est", x_est)?;
-    S::check_state("x_est", &x_est)?;
+    // The system is shared (cheaply cloned) so that its embedding outlives the borrow of
+    // the controller's optimizer.
+    let vi = c.optimizer().system().0.clone();
+    let e = vi.embedding();
+    let x_est = e.x.read::<NX>("x_est", x_est)?;
+    vi.check_state("x_est", &x_est)?;
     let (xs, us) = reference_window::<NX, NU>(
+        e,
         X_ref_window,
         U_ref_window,
         Some(n),
         ("X_ref_window", "U_ref_window"),
     )?;
-    S::check_inputs("U_ref_window", &us)?;
+    vi.check_inputs("U_ref_window", &us)?;
     let u_now = match u_now {
         Some(u) => {
-            let u = vector::<NU>("u_now", u)?;
-            S::check_input("u_now", &u)?;
+            let u = e.u.read::<NU>("u_now", u)?;
+            vi.check_input("u_now", &u)?;
             Some(u)
         }
         None => None,
@@ -139,7 +146,7 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     let sol = c
         .last_solution()
         .copied()
-        .map(|info| PySolution::from_pronto(c.optimizer(), info));
+        .map(|info| PySolution::from_pronto(c.optimizer(), info, e));
     let finite = match &sol {
         Some(sol) => sol.check_finite("RecedingHorizonController.step"),
         None => Ok(()),
@@ -159,7 +166,7 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
         return Err(e);
     }
     *last = sol.map(|sol| Py::new(py, sol)).transpose()?;
-    Ok(vector_out(py, &u_next))
+    Ok(e.u.out(py, &u_next))
 }
 
 /// Writes the weights, the configuration and the warm-start state of `c` into `d`.
@@ -216,7 +223,7 @@ fn restore<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         settings: settings_from_state::<NX, NU>(&dict_item(d, "settings")?)?,
     };
     let mut c = RecedingHorizonController::new(
-        Watched(*vi),
+        Watched(vi.clone()),
         matrix_item::<NX, NX>(d, "q")?,
         matrix_item::<NU, NU>(d, "r")?,
         matrix_item::<NX, NX>(d, "qf")?,
@@ -482,7 +489,13 @@ impl PyRecedingHorizonController {
     #[getter]
     fn predicted_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let g = self.lock()?;
-        Ok(with_rhc!(&g.inner, |c| vector_out(py, c.predicted_state())))
+        Ok(with_rhc!(&g.inner, |c| c
+            .optimizer()
+            .system()
+            .0
+            .embedding()
+            .x
+            .out(py, c.predicted_state())))
     }
     /// Whether the last solve started cold (from the rollout of U_ref_window).
     #[getter]

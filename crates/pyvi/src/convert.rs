@@ -12,7 +12,7 @@
 //! for the value with the argument's name, so a wrong type is a `TypeError` that names it
 //! (pyo3 only attaches the name as a note).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{DMatrix, SMatrix, SVector};
 use numpy::ndarray::{Array2, Array3, ArrayViewD};
 use numpy::{
     AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDescrMethods,
@@ -241,7 +241,7 @@ fn real_array<'py>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, P
 }
 
 /// `n` elements from `f`, allocated fallibly.
-fn try_collect<T>(name: &str, n: usize, f: impl FnMut(usize) -> T) -> PyResult<Vec<T>> {
+pub fn try_collect<T>(name: &str, n: usize, f: impl FnMut(usize) -> T) -> PyResult<Vec<T>> {
     let mut v = Vec::new();
     v.try_reserve_exact(n).map_err(|_| {
         PyMemoryError::new_err(format!(
@@ -268,7 +268,7 @@ pub fn try_filled<T: Clone>(name: &str, n: usize, value: T) -> PyResult<Vec<T>> 
 
 /// Reads `obj` as a float64 array of exactly `shape` (`None` entries are free) with finite
 /// values, and hands the view to `f`.
-fn with_array<T>(
+pub fn with_array<T>(
     name: &str,
     obj: &Bound<'_, PyAny>,
     shape: &[Option<usize>],
@@ -420,7 +420,7 @@ pub fn matrices_out<'py, const R: usize, const C: usize>(
 }
 
 /// Checks that `m` is symmetric to 1e-12 relative to its largest entry.
-fn check_symmetric<const N: usize>(name: &str, m: &SMatrix<f64, N, N>) -> PyResult<()> {
+fn check_symmetric(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
     let scale = m.amax().max(f64::MIN_POSITIVE);
     let asym = (m - m.transpose()).amax();
     if asym > 1e-12 * scale {
@@ -433,10 +433,39 @@ fn check_symmetric<const N: usize>(name: &str, m: &SMatrix<f64, N, N>) -> PyResu
 }
 
 /// The smallest eigenvalue of a symmetric matrix (validation only, so a dynamic matrix).
-fn min_eigenvalue<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
-    nalgebra::DMatrix::from_column_slice(N, N, m.as_slice())
-        .symmetric_eigenvalues()
-        .min()
+fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    m.clone().symmetric_eigenvalues().min()
+}
+
+/// Checks that the square matrix `m` (argument `name`) is symmetric positive semidefinite.
+pub fn check_semidefinite(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
+    check_symmetric(name, m)?;
+    let min_eig = min_eigenvalue(m);
+    let scale = m.amax().max(f64::MIN_POSITIVE);
+    if min_eig < -1e-12 * scale {
+        return Err(value_error(
+            name,
+            format!("must be positive semidefinite, got smallest eigenvalue {min_eig:e}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that the square matrix `m` (argument `name`) is symmetric positive definite.
+pub fn check_definite(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
+    check_symmetric(name, m)?;
+    let min_eig = min_eigenvalue(m);
+    if min_eig <= 0.0 || m.clone().cholesky().is_none() {
+        return Err(value_error(
+            name,
+            format!("must be positive definite, got smallest eigenvalue {min_eig:e}"),
+        ));
+    }
+    Ok(())
+}
+
+fn dynamic<const N: usize>(m: &SMatrix<f64, N, N>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(N, N, m.as_slice())
 }
 
 /// Reads a symmetric positive semidefinite weight matrix.
@@ -445,15 +474,7 @@ pub fn psd_weight<const N: usize>(
     obj: &Bound<'_, PyAny>,
 ) -> PyResult<SMatrix<f64, N, N>> {
     let m = matrix::<N, N>(name, obj)?;
-    check_symmetric(name, &m)?;
-    let min_eig = min_eigenvalue(&m);
-    let scale = m.amax().max(f64::MIN_POSITIVE);
-    if min_eig < -1e-12 * scale {
-        return Err(value_error(
-            name,
-            format!("must be positive semidefinite, got smallest eigenvalue {min_eig:e}"),
-        ));
-    }
+    check_semidefinite(name, &dynamic(&m))?;
     Ok(m)
 }
 
@@ -463,14 +484,7 @@ pub fn pd_weight<const N: usize>(
     obj: &Bound<'_, PyAny>,
 ) -> PyResult<SMatrix<f64, N, N>> {
     let m = matrix::<N, N>(name, obj)?;
-    check_symmetric(name, &m)?;
-    let min_eig = min_eigenvalue(&m);
-    if min_eig <= 0.0 || m.cholesky().is_none() {
-        return Err(value_error(
-            name,
-            format!("must be positive definite, got smallest eigenvalue {min_eig:e}"),
-        ));
-    }
+    check_definite(name, &dynamic(&m))?;
     Ok(m)
 }
 

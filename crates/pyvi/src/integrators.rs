@@ -7,9 +7,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
 use vi_core::{CraneVI, SpatialCraneVI};
 
-use crate::convert::{
-    Arg, all_finite, count, matrix_out, real, try_filled, vector, vector_out, vectors, vectors_out,
-};
+use crate::convert::{Arg, all_finite, count, real, try_filled};
+use crate::embed::Embedding;
 use crate::errors::{guard, invalid_parameter, non_finite_output, step_error};
 use crate::interrupt::{self, Watched};
 use crate::systems::{Model, PyPlanarCrane, PySpatialCrane, names};
@@ -18,7 +17,7 @@ use crate::systems::{Model, PyPlanarCrane, PySpatialCrane, names};
 pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
 /// The integrator of one of the built-in systems.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub enum AnyVI {
     /// `PlanarCrane`.
     Planar(CraneVI),
@@ -115,14 +114,17 @@ pub struct PyMidpointVI {
     system: Py<PyAny>,
 }
 
+/// Reads the state `x` and the input `u` (the user's arrays) and checks their domains.
 fn read_xu<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
     x: &Bound<'_, PyAny>,
     u: &Bound<'_, PyAny>,
 ) -> PyResult<(SVector<f64, NX>, SVector<f64, NU>)> {
-    let x = vector::<NX>("x", x)?;
-    S::check_state("x", &x)?;
-    let u = vector::<NU>("u", u)?;
-    S::check_input("u", &u)?;
+    let e = vi.embedding();
+    let x = e.x.read::<NX>("x", x)?;
+    vi.check_state("x", &x)?;
+    let u = e.u.read::<NU>("u", u)?;
+    vi.check_input("u", &u)?;
     Ok((x, u))
 }
 
@@ -150,9 +152,9 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     x: &Bound<'py, PyAny>,
     u: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (x, u) = read_xu(vi, x, u)?;
     let (xn, _) = solve(py, vi, &x, &u)?;
-    Ok(vector_out(py, &xn))
+    Ok(vi.embedding().x.out(py, &xn))
 }
 
 fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
@@ -161,15 +163,15 @@ fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     x: &Bound<'py, PyAny>,
     u: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, PyStepInfo)> {
-    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (x, u) = read_xu(vi, x, u)?;
     let (xn, data) = solve(py, vi, &x, &u)?;
     let (iterations, residual) = S::newton_summary(&data);
     let info = PyStepInfo {
-        multipliers: S::multipliers(&data),
+        multipliers: vi.multipliers(&data),
         iterations,
         residual,
     };
-    Ok((vector_out(py, &xn), info))
+    Ok((vi.embedding().x.out(py, &xn), info))
 }
 
 type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
@@ -180,7 +182,7 @@ fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     x: &Bound<'py, PyAny>,
     u: &Bound<'py, PyAny>,
 ) -> PyResult<Pair<'py>> {
-    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (x, u) = read_xu(vi, x, u)?;
     let (a, b) = py
         .detach(|| {
             let mut data = S::StageData::default();
@@ -194,7 +196,11 @@ fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     if !all_finite(a.iter()) || !all_finite(b.iter()) {
         return Err(non_finite_output("linearize", "(A, B)"));
     }
-    Ok((matrix_out(py, &a), matrix_out(py, &b)))
+    let e = vi.embedding();
+    Ok((
+        Embedding::matrix_out(py, &a, e.x, e.x),
+        Embedding::matrix_out(py, &b, e.x, e.u),
+    ))
 }
 
 type Triple<'py> = (
@@ -210,8 +216,10 @@ fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     u: &Bound<'py, PyAny>,
     z: &Bound<'py, PyAny>,
 ) -> PyResult<Triple<'py>> {
-    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
-    let z = vector::<NX>("z", z)?;
+    let (x, u) = read_xu(vi, x, u)?;
+    // Padding entries of z are 0, so z . f is the user's z . f.
+    let e = vi.embedding();
+    let z = e.x.read::<NX>("z", z)?;
     let (fxx, fxu, fuu) = py
         .detach(|| {
             let mut data = S::StageData::default();
@@ -227,9 +235,9 @@ fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
         return Err(non_finite_output("second_order", "(fxx, fxu, fuu)"));
     }
     Ok((
-        matrix_out(py, &fxx),
-        matrix_out(py, &fxu),
-        matrix_out(py, &fuu),
+        Embedding::matrix_out(py, &fxx, e.x, e.x),
+        Embedding::matrix_out(py, &fxu, e.x, e.u),
+        Embedding::matrix_out(py, &fuu, e.u, e.u),
     ))
 }
 
@@ -240,18 +248,19 @@ fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     x0: &Bound<'py, PyAny>,
     U: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let x0 = vector::<NX>("x0", x0)?;
-    S::check_state("x0", &x0)?;
-    let us = vectors::<NU>("U", U, None)?;
-    S::check_inputs("U", &us)?;
+    let e = vi.embedding();
+    let x0 = e.x.read::<NX>("x0", x0)?;
+    vi.check_state("x0", &x0)?;
+    let us = e.u.read_rows::<NU>("U", U, None)?;
+    vi.check_inputs("U", &us)?;
     let mut xs = try_filled("U", us.len() + 1, x0)?;
     let mut data = try_filled("U", us.len(), S::StageData::default())?;
-    let vi = Watched(*vi);
+    let watched = Watched(vi.clone());
     interrupt::run(py, || {
-        vi_core::system::rollout(&vi, &x0, &us, &mut xs, &mut data)
+        vi_core::system::rollout(&watched, &x0, &us, &mut xs, &mut data)
     })?
     .map_err(|(_, e)| step_error(e))?;
-    Ok(vectors_out(py, &xs))
+    Ok(e.x.rows_out(py, &xs))
 }
 
 fn del_residual<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
@@ -262,7 +271,7 @@ fn del_residual<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     q_next: &Bound<'py, PyAny>,
     multipliers: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let (x, u) = read_xu::<S, NX, NU>(x, u)?;
+    let (x, u) = read_xu(vi, x, u)?;
     let r = vi.del_residual(&x, &u, q_next, multipliers)?;
     if !all_finite(r.iter()) {
         return Err(non_finite_output("del_residual", "residual"));
@@ -468,21 +477,22 @@ impl PyMidpointVI {
     }
 }
 
-/// `(nx, nu, nq)` of a model.
-fn dims<S: Model<NX, NU>, const NX: usize, const NU: usize>(_: &S) -> (usize, usize, usize) {
-    (NX, NU, S::NQ)
+/// `(nx, nu, nq)` of a model (the user's sizes).
+fn dims<S: Model<NX, NU>, const NX: usize, const NU: usize>(vi: &S) -> (usize, usize, usize) {
+    let (nx, nu) = vi.embedding().dims::<NX, NU>();
+    (nx, nu, vi.nq())
 }
 
 fn state_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'_>,
-    _: &S,
+    vi: &S,
 ) -> PyResult<Py<PyTuple>> {
-    names(py, &S::STATE_NAMES)
+    names(py, &vi.state_names())
 }
 
 fn input_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'_>,
-    _: &S,
+    vi: &S,
 ) -> PyResult<Py<PyTuple>> {
-    names(py, &S::INPUT_NAMES)
+    names(py, &vi.input_names())
 }

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 
 mod controller;
 mod convert;
+mod embed;
 mod errors;
 mod integrators;
 mod interrupt;

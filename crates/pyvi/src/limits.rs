@@ -9,6 +9,7 @@ use pyo3::types::PyTuple;
 use vi_core::Limits;
 
 use crate::convert::bounds_vector;
+use crate::embed::Slots;
 use crate::errors::{guard, input_error, value_error};
 use crate::systems::Model;
 
@@ -76,20 +77,24 @@ fn check_pair(names: (&str, &str), lo: Option<&Vec<f64>>, hi: Option<&Vec<f64>>)
     Ok(())
 }
 
-/// `v` as a vector of `N` entries (`fill` when absent), or a `ValueError` naming the
-/// argument and the system's size `what`.
+/// `v` (the user's entries over the components `slots`) as a compiled vector of `N`
+/// entries, `fill` (unbounded) in the padding, or a `ValueError` naming the argument and
+/// the system's size `what`.
 fn sized<const N: usize>(
     name: &str,
     v: Option<&Vec<f64>>,
+    slots: Slots<'_>,
+    fill: f64,
     what: &str,
 ) -> PyResult<Option<SVector<f64, N>>> {
+    let n = slots.len(N);
     match v {
         None => Ok(None),
-        Some(v) if v.len() == N => Ok(Some(SVector::from_column_slice(v))),
+        Some(v) if v.len() == n => Ok(Some(slots.scatter::<N>(v, fill))),
         Some(v) => Err(value_error(
             name,
             format!(
-                "Limits built for {} entries, the system has {what} = {N}: expected shape ({N},)",
+                "Limits built for {} entries, the system has {what} = {n}: expected shape ({n},)",
                 v.len()
             ),
         )),
@@ -97,17 +102,20 @@ fn sized<const N: usize>(
 }
 
 impl PyLimits {
-    /// The core limits at the sizes of the system `vi` (rate limits bound to its period).
+    /// The core limits at the compiled sizes of the system `vi` (rate limits bound to its
+    /// period; padding unbounded).
     pub fn to_core<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         &self,
         vi: &S,
     ) -> PyResult<Limits<NX, NU>> {
+        let e = vi.embedding();
+        let (inf, ninf) = (f64::INFINITY, f64::NEG_INFINITY);
         let l = Limits::new(
-            sized::<NU>("u_lower", self.u_lower.as_ref(), "nu")?,
-            sized::<NU>("u_upper", self.u_upper.as_ref(), "nu")?,
-            sized::<NU>("rate_max", self.rate_max.as_ref(), "nu")?,
-            sized::<NX>("x_lower", self.x_lower.as_ref(), "nx")?,
-            sized::<NX>("x_upper", self.x_upper.as_ref(), "nx")?,
+            sized::<NU>("u_lower", self.u_lower.as_ref(), e.u, ninf, "nu")?,
+            sized::<NU>("u_upper", self.u_upper.as_ref(), e.u, inf, "nu")?,
+            sized::<NU>("rate_max", self.rate_max.as_ref(), e.u, inf, "nu")?,
+            sized::<NX>("x_lower", self.x_lower.as_ref(), e.x, ninf, "nx")?,
+            sized::<NX>("x_upper", self.x_upper.as_ref(), e.x, inf, "nx")?,
         )
         .map_err(input_error)?;
         l.with_kinematics(vi.kinematics()).map_err(input_error)

@@ -4,7 +4,8 @@ use pyo3::prelude::*;
 use vi_core::cost::TrackingCost;
 use vi_core::pronto::{Budget, InitialGuess, Pronto};
 
-use crate::convert::{Arg, pd_weight, psd_weight, vector, vectors};
+use crate::convert::Arg;
+use crate::embed::{Embedding, Weight};
 use crate::errors::{guard, input_error, pronto_error};
 use crate::interrupt::{self, Watched};
 use crate::limits::PyLimits;
@@ -33,21 +34,22 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     settings: SettingsArgs<'_, '_>,
     limits: Option<&PyLimits>,
 ) -> PyResult<PySolution> {
-    let x0 = vector::<NX>("x0", p.x0)?;
-    S::check_state("x0", &x0)?;
-    let (x_ref, u_ref) = reference_window::<NX, NU>(p.x_ref, p.u_ref, None, ("X_ref", "U_ref"))?;
+    let e = vi.embedding();
+    let x0 = e.x.read::<NX>("x0", p.x0)?;
+    vi.check_state("x0", &x0)?;
+    let (x_ref, u_ref) = reference_window::<NX, NU>(e, p.x_ref, p.u_ref, None, ("X_ref", "U_ref"))?;
     let n = u_ref.len();
-    let q = psd_weight::<NX>("Q", p.q)?;
-    let r = pd_weight::<NU>("R", p.r)?;
+    let q = Embedding::weight::<NX>("Q", p.q, e.x, Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", p.r, e.u, Weight::Definite)?;
     let qf = match p.qf {
-        Some(m) => psd_weight::<NX>("Qf", m)?,
+        Some(m) => Embedding::weight::<NX>("Qf", m, e.x, Weight::Semidefinite)?,
         None => q,
     };
     let u_init = match p.u_init {
-        Some(u) => vectors::<NU>("U_init", u, Some(n))?,
+        Some(u) => e.u.read_rows::<NU>("U_init", u, Some(n))?,
         None => u_ref.clone(),
     };
-    S::check_inputs(
+    vi.check_inputs(
         if p.u_init.is_some() {
             "U_init"
         } else {
@@ -56,16 +58,16 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         &u_init,
     )?;
     let budget = parse_budget(budget_s)?.map_or(Budget::Unlimited, Budget::Time);
-    let settings = settings.read::<NX, NU>()?;
+    let settings = settings.read::<NX, NU>(e)?;
     let limits = limits.map(|l| l.to_core(vi)).transpose()?;
-    let system = Watched(*vi);
+    let system = Watched(vi.clone());
     let mut cost = TrackingCost::new(q, r, qf, n).map_err(input_error)?;
     cost.set_reference(&x_ref, &u_ref).map_err(input_error)?;
     let sol = interrupt::run(py, || {
         let mut p = Pronto::new(system, cost, settings)?;
         p.set_limits(limits)?;
         let info = p.solve(&x0, InitialGuess::Inputs(&u_init), budget)?;
-        Ok(PySolution::from_pronto(&p, info))
+        Ok(PySolution::from_pronto(&p, info, e))
     })?
     .map_err(pronto_error)?;
     sol.check_finite("optimize")?;

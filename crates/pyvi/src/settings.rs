@@ -12,7 +12,8 @@ use vi_core::pronto::{
     MAX_ARMIJO_STEPS, MAX_ITERATIONS, Method, Predictor, Settings, duration_from_secs,
 };
 
-use crate::convert::{Arg, count, pd_weight, psd_weight, real, vectors};
+use crate::convert::{Arg, count, real};
+use crate::embed::{Embedding, Weight};
 use crate::errors::{input_error, value_error};
 use crate::integrators::PyMidpointVI;
 use crate::solution::{method_from_name, unflat};
@@ -66,7 +67,10 @@ pub struct SettingsArgs<'a, 'py> {
 
 impl SettingsArgs<'_, '_> {
     /// The validated settings (`ValueError`/`TypeError` naming the argument).
-    pub fn read<const NX: usize, const NU: usize>(self) -> PyResult<Settings<NX, NU>> {
+    pub fn read<const NX: usize, const NU: usize>(
+        self,
+        e: Embedding<'_>,
+    ) -> PyResult<Settings<NX, NU>> {
         let tolerance = real("tolerance", self.tolerance)?;
         let max_iterations = count("max_iterations", self.max_iterations, 1, MAX_ITERATIONS)?;
         let (first, later) = parse_methods(self.methods)?;
@@ -85,11 +89,13 @@ impl SettingsArgs<'_, '_> {
             first_method_iterations: 1,
             method: later,
             projection_q: match self.projection_q {
-                Some(m) => psd_weight::<NX>("projection_Q", m)?,
+                Some(m) => {
+                    Embedding::weight::<NX>("projection_Q", m, e.x, Weight::SemidefiniteUnitPad)?
+                }
                 None => SMatrix::identity(),
             },
             projection_r: match self.projection_r {
-                Some(m) => pd_weight::<NU>("projection_R", m)?,
+                Some(m) => Embedding::weight::<NU>("projection_R", m, e.u, Weight::Definite)?,
                 None => SMatrix::identity(),
             },
             armijo_alpha,
@@ -102,15 +108,17 @@ impl SettingsArgs<'_, '_> {
     }
 }
 
-/// Reads a reference window: X_ref (N+1, nx) and U_ref (N, nu), 1 <= N <= 1_000_000.
+/// Reads a reference window: X_ref (N+1, nx) and U_ref (N, nu), 1 <= N <= 1_000_000, the
+/// user's arrays of the system embedded by `e`.
 #[allow(clippy::type_complexity)]
 pub fn reference_window<const NX: usize, const NU: usize>(
+    e: Embedding<'_>,
     x_ref: &Bound<'_, PyAny>,
     u_ref: &Bound<'_, PyAny>,
     n: Option<usize>,
     names: (&str, &str),
 ) -> PyResult<(Vec<SVector<f64, NX>>, Vec<SVector<f64, NU>>)> {
-    let us = vectors::<NU>(names.1, u_ref, n)?;
+    let us = e.u.read_rows::<NU>(names.1, u_ref, n)?;
     if us.is_empty() {
         return Err(value_error(
             names.1,
@@ -123,7 +131,7 @@ pub fn reference_window<const NX: usize, const NU: usize>(
             format!("expected a horizon N <= {MAX_HORIZON}, got {}", us.len()),
         ));
     }
-    let xs = vectors::<NX>(names.0, x_ref, Some(us.len() + 1))?;
+    let xs = e.x.read_rows::<NX>(names.0, x_ref, Some(us.len() + 1))?;
     Ok((xs, us))
 }
 

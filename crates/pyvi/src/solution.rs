@@ -1,8 +1,9 @@
 //! `Solution`, `Status` and `IterationRecord`: the optimizer's results, for any system.
 //!
 //! A `Solution` stores its trajectory in flat, dynamically sized storage (`nx`, `nu`
-//! recorded): one Python class serves every system, and the copy out of the optimizer's
-//! fixed-size workspace costs the same as before.
+//! recorded, the user's sizes: padding of a compiled size class is dropped on the way
+//! out, see [`crate::embed`]): one Python class serves every system, and the copy out of
+//! the optimizer's fixed-size workspace costs the same as before.
 
 use std::time::Duration;
 
@@ -15,6 +16,7 @@ use vi_core::DiscreteSystem;
 use vi_core::pronto::{HistoryEntry, Method, Pronto, SolveInfo, SolveStatus};
 
 use crate::convert::all_finite;
+use crate::embed::Embedding;
 use crate::errors::{guard, non_finite_output, value_error};
 
 /// How an optimization ended. Every status comes with a dynamically feasible trajectory.
@@ -259,20 +261,24 @@ pub struct PySolution {
 }
 
 impl PySolution {
+    /// The result of the optimizer `p`, its arrays the user's (gathered through `e`, the
+    /// embedding of `p`'s system).
     pub fn from_pronto<S, C, const NX: usize, const NU: usize>(
         p: &Pronto<S, NX, NU, C>,
         info: SolveInfo,
+        e: Embedding<'_>,
     ) -> Self
     where
         S: DiscreteSystem<NX, NU>,
         C: vi_core::pronto::Clock,
     {
+        let (nx, nu) = e.dims::<NX, NU>();
         Self {
-            nx: NX,
-            nu: NU,
-            x: flat(p.x()),
-            u: flat(p.u()),
-            k: flat(p.gains()),
+            nx,
+            nu,
+            x: e.x.flat(p.x()),
+            u: e.u.flat(p.u()),
+            k: e.flat_gains(p.gains()),
             info,
             history: p.history().to_vec(),
             max_violation: p.max_violation(),

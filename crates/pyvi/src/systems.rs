@@ -15,28 +15,35 @@ use vi_core::{CraneVI, DiscreteSystem, KinematicMap, PlanarCrane, SpatialCrane, 
 
 use crate::controller::AnyRhc;
 use crate::convert::{Arg, real, vector};
+use crate::embed::Embedding;
 use crate::errors::{guard, invalid_parameter, value_error};
 use crate::integrators::AnyVI;
 use crate::interrupt::Watched;
 
-/// A built-in system's discrete dynamics (its midpoint VI) as the bindings see it: state
-/// dimension `NX`, input dimension `NU`, the component names and the domain checks.
+/// A system's discrete dynamics (its midpoint VI) as the bindings see it: compiled state
+/// dimension `NX`, input dimension `NU`, how the user's arrays sit in those
+/// ([`Model::embedding`]), the component names and the domain checks.
+///
+/// Sizes and names are runtime values: a built-in system's are its compiled ones, a frames
+/// system's are the user's (it runs in a padded size class, see [`crate::embed`]).
 pub trait Model<const NX: usize, const NU: usize>:
-    DiscreteSystem<NX, NU> + Copy + Send + Sync + 'static
+    DiscreteSystem<NX, NU> + Clone + Send + Sync + 'static
 {
-    /// Configuration dimension.
-    const NQ: usize;
+    /// Configuration dimension (the user's).
+    fn nq(&self) -> usize;
     /// State component names (configurations, then momenta and kinematic velocities).
-    const STATE_NAMES: [&'static str; NX];
+    fn state_names(&self) -> Vec<String>;
     /// Input component names.
-    const INPUT_NAMES: [&'static str; NU];
-    /// The state component holding the string length (the crane's domain is r > 0).
-    const R_STATE: usize;
-    /// The input component holding the string length.
-    const R_INPUT: usize;
+    fn input_names(&self) -> Vec<String>;
+    /// How the user's states and inputs sit in the compiled vectors: the identity for the
+    /// built-in systems (the default).
+    #[inline(always)]
+    fn embedding(&self) -> Embedding<'_> {
+        Embedding::IDENTITY
+    }
 
-    /// The constraint multipliers of a step's root.
-    fn multipliers(data: &Self::StageData) -> Vec<f64>;
+    /// The constraint multipliers of a step's root (nc,).
+    fn multipliers(&self, data: &Self::StageData) -> Vec<f64>;
     /// Newton updates and the residual norm of a step's root.
     fn newton_summary(data: &Self::StageData) -> (usize, f64);
     /// The DEL residual at a trial root read from Python (`q_next`, `multipliers`).
@@ -54,56 +61,73 @@ pub trait Model<const NX: usize, const NU: usize>:
     /// Where the kinematic inputs sit in the state, and the period (for rate limits).
     fn kinematics(&self) -> KinematicMap<NU>;
 
-    /// Checks that the string length of state `x` (argument `name`) is positive.
-    fn check_state(name: &str, x: &SVector<f64, NX>) -> PyResult<()> {
-        let i = Self::R_STATE;
-        if x[i] <= 0.0 {
-            return Err(value_error(
-                name,
-                format!("string length r = x[{i}] must be > 0, got {}", x[i]),
-            ));
-        }
-        Ok(())
+    /// Why a state outside the domain ([`DiscreteSystem::state_in_domain`]) is refused:
+    /// the message after the argument name.
+    fn state_domain_message(&self, x: &SVector<f64, NX>) -> String {
+        let _ = x;
+        format!("must lie in the system's domain ({})", Self::DOMAIN)
+    }
+    /// Why an input outside the domain ([`DiscreteSystem::input_in_domain`]) is refused.
+    fn input_domain_message(&self, u: &SVector<f64, NU>) -> String {
+        let _ = u;
+        format!("must lie in the system's domain ({})", Self::DOMAIN)
     }
 
-    /// Checks that the string length of input `u` (argument `name`) is positive.
-    fn check_input(name: &str, u: &SVector<f64, NU>) -> PyResult<()> {
-        let i = Self::R_INPUT;
-        if u[i] <= 0.0 {
-            return Err(value_error(
-                name,
-                format!("string length r = u[{i}] must be > 0, got {}", u[i]),
-            ));
+    /// Checks that state `x` (argument `name`) lies in the system's domain.
+    fn check_state(&self, name: &str, x: &SVector<f64, NX>) -> PyResult<()> {
+        if self.state_in_domain(x) {
+            Ok(())
+        } else {
+            Err(value_error(name, self.state_domain_message(x)))
         }
-        Ok(())
+    }
+
+    /// Checks that input `u` (argument `name`) lies in the system's domain.
+    fn check_input(&self, name: &str, u: &SVector<f64, NU>) -> PyResult<()> {
+        if self.input_in_domain(u) {
+            Ok(())
+        } else {
+            Err(value_error(name, self.input_domain_message(u)))
+        }
     }
 
     /// Checks every input of a sequence, naming `name[k]` (formatted only for the first
     /// bad input: rollouts check every stage).
-    fn check_inputs(name: &str, us: &[SVector<f64, NU>]) -> PyResult<()> {
-        match us.iter().position(|u| u[Self::R_INPUT] <= 0.0) {
-            Some(k) => Self::check_input(&format!("{name}[{k}]"), &us[k]),
+    fn check_inputs(&self, name: &str, us: &[SVector<f64, NU>]) -> PyResult<()> {
+        match us.iter().position(|u| !self.input_in_domain(u)) {
+            Some(k) => self.check_input(&format!("{name}[{k}]"), &us[k]),
             None => Ok(()),
         }
     }
 }
 
-/// The [`Model`] of a midpoint VI alias: `$nd` dynamic configurations, `$nc` constraints.
+/// The [`Model`] of a built-in midpoint VI alias: `$nd` dynamic configurations, `$nc`
+/// constraints, the string length at state index `r_state` and input index `r_input` (the
+/// domain r > 0, named in the error messages).
 macro_rules! midpoint_model {
     ($vi:ty, $variant:ident, nx = $nx:literal, nu = $nu:literal, nq = $nq:literal,
      nd = $nd:literal, nc = $nc:literal, states = $states:expr, inputs = $inputs:expr,
      r_state = $rs:literal, r_input = $ri:literal) => {
         impl Model<$nx, $nu> for $vi {
-            const NQ: usize = $nq;
-            const STATE_NAMES: [&'static str; $nx] = $states;
-            const INPUT_NAMES: [&'static str; $nu] = $inputs;
-            const R_STATE: usize = $rs;
-            const R_INPUT: usize = $ri;
-
+            fn nq(&self) -> usize {
+                $nq
+            }
+            fn state_names(&self) -> Vec<String> {
+                $states.iter().map(|s| s.to_string()).collect()
+            }
+            fn input_names(&self) -> Vec<String> {
+                $inputs.iter().map(|s| s.to_string()).collect()
+            }
+            fn state_domain_message(&self, x: &SVector<f64, $nx>) -> String {
+                format!("string length r = x[{}] must be > 0, got {}", $rs, x[$rs])
+            }
+            fn input_domain_message(&self, u: &SVector<f64, $nu>) -> String {
+                format!("string length r = u[{}] must be > 0, got {}", $ri, u[$ri])
+            }
             fn kinematics(&self) -> KinematicMap<$nu> {
                 KinematicMap::of_midpoint(self)
             }
-            fn multipliers(data: &Self::StageData) -> Vec<f64> {
+            fn multipliers(&self, data: &Self::StageData) -> Vec<f64> {
                 data.lambda().as_slice().to_vec()
             }
             fn newton_summary(data: &Self::StageData) -> (usize, f64) {
@@ -140,8 +164,8 @@ midpoint_model!(
     nq = 4,
     nd = 2,
     nc = 1,
-    states = ["xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"],
-    inputs = ["xr", "r"],
+    states = PLANAR_STATES,
+    inputs = PLANAR_INPUTS,
     r_state = 3,
     r_input = 1
 );
@@ -154,23 +178,29 @@ midpoint_model!(
     nq = 6,
     nd = 3,
     nc = 1,
-    states = [
-        "xm", "ym", "zm", "xr", "yr", "r", "pxm", "pym", "pzm", "vxr", "vyr", "vr"
-    ],
-    inputs = ["xr", "yr", "r"],
+    states = SPATIAL_STATES,
+    inputs = SPATIAL_INPUTS,
     r_state = 5,
     r_input = 2
 );
 
+const PLANAR_STATES: [&str; 8] = ["xm", "ym", "xr", "r", "pxm", "pym", "vxr", "vr"];
+const PLANAR_INPUTS: [&str; 2] = ["xr", "r"];
+const SPATIAL_STATES: [&str; 12] = [
+    "xm", "ym", "zm", "xr", "yr", "r", "pxm", "pym", "pzm", "vxr", "vyr", "vr",
+];
+const SPATIAL_INPUTS: [&str; 3] = ["xr", "yr", "r"];
+
 /// The names as a Python tuple of str.
-pub fn names(py: Python<'_>, names: &[&str]) -> PyResult<Py<PyTuple>> {
-    Ok(PyTuple::new(py, names)?.unbind())
+pub fn names<S: AsRef<str>>(py: Python<'_>, names: &[S]) -> PyResult<Py<PyTuple>> {
+    let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+    Ok(PyTuple::new(py, &names)?.unbind())
 }
 
 /// A crane's Python class: the four model parameters (validated by the core), pickling,
-/// and the dimensions and names of its integrator `$vi`.
+/// and the dimensions and names of its integrator.
 macro_rules! crane_class {
-    ($(#[$doc:meta])* $py:ident, $name:literal, $core:ty, $vi:ty, nx = $nx:literal, nu = $nu:literal) => {
+    ($(#[$doc:meta])* $py:ident, $name:literal, $core:ty, nx = $nx:literal, nu = $nu:literal, nq = $nq:literal, states = $states:expr, inputs = $inputs:expr) => {
         $(#[$doc])*
         ///
         /// Immutable, so safe to share between threads; pickles and copies.
@@ -246,17 +276,17 @@ macro_rules! crane_class {
             /// Configuration dimension.
             #[classattr]
             fn nq() -> usize {
-                <$vi as Model<$nx, $nu>>::NQ
+                $nq
             }
             /// Names of the state components, in order.
             #[classattr]
             fn state_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
-                names(py, &<$vi as Model<$nx, $nu>>::STATE_NAMES)
+                names(py, &$states)
             }
             /// Names of the input components, in order.
             #[classattr]
             fn input_names(py: Python<'_>) -> PyResult<Py<PyTuple>> {
-                names(py, &<$vi as Model<$nx, $nu>>::INPUT_NAMES)
+                names(py, &$inputs)
             }
 
             fn __repr__(&self) -> String {
@@ -280,7 +310,8 @@ crane_class!(
     /// and the string length (m, kinematic: set directly by the inputs). The robot rail is at
     /// height `robot_height` (m); gravity (m/s^2) pulls along -y; `damping` (N s/m) is a
     /// viscous force on the mass velocity.
-    PyPlanarCrane, "PlanarCrane", PlanarCrane, CraneVI, nx = 8, nu = 2
+    PyPlanarCrane, "PlanarCrane", PlanarCrane, nx = 8, nu = 2, nq = 4,
+    states = PLANAR_STATES, inputs = PLANAR_INPUTS
 );
 
 crane_class!(
@@ -291,5 +322,6 @@ crane_class!(
     /// kinematic: set directly by the inputs u = (xr, yr, r)). Gravity (m/s^2) pulls along
     /// -z; `damping` (N s/m) is a viscous force on the mass velocity. Restricted to the
     /// plane y = 0 it is PlanarCrane with (xm, zm) in the roles of (xm, ym).
-    PySpatialCrane, "SpatialCrane", SpatialCrane, SpatialCraneVI, nx = 12, nu = 3
+    PySpatialCrane, "SpatialCrane", SpatialCrane, nx = 12, nu = 3, nq = 6,
+    states = SPATIAL_STATES, inputs = SPATIAL_INPUTS
 );
