@@ -5,7 +5,7 @@
 //!
 //! * [`mechanics`]: continuous mechanical systems (Lagrangian, forcing, holonomic
 //!   constraints) split into dynamic and kinematic configurations: the planar crane and the
-//!   spatial (3-D) crane.
+//!   spatial (3-D) crane, and user-defined frames systems ([`mechanics::frames`]).
 //! * [`vi`]: the midpoint variational integrator, a causal one-step map
 //!   `(q_k, p_k) -> (q_{k+1}, p_{k+1})` solved by Newton's method, with exact first- and
 //!   second-order linearizations (implicit-function theorem at the converged root).
@@ -37,6 +37,9 @@ pub mod vi;
 
 pub use error::{InputError, LqrError, StepError};
 pub use limits::{KinematicMap, Limits};
-pub use mechanics::{InvalidParameter, Mechanics, PlanarCrane, SpatialCrane};
+pub use mechanics::{
+    FrameSystem, FramesMechanics, InvalidModel, InvalidParameter, Mechanics, PlanarCrane,
+    SpatialCrane,
+};
 pub use system::DiscreteSystem;
 pub use vi::{CraneVI, MidpointStageData, MidpointVI, SpatialCraneVI};
