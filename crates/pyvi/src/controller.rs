@@ -10,6 +10,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 use vi_core::cost::MAX_HORIZON;
+use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, SpatialCraneVI};
 
@@ -38,6 +39,12 @@ pub enum AnyRhc {
     Planar(RecedingHorizonController<Watched<CraneVI>, 8, 2>),
     /// `SpatialCrane`.
     Spatial(RecedingHorizonController<Watched<SpatialCraneVI>, 12, 3>),
+    /// A `FramesSystem` in the small size class.
+    FramesSmall(RecedingHorizonController<Watched<FramesVISmall>, 12, 4>),
+    /// A `FramesSystem` in the medium size class.
+    FramesMedium(RecedingHorizonController<Watched<FramesVIMedium>, 20, 6>),
+    /// A `FramesSystem` in the large size class.
+    FramesLarge(RecedingHorizonController<Watched<FramesVILarge>, 30, 8>),
 }
 
 /// Evaluates `$body` with `$c` bound to the controller inside an [`AnyRhc`] (compiled
@@ -47,6 +54,9 @@ macro_rules! with_rhc {
         match $c {
             AnyRhc::Planar($v) => $body,
             AnyRhc::Spatial($v) => $body,
+            AnyRhc::FramesSmall($v) => $body,
+            AnyRhc::FramesMedium($v) => $body,
+            AnyRhc::FramesLarge($v) => $body,
         }
     };
 }

@@ -5,24 +5,35 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
+use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count, real, try_filled};
 use crate::embed::Embedding;
 use crate::errors::{guard, invalid_parameter, non_finite_output, step_error};
+use crate::frames::frames_system;
 use crate::interrupt::{self, Watched};
 use crate::systems::{Model, PyPlanarCrane, PySpatialCrane, names};
 
 /// The largest `max_iterations` of a `MidpointVI` (Newton updates per step).
 pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
-/// The integrator of one of the built-in systems.
+/// The integrator of a system: a built-in one, or a frames system in its size class.
+// One per Python integrator: the variants' sizes (a frames class holds its padded K^-1)
+// do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone)]
 pub enum AnyVI {
     /// `PlanarCrane`.
     Planar(CraneVI),
     /// `SpatialCrane`.
     Spatial(SpatialCraneVI),
+    /// A `FramesSystem` in the small size class.
+    FramesSmall(FramesVISmall),
+    /// A `FramesSystem` in the medium size class.
+    FramesMedium(FramesVIMedium),
+    /// A `FramesSystem` in the large size class.
+    FramesLarge(FramesVILarge),
 }
 
 /// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
@@ -33,6 +44,9 @@ macro_rules! with_vi {
         match $vi {
             $crate::integrators::AnyVI::Planar($v) => $body,
             $crate::integrators::AnyVI::Spatial($v) => $body,
+            $crate::integrators::AnyVI::FramesSmall($v) => $body,
+            $crate::integrators::AnyVI::FramesMedium($v) => $body,
+            $crate::integrators::AnyVI::FramesLarge($v) => $body,
         }
     };
 }
@@ -279,7 +293,8 @@ fn del_residual<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     Ok(r.into_pyarray(py))
 }
 
-/// The integrator of `system` (a built-in system object), or a `TypeError` naming it.
+/// The integrator of `system` (a built-in system, a `FramesSystem` or an object with
+/// `__craneopt_system__()`), or a `TypeError` naming it.
 fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
     if let Ok(c) = system.cast::<PyPlanarCrane>() {
         return CraneVI::new(c.get().inner, dt)
@@ -291,8 +306,12 @@ fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
             .map(AnyVI::Spatial)
             .map_err(invalid_parameter);
     }
+    if let Some(f) = frames_system(system)? {
+        return f.get().vi(dt);
+    }
     Err(PyTypeError::new_err(format!(
-        "system: must be a PlanarCrane or a SpatialCrane, not {}",
+        "system: must be a PlanarCrane, a SpatialCrane, a FramesSystem or an object with \
+         __craneopt_system__() (a craneopt.frames.System), not {}",
         system
             .get_type()
             .name()

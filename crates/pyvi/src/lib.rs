@@ -11,6 +11,7 @@ mod controller;
 mod convert;
 mod embed;
 mod errors;
+mod frames;
 mod integrators;
 mod interrupt;
 mod limits;
@@ -32,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LqrError", py.get_type::<errors::LqrError>())?;
     m.add_class::<systems::PyPlanarCrane>()?;
     m.add_class::<systems::PySpatialCrane>()?;
+    m.add_class::<frames::PyFramesSystem>()?;
     m.add_class::<integrators::PyMidpointVI>()?;
     m.add_class::<integrators::PyStepInfo>()?;
     m.add_class::<solution::PyStatus>()?;

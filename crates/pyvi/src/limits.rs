@@ -109,6 +109,19 @@ impl PyLimits {
         vi: &S,
     ) -> PyResult<Limits<NX, NU>> {
         let e = vi.embedding();
+        if let Some(r) = &self.rate_max {
+            let names = vi.input_names();
+            if let Some(i) = (0..vi.force_inputs().min(r.len())).find(|&i| r[i].is_finite()) {
+                return Err(value_error(
+                    "rate_max",
+                    format!(
+                        "entry {i} is the force input '{}', which has no rate limit \
+                         (only kinematic inputs do): use inf there, got {}",
+                        names[i], r[i]
+                    ),
+                ));
+            }
+        }
         let (inf, ninf) = (f64::INFINITY, f64::NEG_INFINITY);
         let l = Limits::new(
             sized::<NU>("u_lower", self.u_lower.as_ref(), e.u, ninf, "nu")?,

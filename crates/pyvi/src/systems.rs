@@ -60,6 +60,11 @@ pub trait Model<const NX: usize, const NU: usize>:
     fn wrap_vi(self) -> AnyVI;
     /// Where the kinematic inputs sit in the state, and the period (for rate limits).
     fn kinematics(&self) -> KinematicMap<NU>;
+    /// How many (user) inputs lead the input vector as force inputs, which have no
+    /// kinematic configuration and so no rate limit (default none).
+    fn force_inputs(&self) -> usize {
+        0
+    }
 
     /// Why a state outside the domain ([`DiscreteSystem::state_in_domain`]) is refused:
     /// the message after the argument name.
