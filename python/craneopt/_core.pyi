@@ -5,7 +5,8 @@ Conventions: float64 arrays, C order. Sizes follow the system (``nx``, ``nu``,
 ``PlanarCrane`` states ``x = [xm, ym, xr, r, pxm, pym, vxr, vr]`` (nx = 8) and inputs
 ``u = [xr, r]`` at the next step (nu = 2); for ``SpatialCrane``
 ``x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr]`` (nx = 12) and
-``u = [xr, yr, r]`` (nu = 3). Trajectories are ``(N+1, nx)`` for states and ``(N, nu)``
+``u = [xr, yr, r]`` (nu = 3); for a ``FramesSystem`` its own sizes and names (it runs in a
+padded compiled size class whose padding never shows in an array). Trajectories are ``(N+1, nx)`` for states and ``(N, nu)``
 for inputs. Units are SI.
 
 Validation: array arguments must have a real dtype (float, int or unsigned int; lists are
@@ -93,6 +94,57 @@ class SpatialCrane:
     def __reduce__(self) -> tuple[Any, ...]: ...
 
 @final
+class FramesSystem:
+    """A user-defined mechanical system: a tree of frames with masses, gravity, damping,
+    distance constraints and force inputs (trep's conventions; built by
+    ``craneopt.frames.System``). ``MidpointVI(system, dt)`` integrates it like a built-in
+    system.
+
+    ``spec`` (plain data; only ``configs`` and ``frames`` are required):
+    ``configs`` ``[{"name": str, "kinematic": bool}]`` in creation order; ``frames``
+    ``[{"name": str, "parent": int | None, "kind": "tx" | "ty" | "tz" | "rx" | "ry" | "rz",
+    "value": int (configuration index) | float (fixed m or rad), "mass": float (kg),
+    "inertia": [Ixx, Iyy, Izz] (kg m^2)}]``; ``gravity`` ``[gx, gy, gz]`` (m/s^2);
+    ``damping`` one coefficient per configuration; ``distances`` ``[{"frame_a": int,
+    "frame_b": int, "length": float (m) | int (kinematic configuration index)}]``;
+    ``forces`` ``[{"config": int, "name": str}]``. A bad spec raises ``ValueError`` naming
+    the key, frame or configuration (``TypeError`` if it is not a dict). Sizes and order
+    are trep's: x = [q (nq), p (nd), v (nk)], u = [forces (nf), kinematic configurations
+    at k+1 (nk)]. Immutable; pickles (by its spec) and copies."""
+
+    def __new__(cls, spec: dict[str, Any]) -> FramesSystem: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __craneopt_system__(self) -> FramesSystem: ...
+    def spec(self) -> dict[str, Any]: ...
+    @property
+    def nx(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def nq(self) -> int: ...
+    @property
+    def nd(self) -> int: ...
+    @property
+    def nk(self) -> int: ...
+    @property
+    def nc(self) -> int: ...
+    @property
+    def nf(self) -> int: ...
+    @property
+    def state_names(self) -> tuple[str, ...]: ...
+    @property
+    def input_names(self) -> tuple[str, ...]: ...
+    @property
+    def config_names(self) -> tuple[str, ...]: ...
+    @property
+    def frame_names(self) -> tuple[str, ...]: ...
+    @property
+    def size_class(self) -> str: ...
+    def frame_positions(self, q: ArrayLike) -> NDArray[np.float64]: ...
+    def energy(self, q: ArrayLike, v: ArrayLike) -> float: ...
+    def constraints(self, q: ArrayLike) -> NDArray[np.float64]: ...
+
+@final
 class StepInfo:
     """What one DEL Newton solve found."""
 
@@ -110,17 +162,19 @@ class StepInfo:
 class MidpointVI:
     """The midpoint variational integrator of a system as a discrete system x' = f(x, u).
 
-    Immutable: safe to share between threads."""
+    ``system``: a ``PlanarCrane``, a ``SpatialCrane``, a ``FramesSystem`` or any object
+    whose ``__craneopt_system__()`` returns a ``FramesSystem`` (``craneopt.frames.System``);
+    ``system`` returns the object passed. Immutable: safe to share between threads."""
 
     def __new__(
         cls,
-        system: PlanarCrane | SpatialCrane,
+        system: PlanarCrane | SpatialCrane | FramesSystem | Any,
         dt: float,
         tolerance: float = 1e-10,
         max_iterations: int = 50,
     ) -> MidpointVI: ...
     @property
-    def system(self) -> PlanarCrane | SpatialCrane: ...
+    def system(self) -> PlanarCrane | SpatialCrane | FramesSystem | Any: ...
     @property
     def dt(self) -> float: ...
     @property
