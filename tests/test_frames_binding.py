@@ -419,3 +419,120 @@ def test_absurd_specs_do_not_panic() -> None:
     with pytest.raises(ValueError, match=r"at least one dynamic"):
         _core.FramesSystem({"configs": [{"name": "q", "kinematic": True}],
                             "frames": [frame("f", None, "tx", 0, 1.0)]})
+
+
+# ---------------------------------------------------------------- other shapes and classes
+
+
+def spatial_spec(mass: float = 0.1244, g: float = 9.81, c: float = 0.05,
+                 h0: float = 1.0) -> dict[str, Any]:
+    """The 3-D crane as frames (z up): the mass at (xm, ym, zm), the robot at (xr, yr, h0)."""
+    names = ["xm", "ym", "zm", "xr", "yr", "r"]
+    return {
+        "configs": [{"name": n, "kinematic": i >= 3} for i, n in enumerate(names)],
+        "frames": [frame("mx", None, "tx", 0), frame("my", 0, "ty", 1),
+                   frame("mass", 1, "tz", 2, mass), frame("plane", None, "tz", h0),
+                   frame("rx", 3, "tx", 3), frame("robot", 4, "ty", 4)],
+        "gravity": [0.0, 0.0, -g],
+        "damping": [c, c, c, 0.0, 0.0, 0.0],
+        "distances": [{"frame_a": 2, "frame_b": 5, "length": 5}],
+    }
+
+
+def test_spatial_crane_matches_builtin() -> None:
+    vf = craneopt.MidpointVI(_core.FramesSystem(spatial_spec()), DT)
+    vc = craneopt.MidpointVI(craneopt.SpatialCrane(), DT)
+    assert (vf.nx, vf.nu) == (12, 3)
+    r, xm, ym, xr, yr = 0.9, 0.1, -0.05, 0.02, 0.01
+    zm = 1.0 - np.sqrt(r**2 - (xm - xr) ** 2 - (ym - yr) ** 2)
+    x = np.array([xm, ym, zm, xr, yr, r, 0.01, 0.02, 0.0, 0.1, -0.1, 0.05])
+    u = np.array([0.03, 0.0, 0.92])
+    np.testing.assert_allclose(vf.step(x, u), vc.step(x, u), **CLOSE)
+    for mf, mc in zip(vf.linearize(x, u), vc.linearize(x, u), strict=True):
+        np.testing.assert_allclose(mf, mc, **CLOSE)
+    z = np.linspace(-1.0, 1.0, 12)
+    for mf, mc in zip(vf.second_order(x, u, z), vc.second_order(x, u, z), strict=True):
+        np.testing.assert_allclose(mf, mc, rtol=1e-9, atol=1e-10)
+
+
+def forced_double_pendulum_spec() -> dict[str, Any]:
+    """A double pendulum on a cart with forces on the cart and the first joint (nf 2:
+    the medium class)."""
+    return {
+        "configs": [{"name": "xc"}, {"name": "th1"}, {"name": "th2"}],
+        "frames": [frame("cart", None, "tx", 0, 1.0), frame("j1", 0, "rz", 1),
+                   frame("b1", 1, "ty", -0.4, 0.3), frame("j2", 2, "rz", 2),
+                   {**frame("b2", 3, "ty", -0.3, 0.2), "inertia": [0.0, 0.0, 0.01]}],
+        "gravity": [0.0, -9.81, 0.0],
+        "damping": [0.1, 0.02, 0.02],
+        "forces": [{"config": 0, "name": "F"}, {"config": 1, "name": "tau"}],
+    }
+
+
+def chain_spec() -> dict[str, Any]:
+    """Four free particles in a vertical plane, the first three joined by two rods and the
+    first tied to a kinematic anchor by a third, forces on four coordinates (nd 8, nc 3,
+    nf 4, nk 1: the large class)."""
+    configs = [{"name": f"{a}{i}"} for i in range(4) for a in "xy"]
+    configs.append({"name": "anchor", "kinematic": True})
+    frames = []
+    for i in range(4):
+        frames.append(frame(f"px{i}", None, "tx", 2 * i))
+        frames.append(frame(f"p{i}", 2 * i, "ty", 2 * i + 1, 0.1 + 0.05 * i))
+    frames.append(frame("anchor", None, "tx", 8))
+    return {
+        "configs": configs,
+        "frames": frames,
+        "gravity": [0.0, -9.81, 0.0],
+        "damping": [0.01] * 8 + [0.0],
+        "distances": [{"frame_a": 2 * i + 1, "frame_b": 2 * i + 3, "length": 0.3}
+                      for i in range(2)] + [{"frame_a": 1, "frame_b": 8, "length": 0.3}],
+        "forces": [{"config": j, "name": f"f{j}"} for j in (0, 1, 6, 7)],
+    }
+
+
+def chain_state() -> np.ndarray:
+    # Particles hanging below the anchor at x = 0 (the rods taut), the free one moving.
+    q = np.array([0.0, -0.3, 0.0, -0.6, 0.0, -0.9, 0.1, -1.2, 0.0])
+    p = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, -0.01])
+    return np.concatenate([q, p, [0.0]])
+
+
+@pytest.mark.parametrize(("spec", "x", "u", "cls"), [
+    (forced_double_pendulum_spec(), np.array([0.1, 0.4, -0.3, 0.2, 0.05, -0.01]),
+     np.array([0.5, -0.2]), "medium"),
+    (chain_spec(), chain_state(), np.array([0.1, -0.2, 0.05, 0.3, 0.02]), "large"),
+])
+def test_larger_classes_derivatives_against_finite_differences(
+        spec: dict[str, Any], x: np.ndarray, u: np.ndarray, cls: str) -> None:
+    s = _core.FramesSystem(spec)
+    assert s.size_class == cls
+    vi = craneopt.MidpointVI(s, 0.02, tolerance=1e-13)
+    nx, nu = s.nx, s.nu
+    assert (x.size, u.size) == (nx, nu)
+    assert vi.step(x, u).shape == (nx,)
+    a, b = vi.linearize(x, u)
+    assert a.shape == (nx, nx) and b.shape == (nx, nu)
+    eps = 1e-6
+    fd_a = np.column_stack([(vi.step(x + eps * e, u) - vi.step(x - eps * e, u)) / (2 * eps)
+                            for e in np.eye(nx)])
+    fd_b = np.column_stack([(vi.step(x, u + eps * e) - vi.step(x, u - eps * e)) / (2 * eps)
+                            for e in np.eye(nu)])
+    np.testing.assert_allclose(a, fd_a, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(b, fd_b, rtol=1e-5, atol=1e-7)
+    z = np.linspace(-1.0, 1.0, nx)
+    fxx, fxu, fuu = vi.second_order(x, u, z)
+    assert fxx.shape == (nx, nx) and fxu.shape == (nx, nu) and fuu.shape == (nu, nu)
+    fd_fxu = np.column_stack([(z @ vi.linearize(x, u + eps * e)[0] - z @ vi.linearize(x, u - eps * e)[0])
+                              / (2 * eps) for e in np.eye(nu)])
+    np.testing.assert_allclose(fxu, fd_fxu, rtol=1e-5, atol=1e-6)
+    fd_fuu = np.column_stack([(z @ vi.linearize(x, u + eps * e)[1] - z @ vi.linearize(x, u - eps * e)[1])
+                              / (2 * eps) for e in np.eye(nu)])
+    np.testing.assert_allclose(fuu, fd_fuu, rtol=1e-5, atol=1e-6)
+    (_, info) = vi.step_info(x, u)
+    assert info.multipliers.shape == (s.nc,)
+    U = np.tile(u, (10, 1))
+    X = vi.rollout(x, U)
+    assert X.shape == (11, nx)
+    sol = craneopt.optimize(vi, x, X, U, np.eye(nx), np.eye(nu), max_iterations=3)
+    assert sol.X.shape == (11, nx) and sol.U.shape == (10, nu) and sol.K.shape == (10, nu, nx)
