@@ -172,7 +172,8 @@ def test_shapes_follow_the_system(vi2, vi3) -> None:  # type: ignore[no-untyped-
         vi3.step(X3, np.array([0.0, 0.0, 0.0]))
     with pytest.raises(ValueError, match=r"^z: expected shape \(12,\)"):
         vi3.second_order(X3, U3, np.zeros(8))
-    with pytest.raises(TypeError, match="^system: must be a PlanarCrane or a SpatialCrane, not int$"):
+    with pytest.raises(TypeError, match=r"^system: must be a PlanarCrane, a SpatialCrane, a FramesSystem "
+                                        r"or an object with __craneopt_system__\(\) .*, not int$"):
         craneopt.MidpointVI(3, dt=0.1)  # type: ignore[arg-type]
 
 
