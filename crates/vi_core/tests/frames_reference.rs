@@ -44,7 +44,8 @@ fn cases_match_trep_tight() {
     let z_user = nums(&d["z"]);
     let cases = d["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 30);
-    let (mut ef, mut ea, mut eb, mut exx, mut exu, mut euu) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut ef, mut ea, mut eb, mut exx, mut exu, mut euu) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for c in cases {
         let s = vi(c["dt"].as_f64().unwrap());
         let emb = s.mechanics().embedding().clone();

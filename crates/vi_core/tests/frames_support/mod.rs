@@ -150,7 +150,11 @@ impl Builder {
         }
     }
     fn frame(&self, name: &str) -> usize {
-        self.spec.frames.iter().position(|f| f.name == name).unwrap()
+        self.spec
+            .frames
+            .iter()
+            .position(|f| f.name == name)
+            .unwrap()
     }
     fn config(&self, name: &str) -> Option<usize> {
         self.spec.configs.iter().position(|c| c.name == name)
@@ -259,7 +263,9 @@ pub fn forced_cart_pendulum() -> Arc<FrameSystem> {
 /// nd 4, nk 2, nc 2, nf 2.
 pub fn rich_tree(damped: bool) -> Arc<FrameSystem> {
     let b = Builder::new(vec![
-        tx("x", "cart").mass(1.0).with(vec![rz("th1", "arm1").with(vec![
+        tx("x", "cart")
+            .mass(1.0)
+            .with(vec![rz("th1", "arm1").with(vec![
             ty(-0.5, "link1")
                 .body([0.3, 0.01, 0.02, 0.03])
                 .with(vec![rx("phi", "j2").with(vec![ry(0.3, "tilt").with(vec![
@@ -326,5 +332,23 @@ pub fn max_abs_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
 /// max |a − b| of two vectors.
 pub fn max_abs_diff1(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A configuration of the rich tree (trep order) on its constraint manifold: the cart
+/// placed so that the tip is at 1.1 from it, the length configuration equal to the
+/// bob–robot distance.
+pub fn on_manifold(sys: &Arc<FrameSystem>, th1: f64, phi: f64, psi: f64, k: f64) -> Vec<f64> {
+    let mut q = vec![0.0, th1, phi, psi, k, 1.0];
+    let tip = sys.frame_positions(&q).unwrap()[8];
+    // |tip − (x, 0, 0)| = 1.1, the cart on the side x < tip_x.
+    q[0] = tip[0] - (1.1f64 * 1.1 - tip[1] * tip[1] - tip[2] * tip[2]).sqrt();
+    let pos = sys.frame_positions(&q).unwrap();
+    let (b, r) = (pos[5], pos[10]);
+    q[5] = ((b[0] - r[0]).powi(2) + (b[1] - r[1]).powi(2) + (b[2] - r[2]).powi(2)).sqrt();
+    assert!(sys.constraints(&q).unwrap().iter().all(|h| h.abs() < 1e-12));
+    q
 }
