@@ -89,31 +89,7 @@ impl FrameSystem {
     /// `q[slots[c]]`.
     #[inline]
     pub(crate) fn pose_t<T: Scalar>(&self, frame: usize, slots: &[usize], q: &[T]) -> Pose<T> {
-        let mut pose = Pose::identity();
-        for &f in &self.chains[frame] {
-            let l = &self.locals[f];
-            let a = l.kind.axis();
-            if l.kind.is_rotation() {
-                let (c, s) = match l.config {
-                    Some(c) => {
-                        let (s, c) = q[slots[c]].sin_cos();
-                        (c, s)
-                    }
-                    None => (T::from(l.cos_sin.0), T::from(l.cos_sin.1)),
-                };
-                pose.rotate(a, c, s);
-            } else {
-                let x = match l.config {
-                    Some(c) => q[slots[c]],
-                    None => T::from(l.fixed),
-                };
-                let e = pose.r[a];
-                for k in 0..3 {
-                    pose.p[k] += e[k] * x;
-                }
-            }
-        }
-        pose
+        self.walk::<T, false>(frame, slots, q, q).pose
     }
 
     /// The world pose and velocities of `frame` at `(q, q̇)`.
@@ -125,50 +101,121 @@ impl FrameSystem {
         q: &[T],
         v: &[T],
     ) -> Motion<T> {
+        self.walk::<T, true>(frame, slots, q, v)
+    }
+
+    /// Walks the chain of `frame` from the root. Structural zeros are kept out of the
+    /// arithmetic: the rotation stays the identity (`None`) until the first rotation, the
+    /// angular velocity zero (`None`) until the first rotation by a configuration, so a
+    /// chain of translations costs additions only. With `VEL = false` the velocities are
+    /// not computed (and returned as zero).
+    #[inline]
+    fn walk<T: Scalar, const VEL: bool>(
+        &self,
+        frame: usize,
+        slots: &[usize],
+        q: &[T],
+        v: &[T],
+    ) -> Motion<T> {
         let o = zero::<T>();
-        let mut m = Motion {
-            pose: Pose::identity(),
-            w: [o, o, o],
-            pd: [o, o, o],
-        };
+        let mut rot: Option<[[T; 3]; 3]> = None;
+        let mut w: Option<[T; 3]> = None;
+        let mut p = [o, o, o];
+        let mut pd = [o, o, o];
         for &f in &self.chains[frame] {
             let l = &self.locals[f];
             let a = l.kind.axis();
             if l.kind.is_rotation() {
                 let (c, s) = match l.config {
-                    Some(c) => {
-                        let th_dot = v[slots[c]];
-                        let e = m.pose.r[a];
-                        for k in 0..3 {
-                            m.w[k] += e[k] * th_dot;
+                    Some(ci) => {
+                        if VEL {
+                            let th_dot = v[slots[ci]];
+                            let ww = w.get_or_insert([o, o, o]);
+                            match &rot {
+                                None => ww[a] += th_dot,
+                                Some(r) => {
+                                    for k in 0..3 {
+                                        ww[k] += r[a][k] * th_dot;
+                                    }
+                                }
+                            }
                         }
-                        let (s, c) = q[slots[c]].sin_cos();
+                        let (s, c) = q[slots[ci]].sin_cos();
                         (c, s)
                     }
                     None => (T::from(l.cos_sin.0), T::from(l.cos_sin.1)),
                 };
-                m.pose.rotate(a, c, s);
+                match &mut rot {
+                    Some(r) => {
+                        let mut pose = Pose { r: *r, p };
+                        pose.rotate(a, c, s);
+                        *r = pose.r;
+                    }
+                    None => {
+                        // Rot_a(θ): axis a fixed, e_i → c e_i + s e_j, e_j → −s e_i + c e_j.
+                        let (i, j) = ((a + 1) % 3, (a + 2) % 3);
+                        let mut r = [[o; 3]; 3];
+                        r[a][a] = T::from(1.0);
+                        r[i][i] = c;
+                        r[i][j] = s;
+                        r[j][i] = -s;
+                        r[j][j] = c;
+                        rot = Some(r);
+                    }
+                }
             } else {
-                let e = m.pose.r[a];
                 let x = match l.config {
-                    Some(c) => q[slots[c]],
+                    Some(ci) => q[slots[ci]],
                     None => T::from(l.fixed),
                 };
-                let d = [e[0] * x, e[1] * x, e[2] * x];
-                let wd = cross(&m.w, &d);
-                for k in 0..3 {
-                    m.pose.p[k] += d[k];
-                    m.pd[k] += wd[k];
-                }
-                if let Some(c) = l.config {
-                    let xd = v[slots[c]];
-                    for k in 0..3 {
-                        m.pd[k] += e[k] * xd;
+                let xd = if VEL {
+                    l.config.map(|ci| v[slots[ci]])
+                } else {
+                    None
+                };
+                match &rot {
+                    None => {
+                        p[a] += x;
+                        if let Some(xd) = xd {
+                            pd[a] += xd;
+                        }
+                        if let Some(ww) = &w {
+                            // ω × (x e_a).
+                            let mut e = [o, o, o];
+                            e[a] = x;
+                            let wd = cross(ww, &e);
+                            for k in 0..3 {
+                                pd[k] += wd[k];
+                            }
+                        }
+                    }
+                    Some(r) => {
+                        let e = r[a];
+                        let d = [e[0] * x, e[1] * x, e[2] * x];
+                        for k in 0..3 {
+                            p[k] += d[k];
+                        }
+                        if let Some(xd) = xd {
+                            for k in 0..3 {
+                                pd[k] += e[k] * xd;
+                            }
+                        }
+                        if let Some(ww) = &w {
+                            let wd = cross(ww, &d);
+                            for k in 0..3 {
+                                pd[k] += wd[k];
+                            }
+                        }
                     }
                 }
             }
         }
-        m
+        let r = rot.unwrap_or_else(|| Pose::<T>::identity().r);
+        Motion {
+            pose: Pose { r, p },
+            w: w.unwrap_or([o, o, o]),
+            pd,
+        }
     }
 
     /// The kinetic energy `T` and the potential `V` at `(q, q̇)`.
@@ -187,8 +234,11 @@ impl FrameSystem {
             let f = &self.spec().frames[b];
             if f.mass > 0.0 {
                 kin += dot(&m.pd, &m.pd) * (0.5 * f.mass);
-                let gp = m.pose.p[0] * g[0] + m.pose.p[1] * g[1] + m.pose.p[2] * g[2];
-                pot -= gp * f.mass;
+                for k in 0..3 {
+                    if g[k] != 0.0 {
+                        pot -= m.pose.p[k] * (g[k] * f.mass);
+                    }
+                }
             }
             for k in 0..3 {
                 if f.inertia[k] > 0.0 {
