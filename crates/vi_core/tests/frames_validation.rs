@@ -194,3 +194,23 @@ fn argument_errors_name_the_argument() {
         .to_string();
     assert!(e.contains("v[1]"), "{e}");
 }
+
+/// The kinematic domain: Distance length configurations must stay > 0 (the crane's
+/// r > 0), in inputs and states; other kinematic configurations may take any value.
+#[test]
+fn the_kinematic_domain_is_positive_lengths() {
+    use vi_core::DiscreteSystem;
+    use vi_core::mechanics::frames::FramesVISmall;
+    let m = FramesMechanicsSmall::new(planar_crane(0.1244, 9.81, 0.05, 1.0)).unwrap();
+    let emb = m.embedding().clone();
+    let vi = FramesVISmall::new(m, 0.1).unwrap();
+    let u = |xr: f64, r: f64| scatter::<4>(&emb.inputs, &[xr, r]);
+    assert!(vi.input_in_domain(&u(-5.0, 0.5)));
+    assert!(!vi.input_in_domain(&u(0.0, 0.0)));
+    assert!(!vi.input_in_domain(&u(0.0, -0.3)));
+    let x = |r: f64| scatter::<12>(&emb.states, &[0.0, 1.0 - r, 0.0, r, 0.0, 0.0, 0.0, 0.0]);
+    assert!(vi.state_in_domain(&x(0.8)));
+    assert!(!vi.state_in_domain(&x(-0.8)));
+    let mut d = Default::default();
+    assert!(vi.step(&x(0.8), &u(0.1, 0.8), &mut d).is_ok());
+}
