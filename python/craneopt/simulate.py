@@ -331,6 +331,8 @@ def _check_reference(ref: object, crane: Any) -> Reference:
             "ref must be a reference with a window(times) method (e.g. craneopt.Superellipse), "
             f"got {type(ref).__name__}"
         )
+    if not hasattr(crane, "robot_height"):  # not a crane (a frames system): nothing to bind
+        return ref  # type: ignore[return-value]
     mass, gravity, _, h0 = crane_parameters(crane)
     for name, mine in (("robot_height", h0), ("mass", mass), ("gravity", gravity)):
         theirs = getattr(ref, name, None)
@@ -442,7 +444,7 @@ def _first_inputs(
     (``event = "setup_failed:optimized_from_hold"``), and when even that fails it holds
     (``"setup_failed:hold"``). With ``limits`` the setup window is optimized with them, and
     the reference's and held inputs are saturated into them (:func:`_saturate`)."""
-    hold = np.array(x0[lay.kinematic], dtype=np.float64)
+    hold = lay.hold_input(x0)
     if first_input == "reference":
         _, U3 = ref.window(np.arange(3) * dt)
         u0 = _saturate(np.array(U3[0]), hold, limits, dt)
@@ -527,6 +529,17 @@ def _layout(crane: Any) -> Layout:
     return layout(crane, default=known_layout("PlanarCrane"))
 
 
+def _mass_scale(system: Any) -> float:
+    """The crane's mass [kg], or a frames system's total mass (1 if it has none): the scale
+    of the momenta in the EKF's initial covariance."""
+    if hasattr(system, "robot_height"):
+        return crane_parameters(system)[0]
+    m = getattr(system, "total_mass", None)
+    if isinstance(m, (int, float)) and math.isfinite(m) and m > 0.0:
+        return float(m)
+    return 1.0
+
+
 def _check_plant(plant: str, lay: Layout) -> None:
     """The continuous plant exists for the planar and the spatial crane (``ValueError``
     naming any other system)."""
@@ -544,6 +557,14 @@ def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
     string constraint), so mass, damping and gravity may differ."""
     if plant_crane is None or plant_crane is crane:
         return crane
+    if not hasattr(crane, "robot_height"):  # a frames system: any system of the same layout
+        other = _layout(plant_crane)
+        if (other.state_names, other.input_names) != (lay.state_names, lay.input_names):
+            raise ValueError(
+                f"plant_crane must have the model's layout {lay.describe()}, got "
+                f"{other.describe()}"
+            )
+        return plant_crane
     try:
         _, _, _, h_plant = crane_parameters(plant_crane)
     except (TypeError, ValueError) as e:
@@ -700,7 +721,7 @@ def run_closed_loop(
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
-    mass = crane_parameters(crane)[0]
+    mass = _mass_scale(crane)
     p_drop = float(dropout_rate)
     if not (math.isfinite(p_drop) and 0.0 <= p_drop < 1.0):
         raise ValueError(f"dropout_rate must be in [0, 1), got {dropout_rate!r}")

@@ -1,10 +1,12 @@
 """What the Python layer knows about a system: its state layout, read from the system itself.
 
-Every system object (``PlanarCrane``, ``SpatialCrane``) reports ``nx``, ``nu``, ``nq``,
-``state_names`` and ``input_names``. The discrete state is ``x = [q, p, v]``: the ``nq``
-configurations ``q = [q_d, q_k]`` (``nd = nq − nu`` dynamic ones first, then the ``nu``
-kinematic ones, which the inputs set), the ``nd`` momenta of the dynamic configurations and
-the ``nu`` kinematic velocities. For the cranes the dynamic configurations are the mass
+Every system object (``PlanarCrane``, ``SpatialCrane``, a :class:`craneopt.frames.System`)
+reports ``nx``, ``nu``, ``nq``, ``state_names`` and ``input_names`` (and ``nf``, the number
+of force inputs, if it has any). The discrete state is ``x = [q, p, v]``: the ``nq``
+configurations ``q = [q_d, q_k]`` (``nd`` dynamic ones first, then the ``nk`` kinematic
+ones, which the inputs set), the ``nd`` momenta of the dynamic configurations and the ``nk``
+kinematic velocities; the input is ``u = [f (nf force inputs), q_k at the next step (nk)]``
+(``nu = nf + nk``, ``nq = nd + nk``, ``nx = 2 nq``; the cranes have ``nf = 0``). For the cranes the dynamic configurations are the mass
 position, the last of them vertical (gravity acts along it), and the kinematic ones are the
 robot's position and the string length.
 
@@ -66,20 +68,23 @@ _KNOWN_NAMES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 class Layout:
     """The state layout of a system: sizes, names and the index ranges of each part.
 
-    ``x = [q_d (nd), q_k (nu), p (nd), v (nu)]``, ``nq = nd + nu``, ``nx = 2 nq``; the input
-    ``u (nu,)`` is the kinematic configuration at the end of a step.
+    ``x = [q_d (nd), q_k (nk), p (nd), v (nk)]``, ``nq = nd + nk``, ``nx = 2 nq``; the input
+    ``u = [f (nf), q_k (nk)]`` holds the ``n_forces`` force inputs (over a step), then the
+    kinematic configuration at the end of the step (``nu = nf + nk``; the cranes: nf = 0).
     """
 
     system_name: str
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
+    n_forces: int = 0
 
     def __post_init__(self) -> None:
-        nx, nu = len(self.state_names), len(self.input_names)
-        if nx == 0 or nx % 2 or not 0 < nu < nx // 2:
+        nx, nu, nf = len(self.state_names), len(self.input_names), self.n_forces
+        if nx == 0 or nx % 2 or not 0 < nu or not 0 <= nf <= nu or not nu - nf < nx // 2:
             raise ValueError(
-                f"{self.system_name}: a state [q, p, v] with nq = nx/2 > nu > 0 is needed, "
-                f"got state_names {self.state_names} and input_names {self.input_names}"
+                f"{self.system_name}: a state [q, p, v] with nq = nx/2 > nk = nu - nf >= 0, "
+                f"nu > 0 is needed, got state_names {self.state_names}, input_names "
+                f"{self.input_names} and n_forces {nf}"
             )
 
     @property
@@ -89,8 +94,18 @@ class Layout:
 
     @property
     def nu(self) -> int:
-        """Input size (= the number of kinematic configurations)."""
+        """Input size (``nf + nk``; the number of kinematic configurations for a crane)."""
         return len(self.input_names)
+
+    @property
+    def nf(self) -> int:
+        """Number of force inputs (the leading inputs; 0 for the cranes)."""
+        return self.n_forces
+
+    @property
+    def nk(self) -> int:
+        """Number of kinematic configurations (= kinematic velocities, = kinematic inputs)."""
+        return self.nu - self.n_forces
 
     @property
     def nq(self) -> int:
@@ -100,7 +115,7 @@ class Layout:
     @property
     def nd(self) -> int:
         """Number of dynamic configurations (the mass position for a crane)."""
-        return self.nq - self.nu
+        return self.nq - self.nk
 
     @property
     def dynamic(self) -> slice:
@@ -111,6 +126,23 @@ class Layout:
     def kinematic(self) -> slice:
         """The kinematic configurations ``q_k`` (what the inputs set)."""
         return slice(self.nd, self.nq)
+
+    @property
+    def force_inputs(self) -> slice:
+        """The force inputs within ``u`` (empty for the cranes)."""
+        return slice(0, self.n_forces)
+
+    @property
+    def kinematic_inputs(self) -> slice:
+        """The kinematic inputs within ``u`` (the next kinematic configuration)."""
+        return slice(self.n_forces, self.nu)
+
+    def hold_input(self, x: ArrayLike) -> FloatArray:
+        """The input ``(nu,)`` that holds still from state ``x``: zero forces, the kinematic
+        configurations of ``x``."""
+        u = np.zeros(self.nu)
+        u[self.kinematic_inputs] = np.asarray(x, dtype=np.float64)[self.kinematic]
+        return u
 
     @property
     def configurations(self) -> slice:
@@ -195,7 +227,9 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
                 f"as PlanarCrane or SpatialCrane), got {name}"
             )
         states, inputs = _KNOWN_NAMES[name]
-    lay = Layout(name, tuple(str(s) for s in states), tuple(str(s) for s in inputs))
+    nf = getattr(system, "nf", 0)
+    nf = int(nf) if isinstance(nf, (int, np.integer)) and not isinstance(nf, bool) else 0
+    lay = Layout(name, tuple(str(s) for s in states), tuple(str(s) for s in inputs), nf)
     for attr in ("nx", "nu", "nq"):
         n = getattr(system, attr, None)
         if isinstance(n, (int, np.integer)) and int(n) != getattr(lay, attr):
@@ -210,7 +244,13 @@ def run_layout(run: Any) -> Layout:
     get = run.get if isinstance(run, dict) else lambda k, d=None: getattr(run, k, d)
     states, inputs = get("state_names"), get("input_names")
     if states and inputs:
-        return Layout("run", tuple(states), tuple(inputs))
+        states, inputs = tuple(states), tuple(inputs)
+        nf = get("n_forces")
+        if not isinstance(nf, (int, np.integer)):
+            # the force inputs lead and are no configuration (craneopt.frames checks that)
+            configs = set(states[: len(states) // 2])
+            nf = next((i for i, n in enumerate(inputs) if n in configs), len(inputs))
+        return Layout("run", states, inputs, int(nf))
     X = np.asarray(get("X"))
     U = get("U")
     nu = None if U is None or np.ndim(U) != 2 else np.shape(U)[1]
