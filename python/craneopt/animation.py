@@ -30,7 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["CraneDrawing", "animate_crane", "save_animation", "ffmpeg_available", "auto_stride"]
+__all__ = ["CraneDrawing", "animate_crane", "animate_frames", "save_animation", "ffmpeg_available",
+           "auto_stride"]
 
 
 def ffmpeg_available() -> bool:
@@ -352,3 +353,119 @@ def figure_of(anim: FuncAnimation) -> Figure:
     """The figure an animation draws on."""
     fig: Figure = anim._fig  # type: ignore[attr-defined]
     return fig
+
+
+def animate_frames(
+    system: Any,
+    result: Any,
+    path: str | Path | None = None,
+    *,
+    view: Any = "auto",
+    stride: int | None = None,
+    max_frames: int = 120,
+    fps: float | None = None,
+    figsize: tuple[float, float] = (6.0, 4.8),
+    dpi: int = 72,
+    title: str | None = None,
+) -> FuncAnimation:
+    """Animate a closed-loop run of a :class:`craneopt.frames.System`: its frame tree (each
+    frame joined to its parent, masses as dots, Distance constraints dashed), the masses'
+    trails and their reference positions.
+
+    ``result`` has ``t (L+1,)``, ``X (L+1, nx)`` and optionally ``X_ref``; ``view`` as in
+    :func:`craneopt.plotting.frame_tree_views` (one panel per pair of world axes); the other
+    arguments as for :func:`animate_crane` (the saved path is in ``anim.saved_path``).
+    """
+    require("matplotlib", "plot", "the frame-tree animation")
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.figure import Figure
+
+    from .plotting import _tree_positions, _tree_segments, frame_tree_views
+
+    P, P_ref, t_opt = _tree_positions(system, result)
+    t = t_opt if t_opt is not None else np.arange(P.shape[0], dtype=float)
+    if len(t) != P.shape[0]:
+        raise ValueError(f"result.X must have len(t) = {len(t)} rows, got {P.shape[0]}")
+    views = frame_tree_views(P, view)
+    parents, heavy, pairs, masses = _tree_segments(system)
+    if stride is None:
+        stride = auto_stride(len(t), max_frames)
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride!r}")
+    frames = list(range(0, len(t), stride))
+    if frames[-1] != len(t) - 1:
+        frames.append(len(t) - 1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.1
+    if fps is None:
+        fps = 1.0 / (stride * dt) if dt > 0 else 10.0
+    fig = Figure(figsize=(figsize[0] * (1 + 0.8 * (len(views) - 1)), figsize[1]), dpi=dpi,
+                 layout="constrained")
+    n = P.shape[1]
+    allP = P if P_ref is None else np.concatenate([P, P_ref], axis=0)
+    panels: list[dict[str, Any]] = []
+    for j, (a, b) in enumerate(views):
+        ax = fig.add_subplot(1, len(views), j + 1)
+        xs = np.concatenate([allP[:, :, a].ravel(), [0.0]])
+        ys = np.concatenate([allP[:, :, b].ravel(), [0.0]])
+        span = max(float(np.ptp(xs)), float(np.ptp(ys)), 1e-3)
+        m = 0.1 * span
+        ax.set_xlim(float(xs.min()) - m, float(xs.max()) + m)
+        ax.set_ylim(float(ys.min()) - m, float(ys.max()) + m)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_ylabel(f"{'xyz'[b]} [m]")
+        ax.grid(True, alpha=0.3)
+        ax.plot([0.0], [0.0], "k+", ms=8)
+        if P_ref is not None:
+            for i in heavy:
+                ax.plot(P_ref[:, i, a], P_ref[:, i, b], "--", color="tab:red", lw=0.8, alpha=0.6,
+                        label="reference" if i == heavy[0] else None)
+        links = [ax.plot([], [], "-", color="0.3", lw=1.6)[0] for _ in range(n)]
+        dists = [ax.plot([], [], "--", color="tab:green", lw=1.0)[0] for _ in pairs]
+        trails = [ax.plot([], [], "-", color="tab:blue", lw=0.8, alpha=0.6)[0] for _ in heavy]
+        dots = ax.scatter(np.zeros(len(heavy)), np.zeros(len(heavy)), color="tab:blue", zorder=3,
+                          s=(30.0 + 120.0 * masses[heavy] / max(float(masses.max()), 1e-300))
+                          if heavy else None, edgecolors="k", linewidths=0.5, label="masses")
+        target = ax.plot([], [], "x", color="tab:red", ms=7)[0]
+        label = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize="small")
+        if len(views) > 1:
+            ax.set_title(f"{'xyz'[a]}{'xyz'[b]} view", fontsize="small")
+        panels.append({"ab": (a, b), "links": links, "dists": dists, "trails": trails,
+                       "dots": dots, "target": target, "label": label})
+    freq = getattr(result, "freq", None)
+    what = title or ("Frames system" + (f", {float(freq):g} Hz RHC" if freq else ""))
+    fig.suptitle(what)
+
+    def draw(k: int) -> list[Artist]:
+        out: list[Artist] = []
+        for pn in panels:
+            a, b = pn["ab"]
+            for i, ln in enumerate(pn["links"]):
+                p0 = np.zeros(3) if parents[i] < 0 else P[k, parents[i]]
+                ln.set_data([p0[a], P[k, i, a]], [p0[b], P[k, i, b]])
+            for (f1, f2), ln in zip(pairs, pn["dists"]):
+                ln.set_data([P[k, f1, a], P[k, f2, a]], [P[k, f1, b], P[k, f2, b]])
+            for i, ln in zip(heavy, pn["trails"]):
+                ln.set_data(P[: k + 1, i, a], P[: k + 1, i, b])
+            if heavy:
+                pn["dots"].set_offsets(np.column_stack([P[k, heavy, a], P[k, heavy, b]]))
+            if P_ref is not None and heavy:
+                pn["target"].set_data(P_ref[k, heavy, a], P_ref[k, heavy, b])
+            pn["label"].set_text(f"t = {t[k]:5.2f} s" if pn is panels[0] else "")
+            out += [*pn["links"], *pn["dists"], *pn["trails"], pn["dots"], pn["target"],
+                    pn["label"]]
+        return out
+
+    anim = FuncAnimation(fig, draw, frames=frames, init_func=lambda: draw(0),
+                         interval=1000.0 / fps, blit=False, repeat=False)
+    anim.fps = fps  # type: ignore[attr-defined]
+    anim.saved_path = None  # type: ignore[attr-defined]
+    moving = draw(0)
+
+    def render_gif(p: Path, gif_fps: float) -> Path:
+        return _render_gif_blit(fig, moving, draw, frames, p, gif_fps)
+
+    anim._craneopt_render_gif = render_gif  # type: ignore[attr-defined]
+    if path is not None:
+        anim.saved_path = save_animation(anim, path, fps=fps, dpi=dpi)  # type: ignore[attr-defined]
+    return anim

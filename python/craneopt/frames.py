@@ -858,29 +858,17 @@ class System:
         "value" (an int index into configs, or a float fixed value), "mass", "inertia"
         [Ixx, Iyy, Izz]}]``; ``gravity`` [3]; ``damping`` (per config, creation order;
         0.0 on kinematic ones); ``distances``: ``[{"frame_a", "frame_b", "length" (a float
-        or an int config index)}]``; ``forces``: ``[{"config", "name"}]``. Unnamed frames
-        get the name ``"frame<k>"`` (k their index; a name taken by a user frame gets
-        a suffix).
+        or an int config index)}]``; ``forces``: ``[{"config", "name"}]``. An unnamed
+        frame has the name ``""``.
         """
         cidx = {id(q): i for i, q in enumerate(self._configs)}
         fidx = {id(f): i for i, f in enumerate(self._frames)}
-        used = {f.name for f in self._frames if f.name is not None}
-        names: list[str] = []
-        for i, f in enumerate(self._frames):
-            if f.name is not None:
-                names.append(f.name)
-                continue
-            n = f"frame{i}"
-            while n in used:
-                n += "_"
-            used.add(n)
-            names.append(n)
         damp = self.damping_coefficients()
         frames_spec = []
         for i, f in enumerate(self._frames):
             value: int | float = cidx[id(f.config)] if f.config is not None else float(f.value or 0.0)
             frames_spec.append({
-                "name": names[i],
+                "name": "" if f.name is None else f.name,
                 "parent": None if f.parent is None or f.parent.parent is None else fidx[id(f.parent)],
                 "kind": f.transform,
                 "value": value,

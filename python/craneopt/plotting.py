@@ -36,6 +36,8 @@ __all__ = [
     "plot_tracking",
     "plot_convergence",
     "plot_path",
+    "plot_frame_tree",
+    "frame_tree_views",
     "history_records",
     "infer_robot_height",
     "save_figure",
@@ -734,5 +736,141 @@ def _plot_path_views(runs: list[Any], lay: Layout, *, path: str | Path | None, d
     axs[0, 0].legend(fontsize="small", loc="best")
     fig.suptitle(_with_settings(title or "Mass path: top and side views", runs),
                  fontsize="medium")
+    save_figure(fig, path, dpi=dpi)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# frames systems: the frame tree
+
+
+def frame_tree_views(positions: NDArray[np.float64], view: str | Sequence[tuple[int, int]] = "auto",
+                     ) -> list[tuple[int, int]]:
+    """The projection planes to draw frame positions ``(K, n_frames, 3)`` [m] in: pairs of
+    world axes (0 = x, 1 = y, 2 = z).
+
+    ``"auto"``: the two axes that move or extend when only two do (a planar system, one
+    panel), else the top view (x, y) and the side view (x, z); ``"xy"``, ``"xz"``, ``"yz"``
+    one panel; or a sequence of axis pairs.
+    """
+    if not isinstance(view, str):
+        pairs = [(int(a), int(b)) for a, b in view]
+        if not pairs or any(not (0 <= a <= 2 and 0 <= b <= 2 and a != b) for a, b in pairs):
+            raise ValueError(f"view must name pairs of distinct axes in 0..2, got {view!r}")
+        return pairs
+    if view in ("xy", "xz", "yz"):
+        return [("xyz".index(view[0]), "xyz".index(view[1]))]
+    if view != "auto":
+        raise ValueError(f"view must be 'auto', 'xy', 'xz', 'yz' or axis pairs, got {view!r}")
+    P = np.asarray(positions, dtype=float).reshape(-1, 3)
+    extent = np.ptp(np.vstack([P, np.zeros((1, 3))]), axis=0)
+    used = [i for i in range(3) if extent[i] > 1e-9 * max(1.0, float(extent.max()))]
+    if len(used) <= 2:
+        a = used + [i for i in range(3) if i not in used]
+        return [tuple(sorted(a[:2]))]  # type: ignore[list-item]
+    return [(0, 1), (0, 2)]
+
+
+def _tree_segments(system: Any) -> tuple[list[int], list[int], list[tuple[int, int]], NDArray[np.float64]]:
+    """``(parent index or −1 per frame, mass frame indices, distance pairs, masses)``."""
+    frames = list(system.frames)
+    index = {id(f): i for i, f in enumerate(frames)}
+    parents = [index.get(id(f.parent), -1) for f in frames]
+    masses = np.array([float(f.mass) for f in frames])
+    heavy = [i for i, f in enumerate(frames) if f.mass or f.Ixx or f.Iyy or f.Izz]
+    pairs = [(index[id(c.frame1)], index[id(c.frame2)]) for c in system.constraints]
+    return parents, heavy, pairs, masses
+
+
+def _tree_positions(system: Any, source: Any) -> tuple[NDArray[np.float64], NDArray[np.float64] | None,
+                                                       NDArray[np.float64] | None]:
+    """``(P (K, n, 3), P_ref (K, n, 3) or None, t (K,) or None)`` of a run or configurations."""
+    nq = int(system.nq)
+    if hasattr(source, "X"):
+        X = np.asarray(source.X, dtype=float)
+        P = system.frame_positions(X[:, :nq])
+        Xr = getattr(source, "X_ref", None)
+        P_ref = None if Xr is None else system.frame_positions(np.asarray(Xr, dtype=float)[:, :nq])
+        t = getattr(source, "t", None)
+        return P, P_ref, None if t is None else np.asarray(t, dtype=float)
+    q = np.asarray(source, dtype=float)
+    P = system.frame_positions(q.reshape(-1, nq) if q.ndim == 1 else q)
+    return P, None, None
+
+
+def plot_frame_tree(
+    system: Any,
+    source: Any,
+    *,
+    snapshots: int = 6,
+    view: str | Sequence[tuple[int, int]] = "auto",
+    path: str | Path | None = None,
+    dpi: int | None = None,
+    title: str | None = None,
+    figsize: tuple[float, float] = (6.0, 4.8),
+) -> Figure:
+    """Draw the frame tree of a :class:`craneopt.frames.System` at a few instants.
+
+    Parameters
+    ----------
+    system:
+        The frames system (its :meth:`~craneopt.frames.System.frame_positions` give the
+        frames' world positions).
+    source:
+        A closed-loop run of that system (``X (L+1, nx)``, ``X_ref``, ``t``: snapshots spread
+        over the run, the masses' paths and their reference paths), or configurations
+        ``q (nq,)`` or ``(K, nq)`` (each drawn).
+    snapshots:
+        How many instants of a run to draw (older ones fainter).
+    view:
+        The projection (:func:`frame_tree_views`): one panel per pair of world axes.
+
+    Each frame is a point joined to its parent (the world origin for top-level frames) by a
+    line; masses are filled dots (area by mass), :class:`~craneopt.frames.Distance`
+    constraints dashed lines.
+    """
+    P, P_ref, t = _tree_positions(system, source)
+    views = frame_tree_views(P, view)
+    parents, heavy, pairs, masses = _tree_segments(system)
+    K = P.shape[0]
+    ks = sorted({int(round(k)) for k in np.linspace(0, K - 1, max(1, min(snapshots, K)))}) \
+        if t is not None else list(range(K))
+    fig, axs = _new_figure(1, len(views), (figsize[0] * (1 + 0.8 * (len(views) - 1)), figsize[1]))
+    size = 30.0 + 120.0 * masses / max(float(masses.max()), 1e-300) if masses.size else masses
+    for j, (a, b) in enumerate(views):
+        ax = axs[0, j]
+        if t is not None:
+            for i in heavy:
+                ax.plot(P[:, i, a], P[:, i, b], "-", color="tab:blue", lw=1.0, alpha=0.7,
+                        label="mass path" if i == heavy[0] else None)
+                if P_ref is not None:
+                    ax.plot(P_ref[:, i, a], P_ref[:, i, b], "--", color="tab:red", lw=1.0,
+                            label="reference" if i == heavy[0] else None)
+        for n, k in enumerate(ks):
+            alpha = 1.0 if len(ks) == 1 else 0.25 + 0.75 * n / (len(ks) - 1)
+            for i, p in enumerate(parents):
+                p0 = np.zeros(3) if p < 0 else P[k, p]
+                ax.plot([p0[a], P[k, i, a]], [p0[b], P[k, i, b]], "-", color="0.3", lw=1.4,
+                        alpha=alpha)
+            for f1, f2 in pairs:
+                ax.plot([P[k, f1, a], P[k, f2, a]], [P[k, f1, b], P[k, f2, b]], "--",
+                        color="tab:green", lw=1.0, alpha=alpha,
+                        label="distance" if n == len(ks) - 1 and (f1, f2) == pairs[0] else None)
+            if heavy:
+                ax.scatter(P[k, heavy, a], P[k, heavy, b], s=size[heavy], color="tab:blue",
+                           alpha=alpha, zorder=3, edgecolors="k", linewidths=0.5)
+        ax.plot([0.0], [0.0], "k+", ms=8)
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_ylabel(f"{'xyz'[b]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        if len(views) > 1:
+            ax.set_title(f"{'xyz'[a]}{'xyz'[b]} view", fontsize="small")
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    if handles:
+        axs[0, 0].legend(handles, labels, fontsize="x-small", loc="best")
+    what = title or ("Frame tree" + (f" at {len(ks)} instants ({t[ks[0]]:.3g} to {t[ks[-1]]:.3g} s)"
+                                     if t is not None else ""))
+    fig.suptitle(what)
     save_figure(fig, path, dpi=dpi)
     return fig
