@@ -253,7 +253,7 @@ def test_spec_values_and_unnamed_frames() -> None:
     fr = spec["frames"]
     assert isinstance(fr[0]["value"], float) and fr[0]["value"] == 1.0  # a fixed int -> float
     assert isinstance(fr[1]["value"], int) and fr[1]["value"] == 0  # a config index
-    assert [f["name"] for f in fr] == ["frame0_", "frame1", "frame0"]  # unique, user names kept
+    assert [f["name"] for f in fr] == ["", "", "frame0"]  # unnamed: ""
     assert s.frame_names == (None, None, "frame0")
     assert spec["configs"] == [{"name": "y", "kinematic": False}]
     assert spec["damping"] == [0.0] and spec["forces"] == [] and spec["distances"] == []
@@ -347,3 +347,61 @@ def test_pickle_and_deepcopy_round_trip() -> None:
         assert s.nu == 1 and t.nu == 2
     d = tf.tx("x", name="n", mass=[1, 2, 3, 4])
     assert pickle.loads(pickle.dumps(d)) == d
+
+
+# ----------------------------------------------------------------------------- mechanics in numpy
+
+
+def test_lagrangian_rigid_bodies_analytic() -> None:
+    # rx(a) then ry(b) carrying [m, Ixx, Iyy, Izz] at the origin: omega_b = Ry(b)^T (a', 0, 0) + (0, b', 0)
+    s = tf.System()
+    s.import_frames([tf.rx("a"), [tf.ry("b", mass=[0.5, 1.0, 2.0, 3.0])]])
+    a, b, ad, bd = 0.3, 0.7, 1.1, -0.4
+    w = np.array([math.cos(b) * ad, bd, math.sin(b) * ad])
+    assert float(s.lagrangian([a, b], [ad, bd])) == pytest.approx(0.5 * w**2 @ [1.0, 2.0, 3.0], rel=1e-8)
+    # a pendulum of length 0.5 on a cart: T = ½ (M+m) xc'² + m l cos(th) xc' th' + ½ m l² th'²
+    p = cart_pendulum()
+    xc, th, v, w1 = 0.2, 0.9, 0.7, -1.3
+    m, M, ell, g = 0.25, 1.0, 0.5, 9.81
+    T = 0.5 * (M + m) * v**2 + m * ell * math.cos(th) * v * w1 + 0.5 * m * ell**2 * w1**2
+    V = -m * g * ell * math.cos(th)
+    assert float(p.lagrangian([xc, th], [v, w1])) == pytest.approx(T - V, rel=1e-8)
+    batch = p.lagrangian([[xc, th], [0.0, 0.0]], [[v, w1], [0.0, 0.0]])
+    assert batch.shape == (2,) and batch[1] == pytest.approx(m * g * ell)
+
+
+def test_trajectory_reference_matches_the_superellipse_consistent_rows() -> None:
+    """The numeric momenta of the frames crane against the analytic discrete Legendre
+    transform of craneopt.reference (another implementation of the same rows)."""
+    from craneopt import Superellipse
+
+    s = planar_crane()
+    se = Superellipse(rx=0.4, ry=0.1, power=2.2, period=7.0)
+    t = 1.3 + 0.05 * np.arange(13)
+    X, U = tf.TrajectoryReference(s, se.configuration).window(t)
+    X2, U2 = se.window(t)
+    assert X.shape == (13, 8) and U.shape == (12, 2)
+    np.testing.assert_allclose(X, X2, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(U, U2)
+    Xz, _ = tf.TrajectoryReference(s, se.configuration, targets="zero").window(t)
+    np.testing.assert_array_equal(Xz[:, 4:6], 0.0)
+    np.testing.assert_allclose(Xz[:, 6:], X2[:, 6:], atol=1e-12)
+
+
+def test_trajectory_reference_forces_and_validation() -> None:
+    s = cart_pendulum()
+    ref = tf.TrajectoryReference(s, lambda t: np.stack([np.sin(t), 0 * t], axis=1),
+                                 forces=lambda t: 2.0 * t[:, None])
+    t = np.arange(5) * 0.1
+    X, U = ref.window(t)
+    assert X.shape == (5, 4) and U.shape == (4, 1)
+    np.testing.assert_allclose(U[:, 0], 2.0 * t[:-1])
+    assert ref.configuration(0.5).shape == (2,)
+    with pytest.raises(ValueError, match="uniformly spaced"):
+        ref.window([0.0, 0.1, 0.3])
+    with pytest.raises(ValueError, match=r"configuration\(t\) must return shape \(3, 2\)"):
+        tf.TrajectoryReference(s, lambda t: np.zeros((len(t), 3))).window([0.0, 0.1])
+    with pytest.raises(ValueError, match="targets must be"):
+        tf.TrajectoryReference(s, lambda t: t, targets="paper")
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        s.discrete_momenta([0.0, 0.0], [0.0, 0.1], 0.0)

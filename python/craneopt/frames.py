@@ -62,6 +62,7 @@ __all__ = [
     "Frame",
     "Config",
     "System",
+    "TrajectoryReference",
     "Gravity",
     "Damping",
     "ConfigForce",
@@ -815,33 +816,99 @@ class System:
         """World positions [m] of the frames' origins, ``(n_frames, 3)`` (in :attr:`frames`
         order) for a configuration ``q (nq,)``, or ``(K, n_frames, 3)`` for ``q (K, nq)``.
         Evaluated in numpy (for drawing); the compiled system has the same."""
+        Q, single = self._configurations("q", q)
+        P = self._poses(Q)[1]
+        return P[0] if single else P
+
+    def _configurations(self, name: str, q: ArrayLike) -> tuple[FloatArray, bool]:
         a = np.asarray(q, dtype=np.float64)
-        single = a.ndim == 1
         if a.ndim not in (1, 2) or a.shape[-1] != self.nq:
             raise ValueError(
-                f"q must have shape ({self.nq},) or (K, {self.nq}) (configurations "
+                f"{name} must have shape ({self.nq},) or (K, {self.nq}) (configurations "
                 f"{list(self.config_names)}), got shape {a.shape}"
             )
         if not np.all(np.isfinite(a)):
-            raise ValueError("q must be finite")
-        Q = a.reshape(-1, self.nq)
+            raise ValueError(f"{name} must be finite")
+        return a.reshape(-1, self.nq), a.ndim == 1
+
+    def _poses(self, Q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Orientations ``(K, n, 3, 3)`` and positions ``(K, n, 3)`` of every frame."""
         K = Q.shape[0]
-        index = {q.name: i for i, q in enumerate(self.configs)}
-        pose: dict[int, tuple[FloatArray, FloatArray]] = {}
-        world = (np.broadcast_to(np.eye(3), (K, 3, 3)), np.zeros((K, 3)))
-        out = np.empty((K, len(self._frames), 3))
+        index = {id(c): i for i, c in enumerate(self.configs)}
+        n = len(self._frames)
+        Rs = np.empty((K, n, 3, 3))
+        Ps = np.empty((K, n, 3))
+        row = {id(f): j for j, f in enumerate(self._frames)}
+        eye = np.broadcast_to(np.eye(3), (K, 3, 3))
+        zero = np.zeros((K, 3))
         for j, f in enumerate(self._frames):
-            R0, p0 = world if f.parent is None or f.parent.parent is None else pose[id(f.parent)]
-            val = Q[:, index[f.config.name]] if f.config is not None else np.full(K, f.value or 0.0)
+            if f.parent is None or f.parent.parent is None:
+                R0, p0 = eye, zero
+            else:
+                k = row[id(f.parent)]
+                R0, p0 = Rs[:, k], Ps[:, k]
+            val = Q[:, index[id(f.config)]] if f.config is not None else np.full(K, f.value or 0.0)
             axis = "xyz".index(f.transform[1])
             if f.transform[0] == "t":
-                p = p0 + R0[:, :, axis] * val[:, None]
-                R = R0
+                Ps[:, j] = p0 + R0[:, :, axis] * val[:, None]
+                Rs[:, j] = R0
             else:
-                R = R0 @ _rotation(axis, val)
-                p = p0
-            pose[id(f)] = (R, p)
-            out[:, j] = p
+                Rs[:, j] = R0 @ _rotation(axis, val)
+                Ps[:, j] = p0
+        return Rs, Ps
+
+    def lagrangian(self, q: ArrayLike, qdot: ArrayLike) -> FloatArray:
+        """L = T − V [J] at configurations ``q`` and velocities ``qdot`` (``(nq,)`` or
+        ``(K, nq)``; returns a float array ``()`` or ``(K,)``), in numpy: T = Σ ½ m |ṗ|² +
+        ½ ω_bᵀ diag(Ixx, Iyy, Izz) ω_b over the frames (ω_b the body angular velocity),
+        V = −Σ m g·p. The velocities of the frames come from a central difference along
+        ``qdot`` (relative accuracy ~1e-9; for references and checks, not for the VI, whose
+        derivatives are exact)."""
+        Q, single = self._configurations("q", q)
+        V, _ = self._configurations("qdot", qdot)
+        if V.shape != Q.shape:
+            raise ValueError(f"q and qdot must have the same shape, got {Q.shape} and {V.shape}")
+        out = self._lagrangian(Q, V)
+        return out[0] if single else out
+
+    def _lagrangian(self, Q: FloatArray, V: FloatArray) -> FloatArray:
+        scale = np.maximum(1.0, np.max(np.abs(V), axis=1))[:, None]
+        h = 1e-5 / scale
+        Rp, Pp = self._poses(Q + h * V)
+        Rm, Pm = self._poses(Q - h * V)
+        R, P = self._poses(Q)
+        inv = 1.0 / (2.0 * h[:, :, None])
+        pdot = (Pp - Pm) * inv
+        W = np.einsum("knji,knjl->knil", R, (Rp - Rm) * inv[:, :, :, None])  # R^T Rdot
+        omega = np.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], axis=-1)
+        m = np.array([f.mass for f in self._frames])
+        inertia = np.array([[f.Ixx, f.Iyy, f.Izz] for f in self._frames])
+        T = 0.5 * np.einsum("n,knd->k", m, pdot**2) + 0.5 * np.einsum("nd,knd->k", inertia, omega**2)
+        g = np.asarray(self.gravity)
+        return np.asarray(T + np.einsum("n,knd,d->k", m, P, g), dtype=np.float64)
+
+    def discrete_momenta(self, q_prev: ArrayLike, q_next: ArrayLike, dt: float) -> FloatArray:
+        """The midpoint VI's momenta of the dynamic configurations after a step from
+        ``q_prev`` to ``q_next`` (``(nq,)`` or ``(K, nq)`` -> ``(nd,)`` or ``(K, nd)``):
+        p = D2 L_d(q_prev, q_next), L_d = dt·L((q_prev + q_next)/2, (q_next − q_prev)/dt)
+        (no forcing: the VI applies it on the other side). Numerical (central differences
+        of :meth:`lagrangian`, relative accuracy ~1e-7); ``dt`` [s] > 0."""
+        Q0, single = self._configurations("q_prev", q_prev)
+        Q1, _ = self._configurations("q_next", q_next)
+        h = _real("dt", dt)
+        if h <= 0.0:
+            raise ValueError(f"dt must be > 0 (s), got {h!r}")
+        if Q0.shape != Q1.shape:
+            raise ValueError(f"q_prev and q_next must have the same shape, got {Q0.shape} and {Q1.shape}")
+        out = np.empty((Q0.shape[0], self.nd))
+        for j in range(self.nd):  # the dynamic configurations lead in trep's order
+            step = 1e-5 * np.maximum(1.0, np.abs(Q1[:, j]))
+            Ld = []
+            for sgn in (1.0, -1.0):
+                Qs = Q1.copy()
+                Qs[:, j] += sgn * step
+                Ld.append(h * self._lagrangian(0.5 * (Q0 + Qs), (Qs - Q0) / h))
+            out[:, j] = (Ld[0] - Ld[1]) / (2.0 * step)
         return out[0] if single else out
 
     def tree_view(self) -> str:
@@ -865,7 +932,7 @@ class System:
         fidx = {id(f): i for i, f in enumerate(self._frames)}
         damp = self.damping_coefficients()
         frames_spec = []
-        for i, f in enumerate(self._frames):
+        for f in self._frames:
             value: int | float = cidx[id(f.config)] if f.config is not None else float(f.value or 0.0)
             frames_spec.append({
                 "name": "" if f.name is None else f.name,
@@ -924,6 +991,83 @@ class System:
         return (f"<frames.System: {len(self._frames)} frames, configs "
                 f"{list(self.config_names)}, inputs {list(self.input_names)}, "
                 f"{self.nc} constraints>")
+
+
+class TrajectoryReference:
+    """A reference for any system, from a path of its configurations (for
+    :func:`craneopt.simulate_rhc` and the controller's windows).
+
+    ``configuration(t)`` maps times ``(K,)`` [s] to configurations ``(K, nq)`` in the
+    system's order (:attr:`System.config_names`); they should satisfy the system's
+    constraints. ``forces(t)`` (optional) maps times ``(K,)`` to the force inputs' targets
+    ``(K, nf)`` (default 0). :meth:`window` gives the rows ``X_ref (N+1, nx)``,
+    ``U_ref (N, nu)`` on uniformly spaced ``times``: ``q`` the path, ``v`` the backward
+    difference of its kinematic part (the velocity arriving at t_i), ``p`` the momenta the
+    midpoint VI has on the path (:meth:`System.discrete_momenta` of ``q(t_{i−1})``,
+    ``q(t_i)``; ``targets="consistent"``) or zero (``targets="zero"``, trep's and the
+    paper's plain targets), and ``U_ref[i] = [forces(t_i), q_k(t_{i+1})]``.
+    """
+
+    def __init__(self, system: System, configuration: Any, *, forces: Any = None,
+                 targets: str = "consistent") -> None:
+        self.system = _system(system)
+        if not callable(configuration):
+            raise TypeError(f"configuration must be a function of time, got {type(configuration).__name__}")
+        if forces is not None and not callable(forces):
+            raise TypeError(f"forces must be None or a function of time, got {type(forces).__name__}")
+        if targets not in ("consistent", "zero"):
+            raise ValueError(f"targets must be 'consistent' or 'zero', got {targets!r}")
+        self._configuration = configuration
+        self._forces = forces
+        self.targets = targets
+
+    def configuration(self, t: ArrayLike) -> FloatArray:
+        """The path's configurations: ``t`` scalar -> ``(nq,)``, ``(K,)`` -> ``(K, nq)``."""
+        tt = np.asarray(t, dtype=np.float64)
+        q = np.asarray(self._configuration(np.atleast_1d(tt)), dtype=np.float64)
+        n = np.atleast_1d(tt).shape[0]
+        nq = self.system.nq
+        if q.shape != (n, nq):
+            raise ValueError(
+                f"configuration(t) must return shape ({n}, {nq}) for {n} times (configurations "
+                f"{list(self.system.config_names)}), got shape {q.shape}"
+            )
+        if not np.all(np.isfinite(q)):
+            raise ValueError("configuration(t) returned non-finite values")
+        return q[0] if tt.ndim == 0 else q
+
+    def window(self, times: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """``times (N+1,)`` [s], uniformly spaced, N >= 1 -> ``X_ref (N+1, nx)``,
+        ``U_ref (N, nu)`` (see the class)."""
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim != 1 or t.shape[0] < 2 or not np.all(np.isfinite(t)):
+            raise ValueError(f"times must be finite with shape (N+1,), N >= 1, got shape {t.shape}")
+        dt = float(t[1] - t[0])
+        if dt <= 0.0 or not np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
+            raise ValueError("times must be uniformly spaced and increasing")
+        sysm = self.system
+        nq, nd, nk, nf = sysm.nq, sysm.nd, sysm.nk, sysm.nf
+        te = np.concatenate([[t[0] - dt], t])
+        q = self.configuration(te)
+        X = np.zeros((t.shape[0], sysm.nx))
+        X[:, :nq] = q[1:]
+        if self.targets == "consistent":
+            X[:, nq : nq + nd] = sysm.discrete_momenta(q[:-1], q[1:], dt)
+        X[:, nq + nd :] = (q[1:, nd:] - q[:-1, nd:]) / dt
+        U = np.zeros((t.shape[0] - 1, nf + nk))
+        U[:, nf:] = q[2:, nd:]
+        if self._forces is not None and nf:
+            f = np.asarray(self._forces(t[:-1]), dtype=np.float64)
+            if f.shape != (t.shape[0] - 1, nf) or not np.all(np.isfinite(f)):
+                raise ValueError(
+                    f"forces(t) must return finite values of shape ({t.shape[0] - 1}, {nf}) "
+                    f"(inputs {list(sysm.inputs)}), got shape {f.shape}"
+                )
+            U[:, :nf] = f
+        return X, U
+
+    def __repr__(self) -> str:
+        return f"TrajectoryReference({self.system!r}, targets={self.targets!r})"
 
 
 def _rotation(axis: int, angle: FloatArray) -> FloatArray:

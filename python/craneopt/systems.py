@@ -6,9 +6,10 @@ of force inputs, if it has any). The discrete state is ``x = [q, p, v]``: the ``
 configurations ``q = [q_d, q_k]`` (``nd`` dynamic ones first, then the ``nk`` kinematic
 ones, which the inputs set), the ``nd`` momenta of the dynamic configurations and the ``nk``
 kinematic velocities; the input is ``u = [f (nf force inputs), q_k at the next step (nk)]``
-(``nu = nf + nk``, ``nq = nd + nk``, ``nx = 2 nq``; the cranes have ``nf = 0``). For the cranes the dynamic configurations are the mass
-position, the last of them vertical (gravity acts along it), and the kinematic ones are the
-robot's position and the string length.
+(``nu = nf + nk``, ``nq = nd + nk``, ``nx = 2 nq``; the cranes have ``nf = 0``). For the
+cranes the dynamic configurations are the mass position, the last of them vertical
+(gravity acts along it), and the kinematic ones are the robot's position and the string
+length.
 
 :func:`layout` turns a system (or an integrator, a :class:`Layout`) into those index ranges,
 so that no other module needs a system's sizes. :func:`default_weights` is the one rule for
