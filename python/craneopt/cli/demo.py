@@ -87,6 +87,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
+    if getattr(args, "system", "planar") not in ("planar", "spatial"):
+        return _cmd_demo_file(args)
     limits = _limits(args)
     if getattr(args, "system", "planar") == "spatial":
         if limits is not None:
@@ -302,6 +304,130 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
         "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
                    "status": status_name(sol.status), "solve_time_s": float(sol.solve_time_s)},
+        "files": [str(p) for p in written],
+        "elapsed_s": time.perf_counter() - t_start,
+    }
+    return _write_summary(args, out, summary, written, t_start)
+
+
+# -------------------------------------------------------------------------------------------
+# demo --system FILE.py: a user-defined system
+
+
+#: What a system file may define for ``craneopt demo --system FILE.py`` (besides the required
+#: ``system`` and ``reference``), with the defaults used when it does not.
+SYSTEM_FILE_DEFAULTS: dict[str, Any] = {
+    "freq": 10.0, "horizon_steps": 10, "t_final": 10.0, "Q": None, "R": None,
+    "limits": None, "view": "auto",
+}
+
+
+def _system_arg(value: str) -> str:
+    """``--system``: ``planar``, ``spatial`` or the path of a ``.py`` system file."""
+    if value in ("planar", "spatial") or value.endswith(".py"):
+        return value
+    raise argparse.ArgumentTypeError(
+        f"expected planar, spatial or a system file FILE.py, got {value!r}")
+
+
+def load_system_file(path: str | Path) -> dict[str, Any]:
+    """Run a system file and return what the demo needs from it.
+
+    The file (plain Python, run with :func:`runpy.run_path`) defines ``system`` (a
+    :class:`craneopt.frames.System`, or any craneopt system) and ``reference`` (an object
+    with ``window(times) -> (X_ref (N+1, nx), U_ref (N, nu))``, e.g. a
+    :class:`craneopt.frames.TrajectoryReference`); optionally ``freq`` [Hz],
+    ``horizon_steps``, ``t_final`` [s], ``Q (nx, nx)``, ``R (nu, nu)``, ``limits`` (a
+    :class:`craneopt.Limits`) and ``view`` (the projection of the frame-tree drawing,
+    :func:`craneopt.plotting.frame_tree_views`); the defaults are
+    :data:`SYSTEM_FILE_DEFAULTS`. ``CliError`` naming the file and what is missing.
+    """
+    import runpy
+
+    p = Path(path)
+    if not p.is_file():
+        raise CliError(f"--system: file not found: {str(p)!r}")
+    try:
+        ns = runpy.run_path(str(p), run_name="craneopt_system_file")
+    except Exception as e:  # the user's code: report it as a CLI error
+        raise CliError(f"--system {p}: running the file failed: {type(e).__name__}: {e}") from e
+    for key in ("system", "reference"):
+        if key not in ns:
+            raise CliError(f"--system {p}: the file must define {key!r} (see examples/frames/)")
+    system = ns["system"]
+    if not hasattr(system, "state_names") or not hasattr(system, "input_names"):
+        raise CliError(f"--system {p}: 'system' must be a craneopt system (craneopt.frames."
+                       f"System), got {type(system).__name__}")
+    if not callable(getattr(ns["reference"], "window", None)):
+        raise CliError(f"--system {p}: 'reference' must have a window(times) method, got "
+                       f"{type(ns['reference']).__name__}")
+    out = {k: ns.get(k, v) for k, v in SYSTEM_FILE_DEFAULTS.items()}
+    out["system"], out["reference"], out["path"] = system, ns["reference"], p
+    return out
+
+
+def _cmd_demo_file(args: argparse.Namespace) -> int:
+    """``craneopt demo --system FILE.py``: the closed loop of a user-defined system.
+
+    The plant is the controller's own model, the ``MidpointVI`` of the file's system at
+    ``dt = 1/freq`` (``--noise``/``--estimator`` add measurement noise and the EKF); writes
+    the tracking figure, the frame tree at a few instants, its animation and
+    ``demo_summary.json``."""
+    from .. import plotting
+    from ..sweep import resolve_budget
+
+    require("matplotlib", "plot", "craneopt demo")
+    if args.plant != "vi":
+        raise CliError("--plant continuous exists for the built-in cranes; a system file runs "
+                       "on its own VI (--plant vi)")
+    if _limits(args) is not None:
+        raise CliError("--rail/--string/--max-speed are the planar crane's limits; a system "
+                       "file defines its own 'limits'")
+    spec = load_system_file(args.system)
+    system, ref = spec["system"], spec["reference"]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    quick = bool(args.quick)
+    freq = float(spec["freq"])
+    t_final = float(args.t_final if args.t_final is not None else spec["t_final"])
+    if quick and args.t_final is None:
+        t_final = min(t_final, 3.0)
+    n = int(spec["horizon_steps"]) if args.horizon is None else max(1, round(args.horizon * freq))
+    budget = resolve_budget(args.budget, freq)
+    t_start = time.perf_counter()
+    _say(args, f"craneopt demo --system {spec['path']}: {system!r}\n  {freq:g} Hz, N = {n} "
+               f"({n / freq:.3g} s), t_final {t_final:g} s, plant: its MidpointVI at dt = "
+               f"{1 / freq:.4g} s, tolerance {args.tolerance:g}")
+    try:
+        run = simulate_rhc(system, ref, freq=freq, horizon_steps=n, tolerance=args.tolerance,
+                           plant="vi", budget_s=budget, t_final=t_final, Q=spec["Q"],
+                           R=spec["R"], noise_std=args.noise, estimator=_estimator(args),
+                           limits=spec["limits"])
+    except (TypeError, ValueError) as e:
+        raise CliError(f"--system {spec['path']}: {e}") from e
+    _say(args, run.summary())
+    fmt = args.format
+    stem = spec["path"].stem
+    written: list[Path] = [out / f"tracking_{stem}.{fmt}"]
+    plotting.plot_tracking(run, path=written[-1],
+                           title=f"{stem}: dynamic configurations at {freq:g} Hz (N = {n})")
+    written.append(out / f"frames_{stem}.{fmt}")
+    plotting.plot_frame_tree(system, run, view=spec["view"], path=written[-1],
+                             title=f"{stem}: the frame tree along the run")
+    if not args.no_animation:
+        from ..animation import animate_frames
+
+        anim = animate_frames(system, run, out / f"frames_{stem}.gif", view=spec["view"],
+                              max_frames=40 if quick else 120)
+        written.append(anim.saved_path)  # type: ignore[attr-defined]
+    summary = {
+        "command": "demo", "system": str(spec["path"]), "quick": quick, "plant": "vi",
+        "freq": freq, "horizon_steps": n, "t_final": t_final, "tolerance": args.tolerance,
+        "budget": args.budget, "noise_std": args.noise, "estimator": args.estimator,
+        "state_names": list(run.state_names), "input_names": list(run.input_names),
+        "J_norm": run.J_norm, "rms_error": run.rms_error_m, "fallbacks": run.fallbacks,
+        "error": run.error, "solve_time_mean_s": float(np.nanmean(run.solve_times_s)),
+        "iterations_mean": float(np.mean(run.iterations)),
         "files": [str(p) for p in written],
         "elapsed_s": time.perf_counter() - t_start,
     }

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int, add_limit_options
-from .demo import _cmd_demo
+from .demo import _cmd_demo, _system_arg
 from .interactive import _cmd_interactive
 from .montecarlo import _cmd_montecarlo, add_executor_args
 from .sweep import _cmd_sweep
@@ -72,10 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--protocol", default="both", choices=("both", "default", "paper"),
                    help="the library's defaults, the paper's protocol (which reproduces the "
                         "reference runs; its figures are tagged _paper), or both (default)")
-    d.add_argument("--system", default="planar", choices=("planar", "spatial"),
+    d.add_argument("--system", default="planar", type=_system_arg, metavar="SYSTEM",
                    help="planar: the paper's superellipse experiment (both protocols, the "
                         "sweep); spatial: the 3-D crane tracking a closed 3-D curve "
-                        "(Lissajous3D), its figures and animation (default: planar)")
+                        "(Lissajous3D), its figures and animation; FILE.py: a system file "
+                        "(a craneopt.frames system and its reference, e.g. "
+                        "examples/frames/*.py): its closed loop on its own VI, the tracking "
+                        "figure, the frame tree and its animation (default: planar)")
     add_limit_options(d)
     d.set_defaults(func=_cmd_demo)
 
