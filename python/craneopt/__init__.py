@@ -12,6 +12,7 @@ and the interactive window (``craneopt[plot]``), tqdm for progress bars; a missi
 raises ``ImportError`` naming the extra.
 """
 
+from . import frames as frames  # user-defined systems (numpy only)
 from ._core import (
     ConvergenceError,
     CraneoptError,
