@@ -11,9 +11,8 @@ moves the cart along a sine while keeping the pendulum hanging, from noisy measu
 """
 
 # %%
-import numpy as np
-
 import craneopt
+import numpy as np
 from craneopt import frames as tf
 
 system = tf.System()
