@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import math
 import pickle
+from typing import Any
 
 import numpy as np
 import pytest
@@ -405,3 +406,46 @@ def test_trajectory_reference_forces_and_validation() -> None:
         tf.TrajectoryReference(s, lambda t: t, targets="paper")
     with pytest.raises(ValueError, match="dt must be > 0"):
         s.discrete_momenta([0.0, 0.0], [0.0, 0.1], 0.0)
+
+
+# ----------------------------------------------------------------------------- drawing
+
+
+def test_frame_tree_views_follow_the_geometry() -> None:
+    from craneopt.plotting import frame_tree_views
+
+    planar = planar_crane().frame_positions(np.array([[0.1, -0.5, 0.2, 1.5], [0.3, -0.4, 0.3, 1.4]]))
+    assert frame_tree_views(planar) == [(0, 1)]
+    s = tf.System()
+    s.import_frames([tf.tx("x"), [tf.ty("y"), [tf.tz("z", mass=1.0)]]])
+    P = s.frame_positions(np.array([[0.1, 0.2, -0.3], [0.0, 0.1, -0.5]]))
+    assert frame_tree_views(P) == [(0, 1), (0, 2)]
+    assert frame_tree_views(P, "yz") == [(1, 2)]
+    with pytest.raises(ValueError, match="view must be"):
+        frame_tree_views(P, "top")
+
+
+def test_plot_frame_tree_and_animation_draw_the_frames(tmp_path: Any) -> None:
+    pytest.importorskip("matplotlib")
+    import types
+
+    from craneopt.animation import animate_frames
+    from craneopt.plotting import plot_frame_tree
+
+    s = cart_pendulum()
+    t = np.linspace(0.0, 1.0, 11)
+    X = np.zeros((11, 4))
+    X[:, 0], X[:, 1] = 0.2 * t, 0.4 * np.sin(3 * t)
+    run = types.SimpleNamespace(t=t, X=X, X_ref=np.zeros_like(X), freq=10.0)
+    fig = plot_frame_tree(s, run, snapshots=3, path=tmp_path / "tree.png")
+    assert (tmp_path / "tree.png").stat().st_size > 0
+    ax = fig.axes[0]
+    P = s.frame_positions(X[:, :2])
+    # the link pivot -> bob at the last instant is drawn where the frames are
+    ends = {(round(float(x[1]), 12), round(float(y[1]), 12))
+            for x, y in (ln.get_data() for ln in ax.get_lines()) if len(x) == 2}
+    assert (round(float(P[-1, 2, 0]), 12), round(float(P[-1, 2, 1]), 12)) in ends
+    single = plot_frame_tree(s, [0.0, 0.5])
+    assert len(single.axes) == 1
+    anim = animate_frames(s, run, tmp_path / "tree.gif", max_frames=5)
+    assert anim.saved_path.suffix == ".gif" and anim.saved_path.stat().st_size > 0

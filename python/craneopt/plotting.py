@@ -210,6 +210,14 @@ def infer_robot_height(X: NDArray[np.float64], layout: Layout | None = None) -> 
     return float(np.median(h))
 
 
+def _is_crane(lay: Layout) -> bool:
+    """Whether a layout is a built-in crane's (mass coordinates, a robot, a string)."""
+    from .systems import known_layout
+
+    return any(lay.state_names == known_layout(n).state_names
+               for n in ("PlanarCrane", "SpatialCrane"))
+
+
 def _axis_name(state_name: str) -> str:
     """``"xm"`` -> ``"x"``: the axis a mass coordinate is measured along."""
     return state_name[:-1] if len(state_name) > 1 and state_name.endswith("m") else state_name
@@ -492,13 +500,17 @@ def plot_tracking(
             for ax, col in zip(panels[:-1], cols[:-1]):
                 ax.plot(t, X[:, nd + col], "-", color=color, linewidth=0.7, alpha=0.5,
                         label=f"robot {lay.state_names[nd + col]} {_run_label(run)}")
-    _draw_rail(ax_x, runs, vertical=False)
+    crane = _is_crane(lay)
+    if crane:  # the rail is a crane's first input; other systems' limits are not drawn
+        _draw_rail(ax_x, runs, vertical=False)
     for ax, col in zip(panels, cols):
-        ax.set_ylabel(f"mass {_axis_name(lay.state_names[col])} [m]")
+        ax.set_ylabel(f"mass {_axis_name(lay.state_names[col])} [m]" if crane
+                      else lay.state_names[col])
         ax.grid(True, alpha=0.4)
     panels[-1].set_xlabel("time [s]")
     ax_x.legend(fontsize="small", loc="best")
-    ax_x.set_title(_with_settings(title or "Mass tracking: reference (dashed) and closed loop", runs),
+    default = ("Mass tracking" if crane else "Tracking of the dynamic configurations")
+    ax_x.set_title(_with_settings(title or f"{default}: reference (dashed) and closed loop", runs),
                    fontsize="medium")
     save_figure(fig, path, dpi=dpi)
     return fig
