@@ -442,10 +442,12 @@ def test_plot_frame_tree_and_animation_draw_the_frames(tmp_path: Any) -> None:
     ax = fig.axes[0]
     P = s.frame_positions(X[:, :2])
     # the link pivot -> bob at the last instant is drawn where the frames are
-    ends = {(round(float(x[1]), 12), round(float(y[1]), 12))
-            for x, y in (ln.get_data() for ln in ax.get_lines()) if len(x) == 2}
+    data = [(np.asarray(ln.get_xdata(), dtype=float), np.asarray(ln.get_ydata(), dtype=float))
+            for ln in ax.get_lines()]
+    ends = {(round(float(x[1]), 12), round(float(y[1]), 12)) for x, y in data if len(x) == 2}
     assert (round(float(P[-1, 2, 0]), 12), round(float(P[-1, 2, 1]), 12)) in ends
     single = plot_frame_tree(s, [0.0, 0.5])
     assert len(single.axes) == 1
     anim = animate_frames(s, run, tmp_path / "tree.gif", max_frames=5)
-    assert anim.saved_path.suffix == ".gif" and anim.saved_path.stat().st_size > 0
+    saved = getattr(anim, "saved_path")  # noqa: B009 - set by animate_frames
+    assert saved.suffix == ".gif" and saved.stat().st_size > 0
