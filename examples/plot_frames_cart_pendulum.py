@@ -6,7 +6,7 @@ A system defined in trep's frame syntax (:mod:`craneopt.frames`) runs through th
 controller as the built-in cranes. A cart (1 kg) on a rail carries a pendulum (0.5 m, a
 0.25 kg bob); the input is the horizontal force on the cart (a ``ConfigForce``), so both
 configurations are dynamic: ``x = [xc, th, p_xc, p_th]``, ``u = [u_xc]``. The controller
-moves the cart along a sine while keeping the pendulum hanging, from noisy measurements of
+moves the cart back and forth while keeping the pendulum hanging, from noisy measurements of
 ``(xc, th)`` through the EKF.
 """
 
@@ -27,18 +27,18 @@ print(system.tree_view())
 print(system.state_names, system.input_names)
 
 # %%
-# The reference: the cart on a sine of 0.3 m and 5 s, the pendulum still; the reference
-# force is the one a rigid pendulum would need. The momenta of the reference rows are
+# The reference: the cart back and forth over 0.3 m in 5 s (starting at rest), the
+# pendulum still; the reference force is the one a rigid pendulum would need. The momenta of the reference rows are
 # those the midpoint VI has along the path (``targets="consistent"``).
 w = 2 * np.pi / 5.0
 
 
 def path(t):
-    return np.stack([0.3 * np.sin(w * t), np.zeros_like(t)], axis=1)
+    return np.stack([0.15 * (1 - np.cos(w * t)), np.zeros_like(t)], axis=1)
 
 
 ref = tf.TrajectoryReference(system, path,
-                             forces=lambda t: (-1.25 * 0.3 * w**2 * np.sin(w * t))[:, None])
+                             forces=lambda t: (1.25 * 0.15 * w**2 * np.cos(w * t))[:, None])
 run = craneopt.simulate_rhc(system, ref, freq=20.0, horizon_steps=20, t_final=8.0,
                             Q=np.diag([20.0, 20.0, 0.1, 0.1]), R=np.diag([0.01]),
                             noise_std=0.003, estimator="ekf")

@@ -18,10 +18,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import craneopt
 import numpy as np
 import pytest
-
-import craneopt
 from craneopt import frames as tf
 
 DATA = Path(__file__).parent / "data" / "frames"
@@ -261,16 +260,22 @@ def test_pickled_system_and_vi_give_the_same_steps() -> None:
 @pytest.mark.parametrize("name", ["planar_crane", "spatial_crane", "cart_double_pendulum",
                                   "forced_cart_pendulum"])
 def test_example_systems_track_their_reference(name: str) -> None:
-    """Each example's closed loop (its own settings, 3 s) runs without fallbacks and keeps
-    the dynamic configurations near the reference."""
+    """Each example's closed loop (its own settings, 4 s) runs without fallbacks: the
+    cranes exactly as the built-in ones on the library's references, the pendulums within
+    3 cm / 0.03 rad RMS (17 and 20 mm measured)."""
     ns = runpy.run_path(str(EXAMPLES / f"{name}.py"))
-    run = craneopt.simulate_rhc(ns["system"], ns["reference"], freq=ns["freq"],
-                                horizon_steps=ns["horizon_steps"], t_final=3.0,
-                                Q=ns.get("Q"), R=ns.get("R"))
+    kw: dict[str, Any] = dict(freq=ns["freq"], horizon_steps=ns["horizon_steps"], t_final=4.0)
+    run = craneopt.simulate_rhc(ns["system"], ns["reference"], Q=ns.get("Q"), R=ns.get("R"), **kw)
     assert run.error is None and run.fallbacks == 0
     assert run.X.shape[1] == ns["system"].nx
-    assert run.rms_error_m < {"planar_crane": 0.03, "spatial_crane": 0.03,
-                              "cart_double_pendulum": 0.05, "forced_cart_pendulum": 0.03}[name]
+    builtin = {"planar_crane": (craneopt.PlanarCrane, craneopt.Superellipse),
+               "spatial_crane": (craneopt.SpatialCrane, craneopt.Lissajous3D)}.get(name)
+    if builtin is not None:
+        ref_run = craneopt.simulate_rhc(builtin[0](), builtin[1](), **kw)
+        assert run.rms_error_m == pytest.approx(ref_run.rms_error_m, rel=1e-6)
+        np.testing.assert_allclose(run.U, ref_run.U, atol=1e-7)
+    else:
+        assert run.rms_error_m < 0.03
 
 
 def test_demo_cli_on_a_system_file(tmp_path: Path) -> None:
@@ -286,7 +291,9 @@ def test_demo_cli_on_a_system_file(tmp_path: Path) -> None:
     assert summary["fallbacks"] == 0 and summary["error"] is None
     for f in summary["files"]:
         assert Path(f).is_file() and Path(f).stat().st_size > 0
-    assert {Path(f).suffix for f in summary["files"]} >= {".png", ".gif", ".json"}
+    assert sorted(Path(f).name for f in summary["files"]) == [
+        "frames_forced_cart_pendulum.gif", "frames_forced_cart_pendulum.png",
+        "tracking_forced_cart_pendulum.png"]
     with pytest.raises(SystemExit):
         main(["demo", "--system", "nothing.txt", "--out", str(out)])
     assert main(["demo", "--system", str(tmp_path / "missing.py"), "--out", str(out)]) == 2

@@ -8,8 +8,8 @@ Two point masses (0.2 kg each) on massless links of 0.5 m, joint angles ``th1`` 
 downward vertical) and ``th2`` (relative to the first link), light joint damping; the cart
 position ``xc`` is the input. State ``[th1, th2, xc, p_th1, p_th2, v_xc]``, input ``[xc]``.
 
-The task: carry the pendulum back and forth (the cart follows a smooth sine, 0.4 m, 6 s)
-while keeping both links hanging still. The angles' targets are 0 and their momenta the
+The task: carry the pendulum back and forth over 0.4 m (the cart follows a cosine of 6 s,
+starting at rest) while keeping both links hanging still. The angles' targets are 0 and their momenta the
 path's (``TrajectoryReference``); the weight on the cart position is raised so the cart
 follows its path. Demo: ``craneopt demo --system examples/frames/cart_double_pendulum.py
 --out DIR`` (the file convention is in ``planar_crane.py``).
@@ -32,7 +32,7 @@ tf.Damping(system, 0.01)
 def path(t: np.ndarray) -> np.ndarray:
     """Configurations ``(K, 3)`` = [th1, th2, xc] at times ``t (K,)`` [s]."""
     q = np.zeros((len(t), 3))
-    q[:, 2] = 0.4 * np.sin(2.0 * np.pi * t / 6.0)
+    q[:, 2] = 0.2 * (1.0 - np.cos(2.0 * np.pi * t / 6.0))
     return q
 
 

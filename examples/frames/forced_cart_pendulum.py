@@ -9,8 +9,10 @@ cart position ``xc`` and the angle ``th`` are dynamic, and the input is the hori
 force ``u_xc`` [N] on the cart (``ConfigForce``). State ``[xc, th, p_xc, p_th]``, input
 ``[u_xc]``.
 
-The task: move the cart along a sine (0.3 m, 5 s) with the pendulum hanging still. The
-reference force is the one a rigid pendulum would need, (M + m)·ẍ_c. Demo: ``craneopt demo
+The task: move the cart back and forth over 0.3 m (a cosine of 5 s, starting at rest)
+with the pendulum hanging still. The reference force is the one a rigid pendulum would
+need, (M + m)·ẍ_c; the pendulum cannot hang exactly still while the cart accelerates, so
+its angle stays within a few hundredths of a radian of the target. Demo: ``craneopt demo
 --system examples/frames/forced_cart_pendulum.py --out DIR`` (the file convention is in
 ``planar_crane.py``).
 """
@@ -33,12 +35,12 @@ OMEGA = 2.0 * np.pi / PERIOD
 
 def path(t: np.ndarray) -> np.ndarray:
     """Configurations ``(K, 2)`` = [xc, th] at times ``t (K,)`` [s]."""
-    return np.stack([AMPLITUDE * np.sin(OMEGA * t), np.zeros_like(t)], axis=1)
+    return np.stack([0.5 * AMPLITUDE * (1.0 - np.cos(OMEGA * t)), np.zeros_like(t)], axis=1)
 
 
 def force(t: np.ndarray) -> np.ndarray:
     """The reference force ``(K, 1)`` [N]: (M + m) times the path's acceleration."""
-    return (-1.25 * AMPLITUDE * OMEGA**2 * np.sin(OMEGA * t))[:, None]
+    return (1.25 * 0.5 * AMPLITUDE * OMEGA**2 * np.cos(OMEGA * t))[:, None]
 
 
 reference = tf.TrajectoryReference(system, path, forces=force)
