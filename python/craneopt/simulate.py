@@ -953,7 +953,9 @@ def simulate_rhc(
     ----------
     crane
         A :class:`craneopt.PlanarCrane` or ``SpatialCrane`` (mass, gravity, damping,
-        robot_height; the sizes come from it, :func:`craneopt.systems.layout`).
+        robot_height; the sizes come from it, :func:`craneopt.systems.layout`), or a
+        :class:`craneopt.frames.System` (with ``plant="vi"``; a reference of its layout such
+        as :class:`craneopt.frames.TrajectoryReference`).
     ref
         A reference with ``window(times)`` (:class:`Superellipse`, :class:`StreamingReference`);
         its ``robot_height`` must be the crane's (``ValueError`` otherwise).
