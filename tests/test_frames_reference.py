@@ -113,9 +113,11 @@ def test_forced_cart_pendulum_step_and_derivatives_against_trep() -> None:
         errs["xu"] = max(errs["xu"], float(np.max(np.abs(fxu - tight["fdxdu_z"]))))
         errs["uu"] = max(errs["uu"], float(np.max(np.abs(fuu - tight["fdudu_z"]))))
     assert len(vis) == 2
-    assert errs["f"] < 1e-12, errs
-    assert errs["A"] < 1e-10 and errs["B"] < 1e-10, errs
-    assert errs["xx"] < 1e-8 and errs["xu"] < 1e-8 and errs["uu"] < 1e-8, errs
+    # measured: f 3e-16, A 7e-15, B 4e-17, second derivatives 9e-16 (the data's own
+    # accuracy is ~1e-14: solved at 1e-14)
+    assert errs["f"] < 1e-13, errs
+    assert errs["A"] < 1e-12 and errs["B"] < 1e-12, errs
+    assert errs["xx"] < 1e-12 and errs["xu"] < 1e-12 and errs["uu"] < 1e-12, errs
 
 
 def test_forced_cart_pendulum_rollout_against_trep() -> None:
@@ -124,7 +126,7 @@ def test_forced_cart_pendulum_rollout_against_trep() -> None:
     X_tight = np.array(ro["X_tight"])
     X = vi.rollout(X_tight[0], np.array(ro["U"]))
     assert X.shape == X_tight.shape == (int(ro["N"]) + 1, 4)
-    np.testing.assert_allclose(X, X_tight, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(X, X_tight, rtol=0, atol=1e-12)  # measured 1.6e-14
 
 
 # ----------------------------------------------------------------------------- the crane
@@ -146,9 +148,9 @@ def test_frames_planar_crane_equals_planar_crane_in_the_vi() -> None:
             for x, u in zip(X, U):
                 np.testing.assert_allclose(vf.step(x, u), vc.step(x, u), rtol=1e-12, atol=1e-12)
                 for a, b in zip(vf.linearize(x, u), vc.linearize(x, u)):
-                    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-10)
+                    np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-12)
                 for a, b in zip(vf.second_order(x, u, z), vc.second_order(x, u, z)):
-                    np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-8)
+                    np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-11)
             U_seq = U[0] + np.cumsum(np.full((20, 2), [0.01, -0.005]), axis=0)
             np.testing.assert_allclose(vf.rollout(X[0], U_seq), vc.rollout(X[0], U_seq),
                                        rtol=1e-11, atol=1e-11)
@@ -161,8 +163,8 @@ def test_frames_planar_crane_closed_loop_equals_planar_crane() -> None:
     run_f = craneopt.simulate_rhc(frames_planar_crane(), ref, **kw)
     run_c = craneopt.simulate_rhc(craneopt.PlanarCrane(), ref, **kw)
     assert run_f.X.shape == run_c.X.shape == (22, 8)
-    np.testing.assert_allclose(run_f.X, run_c.X, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(run_f.U, run_c.U, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(run_f.X, run_c.X, rtol=0, atol=1e-12)  # measured 1e-15
+    np.testing.assert_allclose(run_f.U, run_c.U, rtol=0, atol=1e-12)
     assert run_f.J_norm == pytest.approx(run_c.J_norm, rel=1e-8)
     assert run_f.state_names == frames_planar_crane().state_names
 
