@@ -23,8 +23,8 @@ inertia [kg·m²] about the frame's own axes). A trep model ports by changing it
 
 Components: :class:`Gravity` (V = −Σ m g·p), :class:`Damping` (F_i = −c_i q̇_i on the
 dynamic configurations), :class:`ConfigForce` (a force input u on one dynamic
-configuration, F = u), :class:`Distance` (|p_1 − p_2| = d, d fixed or a kinematic
-configuration, in trep's squared form h = |p_1 − p_2|² − d²). ``trep.potentials``,
+configuration, F = u), :class:`Distance` (``|p_1 − p_2| = d``, d fixed or a kinematic
+configuration, in trep's squared form ``h = |p_1 − p_2|² − d²``). ``trep.potentials``,
 ``trep.forces`` and ``trep.constraints`` are mirrored by :data:`potentials`,
 :data:`forces` and :data:`constraints`.
 
@@ -84,7 +84,7 @@ FloatArray = NDArray[np.float64]
 #: along, then rotation about, the parent's x, y and z axes.
 TRANSFORMS: tuple[str, ...] = ("tx", "ty", "tz", "rx", "ry", "rz")
 
-#: The transformation (and the name) of :attr:`System.world_frame`, the fixed root of the tree.
+#: The transformation (and the name) of ``System.world_frame``, the fixed root of the tree.
 WORLD = "World"
 
 
@@ -404,7 +404,7 @@ class Damping(_Component):
         sysm._changed()
 
     def get_damping_coefficient(self, config: Any) -> float:
-        """The coefficient of ``config`` (its own, else :attr:`default`)."""
+        """The coefficient of ``config`` (its own, else ``default``)."""
         q = self.system.get_config(config)
         return self._coefficients.get(q.name, self.default)
 
@@ -466,7 +466,7 @@ class Distance(_Component):
     """Keep the origins of ``frame1`` and ``frame2`` (names or :class:`Frame` objects) at
     the distance ``distance``: a fixed length [m] (> 0) or the name of a configuration
     (an existing kinematic one, else a new kinematic configuration is created), in trep's
-    form h(q) = |p_1 − p_2|² − d² = 0."""
+    form ``h(q) = |p_1 − p_2|² − d² = 0``."""
 
     def __init__(self, system: System, frame1: Any, frame2: Any, distance: float | str,
                  name: str | None = None) -> None:
@@ -859,7 +859,7 @@ class System:
 
     def lagrangian(self, q: ArrayLike, qdot: ArrayLike) -> FloatArray:
         """L = T − V [J] at configurations ``q`` and velocities ``qdot`` (``(nq,)`` or
-        ``(K, nq)``; returns a float array ``()`` or ``(K,)``), in numpy: T = Σ ½ m |ṗ|² +
+        ``(K, nq)``; returns a float array ``()`` or ``(K,)``), in numpy: ``T = Σ ½ m |ṗ|²`` +
         ½ ω_bᵀ diag(Ixx, Iyy, Izz) ω_b over the frames (ω_b the body angular velocity),
         V = −Σ m g·p. The velocities of the frames come from a central difference along
         ``qdot`` (relative accuracy ~1e-9; for references and checks, not for the VI, whose
