@@ -299,3 +299,47 @@ def test_demo_cli_on_a_system_file(tmp_path: Path) -> None:
     with pytest.raises(SystemExit):
         main(["demo", "--system", "nothing.txt", "--out", str(out)])
     assert main(["demo", "--system", str(tmp_path / "missing.py"), "--out", str(out)]) == 2
+
+
+# ----------------------------------------------------------------------------- numpy vs compiled
+
+
+def test_numpy_momenta_are_the_vi_momenta_on_its_own_trajectories() -> None:
+    """p_{k+1} = D2 L_d(q_k, q_{k+1}) holds on every VI trajectory (the forcing enters on
+    the other side): System.discrete_momenta (numpy, numerical) against the compiled VI,
+    for the forced cart and a spinning rigid body on a kinematic arm."""
+    body = tf.System()
+    body.import_frames([
+        tf.tx("s", kinematic=True), [
+            tf.rx("a"), [
+                tf.ry("b", name="body", mass=[0.5, 0.02, 0.03, 0.04]), [
+                    tf.tz(-0.3, name="tip", mass=0.1)]]]])
+    tf.Gravity(body, (0, 0, -9.81))
+    tf.Damping(body, 0.01, {"b": 0.02})
+    for s, x0, U in (
+        (cart_pendulum(), np.array([0.0, 0.4, 0.0, 0.0]), np.sin(np.arange(30))[:, None]),
+        (body, np.array([0.3, -0.2, 0.0, 0.0, 0.0, 0.0]),
+         0.05 * np.sin(0.3 * np.arange(30))[:, None]),
+    ):
+        dt = 0.02
+        X = craneopt.MidpointVI(s, dt=dt, tolerance=1e-14).rollout(x0, U)
+        nq, nd = s.nq, s.nd
+        p = s.discrete_momenta(X[:-1, :nq], X[1:, :nq], dt)
+        np.testing.assert_allclose(p, X[1:, nq:nq + nd], rtol=1e-6, atol=1e-8)
+
+
+def test_compiled_frame_positions_equal_numpy_on_a_rich_tree() -> None:
+    s = tf.System()
+    s.import_frames([
+        tf.ty(0.2), [
+            tf.rz("a", name="A"), [
+                tf.tx(0.5, name="B"), [
+                    tf.ry("b"), [tf.tz(-0.4, name="C", mass=1.0)]],
+                tf.rx("c"), [tf.ty("d", name="D", mass=[1.0, 0.1, 0.1, 0.1])]]],
+        tf.tz("k", kinematic=True, name="K")])
+    tf.Distance(s, "C", "K", 0.7)
+    c = s.__craneopt_system__()
+    rng = np.random.default_rng(4)
+    for q in rng.uniform(-2.0, 2.0, (10, s.nq)):
+        np.testing.assert_allclose(np.asarray(c.frame_positions(q)), s.frame_positions(q),
+                                   rtol=0, atol=1e-14)
