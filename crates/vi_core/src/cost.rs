@@ -6,10 +6,128 @@
 //! with per-stage references `x̄_0..x̄_N` and `ū_0..ū_{N−1}`. Derivatives:
 //! `l_x = Q(x − x̄_k)`, `l_u = R(u − ū_k)`, `l_xx = Q`, `l_uu = R`, `l_xu = 0`,
 //! `m_x = Q_f(x_N − x̄_N)`, `m_xx = Q_f`.
+//!
+//! The optimizer sees a cost through [`Objective`]: [`TrackingCost`] on the system's state,
+//! or [`OutputCost`], the same tracking cost on a nonlinear output `y(x)` of the state (for
+//! an integrator whose state is not the tracking output, such as the explicit integrators
+//! in minimal coordinates), with its exact gradient and Hessian.
+
+mod output;
 
 use nalgebra::{Cholesky, SMatrix, SVector};
 
 use crate::error::InputError;
+
+pub use output::{IdentityOutput, OutputCost, OutputMap};
+
+/// Which Hessian of the cost a quadratic model uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CostHessian {
+    /// The exact Hessian (Newton's model).
+    Exact,
+    /// The Gauss–Newton approximation: for a cost on an output `y(x)`, `Cᵀ Q C` without the
+    /// curvature of `y` (positive semidefinite; the quasi-Newton model). Equal to the exact
+    /// one for a cost on the state.
+    GaussNewton,
+}
+
+/// A stage-wise cost `J(X, U) = Σ_{k<N} l_k(x_k, u_k) + m(x_N)` with references, as the
+/// optimizer ([`crate::pronto::Pronto`]) sees it: values, gradients and Hessians per stage.
+/// Implementations must not allocate in any method but [`Objective::set_reference`]'s
+/// error path.
+pub trait Objective<const NX: usize, const NU: usize> {
+    /// A reference row of the state term (the state for [`TrackingCost`], the output for
+    /// [`OutputCost`]).
+    type Row: Copy;
+
+    /// Horizon `N`.
+    fn horizon(&self) -> usize;
+
+    /// Copies new references (`N + 1` rows, `N` inputs). No allocation.
+    ///
+    /// # Errors
+    /// [`InputError::Dimension`] on wrong lengths, [`InputError::NonFinite`] on NaN/inf.
+    fn set_reference(
+        &mut self,
+        x_ref: &[Self::Row],
+        u_ref: &[SVector<f64, NU>],
+    ) -> Result<(), InputError>;
+
+    /// Stage cost `l_k(x, u)`.
+    fn stage(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64;
+
+    /// Terminal cost `m(x_N)`.
+    fn terminal(&self, x: &SVector<f64, NX>) -> f64;
+
+    /// Stage gradients `(l_x, l_u)`.
+    fn stage_gradient(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SVector<f64, NU>);
+
+    /// Terminal gradient `m_x`.
+    fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX>;
+
+    /// Stage Hessians `(l_xx, l_xu, l_uu)` of the requested `model`.
+    #[allow(clippy::type_complexity)]
+    fn stage_hessian(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        model: CostHessian,
+    ) -> (
+        SMatrix<f64, NX, NX>,
+        SMatrix<f64, NX, NU>,
+        SMatrix<f64, NU, NU>,
+    );
+
+    /// Terminal Hessian `m_xx` of the requested `model`.
+    fn terminal_hessian(&self, x: &SVector<f64, NX>, model: CostHessian) -> SMatrix<f64, NX, NX>;
+
+    /// `J(X, U)` for `N + 1` states and `N` inputs.
+    ///
+    /// # Panics
+    /// When the lengths do not match the horizon.
+    fn value(&self, xs: &[SVector<f64, NX>], us: &[SVector<f64, NU>]) -> f64 {
+        let n = self.horizon();
+        assert!(
+            xs.len() == n + 1 && us.len() == n,
+            "Objective::value: lengths"
+        );
+        let mut j = self.terminal(&xs[n]);
+        for k in 0..n {
+            j += self.stage(k, &xs[k], &us[k]);
+        }
+        j
+    }
+
+    /// Directional derivative `DJ(X, U)·(dX, dU) = Σ_k [l_xᵀdX_k + l_uᵀdU_k] + m_xᵀdX_N`.
+    ///
+    /// # Panics
+    /// When the lengths do not match the horizon.
+    fn directional_derivative(
+        &self,
+        xs: &[SVector<f64, NX>],
+        us: &[SVector<f64, NU>],
+        dx: &[SVector<f64, NX>],
+        du: &[SVector<f64, NU>],
+    ) -> f64 {
+        let n = self.horizon();
+        assert!(
+            xs.len() == n + 1 && us.len() == n && dx.len() == n + 1 && du.len() == n,
+            "Objective::directional_derivative: lengths"
+        );
+        let mut d = self.terminal_gradient(&xs[n]).dot(&dx[n]);
+        for k in 0..n {
+            let (lx, lu) = self.stage_gradient(k, &xs[k], &us[k]);
+            d += lx.dot(&dx[k]) + lu.dot(&du[k]);
+        }
+        d
+    }
+}
 
 /// Relative tolerance of the symmetry check on the weights.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
@@ -275,6 +393,64 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
             d += lx.dot(&dx[k]) + lu.dot(&du[k]);
         }
         d
+    }
+}
+
+impl<const NX: usize, const NU: usize> Objective<NX, NU> for TrackingCost<NX, NU> {
+    type Row = SVector<f64, NX>;
+
+    #[inline(always)]
+    fn horizon(&self) -> usize {
+        TrackingCost::horizon(self)
+    }
+    fn set_reference(
+        &mut self,
+        x_ref: &[SVector<f64, NX>],
+        u_ref: &[SVector<f64, NU>],
+    ) -> Result<(), InputError> {
+        TrackingCost::set_reference(self, x_ref, u_ref)
+    }
+    #[inline(always)]
+    fn stage(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
+        TrackingCost::stage(self, k, x, u)
+    }
+    #[inline(always)]
+    fn terminal(&self, x: &SVector<f64, NX>) -> f64 {
+        TrackingCost::terminal(self, x)
+    }
+    #[inline(always)]
+    fn stage_gradient(
+        &self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> (SVector<f64, NX>, SVector<f64, NU>) {
+        TrackingCost::stage_gradient(self, k, x, u)
+    }
+    #[inline(always)]
+    fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX> {
+        TrackingCost::terminal_gradient(self, x)
+    }
+    #[inline(always)]
+    fn stage_hessian(
+        &self,
+        _k: usize,
+        _x: &SVector<f64, NX>,
+        _u: &SVector<f64, NU>,
+        _model: CostHessian,
+    ) -> (
+        SMatrix<f64, NX, NX>,
+        SMatrix<f64, NX, NU>,
+        SMatrix<f64, NU, NU>,
+    ) {
+        (self.q, SMatrix::zeros(), self.r)
+    }
+    #[inline(always)]
+    fn terminal_hessian(&self, _x: &SVector<f64, NX>, _model: CostHessian) -> SMatrix<f64, NX, NX> {
+        self.qf
+    }
+    fn value(&self, xs: &[SVector<f64, NX>], us: &[SVector<f64, NU>]) -> f64 {
+        TrackingCost::value(self, xs, us)
     }
 }
 

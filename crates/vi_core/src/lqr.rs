@@ -215,19 +215,19 @@ pub(crate) fn fast_path() -> bool {
 macro_rules! multiversion {
     (
         $vis:vis fn $name:ident / $fast:ident = $kernel:ident
-        < $(const $c:ident : usize),* $(; $t:ident : $bound:path)? >
+        < $(const $c:ident : usize),* $(; $($t:ident : $bound:path),+)? >
         ( $($arg:ident : $ty:ty),* $(,)? ) -> $ret:ty $(where $($w:tt)*)?
     ) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
         #[allow(clippy::too_many_arguments)]
-        fn $fast<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+        fn $fast<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
             $kernel($($arg),*)
         }
 
         #[inline]
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name<$($t: $bound,)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+        $vis fn $name<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
             #[cfg(target_arch = "x86_64")]
             {
                 if $crate::lqr::fast_path() {

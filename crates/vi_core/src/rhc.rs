@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::cost::TrackingCost;
+use crate::cost::{Objective, TrackingCost};
 use crate::error::{InputError, StepError};
 use crate::limits::Limits;
 use crate::pronto::{
@@ -120,12 +120,18 @@ impl Fallback {
 }
 
 /// The receding-horizon controller. One per thread.
-pub struct RecedingHorizonController<S, const NX: usize, const NU: usize, C = StdClock>
-where
+pub struct RecedingHorizonController<
+    S,
+    const NX: usize,
+    const NU: usize,
+    C = StdClock,
+    L = TrackingCost<NX, NU>,
+> where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
-    pronto: Pronto<S, NX, NU, C>,
+    pronto: Pronto<S, NX, NU, C, L>,
     budget: Option<Duration>,
     warm_start: bool,
     cold_after: usize,
@@ -182,6 +188,37 @@ where
         config: RhcConfig<NX, NU>,
         clock: C,
     ) -> Result<Self, InputError> {
+        let cost = TrackingCost::new(q, r, qf, config.horizon)?;
+        Self::with_cost(system, cost, config, clock)
+    }
+}
+
+impl<S, const NX: usize, const NU: usize, C, L> RecedingHorizonController<S, NX, NU, C, L>
+where
+    S: DiscreteSystem<NX, NU>,
+    C: Clock,
+    L: Objective<NX, NU>,
+{
+    /// A controller of the cost `cost` (weights; its horizon must be `config.horizon`), for
+    /// example an [`crate::cost::OutputCost`] on the output of an integrator whose state is
+    /// not the tracking output. The reference windows of [`Self::step`] are rows of the
+    /// cost's state term ([`Objective::Row`]).
+    ///
+    /// # Errors
+    /// [`InputError`] on invalid configuration or a horizon that differs from the cost's.
+    pub fn with_cost(
+        system: S,
+        cost: L,
+        config: RhcConfig<NX, NU>,
+        clock: C,
+    ) -> Result<Self, InputError> {
+        if cost.horizon() != config.horizon {
+            return Err(InputError::Invalid {
+                name: "horizon",
+                expected: "the cost's horizon",
+                got: format!("{} (the cost has {})", config.horizon, cost.horizon()),
+            });
+        }
         if config.cold_start_after_failures < 1 {
             return Err(InputError::Invalid {
                 name: "cold_start_after_failures",
@@ -189,7 +226,6 @@ where
                 got: format!("{}", config.cold_start_after_failures),
             });
         }
-        let cost = TrackingCost::new(q, r, qf, config.horizon)?;
         let pronto = Pronto::with_clock(system, cost, config.settings, clock)?;
         let n = config.horizon;
         Ok(Self {
@@ -232,7 +268,7 @@ where
     pub fn step(
         &mut self,
         x_est: &SVector<f64, NX>,
-        x_ref: &[SVector<f64, NX>],
+        x_ref: &[L::Row],
         u_ref: &[SVector<f64, NU>],
         u_now: Option<&SVector<f64, NU>>,
     ) -> Result<SVector<f64, NU>, RhcError> {
@@ -415,11 +451,11 @@ where
         self.fallback_error.as_ref()
     }
     /// The optimizer: `x()`, `u()`, `gains()`, `history()` of the last solve.
-    pub fn optimizer(&self) -> &Pronto<S, NX, NU, C> {
+    pub fn optimizer(&self) -> &Pronto<S, NX, NU, C, L> {
         &self.pronto
     }
     /// The optimizer, mutably (for example to change settings).
-    pub fn optimizer_mut(&mut self) -> &mut Pronto<S, NX, NU, C> {
+    pub fn optimizer_mut(&mut self) -> &mut Pronto<S, NX, NU, C, L> {
         &mut self.pronto
     }
     /// The predicted state `x_{k+1}` the last step optimized from.
@@ -539,10 +575,11 @@ impl Fallback {
     }
 }
 
-impl<S, const NX: usize, const NU: usize, C> RecedingHorizonController<S, NX, NU, C>
+impl<S, const NX: usize, const NU: usize, C, L> RecedingHorizonController<S, NX, NU, C, L>
 where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
     /// The warm-start state (allocates its copy of the stored solution).
     pub fn snapshot(&self) -> ControllerState<NX, NU> {

@@ -125,6 +125,25 @@ impl<S: ExplicitScheme> ExplicitRk<S, PlanarCrane> {
         -(self.crane.gravity() * s + k * vxr * c) / r - (2.0 * vr / r + k) * omega
     }
 
+    /// The minimal state of a crane state in the tracking layout
+    /// `y = [xm, ym, xr, r, pxm, pym, vxr, vr]` (the VI's state, or the continuous plant's
+    /// with its momentum `m·(ẋm, ẏm)`): `θ = atan2(xm − xr, h0 − ym)`, the kinematic
+    /// components copied, and `ω` from the mass velocity normal to the string,
+    /// `r ω = (p/m)·(cos θ, sin θ) − vxr cos θ`. The string length is the kinematic `r`
+    /// (`y[3]`), not the distance of the mass. The inverse of [`OutputMap::output`] on its
+    /// image: `state_from_output(output(x)) = x` (to round-off, for `|θ| < π`); a `y` off
+    /// the constraint or with a momentum component along the string is projected (only
+    /// the angle of the mass and the normal velocity are kept).
+    pub fn state_from_output(&self, y: &SVector<f64, 8>) -> SVector<f64, 6> {
+        let h0 = self.crane.robot_height();
+        let theta = (y[0] - y[2]).atan2(h0 - y[1]);
+        let (s, c) = theta.sin_cos();
+        let m = self.crane.mass();
+        let r = y[3];
+        let omega = ((y[4] * c + y[5] * s) / m - y[6] * c) / r;
+        SVector::<f64, 6>::new(theta, omega, y[2], r, y[6], y[7])
+    }
+
     /// The right limit at `t_k` of the state `x` when the period's input is `u`:
     /// `[θ, ω⁺, xr, r, vxr⁺, vr⁺]` with the new kinematic velocities and the jumped rate.
     #[inline]

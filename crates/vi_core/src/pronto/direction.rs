@@ -6,15 +6,15 @@ use nalgebra::SMatrix;
 
 use super::settings::{Method, Settings};
 use super::workspace::Workspace;
-use crate::cost::TrackingCost;
+use crate::cost::{CostHessian, Objective};
 use crate::limits::Barrier;
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
 use crate::system::{DiscreteSystem, StepGuess};
 
 multiversion! {
-    pub(super) fn direction / direction_fast = direction_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+    pub(super) fn direction / direction_fast = direction_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
-        cost: &TrackingCost<NX, NU>,
+        cost: &L,
         s: &Settings<NX, NU>,
         ws: &mut Workspace<S::StageData, NX, NU>,
         requested: Method,
@@ -27,9 +27,9 @@ multiversion! {
 /// Returns `(dcost, method used)`, or `Err(dcost)` when no method gives a descent direction
 /// (or the projection LQR fails, with `dcost = NaN`).
 #[inline(always)]
-fn direction_kernel<S, const NX: usize, const NU: usize>(
+fn direction_kernel<S, L, const NX: usize, const NU: usize>(
     system: &S,
-    cost: &TrackingCost<NX, NU>,
+    cost: &L,
     s: &Settings<NX, NU>,
     ws: &mut Workspace<S::StageData, NX, NU>,
     requested: Method,
@@ -38,6 +38,7 @@ fn direction_kernel<S, const NX: usize, const NU: usize>(
 ) -> Result<(f64, Method), f64>
 where
     S: DiscreteSystem<NX, NU>,
+    L: Objective<NX, NU>,
 {
     let n = cost.horizon();
     // 1. Linearize along the iterate. Like the reference, each step is re-solved from the
@@ -106,15 +107,20 @@ where
                 ws.sxu.iter_mut().for_each(|m| *m = SMatrix::zeros());
                 ws.ruu.iter_mut().for_each(|m| *m = SMatrix::identity());
             }
+            // The cost's own Hessians (Gauss–Newton for a cost on an output).
             Method::Quasi => {
-                ws.qxx[..n].iter_mut().for_each(|m| *m = *cost.q());
-                ws.qxx[n] = *cost.qf();
-                ws.sxu.iter_mut().for_each(|m| *m = SMatrix::zeros());
-                ws.ruu.iter_mut().for_each(|m| *m = *cost.r());
+                for k in 0..n {
+                    let (lxx, lxu, luu) =
+                        cost.stage_hessian(k, &ws.x[k], &ws.u[k], CostHessian::GaussNewton);
+                    ws.qxx[k] = lxx;
+                    ws.sxu[k] = lxu;
+                    ws.ruu[k] = luu;
+                }
+                ws.qxx[n] = cost.terminal_hessian(&ws.x[n], CostHessian::GaussNewton);
             }
             Method::Newton => {
                 let mut z = ws.qx[n];
-                ws.qxx[n] = *cost.qf();
+                ws.qxx[n] = cost.terminal_hessian(&ws.x[n], CostHessian::Exact);
                 let mut fxx = SMatrix::<f64, NX, NX>::zeros();
                 let mut fxu = SMatrix::<f64, NX, NU>::zeros();
                 let mut fuu = SMatrix::<f64, NU, NU>::zeros();
@@ -136,9 +142,11 @@ where
                         model_ok = false;
                         break;
                     }
-                    ws.qxx[k] = cost.q() + fxx;
-                    ws.sxu[k] = fxu;
-                    ws.ruu[k] = cost.r() + fuu;
+                    let (lxx, lxu, luu) =
+                        cost.stage_hessian(k, &ws.x[k], &ws.u[k], CostHessian::Exact);
+                    ws.qxx[k] = lxx + fxx;
+                    ws.sxu[k] = lxu + fxu;
+                    ws.ruu[k] = luu + fuu;
                     let kp = &ws.kproj[k];
                     let acl = ws.a[k] - ws.b[k] * kp;
                     z = ws.qx[k] - kp.tr_mul(&ws.ru[k]) + acl.tr_mul(&z);

@@ -10,7 +10,7 @@ use super::budget::{Clock, UnitStats};
 use super::projection::project;
 use super::settings::Settings;
 use super::workspace::Workspace;
-use crate::cost::TrackingCost;
+use crate::cost::Objective;
 use crate::limits::Barrier;
 use crate::system::DiscreteSystem;
 
@@ -40,9 +40,9 @@ pub(super) fn stop_before(deadline: Option<Instant>, now: Instant, pred: Duratio
 /// is recorded in `trial_stats`; before any was measured it is predicted as `roll` (one
 /// initial projection).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn armijo<S, C, const NX: usize, const NU: usize>(
+pub(super) fn armijo<S, C, L, const NX: usize, const NU: usize>(
     system: &S,
-    tracking: &TrackingCost<NX, NU>,
+    tracking: &L,
     s: &Settings<NX, NU>,
     clock: &C,
     deadline: Option<Instant>,
@@ -57,6 +57,7 @@ pub(super) fn armijo<S, C, const NX: usize, const NU: usize>(
 where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
     let mut accepted: Option<(u32, f64, f64)> = None;
     let mu = barrier.map_or(0.0, |b| b.weight);

@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::cost::TrackingCost;
+use crate::cost::Objective;
 use crate::error::StepError;
 use crate::limits::Barrier;
 use crate::lqr::multiversion;
@@ -14,9 +14,9 @@ type TrialStep<'a, const NX: usize, const NU: usize> =
     Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
 
 multiversion! {
-    pub(super) fn project / project_fast = project_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+    pub(super) fn project / project_fast = project_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
-        cost: &TrackingCost<NX, NU>,
+        cost: &L,
         x0: &SVector<f64, NX>,
         xb: &[SVector<f64, NX>],
         ub: &[SVector<f64, NU>],
@@ -44,9 +44,9 @@ multiversion! {
 /// method's convergence is kept.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn project_kernel<S, const NX: usize, const NU: usize>(
+fn project_kernel<S, L, const NX: usize, const NU: usize>(
     system: &S,
-    cost: &TrackingCost<NX, NU>,
+    cost: &L,
     x0: &SVector<f64, NX>,
     xb: &[SVector<f64, NX>],
     ub: &[SVector<f64, NU>],
@@ -59,6 +59,7 @@ fn project_kernel<S, const NX: usize, const NU: usize>(
 ) -> Result<(f64, f64), (usize, StepError)>
 where
     S: DiscreteSystem<NX, NU>,
+    L: Objective<NX, NU>,
 {
     let n = ub.len();
     xo[0] = *x0;

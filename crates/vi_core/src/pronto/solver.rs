@@ -12,22 +12,25 @@ use super::result::{
 };
 use super::settings::{Method, Settings};
 use super::workspace::{Workspace, reserve_history};
-use crate::cost::{TrackingCost, check_finite, check_len};
+use crate::cost::{Objective, TrackingCost, check_finite, check_len};
 use crate::error::InputError;
 use crate::limits::{Barrier, BarrierSchedule, Limits};
 use crate::system::{DiscreteSystem, rollout};
 
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
 ///
-/// Generic over the system `S`, the dimensions and the clock `C` (default [`StdClock`]).
-/// One optimizer per thread; it keeps its last solution for warm starts.
-pub struct Pronto<S, const NX: usize, const NU: usize, C = StdClock>
+/// Generic over the system `S`, the dimensions, the clock `C` (default [`StdClock`]) and
+/// the cost `L` (default [`TrackingCost`] on the state; [`crate::cost::OutputCost`] for a
+/// cost on an output of the state). One optimizer per thread; it keeps its last solution
+/// for warm starts.
+pub struct Pronto<S, const NX: usize, const NU: usize, C = StdClock, L = TrackingCost<NX, NU>>
 where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
     system: S,
-    cost: TrackingCost<NX, NU>,
+    cost: L,
     settings: Settings<NX, NU>,
     clock: C,
     ws: Workspace<S::StageData, NX, NU>,
@@ -40,27 +43,25 @@ where
     max_violation: f64,
 }
 
-impl<S, const NX: usize, const NU: usize> Pronto<S, NX, NU, StdClock>
+impl<S, const NX: usize, const NU: usize, L> Pronto<S, NX, NU, StdClock, L>
 where
     S: DiscreteSystem<NX, NU>,
+    L: Objective<NX, NU>,
 {
     /// An optimizer on the real clock for the horizon of `cost` (`N = cost.horizon()`).
     ///
     /// # Errors
     /// [`InputError`] when the settings are invalid.
-    pub fn new(
-        system: S,
-        cost: TrackingCost<NX, NU>,
-        settings: Settings<NX, NU>,
-    ) -> Result<Self, InputError> {
+    pub fn new(system: S, cost: L, settings: Settings<NX, NU>) -> Result<Self, InputError> {
         Self::with_clock(system, cost, settings, StdClock)
     }
 }
 
-impl<S, const NX: usize, const NU: usize, C> Pronto<S, NX, NU, C>
+impl<S, const NX: usize, const NU: usize, C, L> Pronto<S, NX, NU, C, L>
 where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
     /// An optimizer with an injected clock (for example a [`FakeClock`](super::FakeClock)).
     ///
@@ -70,7 +71,7 @@ where
     /// [`InputError::OutOfMemory`] when it cannot be allocated.
     pub fn with_clock(
         system: S,
-        cost: TrackingCost<NX, NU>,
+        cost: L,
         settings: Settings<NX, NU>,
         clock: C,
     ) -> Result<Self, InputError> {
@@ -108,7 +109,7 @@ where
         &mut self.system
     }
     /// The cost (weights and references).
-    pub fn cost(&self) -> &TrackingCost<NX, NU> {
+    pub fn cost(&self) -> &L {
         &self.cost
     }
     /// The clock.
@@ -192,13 +193,14 @@ where
         self.max_violation
     }
 
-    /// Copies new references into the cost (`N + 1` states, `N` inputs). No allocation.
+    /// Copies new references into the cost (`N + 1` rows of the cost's state term: states,
+    /// or outputs for an output cost; `N` inputs). No allocation.
     ///
     /// # Errors
     /// [`InputError`] on wrong lengths or non-finite values.
     pub fn set_reference(
         &mut self,
-        x_ref: &[SVector<f64, NX>],
+        x_ref: &[L::Row],
         u_ref: &[SVector<f64, NU>],
     ) -> Result<(), InputError> {
         self.cost.set_reference(x_ref, u_ref)
@@ -556,10 +558,11 @@ where
 
 /// Export and import of the stored solution (for checkpoints: the Python bindings pickle a
 /// controller's warm-start state with these).
-impl<S, const NX: usize, const NU: usize, C> Pronto<S, NX, NU, C>
+impl<S, const NX: usize, const NU: usize, C, L> Pronto<S, NX, NU, C, L>
 where
     S: DiscreteSystem<NX, NU>,
     C: Clock,
+    L: Objective<NX, NU>,
 {
     /// Whether the stored solution has projection gains of its solve (the warm start
     /// projects with them; zero gains otherwise).
