@@ -10,18 +10,18 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 use vi_core::cost::MAX_HORIZON;
+use vi_core::pronto::StdClock;
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count};
-use crate::embed::{Embedding, Weight};
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
 use crate::integrators::PyMidpointVI;
 use crate::interrupt::{self, Watched};
 use crate::limits::PyLimits;
 use crate::settings::{
-    SettingsArgs, default_methods, item, matrix_item, midpoint_vi, parse_budget, reference_window,
-    settings_from_state, settings_state,
+    SettingsArgs, default_methods, item, midpoint_vi, parse_budget, settings_from_state,
+    settings_state,
 };
 use crate::solution::{
     HistoryState, InfoState, PySolution, flat, history_from_state, history_state, info_from_state,
@@ -77,12 +77,6 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     a: NewArgs<'_, '_>,
 ) -> PyResult<AnyRhc> {
     let e = vi.embedding();
-    let q = Embedding::weight::<NX>("Q", a.q, e.x, Weight::Semidefinite)?;
-    let r = Embedding::weight::<NU>("R", a.r, e.u, Weight::Definite)?;
-    let qf = match a.qf {
-        Some(m) => Embedding::weight::<NX>("Qf", m, e.x, Weight::Semidefinite)?,
-        None => q,
-    };
     let horizon = count("horizon_steps", a.horizon_steps, 1, MAX_HORIZON)?;
     let config = RhcConfig {
         horizon,
@@ -92,7 +86,8 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         ..RhcConfig::default()
     };
     let limits = a.limits.map(|l| l.to_core(vi)).transpose()?;
-    let mut c = RecedingHorizonController::new(Watched(vi.clone()), q, r, qf, config)
+    let cost = vi.read_cost(a.q, a.r, a.qf, horizon)?;
+    let mut c = RecedingHorizonController::with_cost(Watched(vi.clone()), cost, config, StdClock)
         .map_err(input_error)?;
     c.set_limits(limits).map_err(input_error)?;
     Ok(S::wrap_rhc(c))
@@ -102,7 +97,7 @@ fn build<S: Model<NX, NU>, const NX: usize, const NU: usize>(
 #[allow(non_snake_case)]
 fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
-    c: &mut RecedingHorizonController<Watched<S>, NX, NU>,
+    c: &mut RecedingHorizonController<Watched<S>, NX, NU, StdClock, S::Cost>,
     last: &mut Option<Py<PySolution>>,
     x_est: &Bound<'py, PyAny>,
     X_ref_window: &Bound<'py, PyAny>,
@@ -116,8 +111,7 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     let e = vi.embedding();
     let x_est = e.x.read::<NX>("x_est", x_est)?;
     vi.check_state("x_est", &x_est)?;
-    let (xs, us) = reference_window::<NX, NU>(
-        e,
+    let (xs, us) = vi.read_reference(
         X_ref_window,
         U_ref_window,
         Some(n),
@@ -172,14 +166,14 @@ fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
 /// Writes the weights, the configuration and the warm-start state of `c` into `d`.
 fn reduce_into<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'_>,
-    c: &RecedingHorizonController<Watched<S>, NX, NU>,
+    c: &RecedingHorizonController<Watched<S>, NX, NU, StdClock, S::Cost>,
     d: &Bound<'_, PyDict>,
 ) -> PyResult<()> {
     let config = c.config();
-    let cost = c.optimizer().cost();
-    d.set_item("q", cost.q().as_slice().to_vec())?;
-    d.set_item("r", cost.r().as_slice().to_vec())?;
-    d.set_item("qf", cost.qf().as_slice().to_vec())?;
+    let [q, r, qf] = S::cost_weights(c.optimizer().cost());
+    d.set_item("q", q)?;
+    d.set_item("r", r)?;
+    d.set_item("qf", qf)?;
     d.set_item("horizon", config.horizon)?;
     d.set_item(
         "budget",
@@ -222,14 +216,9 @@ fn restore<S: Model<NX, NU>, const NX: usize, const NU: usize>(
         cold_start_after_failures: item(d, "cold_start_after_failures")?,
         settings: settings_from_state::<NX, NU>(&dict_item(d, "settings")?)?,
     };
-    let mut c = RecedingHorizonController::new(
-        Watched(vi.clone()),
-        matrix_item::<NX, NX>(d, "q")?,
-        matrix_item::<NU, NU>(d, "r")?,
-        matrix_item::<NX, NX>(d, "qf")?,
-        config,
-    )
-    .map_err(input_error)?;
+    let cost = vi.cost_from_state(d, config.horizon)?;
+    let mut c = RecedingHorizonController::with_cost(Watched(vi.clone()), cost, config, StdClock)
+        .map_err(input_error)?;
     // Limits before the state: setting them resets nothing the state restores.
     let limits = limits.map(|l| l.to_core(vi)).transpose()?;
     c.set_limits(limits).map_err(input_error)?;

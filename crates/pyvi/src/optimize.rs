@@ -1,15 +1,14 @@
 //! `optimize`: one PRONTO solve on any system's integrator.
 
 use pyo3::prelude::*;
-use vi_core::cost::TrackingCost;
+use vi_core::cost::Objective;
 use vi_core::pronto::{Budget, InitialGuess, Pronto};
 
 use crate::convert::Arg;
-use crate::embed::{Embedding, Weight};
 use crate::errors::{guard, input_error, pronto_error};
 use crate::interrupt::{self, Watched};
 use crate::limits::PyLimits;
-use crate::settings::{SettingsArgs, default_methods, midpoint_vi, parse_budget, reference_window};
+use crate::settings::{SettingsArgs, default_methods, midpoint_vi, parse_budget};
 use crate::solution::PySolution;
 use crate::systems::Model;
 use crate::with_vi;
@@ -37,14 +36,9 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     let e = vi.embedding();
     let x0 = e.x.read::<NX>("x0", p.x0)?;
     vi.check_state("x0", &x0)?;
-    let (x_ref, u_ref) = reference_window::<NX, NU>(e, p.x_ref, p.u_ref, None, ("X_ref", "U_ref"))?;
+    let (x_ref, u_ref) = vi.read_reference(p.x_ref, p.u_ref, None, ("X_ref", "U_ref"))?;
     let n = u_ref.len();
-    let q = Embedding::weight::<NX>("Q", p.q, e.x, Weight::Semidefinite)?;
-    let r = Embedding::weight::<NU>("R", p.r, e.u, Weight::Definite)?;
-    let qf = match p.qf {
-        Some(m) => Embedding::weight::<NX>("Qf", m, e.x, Weight::Semidefinite)?,
-        None => q,
-    };
+    let mut cost = vi.read_cost(p.q, p.r, p.qf, n)?;
     let u_init = match p.u_init {
         Some(u) => e.u.read_rows::<NU>("U_init", u, Some(n))?,
         None => u_ref.clone(),
@@ -61,7 +55,6 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     let settings = settings.read::<NX, NU>(e)?;
     let limits = limits.map(|l| l.to_core(vi)).transpose()?;
     let system = Watched(vi.clone());
-    let mut cost = TrackingCost::new(q, r, qf, n).map_err(input_error)?;
     cost.set_reference(&x_ref, &u_ref).map_err(input_error)?;
     let sol = interrupt::run(py, || {
         let mut p = Pronto::new(system, cost, settings)?;

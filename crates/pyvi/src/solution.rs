@@ -263,14 +263,15 @@ pub struct PySolution {
 impl PySolution {
     /// The result of the optimizer `p`, its arrays the user's (gathered through `e`, the
     /// embedding of `p`'s system).
-    pub fn from_pronto<S, C, const NX: usize, const NU: usize>(
-        p: &Pronto<S, NX, NU, C>,
+    pub fn from_pronto<S, C, L, const NX: usize, const NU: usize>(
+        p: &Pronto<S, NX, NU, C, L>,
         info: SolveInfo,
         e: Embedding<'_>,
     ) -> Self
     where
         S: DiscreteSystem<NX, NU>,
         C: vi_core::pronto::Clock,
+        L: vi_core::cost::Objective<NX, NU>,
     {
         let (nx, nu) = e.dims::<NX, NU>();
         Self {

@@ -9,16 +9,19 @@
 
 use nalgebra::SVector;
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple};
+use vi_core::cost::{Objective, TrackingCost};
+use vi_core::pronto::StdClock;
 use vi_core::rhc::RecedingHorizonController;
 use vi_core::{CraneVI, DiscreteSystem, KinematicMap, PlanarCrane, SpatialCrane, SpatialCraneVI};
 
 use crate::controller::AnyRhc;
 use crate::convert::{Arg, real, vector};
-use crate::embed::Embedding;
-use crate::errors::{guard, invalid_parameter, value_error};
+use crate::embed::{Embedding, Weight};
+use crate::errors::{guard, input_error, invalid_parameter, value_error};
 use crate::integrators::AnyVI;
 use crate::interrupt::Watched;
+use crate::settings::matrix_item;
 
 /// A system's discrete dynamics (its midpoint VI) as the bindings see it: compiled state
 /// dimension `NX`, input dimension `NU`, how the user's arrays sit in those
@@ -54,8 +57,38 @@ pub trait Model<const NX: usize, const NU: usize>:
         q_next: &Bound<'_, PyAny>,
         multipliers: &Bound<'_, PyAny>,
     ) -> PyResult<Vec<f64>>;
+    /// The cost the optimizer and the controller minimize: the tracking cost on the state
+    /// ([`TrackingCost`], see [`state_tracking_cost!`]) or on an output of it (the explicit
+    /// integrators, [`vi_core::cost::OutputCost`]).
+    type Cost: Objective<NX, NU> + Clone + Send + Sync + 'static;
+    /// Reads the weights `Q`, `Qf` (default `Q`; on the cost's rows) and `R` of a cost of
+    /// horizon `n`.
+    fn read_cost(
+        &self,
+        q: &Bound<'_, PyAny>,
+        r: &Bound<'_, PyAny>,
+        qf: Option<&Bound<'_, PyAny>>,
+        n: usize,
+    ) -> PyResult<Self::Cost>;
+    /// Reads a reference window (`names`: the arguments): `N + 1` rows of the cost's state
+    /// term and `N` inputs (`N = n` when given), as [`crate::settings::reference_window`].
+    #[allow(clippy::type_complexity)]
+    fn read_reference(
+        &self,
+        x_ref: &Bound<'_, PyAny>,
+        u_ref: &Bound<'_, PyAny>,
+        n: Option<usize>,
+        names: (&str, &str),
+    ) -> PyResult<(CostRows<Self, NX, NU>, Vec<SVector<f64, NU>>)>;
+    /// The weights `(Q, R, Qf)` of a cost, each column-major (for pickling).
+    fn cost_weights(cost: &Self::Cost) -> [Vec<f64>; 3];
+    /// The cost of horizon `n` of the weights `cost_weights` wrote into `d` (`"q"`, `"r"`,
+    /// `"qf"`).
+    fn cost_from_state(&self, d: &Bound<'_, PyDict>, n: usize) -> PyResult<Self::Cost>;
     /// The controller enum's variant of this system.
-    fn wrap_rhc(c: RecedingHorizonController<Watched<Self>, NX, NU>) -> AnyRhc;
+    fn wrap_rhc(
+        c: RecedingHorizonController<Watched<Self>, NX, NU, StdClock, Self::Cost>,
+    ) -> AnyRhc;
     /// The integrator enum's variant of this system.
     fn wrap_vi(self) -> AnyVI;
     /// Where the kinematic inputs sit in the state, and the period (for rate limits).
@@ -99,6 +132,94 @@ pub trait Model<const NX: usize, const NU: usize>:
             None => Ok(()),
         }
     }
+}
+
+/// The reference rows of a [`Model`]'s cost.
+pub type CostRows<S, const NX: usize, const NU: usize> =
+    Vec<<<S as Model<NX, NU>>::Cost as Objective<NX, NU>>::Row>;
+
+/// The cost items of a [`Model`] (inside its `impl`) whose cost is the tracking cost on the
+/// state, [`TrackingCost`]: the weights and references in the user's layout (through
+/// [`Model::embedding`]).
+#[macro_export]
+macro_rules! state_tracking_cost {
+    ($nx:expr, $nu:expr) => {
+        type Cost = vi_core::cost::TrackingCost<$nx, $nu>;
+        fn read_cost(
+            &self,
+            q: &pyo3::Bound<'_, pyo3::PyAny>,
+            r: &pyo3::Bound<'_, pyo3::PyAny>,
+            qf: Option<&pyo3::Bound<'_, pyo3::PyAny>>,
+            n: usize,
+        ) -> pyo3::PyResult<Self::Cost> {
+            $crate::systems::tracking_cost::<$nx, $nu>(self.embedding(), q, r, qf, n)
+        }
+        fn read_reference(
+            &self,
+            x_ref: &pyo3::Bound<'_, pyo3::PyAny>,
+            u_ref: &pyo3::Bound<'_, pyo3::PyAny>,
+            n: Option<usize>,
+            names: (&str, &str),
+        ) -> pyo3::PyResult<(
+            Vec<nalgebra::SVector<f64, $nx>>,
+            Vec<nalgebra::SVector<f64, $nu>>,
+        )> {
+            $crate::settings::reference_window::<$nx, $nu>(self.embedding(), x_ref, u_ref, n, names)
+        }
+        fn cost_weights(cost: &Self::Cost) -> [Vec<f64>; 3] {
+            $crate::systems::tracking_weights(cost)
+        }
+        fn cost_from_state(
+            &self,
+            d: &pyo3::Bound<'_, pyo3::types::PyDict>,
+            n: usize,
+        ) -> pyo3::PyResult<Self::Cost> {
+            $crate::systems::tracking_cost_from_state::<$nx, $nu>(d, n)
+        }
+    };
+}
+
+/// A [`TrackingCost`] of horizon `n` from the user's weights (`Qf` defaults to `Q`),
+/// embedded by `e`.
+pub fn tracking_cost<const NX: usize, const NU: usize>(
+    e: Embedding<'_>,
+    q: &Bound<'_, PyAny>,
+    r: &Bound<'_, PyAny>,
+    qf: Option<&Bound<'_, PyAny>>,
+    n: usize,
+) -> PyResult<TrackingCost<NX, NU>> {
+    let q = Embedding::weight::<NX>("Q", q, e.x, Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", r, e.u, Weight::Definite)?;
+    let qf = match qf {
+        Some(m) => Embedding::weight::<NX>("Qf", m, e.x, Weight::Semidefinite)?,
+        None => q,
+    };
+    TrackingCost::new(q, r, qf, n).map_err(input_error)
+}
+
+/// `(Q, R, Qf)` of a [`TrackingCost`], column-major.
+pub fn tracking_weights<const NX: usize, const NU: usize>(
+    c: &TrackingCost<NX, NU>,
+) -> [Vec<f64>; 3] {
+    [
+        c.q().as_slice().to_vec(),
+        c.r().as_slice().to_vec(),
+        c.qf().as_slice().to_vec(),
+    ]
+}
+
+/// The [`TrackingCost`] of horizon `n` of pickled weights.
+pub fn tracking_cost_from_state<const NX: usize, const NU: usize>(
+    d: &Bound<'_, PyDict>,
+    n: usize,
+) -> PyResult<TrackingCost<NX, NU>> {
+    TrackingCost::new(
+        matrix_item::<NX, NX>(d, "q")?,
+        matrix_item::<NU, NU>(d, "r")?,
+        matrix_item::<NX, NX>(d, "qf")?,
+        n,
+    )
+    .map_err(input_error)
 }
 
 /// The [`Model`] of a built-in midpoint VI alias: `$nd` dynamic configurations, `$nc`
@@ -146,7 +267,10 @@ macro_rules! midpoint_model {
                     .as_slice()
                     .to_vec())
             }
-            fn wrap_rhc(c: RecedingHorizonController<Watched<Self>, $nx, $nu>) -> AnyRhc {
+            $crate::state_tracking_cost!($nx, $nu);
+            fn wrap_rhc(
+                c: RecedingHorizonController<Watched<Self>, $nx, $nu, StdClock, Self::Cost>,
+            ) -> AnyRhc {
                 AnyRhc::$variant(c)
             }
             fn wrap_vi(self) -> AnyVI {

@@ -38,7 +38,7 @@ pub enum CostHessian {
 pub trait Objective<const NX: usize, const NU: usize> {
     /// A reference row of the state term (the state for [`TrackingCost`], the output for
     /// [`OutputCost`]).
-    type Row: Copy;
+    type Row: Copy + Send + Sync;
 
     /// Horizon `N`.
     fn horizon(&self) -> usize;
