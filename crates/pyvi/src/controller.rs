@@ -10,18 +10,19 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 use vi_core::cost::MAX_HORIZON;
+use vi_core::cost::OutputCost;
+use vi_core::integrators::{ExplicitEuler, Rk4};
 use vi_core::pronto::StdClock;
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count};
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
-use crate::integrators::PyMidpointVI;
+use crate::explicit::integrator;
 use crate::interrupt::{self, Watched};
 use crate::limits::PyLimits;
 use crate::settings::{
-    SettingsArgs, default_methods, item, midpoint_vi, parse_budget, settings_from_state,
-    settings_state,
+    SettingsArgs, default_methods, item, parse_budget, settings_from_state, settings_state,
 };
 use crate::solution::{
     HistoryState, InfoState, PySolution, flat, history_from_state, history_state, info_from_state,
@@ -38,6 +39,18 @@ pub enum AnyRhc {
     Planar(RecedingHorizonController<Watched<CraneVI>, 8, 2>),
     /// `SpatialCrane`.
     Spatial(RecedingHorizonController<Watched<SpatialCraneVI>, 12, 3>),
+    /// `RK4(PlanarCrane)`: the cost on the crane's tracking output.
+    PlanarRk4(RecedingHorizonController<Watched<Rk4>, 6, 2, StdClock, OutputCost<Rk4, 6, 8, 2>>),
+    /// `ExplicitEuler(PlanarCrane)`.
+    PlanarEuler(
+        RecedingHorizonController<
+            Watched<ExplicitEuler>,
+            6,
+            2,
+            StdClock,
+            OutputCost<ExplicitEuler, 6, 8, 2>,
+        >,
+    ),
 }
 
 /// Evaluates `$body` with `$c` bound to the controller inside an [`AnyRhc`] (compiled
@@ -47,6 +60,8 @@ macro_rules! with_rhc {
         match $c {
             AnyRhc::Planar($v) => $body,
             AnyRhc::Spatial($v) => $body,
+            AnyRhc::PlanarRk4($v) => $body,
+            AnyRhc::PlanarEuler($v) => $body,
         }
     };
 }
@@ -55,7 +70,8 @@ macro_rules! with_rhc {
 struct Ctrl {
     inner: AnyRhc,
     last: Option<Py<PySolution>>,
-    vi: Py<PyMidpointVI>,
+    /// The integrator object (a MidpointVI, RK4 or ExplicitEuler).
+    vi: Py<PyAny>,
     limits: Option<Py<PyLimits>>,
 }
 
@@ -356,7 +372,7 @@ impl PyRecedingHorizonController {
     }
 
     fn from_parts(
-        vi: Py<PyMidpointVI>,
+        vi: Py<PyAny>,
         inner: AnyRhc,
         last: Option<Py<PySolution>>,
         limits: Option<Py<PyLimits>>,
@@ -402,7 +418,7 @@ impl PyRecedingHorizonController {
         limits: Option<Bound<'_, PyLimits>>,
     ) -> PyResult<Self> {
         guard(|| {
-            let vi = midpoint_vi(vi)?;
+            let any = integrator(vi)?;
             let args = NewArgs {
                 q: Q,
                 r: R,
@@ -422,7 +438,7 @@ impl PyRecedingHorizonController {
                 },
                 limits: limits.as_ref().map(|l| l.get()),
             };
-            let inner = with_vi!(&vi.get().inner, |v| build(v, args))?;
+            let inner = with_vi!(&any, |v| build(v, args))?;
             Ok(Self::from_parts(
                 vi.clone().unbind(),
                 inner,
@@ -544,11 +560,10 @@ impl PyRecedingHorizonController {
     fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyDict>) -> PyResult<Self> {
         guard(|| {
             let d = state;
-            let vi: Bound<'_, PyMidpointVI> = d
+            let vi = d
                 .get_item("vi")?
-                .ok_or_else(|| value_error("state", "missing 'vi'"))?
-                .cast_into::<PyMidpointVI>()
-                .map_err(|_| value_error("state", "bad 'vi'"))?;
+                .ok_or_else(|| value_error("state", "missing 'vi'"))?;
+            let any = integrator(&vi).map_err(|_| value_error("state", "bad 'vi'"))?;
             // States pickled before limits existed have no 'limits'.
             let limits: Option<Bound<'_, PyLimits>> = match d.get_item("limits")? {
                 Some(l) if !l.is_none() => Some(
@@ -557,11 +572,7 @@ impl PyRecedingHorizonController {
                 ),
                 _ => None,
             };
-            let inner = with_vi!(&vi.get().inner, |v| restore(
-                v,
-                d,
-                limits.as_ref().map(|l| l.get())
-            ))?;
+            let inner = with_vi!(&any, |v| restore(v, d, limits.as_ref().map(|l| l.get())))?;
             let last: Option<Py<PySolution>> = item(d, "last")?;
             Ok(Self::from_parts(
                 vi.unbind(),

@@ -5,6 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
+use vi_core::integrators::{ExplicitEuler, Rk4};
 use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count, real, try_filled};
@@ -23,6 +24,10 @@ pub enum AnyVI {
     Planar(CraneVI),
     /// `SpatialCrane`.
     Spatial(SpatialCraneVI),
+    /// `RK4(PlanarCrane)` (an explicit integrator, see [`crate::explicit`]).
+    PlanarRk4(Rk4),
+    /// `ExplicitEuler(PlanarCrane)`.
+    PlanarEuler(ExplicitEuler),
 }
 
 /// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
@@ -33,6 +38,8 @@ macro_rules! with_vi {
         match $vi {
             $crate::integrators::AnyVI::Planar($v) => $body,
             $crate::integrators::AnyVI::Spatial($v) => $body,
+            $crate::integrators::AnyVI::PlanarRk4($v) => $body,
+            $crate::integrators::AnyVI::PlanarEuler($v) => $body,
         }
     };
 }
@@ -41,11 +48,20 @@ impl AnyVI {
     fn dt(&self) -> f64 {
         with_vi!(self, |v| v.dt())
     }
+    // A MidpointVI holds a midpoint VI; the explicit integrators have no Newton solve.
     fn tolerance(&self) -> f64 {
-        with_vi!(self, |v| v.tolerance())
+        match self {
+            AnyVI::Planar(v) => v.tolerance(),
+            AnyVI::Spatial(v) => v.tolerance(),
+            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => f64::NAN,
+        }
     }
     fn max_iterations(&self) -> usize {
-        with_vi!(self, |v| v.max_iterations())
+        match self {
+            AnyVI::Planar(v) => v.max_iterations(),
+            AnyVI::Spatial(v) => v.max_iterations(),
+            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => 0,
+        }
     }
 }
 
@@ -146,7 +162,7 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     Ok((xn, data))
 }
 
-fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -176,7 +192,7 @@ fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
 
 type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
-fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -209,7 +225,7 @@ type Triple<'py> = (
     Bound<'py, PyArray2<f64>>,
 );
 
-fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -242,7 +258,7 @@ fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
 }
 
 #[allow(non_snake_case)]
-fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x0: &Bound<'py, PyAny>,
@@ -319,11 +335,20 @@ impl PyMidpointVI {
             let tolerance = real("tolerance", tolerance)?;
             let max_iterations = count("max_iterations", max_iterations, 1, MAX_NEWTON_ITERATIONS)?;
             let vi = build(system, dt)?;
-            let inner = with_vi!(vi, |v| v
-                .with_tolerance(tolerance)
-                .and_then(|v| v.with_constraint_tolerance(tolerance))
-                .and_then(|v| v.with_max_iterations(max_iterations))
-                .map(Model::wrap_vi))
+            macro_rules! newton {
+                ($v:expr) => {
+                    $v.with_tolerance(tolerance)
+                        .and_then(|v| v.with_constraint_tolerance(tolerance))
+                        .and_then(|v| v.with_max_iterations(max_iterations))
+                        .map(Model::wrap_vi)
+                };
+            }
+            let inner = match vi {
+                AnyVI::Planar(v) => newton!(v),
+                AnyVI::Spatial(v) => newton!(v),
+                // `build` makes midpoint VIs only.
+                v @ (AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_)) => Ok(v),
+            }
             .map_err(invalid_parameter)?;
             Ok(Self {
                 inner,

@@ -11,6 +11,7 @@ mod controller;
 mod convert;
 mod embed;
 mod errors;
+mod explicit;
 mod integrators;
 mod interrupt;
 mod limits;
@@ -34,6 +35,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<systems::PySpatialCrane>()?;
     m.add_class::<integrators::PyMidpointVI>()?;
     m.add_class::<integrators::PyStepInfo>()?;
+    m.add_class::<explicit::PyRK4>()?;
+    m.add_class::<explicit::PyExplicitEuler>()?;
     m.add_class::<solution::PyStatus>()?;
     m.add_class::<solution::PyIterationRecord>()?;
     m.add_class::<solution::PySolution>()?;

@@ -6,9 +6,10 @@ use vi_core::pronto::{Budget, InitialGuess, Pronto};
 
 use crate::convert::Arg;
 use crate::errors::{guard, input_error, pronto_error};
+use crate::explicit::integrator;
 use crate::interrupt::{self, Watched};
 use crate::limits::PyLimits;
-use crate::settings::{SettingsArgs, default_methods, midpoint_vi, parse_budget};
+use crate::settings::{SettingsArgs, default_methods, parse_budget};
 use crate::solution::PySolution;
 use crate::systems::Model;
 use crate::with_vi;
@@ -125,7 +126,7 @@ pub fn optimize(
     limits: Option<PyRef<'_, PyLimits>>,
 ) -> PyResult<PySolution> {
     guard(|| {
-        let vi = midpoint_vi(vi)?;
+        let vi = integrator(vi)?;
         let problem = Problem {
             x0,
             x_ref: X_ref,
@@ -145,7 +146,7 @@ pub fn optimize(
             armijo_beta,
             armijo_max_steps,
         };
-        with_vi!(&vi.get().inner, |v| solve(
+        with_vi!(&vi, |v| solve(
             py,
             v,
             problem,

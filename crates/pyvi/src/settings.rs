@@ -4,7 +4,6 @@
 use std::time::Duration;
 
 use nalgebra::{SMatrix, SVector};
-use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use vi_core::cost::MAX_HORIZON;
@@ -15,7 +14,6 @@ use vi_core::pronto::{
 use crate::convert::{Arg, count, real};
 use crate::embed::{Embedding, Weight};
 use crate::errors::{input_error, value_error};
-use crate::integrators::PyMidpointVI;
 use crate::solution::{method_from_name, unflat};
 
 /// Reads `budget_s`: None, or seconds in [1e-9, 1e9] (at least one nanosecond of the
@@ -133,19 +131,6 @@ pub fn reference_window<const NX: usize, const NU: usize>(
     }
     let xs = e.x.read_rows::<NX>(names.0, x_ref, Some(us.len() + 1))?;
     Ok((xs, us))
-}
-
-/// `vi` as a MidpointVI, or a `TypeError` naming it.
-pub fn midpoint_vi<'a, 'py>(vi: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyMidpointVI>> {
-    vi.cast::<PyMidpointVI>().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "vi: must be a MidpointVI, not {}",
-            vi.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_default()
-        ))
-    })
 }
 
 fn predictor_code(p: Predictor) -> u8 {
