@@ -43,6 +43,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._explicit import MinimalStateController, controller_model
 from .estimation import ExtendedKalmanFilter, process_noise
 from .plant import ContinuousCrane, ContinuousSpatialCrane, continuous_plant, crane_parameters
 from .reference import Reference
@@ -404,8 +405,9 @@ def _saturate(u: FloatArray, q_prev: FloatArray, limits: Any, dt: float) -> Floa
     return np.asarray(np.clip(u, lo, np.maximum(lo, hi)), dtype=np.float64)
 
 
-def _check_limits(limits: Any, lay: Layout) -> None:
-    """``limits`` is None or a :class:`craneopt.Limits` of the system's sizes."""
+def _check_limits(limits: Any, lay: Any) -> None:
+    """``limits`` is None or a :class:`craneopt.Limits` of the system's sizes (``lay.nx``,
+    ``lay.nu``: a :class:`Layout` or an integrator)."""
     if limits is None:
         return
     if not isinstance(limits, _core().Limits):
@@ -773,7 +775,12 @@ def run_closed_loop(
             Z[k] += sigma * rng.standard_normal(nq)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay,
+    # A controller on an explicit integrator (integrator="rk4"/"euler") optimizes its setup
+    # window on that model, from the model's state of X[0] (its kinematic entries sit at the
+    # crane's indices).
+    smodel = getattr(controller, "output_model", None)
+    svi, sx0 = (vi, X[0]) if smodel is None else (smodel, smodel.state_from_output(X[0]))
+    U[0], u_key, setup_event = _first_inputs(first, ref, svi, sx0, dt, N, Qm, Rm, tol, max_it, lay,
                                              limits)
     measure(0)
     if ekf is not None:
@@ -917,6 +924,8 @@ def simulate_rhc(
     measurement_delay_steps: int = 0,
     plant_crane: Any = None,
     limits: Any = None,
+    integrator: str = "vi",
+    substeps: int = 1,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -995,7 +1004,18 @@ def simulate_rhc(
         A :class:`craneopt.Limits` (input sizes ``nu``, state sizes ``nx``) or None. Applied
         from the first period on: the controller's every input is inside the input limits,
         the setup window of ``first_input="solve"`` is optimized with them and the
-        ``"reference"`` first inputs are saturated into them.
+        ``"reference"`` first inputs are saturated into them. With an explicit ``integrator``
+        the state limits are on its state (6,).
+    integrator
+        The controller's model: ``"vi"`` (the midpoint VI), ``"rk4"`` (:class:`craneopt.RK4`)
+        or ``"euler"`` (:class:`craneopt.ExplicitEuler`), the explicit ones for the
+        :class:`craneopt.PlanarCrane` only. The plant, the estimator, ``Q``, ``R``, the
+        reference rows and the metrics are the same for all; an explicit model's controller
+        gets the crane state estimate mapped by ``state_from_output`` and optimizes the
+        tracking cost on its output (and so does the setup window).
+    substeps
+        Scheme steps per period of an explicit ``integrator`` (an int >= 1; ignored for
+        ``"vi"``).
 
     The controller degrades instead of raising when a window cannot be solved (see
     ``SimulationResult.events``); a plant failure ends the run with the partial result and
@@ -1025,16 +1045,18 @@ def simulate_rhc(
     _check_reference(ref, crane)
     lay = _layout(crane)
     _check_plant(plant, lay)
-    _check_limits(limits, lay)
+    n_sub = _int_at_least("substeps", substeps, 1)
+    core = _core()
+    dt = 1.0 / freq_f
+    model = controller_model(crane, integrator, dt, n_sub)
+    _check_limits(limits, lay if integrator == "vi" else model)
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
 
-    core = _core()
-    dt = 1.0 / freq_f
     vi = core.MidpointVI(crane, dt=dt)
-    ctrl = core.RecedingHorizonController(
-        vi,
+    ctrl: Any = core.RecedingHorizonController(
+        model,
         Qm,
         Rm,
         horizon_steps=int(horizon_steps),
@@ -1044,6 +1066,8 @@ def simulate_rhc(
         warm_start=bool(warm_start),
         limits=limits,
     )
+    if integrator != "vi":
+        ctrl = MinimalStateController(ctrl, model)
     return run_closed_loop(
         crane,
         ref,
