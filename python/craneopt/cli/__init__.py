@@ -1,4 +1,4 @@
-"""The ``craneopt`` command line: ``demo``, ``sweep``, ``montecarlo`` and ``interactive``.
+"""The ``craneopt`` command line: ``demo``, ``sweep``, ``montecarlo``, ``study`` and ``interactive``.
 
 Run ``craneopt --help`` or ``craneopt SUBCOMMAND --help``. The same entry point is
 ``python -m craneopt``. :func:`main` takes an argument list and returns the exit status, so
@@ -13,6 +13,7 @@ it can be called from Python and tests. Examples::
     craneopt sweep --plant continuous --workers 2                 # on 2 local processes
     craneopt montecarlo --runs 200 --workers 2 --out out/mc       # robustness to mismatch
     craneopt montecarlo --quick --local-cluster 2                 # on a dask LocalCluster
+    craneopt study integrators --workers 2 --out out/integrators  # VI vs RK4 vs Euler
     craneopt interactive --freq 10 --horizon-steps 10 --record mouse.json
     craneopt interactive --replay mouse.json --out out/replay     # headless, deterministic
 
@@ -25,6 +26,8 @@ paper's protocol, its Fig. 5 and Fig. 2), ``sweep.csv``, ``sweep.json`` (both pr
 ``convergence.png``, ``crane.gif``, ``demo_summary.json`` (with the true-plant RMS of both);
 ``sweep`` -> ``sweep.csv``, ``sweep.json``, ``fig2_sweep.png``; ``montecarlo`` ->
 ``montecarlo.csv``, ``montecarlo.parquet``, ``montecarlo_summary.json``, ``robustness.png``;
+``study integrators`` -> ``integrators.csv``, ``integrators_open_loop.csv``,
+``integrators_meta.json``, ``integrators_closed_loop.png``, ``integrators_open_loop.png``;
 ``interactive`` ->
 ``<tag>_tracking.png``, ``<tag>_path.png``, ``<tag>.gif``, ``<tag>_run.json`` (deterministic:
 states, inputs, reference, metrics) and ``<tag>_timing.json`` (solve times), with ``<tag>``

@@ -6,6 +6,7 @@ import argparse
 
 from ._common import _budget_arg, _nonneg_float, _positive_float, _positive_int, add_limit_options
 from .demo import _cmd_demo
+from .integrators import _cmd_study_integrators
 from .interactive import _cmd_interactive
 from .montecarlo import _cmd_montecarlo, add_executor_args
 from .sweep import _cmd_sweep
@@ -144,6 +145,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the library's defaults or the paper's protocol (default: default)")
     add_executor_args(m)
     m.set_defaults(func=_cmd_montecarlo)
+
+    st = sub.add_parser("study", help="comparison studies (integrators)",
+                        description="Comparison studies; `craneopt study integrators` runs the "
+                        "VI, RK4 and Euler as the controller's model on the continuous plant.")
+    stsub = st.add_subparsers(dest="study", metavar="STUDY", required=True)
+    si = stsub.add_parser("integrators", help="the VI vs RK4 vs Euler inside the optimizer",
+                          description="Closed loops on the continuous plant (superellipse, the "
+                          "same horizon in seconds, converged solves) at control rates from 2 "
+                          "to 30 Hz with the VI, RK4 (1 and 4 substeps) and Euler (1 and 4 "
+                          "substeps) as the controller's model, ideal and with noise + EKF; "
+                          "open-loop energy drift and phase error; compute time per step. "
+                          "Writes integrators.csv, integrators_open_loop.csv, "
+                          "integrators_meta.json and two figures.")
+    common(si, "out/integrators")
+    si.add_argument("--quick", action="store_true",
+                    help="2 rates, 2 s closed loops, the ideal condition only (CI)")
+    si.add_argument("--rates", type=_positive_float, nargs="+", default=None, metavar="HZ",
+                    help="control rates (default: 2 3 5 7.5 10 15 20 30; quick: 5 15)")
+    si.add_argument("--horizon-s", type=_positive_float, default=2.0, metavar="S",
+                    help="horizon in seconds, N = round(S * rate) (default: 2)")
+    add_executor_args(si)
+    si.set_defaults(func=_cmd_study_integrators)
 
     i = sub.add_parser("interactive", help="draw the mass path with the mouse; the crane follows",
                        description="Open a window in which the mouse draws the mass's path; the "
