@@ -119,10 +119,15 @@ def _write_cli_help(out: Path) -> None:
     out.mkdir(exist_ok=True)
     parser = build_parser()
     (out / "craneopt.txt").write_text(parser.format_help())
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, sub in action.choices.items():
-                (out / f"craneopt_{name}.txt").write_text(sub.format_help())
+
+    def subcommands(p: argparse.ArgumentParser, prefix: str) -> None:
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    (out / f"{prefix}_{name}.txt").write_text(sub.format_help())
+                    subcommands(sub, f"{prefix}_{name}")  # craneopt_study_integrators.txt
+
+    subcommands(parser, "craneopt")
 
 
 _write_cli_help(Path(__file__).resolve().parent / "_generated")

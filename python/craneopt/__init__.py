@@ -13,14 +13,14 @@ raises ``ImportError`` naming the extra.
 """
 
 from ._core import (
+    RK4,
     ConvergenceError,
     CraneoptError,
+    ExplicitEuler,
     IterationRecord,
     Limits,
     LqrError,
-    ExplicitEuler,
     MidpointVI,
-    RK4,
     PlanarCrane,
     RecedingHorizonController,
     Solution,

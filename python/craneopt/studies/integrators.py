@@ -55,7 +55,7 @@ class IntegratorRow:
     """One closed loop of :func:`study_integrators` (SI units; ``*_ms`` in milliseconds).
 
     ``J_norm`` and ``rms_mm`` are the run's :class:`craneopt.SimulationResult` metrics;
-    ``solve_ms_*`` the optimizer's time per RHC step (mean, 95th percentile),
+    ``solve_ms_*`` the optimizer's time per RHC step (mean, median, 95th percentile),
     ``step_ms_mean`` the controller call's wall time; ``iterations_mean`` the accepted
     optimizer steps per window; ``converged_frac`` the share of windows that ended
     ``CONVERGED``; ``fallbacks`` the degraded steps; ``error`` the plant's failure, if any
@@ -72,6 +72,7 @@ class IntegratorRow:
     J_norm: float
     rms_mm: float
     solve_ms_mean: float
+    solve_ms_median: float
     solve_ms_p95: float
     step_ms_mean: float
     iterations_mean: float
@@ -131,12 +132,24 @@ def _closed_loop_case(case: tuple[str, float, str, str, int], *, horizon_s: floa
     condition, freq, label, integrator, substeps = case
     N = _horizon_steps(freq, horizon_s)
     noisy = condition == "noise_ekf"
-    run = simulate_rhc(
-        PlanarCrane(), Superellipse(), freq=freq, horizon_steps=N, tolerance=tolerance,
-        plant="continuous", budget_s=None, t_final=t_final, max_iterations=max_iterations,
-        noise_std=noise_std if noisy else 0.0, estimator="ekf" if noisy else None, seed=seed,
-        integrator=integrator, substeps=substeps,
-    )
+    from .._core import CraneoptError
+
+    try:
+        run = simulate_rhc(
+            PlanarCrane(), Superellipse(), freq=freq, horizon_steps=N, tolerance=tolerance,
+            plant="continuous", budget_s=None, t_final=t_final, max_iterations=max_iterations,
+            noise_std=noise_std if noisy else 0.0, estimator="ekf" if noisy else None,
+            seed=seed, integrator=integrator, substeps=substeps,
+        )
+    except CraneoptError as e:
+        # A run that cannot proceed (the EKF's VI step failing at a long period) is a
+        # result of the study: a row with NaN metrics and the error.
+        nan = math.nan
+        return IntegratorRow(
+            condition=condition, freq_hz=float(freq), dt=1.0 / freq, horizon_steps=N,
+            label=label, integrator=integrator, substeps=substeps, J_norm=nan, rms_mm=nan,
+            solve_ms_mean=nan, solve_ms_median=nan, solve_ms_p95=nan, step_ms_mean=nan, iterations_mean=nan,
+            converged_frac=nan, fallbacks=0, periods=0, error=f"{type(e).__name__}: {e}")
     st = np.asarray(run.solve_times_s, dtype=np.float64)
     st = st[np.isfinite(st)]
     statuses = list(run.statuses)
@@ -145,6 +158,7 @@ def _closed_loop_case(case: tuple[str, float, str, str, int], *, horizon_s: floa
         integrator=integrator, substeps=substeps, J_norm=float(run.J_norm),
         rms_mm=1e3 * float(run.rms_error_m),
         solve_ms_mean=1e3 * float(np.mean(st)) if st.size else math.nan,
+        solve_ms_median=1e3 * float(np.median(st)) if st.size else math.nan,
         solve_ms_p95=1e3 * float(np.percentile(st, 95)) if st.size else math.nan,
         step_ms_mean=1e3 * float(np.mean(run.controller_times_s)) if len(statuses) else math.nan,
         iterations_mean=float(np.mean(run.iterations)) if len(statuses) else math.nan,
@@ -154,7 +168,7 @@ def _closed_loop_case(case: tuple[str, float, str, str, int], *, horizon_s: floa
     )
 
 
-def _swing_period(t: NDArray[np.float64], th: NDArray[np.float64]) -> float:
+def _swing_period(t: NDArray[Any], th: NDArray[Any]) -> float:
     """The mean period [s] of a swing ``th(t)`` from its upward zero crossings (linear
     interpolation); NaN with fewer than two."""
     up = np.nonzero((th[:-1] < 0.0) & (th[1:] >= 0.0))[0]
@@ -184,7 +198,7 @@ def open_loop_swing(freq: float, t_final: float = 100.0, theta0: float = 0.3,
     dt = 1.0 / freq
     n = int(round(t_final * freq))
     t = np.arange(n + 1) * dt
-    r, h, m, g = 1.0, crane.robot_height, crane.mass, crane.gravity
+    r, m, g = 1.0, crane.mass, crane.gravity
     minimal = RK4(crane, dt)
     y0 = minimal.output(np.array([theta0, 0.0, 0.0, r, 0.0, 0.0]))
     U = np.tile([0.0, r], (n, 1))
@@ -315,6 +329,13 @@ def plot_integrators(study: IntegratorStudy, out: str | Path, fmt: str = "png") 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    def rate_axis(ax: Any, rates: list[float]) -> None:
+        ax.set_xscale("log")
+        ax.set_xticks(rates)
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
 
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -328,11 +349,11 @@ def plot_integrators(study: IntegratorStudy, out: str | Path, fmt: str = "png") 
                         key=lambda r: r.freq_hz)
             f = [r.freq_hz for r in rs]
             for ax, vals in zip(axes[i], ([r.J_norm for r in rs], [r.rms_mm for r in rs],
-                                          [r.solve_ms_mean for r in rs]), strict=True):
+                                          [r.solve_ms_median for r in rs]), strict=True):
                 ax.plot(f, vals, "o-", label=lab)
-        for ax, name in zip(axes[i], ("J_norm", "RMS mass error [mm]", "solve time / step [ms]"),
+        for ax, name in zip(axes[i], ("J_norm", "RMS mass error [mm]", "median solve time / step [ms]"),
                             strict=True):
-            ax.set_xscale("log")
+            rate_axis(ax, sorted({r.freq_hz for r in study.closed_loop}))
             ax.set_yscale("log")
             ax.set_xlabel("control rate [Hz]")
             ax.set_title(f"{c}: {name}")
@@ -344,13 +365,13 @@ def plot_integrators(study: IntegratorStudy, out: str | Path, fmt: str = "png") 
     plt.close(fig)
     fig, axes2 = plt.subplots(1, 2, figsize=(10, 3.8))
     for lab in labels:
-        rs = sorted((r for r in study.open_loop if r.label == lab), key=lambda r: r.freq_hz)
-        f = [r.freq_hz for r in rs]
-        axes2[0].plot(f, [max(r.energy_drift_rel, 1e-16) for r in rs], "o-", label=lab)
-        axes2[1].plot(f, [max(abs(r.phase_error_deg), 1e-6) for r in rs], "o-", label=lab)
+        ol = sorted((o for o in study.open_loop if o.label == lab), key=lambda o: o.freq_hz)
+        f = [o.freq_hz for o in ol]
+        axes2[0].plot(f, [max(o.energy_drift_rel, 1e-16) for o in ol], "o-", label=lab)
+        axes2[1].plot(f, [max(abs(o.phase_error_deg), 1e-6) for o in ol], "o-", label=lab)
     for ax, name in zip(axes2, ("max |E - E0| / swing energy", "|phase error| at T [deg]"),
                         strict=True):
-        ax.set_xscale("log")
+        rate_axis(ax, sorted({o.freq_hz for o in study.open_loop}))
         ax.set_yscale("log")
         ax.set_xlabel("rate [Hz]")
         ax.set_title(f"open loop: {name}")
