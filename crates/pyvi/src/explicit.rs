@@ -341,7 +341,7 @@ macro_rules! explicit_class {
             ) -> PyResult<Bound<'py, PyArray1<f64>>> {
                 guard(|| {
                     let y = vector::<8>("y", y)?;
-                    if !(y[3] > 0.0) {
+                    if y[3] <= 0.0 {
                         return Err(crate::errors::value_error(
                             "y",
                             format!("string length r = y[3] must be > 0, got {}", y[3]),

@@ -52,3 +52,51 @@ fn step_and_derivatives_allocate_nothing() {
         assert_eq!(allocs, 0, "allocations with {n} substeps");
     }
 }
+
+/// A whole optimizer solve on the cost on the tracking output (after construction): the
+/// output map's value, Jacobian and curvature in the Newton model allocate nothing.
+#[test]
+fn pronto_on_the_output_cost_allocates_nothing() {
+    use vi_core::cost::OutputCost;
+    use vi_core::pronto::{Budget, InitialGuess, Pronto, Settings, SolveStatus};
+    let n = 15;
+    let rk = Rk4::new(PlanarCrane::SEED, 0.1, 2).unwrap();
+    let q = SMatrix::<f64, 8, 8>::from_diagonal(&SVector::from([
+        20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
+    ]));
+    let r = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let mut cost = OutputCost::with_weights(rk, q, r, q, n).unwrap();
+    let yref: Vec<SVector<f64, 8>> = (0..=n)
+        .map(|k| {
+            rk.output(&SVector::<f64, 6>::new(
+                0.0,
+                0.0,
+                0.02 * k as f64,
+                1.0,
+                0.2,
+                0.0,
+            ))
+        })
+        .collect();
+    let uref: Vec<SVector<f64, 2>> = (0..n)
+        .map(|k| SVector::<f64, 2>::new(0.02 * (k + 1) as f64, 1.0))
+        .collect();
+    cost.set_reference(&yref, &uref).unwrap();
+    let s = Settings {
+        tolerance: 1e-10,
+        max_iterations: 50,
+        ..Settings::default()
+    };
+    let mut p = Pronto::new(rk, cost, s).unwrap();
+    let x0 = SVector::<f64, 6>::new(0.1, 0.0, 0.0, 1.0, 0.0, 0.0);
+    // Warm up once (nothing lazy should remain), then count.
+    p.solve(&x0, InitialGuess::Inputs(&uref), Budget::Unlimited)
+        .unwrap();
+    let (info, allocs) = count(|| {
+        p.solve(&x0, InitialGuess::Inputs(&uref), Budget::Unlimited)
+            .unwrap()
+    });
+    assert_eq!(info.status, SolveStatus::Converged);
+    assert!(info.iterations >= 1);
+    assert_eq!(allocs, 0);
+}
