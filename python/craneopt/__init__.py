@@ -14,8 +14,10 @@ raises ``ImportError`` naming the extra.
 
 from . import frames as frames  # user-defined systems (numpy only)
 from ._core import (
+    RK4,
     ConvergenceError,
     CraneoptError,
+    ExplicitEuler,
     IterationRecord,
     Limits,
     LqrError,
@@ -45,6 +47,7 @@ __all__ = [
     "ContinuousCrane",
     "ConvergenceError",
     "CraneoptError",
+    "ExplicitEuler",
     "ExtendedKalmanFilter",
     "IterationRecord",
     "Limits",
@@ -53,6 +56,7 @@ __all__ = [
     "MidpointVI",
     "MonteCarloRow",
     "PlanarCrane",
+    "RK4",
     "RecedingHorizonController",
     "ReferenceUnavailableError",
     "SimulationResult",

@@ -654,6 +654,7 @@ macro_rules! frames_model {
                     .map(|i| r[i])
                     .collect())
             }
+            $crate::state_tracking_cost!($nx, $nu);
             fn wrap_rhc(c: RecedingHorizonController<Watched<Self>, $nx, $nu>) -> AnyRhc {
                 AnyRhc::$variant(c)
             }

@@ -5,6 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
+use vi_core::integrators::{ExplicitEuler, Rk4};
 use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::{CraneVI, SpatialCraneVI};
 
@@ -34,6 +35,10 @@ pub enum AnyVI {
     FramesMedium(FramesVIMedium),
     /// A `FramesSystem` in the large size class.
     FramesLarge(FramesVILarge),
+    /// `RK4(PlanarCrane)` (an explicit integrator, see [`crate::explicit`]).
+    PlanarRk4(Rk4),
+    /// `ExplicitEuler(PlanarCrane)`.
+    PlanarEuler(ExplicitEuler),
 }
 
 /// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
@@ -47,6 +52,8 @@ macro_rules! with_vi {
             $crate::integrators::AnyVI::FramesSmall($v) => $body,
             $crate::integrators::AnyVI::FramesMedium($v) => $body,
             $crate::integrators::AnyVI::FramesLarge($v) => $body,
+            $crate::integrators::AnyVI::PlanarRk4($v) => $body,
+            $crate::integrators::AnyVI::PlanarEuler($v) => $body,
         }
     };
 }
@@ -55,11 +62,26 @@ impl AnyVI {
     fn dt(&self) -> f64 {
         with_vi!(self, |v| v.dt())
     }
+    // A MidpointVI holds a midpoint VI; the explicit integrators have no Newton solve.
     fn tolerance(&self) -> f64 {
-        with_vi!(self, |v| v.tolerance())
+        match self {
+            AnyVI::Planar(v) => v.tolerance(),
+            AnyVI::Spatial(v) => v.tolerance(),
+            AnyVI::FramesSmall(v) => v.tolerance(),
+            AnyVI::FramesMedium(v) => v.tolerance(),
+            AnyVI::FramesLarge(v) => v.tolerance(),
+            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => f64::NAN,
+        }
     }
     fn max_iterations(&self) -> usize {
-        with_vi!(self, |v| v.max_iterations())
+        match self {
+            AnyVI::Planar(v) => v.max_iterations(),
+            AnyVI::Spatial(v) => v.max_iterations(),
+            AnyVI::FramesSmall(v) => v.max_iterations(),
+            AnyVI::FramesMedium(v) => v.max_iterations(),
+            AnyVI::FramesLarge(v) => v.max_iterations(),
+            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => 0,
+        }
     }
 }
 
@@ -160,7 +182,7 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     Ok((xn, data))
 }
 
-fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn step<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -190,7 +212,7 @@ fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
 
 type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
-fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -223,7 +245,7 @@ type Triple<'py> = (
     Bound<'py, PyArray2<f64>>,
 );
 
-fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x: &Bound<'py, PyAny>,
@@ -256,7 +278,7 @@ fn second_order<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
 }
 
 #[allow(non_snake_case)]
-fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn rollout<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
     vi: &S,
     x0: &Bound<'py, PyAny>,
@@ -338,11 +360,23 @@ impl PyMidpointVI {
             let tolerance = real("tolerance", tolerance)?;
             let max_iterations = count("max_iterations", max_iterations, 1, MAX_NEWTON_ITERATIONS)?;
             let vi = build(system, dt)?;
-            let inner = with_vi!(vi, |v| v
-                .with_tolerance(tolerance)
-                .and_then(|v| v.with_constraint_tolerance(tolerance))
-                .and_then(|v| v.with_max_iterations(max_iterations))
-                .map(Model::wrap_vi))
+            macro_rules! newton {
+                ($v:expr) => {
+                    $v.with_tolerance(tolerance)
+                        .and_then(|v| v.with_constraint_tolerance(tolerance))
+                        .and_then(|v| v.with_max_iterations(max_iterations))
+                        .map(Model::wrap_vi)
+                };
+            }
+            let inner = match vi {
+                AnyVI::Planar(v) => newton!(v),
+                AnyVI::Spatial(v) => newton!(v),
+                AnyVI::FramesSmall(v) => newton!(v),
+                AnyVI::FramesMedium(v) => newton!(v),
+                AnyVI::FramesLarge(v) => newton!(v),
+                // `build` makes midpoint VIs only.
+                v @ (AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_)) => Ok(v),
+            }
             .map_err(invalid_parameter)?;
             Ok(Self {
                 inner,
