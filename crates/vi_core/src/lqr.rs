@@ -358,35 +358,64 @@ fn tv_lq_kernel<const NX: usize, const NU: usize>(
         if crate::cancel::at(k) {
             return Err(LqrError::Interrupted);
         }
-        let a = &prob.a[k];
-        let b = &prob.b[k];
-        let s = &prob.s_xu[k];
-        let at = a.transpose();
-        let bt = b.transpose();
-        let pa = mul(&p, a);
-        let pb = mul(&p, b);
-        // Mᵀ = (BᵀPA + Sᵀ)ᵀ = AᵀPB + S for symmetric P.
-        let m_t = mul(&at, &pb) + s;
-        let gamma = prob.r_uu[k] + mul(&bt, &pb);
-        let mut kk: SMatrix<f64, NU, NX> = m_t.transpose();
-        let rhs = mul(&bt, &bv) + prob.r_u[k];
-        let mut cc: SVector<f64, NU> = rhs;
-        if !lu_solve2(gamma, &mut kk, &mut cc)
-            || !kk.iter().all(|v| v.is_finite())
-            || !cc.iter().all(|v| v.is_finite())
-        {
-            return Err(LqrError::Singular { stage: k });
-        }
-        // b ← q − Kᵀr + (A − BK)ᵀb = q + Aᵀb − Kᵀ(r + Bᵀb).
-        bv = prob.q_x[k] + mul(&at, &bv) - mul(&kk.transpose(), &rhs);
-        // P ← Q + AᵀPA − MᵀK.
-        let mut pn = prob.q_xx[k] + mul(&at, &pa) - mul(&m_t, &kk);
-        symmetrize(&mut pn);
-        p = pn;
+        let (kk, cc) = lq_step(
+            &prob.a[k],
+            &prob.b[k],
+            &prob.q_xx[k],
+            &prob.s_xu[k],
+            &prob.r_uu[k],
+            &prob.q_x[k],
+            &prob.r_u[k],
+            &mut p,
+            &mut bv,
+        )
+        .ok_or(LqrError::Singular { stage: k })?;
         k_out[k] = kk;
         c_out[k] = cc;
     }
     Ok(())
+}
+
+/// One stage of the LQ subproblem's backward recursion ([`solve_tv_lq`]), in place: given
+/// `P = P_{k+1}` and `b = b_{k+1}`, returns `(K_k, C_k)` and overwrites `P`, `b` with
+/// `P_k`, `b_k`; `None` when `Γ` is singular or the gains are not finite (then `P`, `b` are
+/// unchanged). [`solve_tv_lq`] is this step for `k = N−1..0`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn lq_step<const NX: usize, const NU: usize>(
+    a: &SMatrix<f64, NX, NX>,
+    b: &SMatrix<f64, NX, NU>,
+    q_xx: &SMatrix<f64, NX, NX>,
+    s: &SMatrix<f64, NX, NU>,
+    r_uu: &SMatrix<f64, NU, NU>,
+    q_x: &SVector<f64, NX>,
+    r_u: &SVector<f64, NU>,
+    p: &mut SMatrix<f64, NX, NX>,
+    bv: &mut SVector<f64, NX>,
+) -> Option<(SMatrix<f64, NU, NX>, SVector<f64, NU>)> {
+    let at = a.transpose();
+    let bt = b.transpose();
+    let pa = mul(p, a);
+    let pb = mul(p, b);
+    // Mᵀ = (BᵀPA + Sᵀ)ᵀ = AᵀPB + S for symmetric P.
+    let m_t = mul(&at, &pb) + s;
+    let gamma = r_uu + mul(&bt, &pb);
+    let mut kk: SMatrix<f64, NU, NX> = m_t.transpose();
+    let rhs = mul(&bt, bv) + r_u;
+    let mut cc: SVector<f64, NU> = rhs;
+    if !lu_solve2(gamma, &mut kk, &mut cc)
+        || !kk.iter().all(|v| v.is_finite())
+        || !cc.iter().all(|v| v.is_finite())
+    {
+        return None;
+    }
+    // b ← q − Kᵀr + (A − BK)ᵀb = q + Aᵀb − Kᵀ(r + Bᵀb).
+    *bv = q_x + mul(&at, bv) - mul(&kk.transpose(), &rhs);
+    // P ← Q + AᵀPA − MᵀK.
+    let mut pn = q_xx + mul(&at, &pa) - mul(&m_t, &kk);
+    symmetrize(&mut pn);
+    *p = pn;
+    Some((kk, cc))
 }
 
 /// Forward pass of the LQ solution: `δx_0 = 0`, `δu_k = −K_kδx_k − C_k`,

@@ -7,14 +7,17 @@ use crate::error::StepError;
 
 /// A discrete-time system `x_{k+1} = f(x_k, u_k)` with exact first and second derivatives.
 ///
+/// Systems are `Sync`: the optimizer's worker threads ([`crate::parallel`]) call one system
+/// from several threads at once (every method takes `&self`).
+///
 /// The system itself is immutable (`&self`); whatever a step computes that its derivatives
 /// need (for the midpoint VI: the converged root and multipliers) is kept in a per-stage
 /// [`DiscreteSystem::StageData`] that the caller owns. This is the model/data split: a
 /// trajectory of `N` stages keeps `N` data values, allocated once, and derivatives along a
 /// rollout reuse the roots the rollout found instead of re-solving.
-pub trait DiscreteSystem<const NX: usize, const NU: usize> {
+pub trait DiscreteSystem<const NX: usize, const NU: usize>: Sync {
     /// Per-stage cache written by [`DiscreteSystem::step`] and read by the derivatives.
-    type StageData: Clone + Default + Send;
+    type StageData: Clone + Default + Send + Sync;
 
     /// The system's domain in words, for error messages (the crane: `r > 0`).
     const DOMAIN: &'static str = "any state and input";

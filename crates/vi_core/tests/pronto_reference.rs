@@ -59,6 +59,7 @@ fn optimizer(
     q: SMatrix<f64, 8, 8>,
     r: SMatrix<f64, 2, 2>,
     max_iterations: usize,
+    resolve_stages: bool,
 ) -> Pronto<CraneVI, 8, 2> {
     let n = case.uref.len();
     let mut cost = TrackingCost::new(q, r, q, n).unwrap();
@@ -73,6 +74,7 @@ fn optimizer(
         first_method_iterations: 1,
         method: Method::Newton,
         max_iterations,
+        resolve_stages,
         ..Settings::default()
     };
     Pronto::new(case.vi, cost, s).unwrap()
@@ -86,6 +88,8 @@ struct Tol {
     final_dcost_abs: f64,
     /// Tolerance on the descent-detail arrays (|a − b| / max(1, |b|)).
     detail: f64,
+    /// Re-solve the stages before linearizing (`Settings::resolve_stages`).
+    resolve: bool,
 }
 
 fn check_history(tol: &Tol) {
@@ -93,7 +97,7 @@ fn check_history(tol: &Tol) {
     assert_eq!(cases.len(), 4);
     for case in &cases {
         let c = &case.c;
-        let mut p = optimizer(case, q, r, 50);
+        let mut p = optimizer(case, q, r, 50, tol.resolve);
         let info = p
             .solve(
                 &case.x0,
@@ -200,7 +204,7 @@ fn check_detail(tol: &Tol) {
         for dd in details {
             let it = dd["iteration"].as_u64().unwrap() as usize;
             // With a cap of `it + 1` accepted steps, the direction buffers hold direction `it`.
-            let mut p = optimizer(case, q, r, it + 1);
+            let mut p = optimizer(case, q, r, it + 1, tol.resolve);
             let info = p
                 .solve(
                     &case.x0,
@@ -246,11 +250,25 @@ fn check_detail(tol: &Tol) {
 
 /// The VI follows the reference's Newton starting points (`StepGuess`: rollouts continue
 /// from the previous stage's multiplier, linearizations re-solve from the known next
-/// state), so the roots agree to round-off and everything matches to 1e-8 relative.
+/// state with `resolve_stages`), so the roots agree to round-off and everything matches to
+/// 1e-8 relative.
 const STRICT: Tol = Tol {
     rel: 1e-8,
     final_dcost_abs: 1e-10,
     detail: 1e-8,
+    resolve: true,
+};
+
+/// The default (`resolve_stages = false`) linearizes at the rollout's own roots, which
+/// differ from the re-solved ones within the VI's Newton tolerance (residual 1e-10): the
+/// same iterations, methods and Armijo exponents; costs to 2e-10 relative, the final
+/// trajectory to 3e-10, the linearizations, gains and directions to 3e-10, and the
+/// directional derivatives (differences of nearly equal sums) to 2e-8 relative.
+const DEFAULT: Tol = Tol {
+    rel: 1e-7,
+    final_dcost_abs: 1e-10,
+    detail: 1e-9,
+    resolve: false,
 };
 
 #[test]
@@ -261,4 +279,14 @@ fn window_opt_history_matches_trep() {
 #[test]
 fn window_opt_descent_detail_matches_trep() {
     check_detail(&STRICT);
+}
+
+#[test]
+fn window_opt_history_without_resolve_agrees_within_the_newton_tolerance() {
+    check_history(&DEFAULT);
+}
+
+#[test]
+fn window_opt_descent_detail_without_resolve_agrees_within_the_newton_tolerance() {
+    check_detail(&DEFAULT);
 }

@@ -9,6 +9,8 @@
 //! `examples/hot_path.rs`.
 #![allow(dead_code)] // each bench uses part of it
 
+pub mod iteration;
+
 use nalgebra::{SMatrix, SVector};
 use vi_core::{CraneVI, DiscreteSystem, MidpointStageData};
 

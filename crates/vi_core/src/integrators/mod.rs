@@ -50,7 +50,7 @@ pub const MAX_STAGES: usize = 4;
 
 /// An explicit Runge–Kutta scheme given by its Butcher tableau (`STAGES ≤ MAX_STAGES`;
 /// entries past `STAGES` are unused, `A` is strictly lower triangular).
-pub trait ExplicitScheme {
+pub trait ExplicitScheme: Sync {
     /// A short name (`"rk4"`, `"euler"`).
     const NAME: &'static str;
     /// The order of accuracy.

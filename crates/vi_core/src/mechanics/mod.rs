@@ -179,7 +179,7 @@ pub trait Mechanics<
     const NK: usize,
     const NC: usize,
     const NF: usize = 0,
->
+>: Sync
 {
     /// Compile-time dimension check; evaluate it (`let () = M::DIMENSIONS_OK;`) in generic
     /// code that relies on `NQ == ND + NK`.

@@ -4,11 +4,13 @@
 
 use nalgebra::SMatrix;
 
+use super::fused::newton_backward;
 use super::settings::{Method, Settings};
 use super::workspace::Workspace;
 use crate::cost::TrackingCost;
 use crate::limits::Barrier;
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
+use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, StepGuess};
 
 multiversion! {
@@ -16,6 +18,7 @@ multiversion! {
         system: &S,
         cost: &TrackingCost<NX, NU>,
         s: &Settings<NX, NU>,
+        pool: &StagePool,
         ws: &mut Workspace<S::StageData, NX, NU>,
         requested: Method,
         barrier: Option<&Barrier<'_, NX, NU>>,
@@ -31,6 +34,7 @@ fn direction_kernel<S, const NX: usize, const NU: usize>(
     system: &S,
     cost: &TrackingCost<NX, NU>,
     s: &Settings<NX, NU>,
+    pool: &StagePool,
     ws: &mut Workspace<S::StageData, NX, NU>,
     requested: Method,
     barrier: Option<&Barrier<'_, NX, NU>>,
@@ -40,65 +44,74 @@ where
     S: DiscreteSystem<NX, NU>,
 {
     let n = cost.horizon();
-    // 1. Linearize along the iterate. Like the reference, each step is re-solved from the
+    // 1. Linearize along the iterate and 2. the linear terms, stage by stage on the pool's
+    // threads. With `resolve_stages`, like the reference, each step is re-solved from the
     // known next state first (for an implicit step this moves the root only within the
-    // solver tolerance; if the re-solve fails, the rollout's own root is kept).
-    for k in 0..n {
-        let mut fresh = S::StageData::default();
-        if system
-            .step_guessed(
-                &ws.x[k],
-                &ws.u[k],
-                StepGuess::Near(&ws.x[k + 1]),
-                &mut fresh,
-            )
-            .is_ok()
-        {
-            ws.data[k] = fresh;
-        }
-        // No derivatives at this root (singular DEL Jacobian): no direction.
-        if system
-            .linearize(&ws.x[k], &ws.u[k], &ws.data[k], &mut ws.a[k], &mut ws.b[k])
-            .is_err()
-        {
-            return Err(f64::NAN);
-        }
-    }
-    // Projection gains.
-    if tv_lqr_gains(
-        &ws.a,
-        &ws.b,
-        &s.projection_q,
-        &s.projection_r,
-        &s.projection_q,
-        &mut ws.kproj,
-    )
-    .is_err()
-    {
-        *has_gains = false;
+    // solver tolerance; if the re-solve fails, the rollout's own root is kept). With
+    // limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
+    let resolve = s.resolve_stages;
+    let (x, u) = (&ws.x, &ws.u);
+    let lin = pool.run(n, |st| {
+        st.for_each(
+            (
+                &mut ws.data[..],
+                &mut ws.a[..],
+                &mut ws.b[..],
+                &mut ws.qx[..n],
+                &mut ws.ru[..],
+            ),
+            |k, (data, a, b, qx, ru)| {
+                if resolve {
+                    let mut fresh = S::StageData::default();
+                    if system
+                        .step_guessed(&x[k], &u[k], StepGuess::Near(&x[k + 1]), &mut fresh)
+                        .is_ok()
+                    {
+                        *data = fresh;
+                    }
+                }
+                (*qx, *ru) = cost.stage_gradient(k, &x[k], &u[k]);
+                if let Some(bar) = barrier {
+                    let d = bar.stage_derivatives(k, &x[k], &u[k]);
+                    *qx += d.lx;
+                    *ru += d.lu;
+                }
+                system.linearize(&x[k], &u[k], data, a, b)
+            },
+        )
+    });
+    // No derivatives at a root (singular DEL Jacobian): no direction.
+    if lin.is_err() {
         return Err(f64::NAN);
     }
-    *has_gains = true;
-    // 2. Linear terms.
-    for k in 0..n {
-        let (lx, lu) = cost.stage_gradient(k, &ws.x[k], &ws.u[k]);
-        ws.qx[k] = lx;
-        ws.ru[k] = lu;
-    }
     ws.qx[n] = cost.terminal_gradient(&ws.x[n]);
-    // With limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
     if let Some(b) = barrier {
-        for k in 0..n {
-            let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
-            ws.qx[k] += d.lx;
-            ws.ru[k] += d.lu;
-        }
         ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
     }
 
+    // Projection gains (a newton direction computes them in its fused backward pass).
+    if requested != Method::Newton {
+        if tv_lqr_gains(
+            &ws.a,
+            &ws.b,
+            &s.projection_q,
+            &s.projection_r,
+            &s.projection_q,
+            &mut ws.kproj,
+        )
+        .is_err()
+        {
+            *has_gains = false;
+            return Err(f64::NAN);
+        }
+        *has_gains = true;
+    }
     let mut method = requested;
     loop {
         let mut model_ok = true;
+        // `Some(solved)` when the fused newton pass also solved the LQ subproblem (with the
+        // barrier's Hessians).
+        let mut fused = None;
         // 3. Quadratic model.
         match method {
             Method::Steepest => {
@@ -113,39 +126,17 @@ where
                 ws.ruu.iter_mut().for_each(|m| *m = *cost.r());
             }
             Method::Newton => {
-                let mut z = ws.qx[n];
-                ws.qxx[n] = *cost.qf();
-                let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-                let mut fxu = SMatrix::<f64, NX, NU>::zeros();
-                let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-                for k in (0..n).rev() {
-                    // Cannot fail where `linearize` succeeded (same root Jacobian); if it
-                    // does, fall back as from a non-descent model.
-                    if system
-                        .second_order(
-                            &ws.x[k],
-                            &ws.u[k],
-                            &ws.data[k],
-                            &z,
-                            &mut fxx,
-                            &mut fxu,
-                            &mut fuu,
-                        )
-                        .is_err()
-                    {
-                        model_ok = false;
-                        break;
-                    }
-                    ws.qxx[k] = cost.q() + fxx;
-                    ws.sxu[k] = fxu;
-                    ws.ruu[k] = cost.r() + fuu;
-                    let kp = &ws.kproj[k];
-                    let acl = ws.a[k] - ws.b[k] * kp;
-                    z = ws.qx[k] - kp.tr_mul(&ws.ru[k]) + acl.tr_mul(&z);
+                let f = pool.run(n, |st| newton_backward(system, cost, s, st, ws, barrier));
+                if !f.gains {
+                    *has_gains = false;
+                    return Err(f64::NAN);
                 }
+                *has_gains = true;
+                model_ok = f.model;
+                fused = Some(f.model && f.lq);
             }
         }
-        if let (Some(b), true) = (barrier, method != Method::Steepest) {
+        if let (Some(b), true, None) = (barrier, method != Method::Steepest, fused) {
             for k in 0..n {
                 let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
                 ws.qxx[k] += d.lxx;
@@ -167,7 +158,10 @@ where
             q_x: &ws.qx,
             r_u: &ws.ru,
         };
-        let solved = model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok();
+        let solved = match fused {
+            Some(solved) => solved,
+            None => model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok(),
+        };
         let dcost = if solved {
             lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
             // 5. dcost = DJ·(dX, dU) with the linear terms already computed.

@@ -24,6 +24,7 @@
 //! |---|---|
 //! | projection `P(x̄, ū)` (initial iterate and every trial) | `projection.rs` |
 //! | descent direction: linearization, quadratic model, LQ subproblem, fallback | `direction.rs` |
+//! | the newton direction's backward passes, fused and pipelined over two threads | `fused.rs` |
 //! | Armijo line search through the projection | `linesearch.rs` |
 //! | the loop, statuses, history, warm start | `solver.rs` |
 //! | the wall-clock budget and its predictor | `budget.rs` |
@@ -41,6 +42,7 @@
 
 mod budget;
 mod direction;
+mod fused;
 mod linesearch;
 mod projection;
 mod result;

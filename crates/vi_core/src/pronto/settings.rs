@@ -99,6 +99,19 @@ pub struct Settings<const NX: usize, const NU: usize> {
     /// (a newton direction of the crane VI costs about 10 rollouts). Must be in
     /// `[0, `[`MAX_FIRST_DIRECTION_FACTOR`]`]`. (Trials are predicted as one initial projection.)
     pub first_direction_factor: f64,
+    /// Re-solve every stage's step from its known next state before linearizing it
+    /// ([`StepGuess::Near`](crate::system::StepGuess::Near)), as the reference
+    /// implementation (trep) does. The re-solve moves each root only within the step's
+    /// Newton tolerance, so the optimizer's iterates agree with and without it to that
+    /// tolerance; with it they match the reference's to round-off. Default `false` (it
+    /// costs one extra step per stage and direction, about 7 % of an iteration); the
+    /// reference tests turn it on.
+    pub resolve_stages: bool,
+    /// Worker threads of the per-stage work of a solve (re-solves, linearizations,
+    /// second-order terms; [`crate::parallel`]). Any count gives bit-identical results;
+    /// horizons below [`crate::parallel::PARALLEL_MIN_STAGES`] stay on the calling thread.
+    /// Default `1`. Must be in `1..=`[`crate::parallel::MAX_THREADS`].
+    pub threads: usize,
 }
 
 impl<const NX: usize, const NU: usize> Default for Settings<NX, NU> {
@@ -116,6 +129,8 @@ impl<const NX: usize, const NU: usize> Default for Settings<NX, NU> {
             armijo_max_steps: 30,
             predictor: Predictor::Max,
             first_direction_factor: 10.0,
+            resolve_stages: false,
+            threads: 1,
         }
     }
 }
@@ -186,6 +201,7 @@ impl<const NX: usize, const NU: usize> Settings<NX, NU> {
                 format!("{}", self.first_direction_factor),
             ));
         }
+        crate::parallel::check_threads(self.threads)?;
         check_psd("projection_Q", &self.projection_q)?;
         check_pd("projection_R", &self.projection_r)?;
         Ok(())
@@ -202,7 +218,21 @@ mod tests {
         s.validate().unwrap();
         assert_eq!(s.method_for(0), Method::Steepest);
         assert_eq!(s.method_for(1), Method::Newton);
-        let cases: [(&str, Settings<2, 1>); 9] = [
+        let cases: [(&str, Settings<2, 1>); 11] = [
+            (
+                "threads",
+                Settings {
+                    threads: 0,
+                    ..s.clone()
+                },
+            ),
+            (
+                "threads",
+                Settings {
+                    threads: crate::parallel::MAX_THREADS + 1,
+                    ..s.clone()
+                },
+            ),
             (
                 "max_iterations",
                 Settings {

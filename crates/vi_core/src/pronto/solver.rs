@@ -15,6 +15,7 @@ use super::workspace::{Workspace, reserve_history};
 use crate::cost::{TrackingCost, check_finite, check_len};
 use crate::error::InputError;
 use crate::limits::{Barrier, BarrierSchedule, Limits};
+use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, rollout};
 
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
@@ -38,6 +39,7 @@ where
     limits: Option<Limits<NX, NU>>,
     schedule: BarrierSchedule,
     max_violation: f64,
+    pool: StagePool,
 }
 
 impl<S, const NX: usize, const NU: usize> Pronto<S, NX, NU, StdClock>
@@ -79,7 +81,9 @@ where
         let ws = Workspace::new(n)?;
         let mut history = Vec::new();
         reserve_history(&mut history, settings.max_iterations)?;
+        let pool = StagePool::new(settings.threads)?;
         Ok(Self {
+            pool,
             system,
             ws,
             history,
@@ -120,7 +124,8 @@ where
         &self.settings
     }
 
-    /// Replaces the settings (allocates only if `max_iterations` grew).
+    /// Replaces the settings (allocates only if `max_iterations` grew, and starts new
+    /// worker threads if `threads` changed).
     ///
     /// # Errors
     /// [`InputError`] when the settings are invalid (the old ones are kept).
@@ -128,6 +133,9 @@ where
         settings.validate()?;
         let need = self.history_need(settings.max_iterations);
         reserve_history(&mut self.history, need)?;
+        if settings.threads != self.pool.threads() {
+            self.pool = StagePool::new(settings.threads)?;
+        }
         self.settings = settings;
         Ok(())
     }
@@ -467,6 +475,7 @@ where
                 &self.system,
                 &self.cost,
                 s,
+                &self.pool,
                 &mut self.ws,
                 requested,
                 bar(mu, states).as_ref(),

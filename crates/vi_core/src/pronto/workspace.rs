@@ -29,12 +29,14 @@ pub(super) struct Workspace<D, const NX: usize, const NU: usize> {
     pub(super) clq: Vec<SVector<f64, NU>>,
     pub(super) dx: Vec<SVector<f64, NX>>,
     pub(super) du: Vec<SVector<f64, NU>>,
+    /// The adjoint of the newton model, `z_k` (`N + 1`).
+    pub(super) z: Vec<SVector<f64, NX>>,
 }
 
 impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> {
     /// Bytes of workspace per stage (the `+ 1` terminal entries are covered by
     /// [`MAX_WORKSPACE_BYTES`]' slack).
-    const STAGE_BYTES: usize = 4 * size_of::<SVector<f64, NX>>()
+    const STAGE_BYTES: usize = 5 * size_of::<SVector<f64, NX>>()
         + 5 * size_of::<SVector<f64, NU>>()
         + 2 * size_of::<D>()
         + 2 * size_of::<SMatrix<f64, NX, NX>>()
@@ -74,6 +76,7 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
             clq: try_vec(h, n, SVector::zeros())?,
             dx: try_vec(h, n + 1, SVector::zeros())?,
             du: try_vec(h, n, SVector::zeros())?,
+            z: try_vec(h, n + 1, SVector::zeros())?,
         })
     }
 

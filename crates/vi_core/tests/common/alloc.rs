@@ -3,12 +3,14 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// The system allocator, counting the allocations of the measuring thread.
 pub struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// Count the allocations of every thread ([`count_all_threads`]).
+static ALL_THREADS: AtomicBool = AtomicBool::new(false);
 
 thread_local! {
     // Only allocations of the measuring thread count (the harness's own threads may allocate).
@@ -16,7 +18,7 @@ thread_local! {
 }
 
 fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
+    ALL_THREADS.load(Ordering::Relaxed) || COUNTING.try_with(Cell::get).unwrap_or(false)
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -44,5 +46,16 @@ pub fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
     COUNTING.with(|c| c.set(true));
     let r = f();
     COUNTING.with(|c| c.set(false));
+    (r, ALLOCS.load(Ordering::SeqCst))
+}
+
+/// Allocations made by every thread of the process while `f` runs (for work spread over
+/// worker threads; the binary must not run other tests meanwhile).
+#[allow(dead_code)]
+pub fn count_all_threads<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    ALLOCS.store(0, Ordering::SeqCst);
+    ALL_THREADS.store(true, Ordering::SeqCst);
+    let r = f();
+    ALL_THREADS.store(false, Ordering::SeqCst);
     (r, ALLOCS.load(Ordering::SeqCst))
 }

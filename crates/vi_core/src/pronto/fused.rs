@@ -1,0 +1,180 @@
+//! The newton direction's backward passes, fused chunk by chunk and pipelined over two
+//! threads (issue 15).
+//!
+//! A newton direction runs three recursions backwards along the horizon: the projection
+//! gains' Riccati recursion with the adjoint `z_k = q_k − K_kᵀr_k + (A_k − B_kK_k)ᵀz_{k+1}`
+//! (stage `k` needs `K_k`), and, per stage, the second-order terms contracted with
+//! `z_{k+1}` followed by the LQ subproblem's Riccati step. Each recursion stays
+//! sequential, but the second needs only what the first has already produced, so the
+//! horizon is cut into fixed chunks of [`PIPELINE_CHUNK`] stages and, while the first
+//! recursion works on chunk `j`, the second works on chunk `j + 1` (the one above it). With
+//! one thread the same chunks run in the same order one after the other: every stage is
+//! computed by the same code from the same inputs, so any thread count gives the same bits.
+//!
+//! Failures follow the serial passes: a projection-gain failure ends the pass (no
+//! direction); a second-order or LQ failure stops the second recursion only (the gains are
+//! still needed by the fallback model).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::settings::Settings;
+use super::workspace::Workspace;
+use crate::cost::TrackingCost;
+use crate::limits::Barrier;
+use crate::lqr::{lq_step, riccati_step};
+use crate::parallel::Stages;
+use crate::system::DiscreteSystem;
+
+/// Stages per pipeline chunk (fixed: independent of the thread count).
+pub(super) const PIPELINE_CHUNK: usize = 64;
+
+/// How the fused backward pass ended.
+pub(super) struct Fused {
+    /// The projection gains exist (`ws.kproj`, and the adjoint `ws.z`).
+    pub gains: bool,
+    /// The newton model was built at every stage (`ws.qxx`, `ws.sxu`, `ws.ruu`).
+    pub model: bool,
+    /// The LQ subproblem was solved (`ws.klq`, `ws.clq`).
+    pub lq: bool,
+}
+
+/// Projection gains, adjoint, newton model (with the barrier's Hessians) and LQ backward
+/// pass at the stored iterate, whose linearizations (`ws.a`, `ws.b`) and linear terms
+/// (`ws.qx`, `ws.ru`, barrier included) are computed.
+pub(super) fn newton_backward<S, const NX: usize, const NU: usize>(
+    system: &S,
+    cost: &TrackingCost<NX, NU>,
+    s: &Settings<NX, NU>,
+    st: Stages,
+    ws: &mut Workspace<S::StageData, NX, NU>,
+    barrier: Option<&Barrier<'_, NX, NU>>,
+) -> Fused
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    let n = cost.horizon();
+    let c = PIPELINE_CHUNK;
+    let m = n.div_ceil(c);
+    let Workspace {
+        x,
+        u,
+        data,
+        a,
+        b,
+        kproj,
+        qx,
+        ru,
+        qxx,
+        sxu,
+        ruu,
+        klq,
+        clq,
+        z,
+        ..
+    } = ws;
+    let (x, u, data, a, b, qx, ru) = (&x[..], &u[..], &data[..], &a[..], &b[..], &qx[..], &ru[..]);
+    z[n] = qx[n];
+    qxx[n] = *cost.qf();
+    if let Some(bar) = barrier {
+        let h = bar.terminal_derivatives(&x[n]).1;
+        for i in 0..NX {
+            qxx[n][(i, i)] += h[i];
+        }
+    }
+    let (pq, pr) = (&s.projection_q, &s.projection_r);
+    let mut pg = *pq;
+    let mut pl = qxx[n];
+    let mut bv = qx[n];
+    let (mut gains, mut second) = (true, true);
+    let (mut model, mut lq) = (true, true);
+    for t in 0..=m {
+        // First recursion on chunk m − 1 − t, the second on chunk m − t (above it).
+        let bnd = ((m - t) * c).min(n);
+        let (zl, zu) = z.split_at_mut(bnd);
+        let zu: &[SVector<f64, NX>] = zu;
+        let first_chunk = (t < m).then(|| (m - 1 - t) * c);
+        let second_chunk = (t >= 1 && second).then(|| (bnd, (bnd + c).min(n)));
+        let kproj = &mut kproj[..];
+        let (pg, pl, bv) = (&mut pg, &mut pl, &mut bv);
+        let (qxx, sxu, ruu, klq, clq) = (
+            &mut qxx[..],
+            &mut sxu[..],
+            &mut ruu[..],
+            &mut klq[..],
+            &mut clq[..],
+        );
+        let first = move || -> bool {
+            let Some(lo) = first_chunk else {
+                return true;
+            };
+            for k in (lo..bnd).rev() {
+                if crate::cancel::at(k) {
+                    return false;
+                }
+                let Some(kk) = riccati_step(&a[k], &b[k], pq, pr, pg) else {
+                    return false;
+                };
+                kproj[k] = kk;
+                let zn = if k + 1 == bnd { &zu[0] } else { &zl[k + 1] };
+                let acl = a[k] - b[k] * kk;
+                zl[k] = qx[k] - kk.tr_mul(&ru[k]) + acl.tr_mul(zn);
+            }
+            true
+        };
+        let second_fn = move || -> (bool, bool) {
+            let Some((lo, hi)) = second_chunk else {
+                return (true, true);
+            };
+            for k in (lo..hi).rev() {
+                let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+                let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+                if system
+                    .second_order(
+                        &x[k],
+                        &u[k],
+                        &data[k],
+                        &zu[k + 1 - bnd],
+                        &mut fxx,
+                        &mut sxu[k],
+                        &mut fuu,
+                    )
+                    .is_err()
+                {
+                    return (false, true);
+                }
+                qxx[k] = cost.q() + fxx;
+                ruu[k] = cost.r() + fuu;
+                if let Some(bar) = barrier {
+                    let d = bar.stage_derivatives(k, &x[k], &u[k]);
+                    qxx[k] += d.lxx;
+                    sxu[k] += d.lxu;
+                    ruu[k] += d.luu;
+                }
+                if crate::cancel::at(k) {
+                    return (true, false);
+                }
+                match lq_step(
+                    &a[k], &b[k], &qxx[k], &sxu[k], &ruu[k], &qx[k], &ru[k], pl, bv,
+                ) {
+                    Some((kk, cc)) => {
+                        klq[k] = kk;
+                        clq[k] = cc;
+                    }
+                    None => return (true, false),
+                }
+            }
+            (true, true)
+        };
+        let (g, (mo, l)) = st.join(first, second_fn);
+        if !(mo && l) {
+            second = false;
+            model &= mo;
+            lq &= l;
+        }
+        if !g {
+            gains = false;
+            break;
+        }
+    }
+    Fused { gains, model, lq }
+}
