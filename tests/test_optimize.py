@@ -30,7 +30,9 @@ def rollout_error(vi: craneopt.MidpointVI, sol: craneopt.Solution) -> float:
 
 @pytest.mark.parametrize("case", CASES, ids=[c["name"] for c in CASES])
 def test_matches_reference_run(case: dict, crane: craneopt.PlanarCrane) -> None:
-    sol = solve_case(case, crane)
+    # The reference's Newton starting points exactly (it re-solves every stage before
+    # linearizing): the run then matches to round-off.
+    sol = solve_case(case, crane, resolve_stages=True)
     ref = case["iterations"]
     assert len(sol.history) == len(ref)
     for mine, theirs in zip(sol.history, ref):

@@ -334,6 +334,8 @@ def optimize(
     armijo_beta: float = 0.7,
     armijo_max_steps: int = 30,
     limits: Limits | None = None,
+    threads: int = 1,
+    resolve_stages: bool = False,
 ) -> Solution: ...
 
 @final
@@ -362,6 +364,8 @@ class RecedingHorizonController:
         armijo_beta: float = 0.7,
         armijo_max_steps: int = 30,
         limits: Limits | None = None,
+        threads: int = 1,
+        resolve_stages: bool = False,
     ) -> RecedingHorizonController: ...
     def step(
         self,
@@ -380,6 +384,10 @@ class RecedingHorizonController:
     def predicted_state(self) -> NDArray[np.float64]: ...
     @property
     def last_start_was_cold(self) -> bool: ...
+    @property
+    def threads(self) -> int: ...
+    @property
+    def resolve_stages(self) -> bool: ...
     @property
     def horizon_steps(self) -> int: ...
     @property

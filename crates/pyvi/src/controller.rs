@@ -346,8 +346,14 @@ fn controller_state_from<const NX: usize, const NU: usize>(
 /// the state limits whenever the start allows (`last_solution.max_violation`). Pickled with
 /// the controller.
 ///
+/// `threads` (keyword, 1 to 64, default 1): worker threads for the per-stage work of each
+/// solve; any count gives bit-identical inputs, and horizons below 200 stages run on the
+/// calling thread. `resolve_stages` (keyword, default False): re-solve every stage before
+/// linearizing it, as the reference implementation does (see `optimize`). Both are pickled
+/// with the controller and readable as properties.
+///
 /// Limits: 1 <= horizon_steps <= 1_000_000, budget_s None or in [1e-9, 1e9] s,
-/// 1 <= max_iterations <= 1_000_000, 1 <= armijo_max_steps <= 1000.
+/// 1 <= max_iterations <= 1_000_000, 1 <= armijo_max_steps <= 1000, 1 <= threads <= 64.
 ///
 /// Thread safety: a controller has state and serves one thread at a time. A call made
 /// while another thread's call on the same controller is running raises RuntimeError
@@ -401,8 +407,8 @@ impl PyRecedingHorizonController {
         tolerance = Arg::of(1e-6), max_iterations = Arg::of(100), warm_start = Arg::of(true), *,
         Qf = None, methods = default_methods(), projection_Q = None, projection_R = None,
         armijo_alpha = Arg::of(1e-5), armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30),
-        limits = None,
-    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None)")]
+        limits = None, threads = Arg::of(1), resolve_stages = Arg::of(false),
+    ), text_signature = "(vi, Q, R, horizon_steps=10, budget_s=None, tolerance=1e-06, max_iterations=100, warm_start=True, *, Qf=None, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None, threads=1, resolve_stages=False)")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         vi: &Bound<'_, PyAny>,
@@ -421,6 +427,8 @@ impl PyRecedingHorizonController {
         armijo_beta: Arg<f64>,
         armijo_max_steps: Arg<i128>,
         limits: Option<Bound<'_, PyLimits>>,
+        threads: Arg<i128>,
+        resolve_stages: Arg<bool>,
     ) -> PyResult<Self> {
         guard(|| {
             let vi = midpoint_vi(vi)?;
@@ -440,6 +448,8 @@ impl PyRecedingHorizonController {
                     armijo_alpha,
                     armijo_beta,
                     armijo_max_steps,
+                    threads,
+                    resolve_stages,
                 },
                 limits: limits.as_ref().map(|l| l.get()),
             };
@@ -512,6 +522,18 @@ impl PyRecedingHorizonController {
     fn last_start_was_cold(&self) -> PyResult<bool> {
         let g = self.lock()?;
         Ok(with_rhc!(&g.inner, |c| c.last_start_was_cold()))
+    }
+    /// Worker threads of each solve (1 to 64; see the class docs).
+    #[getter]
+    fn threads(&self) -> PyResult<usize> {
+        let g = self.lock()?;
+        Ok(with_rhc!(&g.inner, |c| c.optimizer().settings().threads))
+    }
+    /// Whether each solve re-solves the stages before linearizing (see the class docs).
+    #[getter]
+    fn resolve_stages(&self) -> PyResult<bool> {
+        let g = self.lock()?;
+        Ok(with_rhc!(&g.inner, |c| c.optimizer().settings().resolve_stages))
     }
     /// Horizon N (steps).
     #[getter]

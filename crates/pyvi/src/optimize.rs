@@ -97,6 +97,15 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
 ///     armijo_alpha, armijo_beta, armijo_max_steps: the Armijo line search (1 to 1000 steps).
 ///     limits: a `Limits` (input limits hard on every returned U, state limits held
 ///         whenever the start allows; `Solution.max_violation` reports the worst), or None.
+///     threads: worker threads for the per-stage work of the solve (linearizations,
+///         second-order terms, and the newton direction's backward passes pipelined over
+///         two threads), 1 to 64. Any count gives bit-identical results; horizons below
+///         200 stages run on the calling thread whatever `threads` is.
+///     resolve_stages: re-solve every stage's step from its known next state before
+///         linearizing it, as the reference implementation (trep) does: the results then
+///         match trep's to round-off. Off by default: the roots then differ from the
+///         re-solved ones only within the integrator's Newton tolerance (and an iteration
+///         is cheaper by one step per stage).
 ///
 /// Raises:
 ///     TypeError/ValueError on bad arguments (naming them); MemoryError when the workspace
@@ -108,7 +117,8 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     max_iterations = Arg::of(50), tolerance = Arg::of(1e-6), methods = default_methods(),
     projection_Q = None, projection_R = None, armijo_alpha = Arg::of(1e-5),
     armijo_beta = Arg::of(0.7), armijo_max_steps = Arg::of(30), limits = None,
-), text_signature = "(vi, x0, X_ref, U_ref, Q, R, Qf=None, U_init=None, budget_s=None, max_iterations=50, tolerance=1e-06, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None)")]
+    threads = Arg::of(1), resolve_stages = Arg::of(false),
+), text_signature = "(vi, x0, X_ref, U_ref, Q, R, Qf=None, U_init=None, budget_s=None, max_iterations=50, tolerance=1e-06, methods=('steepest', 'newton'), projection_Q=None, projection_R=None, armijo_alpha=1e-05, armijo_beta=0.7, armijo_max_steps=30, limits=None, threads=1, resolve_stages=False)")]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn optimize(
     py: Python<'_>,
@@ -130,6 +140,8 @@ pub fn optimize(
     armijo_beta: Arg<f64>,
     armijo_max_steps: Arg<i128>,
     limits: Option<PyRef<'_, PyLimits>>,
+    threads: Arg<i128>,
+    resolve_stages: Arg<bool>,
 ) -> PyResult<PySolution> {
     guard(|| {
         let vi = midpoint_vi(vi)?;
@@ -151,6 +163,8 @@ pub fn optimize(
             armijo_alpha,
             armijo_beta,
             armijo_max_steps,
+            threads,
+            resolve_stages,
         };
         with_vi!(&vi.get().inner, |v| solve(
             py,

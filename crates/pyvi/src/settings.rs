@@ -8,6 +8,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use vi_core::cost::MAX_HORIZON;
+use vi_core::parallel::MAX_THREADS;
 use vi_core::pronto::{
     MAX_ARMIJO_STEPS, MAX_ITERATIONS, Method, Predictor, Settings, duration_from_secs,
 };
@@ -63,6 +64,8 @@ pub struct SettingsArgs<'a, 'py> {
     pub armijo_alpha: Arg<f64>,
     pub armijo_beta: Arg<f64>,
     pub armijo_max_steps: Arg<i128>,
+    pub threads: Arg<i128>,
+    pub resolve_stages: Arg<bool>,
 }
 
 impl SettingsArgs<'_, '_> {
@@ -82,6 +85,8 @@ impl SettingsArgs<'_, '_> {
             1,
             MAX_ARMIJO_STEPS,
         )?;
+        let threads = count("threads", self.threads, 1, MAX_THREADS)?;
+        let resolve_stages = self.resolve_stages.get("resolve_stages")?;
         let s = Settings {
             tolerance,
             max_iterations,
@@ -101,6 +106,8 @@ impl SettingsArgs<'_, '_> {
             armijo_alpha,
             armijo_beta,
             armijo_max_steps,
+            threads,
+            resolve_stages,
             ..Settings::default()
         };
         s.validate().map_err(input_error)?;
@@ -184,6 +191,8 @@ pub fn settings_state<'py, const NX: usize, const NU: usize>(
     d.set_item("armijo_max_steps", s.armijo_max_steps)?;
     d.set_item("predictor", predictor_code(s.predictor))?;
     d.set_item("first_direction_factor", s.first_direction_factor)?;
+    d.set_item("threads", s.threads)?;
+    d.set_item("resolve_stages", s.resolve_stages)?;
     Ok(d)
 }
 
@@ -196,6 +205,19 @@ where
         .ok_or_else(|| value_error("state", format!("missing '{key}'")))?
         .extract::<T>()
         .map_err(|_| value_error("state", format!("bad '{key}'")))
+}
+
+/// `d[key]` extracted, `None` when absent, or a `ValueError` naming the key.
+pub fn optional_item<T>(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<T>>
+where
+    for<'a, 'py> T: FromPyObject<'a, 'py>,
+{
+    d.get_item(key)?
+        .map(|v| {
+            v.extract::<T>()
+                .map_err(|_| value_error("state", format!("bad '{key}'")))
+        })
+        .transpose()
 }
 
 pub fn matrix_item<const R: usize, const C: usize>(
@@ -226,6 +248,9 @@ pub fn settings_from_state<const NX: usize, const NU: usize>(
         armijo_max_steps: item(d, "armijo_max_steps")?,
         predictor: predictor_from_code(item(d, "predictor")?)?,
         first_direction_factor: item(d, "first_direction_factor")?,
+        // Absent from states pickled before these settings existed: their defaults.
+        threads: optional_item(d, "threads")?.unwrap_or(1),
+        resolve_stages: optional_item(d, "resolve_stages")?.unwrap_or(false),
     };
     s.validate().map_err(input_error)?;
     Ok(s)

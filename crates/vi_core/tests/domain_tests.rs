@@ -83,8 +83,11 @@ fn set_point<S: DiscreteSystem<8, 2>>(
     let target = X::from_column_slice(&[3.0, 0.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     cost.set_reference(&vec![target; n + 1], &vec![u_ref; n])
         .unwrap();
+    // The reproduction of the undeclared failure follows the reference's Newton starting
+    // points exactly (`resolve_stages`), the convention it was found with.
     let settings = Settings {
         max_iterations,
+        resolve_stages: true,
         ..Settings::default()
     };
     let mut p = Pronto::new(sys, cost, settings).unwrap();

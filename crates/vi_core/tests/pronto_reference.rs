@@ -262,12 +262,13 @@ const STRICT: Tol = Tol {
 /// The default (`resolve_stages = false`) linearizes at the rollout's own roots, which
 /// differ from the re-solved ones within the VI's Newton tolerance (residual 1e-10): the
 /// same iterations, methods and Armijo exponents; costs to 2e-10 relative, the final
-/// trajectory to 3e-10, the linearizations, gains and directions to 3e-10, and the
-/// directional derivatives (differences of nearly equal sums) to 2e-8 relative.
+/// trajectory to 3e-10, the linearizations, gains and directions to 3e-10, the newton
+/// model (second derivatives) to 5e-8 and the directional derivatives (differences of
+/// nearly equal sums) to 2e-8 relative.
 const DEFAULT: Tol = Tol {
     rel: 1e-7,
     final_dcost_abs: 1e-10,
-    detail: 1e-9,
+    detail: 1e-7,
     resolve: false,
 };
 

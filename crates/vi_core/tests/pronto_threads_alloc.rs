@@ -1,10 +1,12 @@
 //! A solve and controller steps on worker threads allocate nothing: every thread's
 //! allocations are counted (this binary holds one test, so nothing else runs meanwhile).
 //!
-//! The one allocation rayon makes after its pool exists is a block of its injector queue
-//! once every 63 hand-offs to the pool (a solve hands off twice per newton direction and
-//! once per other direction); the counted calls below stay within one block of a fresh
-//! pool, so none may allocate.
+//! Rayon allocates after its pool exists in two places, both outside the optimizer's code:
+//! each worker's first use registers its thread with the work-stealing queues' memory
+//! reclamation (once per thread: the first solve of a new optimizer or controller), and
+//! the pool's injector queue takes a new block once every 63 hand-offs (a solve hands off
+//! twice per newton direction and once per other direction). So one uncounted solve warms
+//! the threads up, and the counted calls stay within the first block of a fresh pool.
 mod common;
 
 use std::f64::consts::PI;
@@ -54,6 +56,8 @@ fn threaded_solves_and_controller_steps_allocate_nothing() {
         ..Settings::default()
     };
     let mut p = Pronto::new(vi, c, s.clone()).unwrap();
+    p.solve(&xr[1], InitialGuess::Inputs(&ur[..n]), Budget::Unlimited)
+        .unwrap();
     let (info, allocs) = count_all_threads(|| {
         p.solve(&xr[0], InitialGuess::Inputs(&ur[..n]), Budget::Unlimited)
             .unwrap()
@@ -85,12 +89,15 @@ fn threaded_solves_and_controller_steps_allocate_nothing() {
     let mut x = xr[0];
     let mut u = ur[0];
     let mut total = 0;
-    for k in 0..5 {
+    for k in 0..6 {
         let (un, allocs) = count_all_threads(|| {
             ctrl.step(&x, &xr[k + 1..k + 2 + n], &ur[k + 1..k + 1 + n], Some(&u))
                 .unwrap()
         });
-        total += allocs;
+        if k > 0 {
+            // The first step warms the controller's worker threads up.
+            total += allocs;
+        }
         x = vi.step(&x, &u, &mut Default::default()).unwrap();
         u = un;
     }

@@ -2,7 +2,9 @@
 //! quadratic model of the requested method, the LQ subproblem and the fallback on
 //! non-descent.
 
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::StepError;
 
 use super::fused::newton_backward;
 use super::settings::{Method, Settings};
@@ -61,22 +63,21 @@ where
                 &mut ws.ru[..],
             ),
             |k, (data, a, b, qx, ru)| {
-                if resolve {
-                    let mut fresh = S::StageData::default();
-                    if system
-                        .step_guessed(&x[k], &u[k], StepGuess::Near(&x[k + 1]), &mut fresh)
-                        .is_ok()
-                    {
-                        *data = fresh;
-                    }
-                }
-                (*qx, *ru) = cost.stage_gradient(k, &x[k], &u[k]);
-                if let Some(bar) = barrier {
-                    let d = bar.stage_derivatives(k, &x[k], &u[k]);
-                    *qx += d.lx;
-                    *ru += d.lu;
-                }
-                system.linearize(&x[k], &u[k], data, a, b)
+                linearize_stage(
+                    system,
+                    cost,
+                    barrier,
+                    resolve,
+                    k,
+                    &x[k],
+                    &u[k],
+                    &x[k + 1],
+                    data,
+                    a,
+                    b,
+                    qx,
+                    ru,
+                )
             },
         )
     });
@@ -183,4 +184,61 @@ where
             return Ok((dcost, method));
         }
     }
+}
+
+multiversion! {
+    fn linearize_stage / linearize_stage_fast = linearize_stage_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+        system: &S,
+        cost: &TrackingCost<NX, NU>,
+        barrier: Option<&Barrier<'_, NX, NU>>,
+        resolve: bool,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+        x_next: &SVector<f64, NX>,
+        data: &mut S::StageData,
+        a: &mut SMatrix<f64, NX, NX>,
+        b: &mut SMatrix<f64, NX, NU>,
+        qx: &mut SVector<f64, NX>,
+        ru: &mut SVector<f64, NU>,
+    ) -> Result<(), StepError>
+}
+
+/// Stage `k` of steps 1–2: the optional re-solve, the linear terms and the linearization.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn linearize_stage_kernel<S, const NX: usize, const NU: usize>(
+    system: &S,
+    cost: &TrackingCost<NX, NU>,
+    barrier: Option<&Barrier<'_, NX, NU>>,
+    resolve: bool,
+    k: usize,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    x_next: &SVector<f64, NX>,
+    data: &mut S::StageData,
+    a: &mut SMatrix<f64, NX, NX>,
+    b: &mut SMatrix<f64, NX, NU>,
+    qx: &mut SVector<f64, NX>,
+    ru: &mut SVector<f64, NU>,
+) -> Result<(), StepError>
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    if resolve {
+        let mut fresh = S::StageData::default();
+        if system
+            .step_guessed(x, u, StepGuess::Near(x_next), &mut fresh)
+            .is_ok()
+        {
+            *data = fresh;
+        }
+    }
+    (*qx, *ru) = cost.stage_gradient(k, x, u);
+    if let Some(bar) = barrier {
+        let d = bar.stage_derivatives(k, x, u);
+        *qx += d.lx;
+        *ru += d.lu;
+    }
+    system.linearize(x, u, data, a, b)
 }

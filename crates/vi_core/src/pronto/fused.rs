@@ -21,7 +21,7 @@ use super::settings::Settings;
 use super::workspace::Workspace;
 use crate::cost::TrackingCost;
 use crate::limits::Barrier;
-use crate::lqr::{lq_step, riccati_step};
+use crate::lqr::{lq_step, multiversion, riccati_step};
 use crate::parallel::Stages;
 use crate::system::DiscreteSystem;
 
@@ -104,66 +104,19 @@ where
             &mut clq[..],
         );
         let first = move || -> bool {
-            let Some(lo) = first_chunk else {
-                return true;
-            };
-            for k in (lo..bnd).rev() {
-                if crate::cancel::at(k) {
-                    return false;
-                }
-                let Some(kk) = riccati_step(&a[k], &b[k], pq, pr, pg) else {
-                    return false;
-                };
-                kproj[k] = kk;
-                let zn = if k + 1 == bnd { &zu[0] } else { &zl[k + 1] };
-                let acl = a[k] - b[k] * kk;
-                zl[k] = qx[k] - kk.tr_mul(&ru[k]) + acl.tr_mul(zn);
+            match first_chunk {
+                Some(lo) => gains_chunk(a, b, pq, pr, pg, qx, ru, kproj, zl, zu, lo, bnd),
+                None => true,
             }
-            true
         };
         let second_fn = move || -> (bool, bool) {
-            let Some((lo, hi)) = second_chunk else {
-                return (true, true);
-            };
-            for k in (lo..hi).rev() {
-                let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-                let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-                if system
-                    .second_order(
-                        &x[k],
-                        &u[k],
-                        &data[k],
-                        &zu[k + 1 - bnd],
-                        &mut fxx,
-                        &mut sxu[k],
-                        &mut fuu,
-                    )
-                    .is_err()
-                {
-                    return (false, true);
-                }
-                qxx[k] = cost.q() + fxx;
-                ruu[k] = cost.r() + fuu;
-                if let Some(bar) = barrier {
-                    let d = bar.stage_derivatives(k, &x[k], &u[k]);
-                    qxx[k] += d.lxx;
-                    sxu[k] += d.lxu;
-                    ruu[k] += d.luu;
-                }
-                if crate::cancel::at(k) {
-                    return (true, false);
-                }
-                match lq_step(
-                    &a[k], &b[k], &qxx[k], &sxu[k], &ruu[k], &qx[k], &ru[k], pl, bv,
-                ) {
-                    Some((kk, cc)) => {
-                        klq[k] = kk;
-                        clq[k] = cc;
-                    }
-                    None => return (true, false),
-                }
+            match second_chunk {
+                Some((lo, hi)) => model_lq_chunk(
+                    system, cost, barrier, x, u, data, a, b, qx, ru, zu, bnd, lo, hi, qxx, sxu,
+                    ruu, klq, clq, pl, bv,
+                ),
+                None => (true, true),
             }
-            (true, true)
         };
         let (g, (mo, l)) = st.join(first, second_fn);
         if !(mo && l) {
@@ -177,4 +130,153 @@ where
         }
     }
     Fused { gains, model, lq }
+}
+
+multiversion! {
+    fn gains_chunk / gains_chunk_fast = gains_chunk_kernel<const NX: usize, const NU: usize>(
+        a: &[SMatrix<f64, NX, NX>],
+        b: &[SMatrix<f64, NX, NU>],
+        pq: &SMatrix<f64, NX, NX>,
+        pr: &SMatrix<f64, NU, NU>,
+        pg: &mut SMatrix<f64, NX, NX>,
+        qx: &[SVector<f64, NX>],
+        ru: &[SVector<f64, NU>],
+        kproj: &mut [SMatrix<f64, NU, NX>],
+        zl: &mut [SVector<f64, NX>],
+        zu: &[SVector<f64, NX>],
+        lo: usize,
+        bnd: usize,
+    ) -> bool
+}
+
+/// The projection gains and the adjoint on stages `lo..bnd` (backwards), continuing from
+/// `pg = P_bnd` and `zu[0] = z_bnd`; `false` when a gain does not exist (or on a
+/// cancellation request).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gains_chunk_kernel<const NX: usize, const NU: usize>(
+    a: &[SMatrix<f64, NX, NX>],
+    b: &[SMatrix<f64, NX, NU>],
+    pq: &SMatrix<f64, NX, NX>,
+    pr: &SMatrix<f64, NU, NU>,
+    pg: &mut SMatrix<f64, NX, NX>,
+    qx: &[SVector<f64, NX>],
+    ru: &[SVector<f64, NU>],
+    kproj: &mut [SMatrix<f64, NU, NX>],
+    zl: &mut [SVector<f64, NX>],
+    zu: &[SVector<f64, NX>],
+    lo: usize,
+    bnd: usize,
+) -> bool {
+    for k in (lo..bnd).rev() {
+        if crate::cancel::at(k) {
+            return false;
+        }
+        let Some(kk) = riccati_step(&a[k], &b[k], pq, pr, pg) else {
+            return false;
+        };
+        kproj[k] = kk;
+        let zn = if k + 1 == bnd { &zu[0] } else { &zl[k + 1] };
+        let acl = a[k] - b[k] * kk;
+        zl[k] = qx[k] - kk.tr_mul(&ru[k]) + acl.tr_mul(zn);
+    }
+    true
+}
+
+multiversion! {
+    fn model_lq_chunk / model_lq_chunk_fast = model_lq_chunk_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>>(
+        system: &S,
+        cost: &TrackingCost<NX, NU>,
+        barrier: Option<&Barrier<'_, NX, NU>>,
+        x: &[SVector<f64, NX>],
+        u: &[SVector<f64, NU>],
+        data: &[S::StageData],
+        a: &[SMatrix<f64, NX, NX>],
+        b: &[SMatrix<f64, NX, NU>],
+        qx: &[SVector<f64, NX>],
+        ru: &[SVector<f64, NU>],
+        zu: &[SVector<f64, NX>],
+        bnd: usize,
+        lo: usize,
+        hi: usize,
+        qxx: &mut [SMatrix<f64, NX, NX>],
+        sxu: &mut [SMatrix<f64, NX, NU>],
+        ruu: &mut [SMatrix<f64, NU, NU>],
+        klq: &mut [SMatrix<f64, NU, NX>],
+        clq: &mut [SVector<f64, NU>],
+        pl: &mut SMatrix<f64, NX, NX>,
+        bv: &mut SVector<f64, NX>,
+    ) -> (bool, bool)
+}
+
+/// The newton model (second-order terms with `z_{k+1} = zu[k + 1 − bnd]`, the barrier's
+/// Hessians) and the LQ backward step on stages `lo..hi` (backwards), continuing from
+/// `pl = P_hi`, `bv = b_hi`; returns `(model built, LQ solved)` so far.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn model_lq_chunk_kernel<S, const NX: usize, const NU: usize>(
+    system: &S,
+    cost: &TrackingCost<NX, NU>,
+    barrier: Option<&Barrier<'_, NX, NU>>,
+    x: &[SVector<f64, NX>],
+    u: &[SVector<f64, NU>],
+    data: &[S::StageData],
+    a: &[SMatrix<f64, NX, NX>],
+    b: &[SMatrix<f64, NX, NU>],
+    qx: &[SVector<f64, NX>],
+    ru: &[SVector<f64, NU>],
+    zu: &[SVector<f64, NX>],
+    bnd: usize,
+    lo: usize,
+    hi: usize,
+    qxx: &mut [SMatrix<f64, NX, NX>],
+    sxu: &mut [SMatrix<f64, NX, NU>],
+    ruu: &mut [SMatrix<f64, NU, NU>],
+    klq: &mut [SMatrix<f64, NU, NX>],
+    clq: &mut [SVector<f64, NU>],
+    pl: &mut SMatrix<f64, NX, NX>,
+    bv: &mut SVector<f64, NX>,
+) -> (bool, bool)
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    for k in (lo..hi).rev() {
+        let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+        let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+        if system
+            .second_order(
+                &x[k],
+                &u[k],
+                &data[k],
+                &zu[k + 1 - bnd],
+                &mut fxx,
+                &mut sxu[k],
+                &mut fuu,
+            )
+            .is_err()
+        {
+            return (false, true);
+        }
+        qxx[k] = cost.q() + fxx;
+        ruu[k] = cost.r() + fuu;
+        if let Some(bar) = barrier {
+            let d = bar.stage_derivatives(k, &x[k], &u[k]);
+            qxx[k] += d.lxx;
+            sxu[k] += d.lxu;
+            ruu[k] += d.luu;
+        }
+        if crate::cancel::at(k) {
+            return (true, false);
+        }
+        match lq_step(
+            &a[k], &b[k], &qxx[k], &sxu[k], &ruu[k], &qx[k], &ru[k], pl, bv,
+        ) {
+            Some((kk, cc)) => {
+                klq[k] = kk;
+                clq[k] = cc;
+            }
+            None => return (true, false),
+        }
+    }
+    (true, true)
 }
