@@ -35,7 +35,7 @@ pub enum CostHessian {
 /// optimizer ([`crate::pronto::Pronto`]) sees it: values, gradients and Hessians per stage.
 /// Implementations must not allocate in any method but [`Objective::set_reference`]'s
 /// error path.
-pub trait Objective<const NX: usize, const NU: usize> {
+pub trait Objective<const NX: usize, const NU: usize>: Sync {
     /// A reference row of the state term (the state for [`TrackingCost`], the output for
     /// [`OutputCost`]).
     type Row: Copy + Send + Sync;

@@ -120,7 +120,7 @@ where
 impl<Y, const NX: usize, const NY: usize, const NU: usize> Objective<NX, NU>
     for OutputCost<Y, NX, NY, NU>
 where
-    Y: OutputMap<NX, NY>,
+    Y: OutputMap<NX, NY> + Sync,
 {
     type Row = SVector<f64, NY>;
 

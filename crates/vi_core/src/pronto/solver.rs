@@ -15,6 +15,7 @@ use super::workspace::{Workspace, reserve_history};
 use crate::cost::{Objective, TrackingCost, check_finite, check_len};
 use crate::error::InputError;
 use crate::limits::{Barrier, BarrierSchedule, Limits};
+use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, rollout};
 
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
@@ -41,6 +42,7 @@ where
     limits: Option<Limits<NX, NU>>,
     schedule: BarrierSchedule,
     max_violation: f64,
+    pool: StagePool,
 }
 
 impl<S, const NX: usize, const NU: usize, L> Pronto<S, NX, NU, StdClock, L>
@@ -80,7 +82,9 @@ where
         let ws = Workspace::new(n)?;
         let mut history = Vec::new();
         reserve_history(&mut history, settings.max_iterations)?;
+        let pool = StagePool::new(settings.threads)?;
         Ok(Self {
+            pool,
             system,
             ws,
             history,
@@ -121,7 +125,8 @@ where
         &self.settings
     }
 
-    /// Replaces the settings (allocates only if `max_iterations` grew).
+    /// Replaces the settings (allocates only if `max_iterations` grew, and starts new
+    /// worker threads if `threads` changed).
     ///
     /// # Errors
     /// [`InputError`] when the settings are invalid (the old ones are kept).
@@ -129,6 +134,9 @@ where
         settings.validate()?;
         let need = self.history_need(settings.max_iterations);
         reserve_history(&mut self.history, need)?;
+        if settings.threads != self.pool.threads() {
+            self.pool = StagePool::new(settings.threads)?;
+        }
         self.settings = settings;
         Ok(())
     }
@@ -469,6 +477,7 @@ where
                 &self.system,
                 &self.cost,
                 s,
+                &self.pool,
                 &mut self.ws,
                 requested,
                 bar(mu, states).as_ref(),
