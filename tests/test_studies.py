@@ -180,10 +180,154 @@ def test_plant_crane_equal_to_model_is_the_plain_run() -> None:
     np.testing.assert_array_equal(a.X, b.X)
     c = simulate_rhc(crane, ref, t_final=1.0, plant_crane=PlanarCrane(damping=0.2))
     assert not np.array_equal(a.X, c.X)
-    with pytest.raises(ValueError, match="robot_height"):
-        simulate_rhc(crane, ref, t_final=1.0, plant_crane=PlanarCrane(robot_height=1.1))
+    d = simulate_rhc(crane, ref, t_final=1.0, input_offset=[0.0, 0.0])  # zero offsets
+    np.testing.assert_array_equal(a.X, d.X)
+    np.testing.assert_array_equal(a.U, d.U)
     with pytest.raises(TypeError, match="plant_crane"):
         simulate_rhc(crane, ref, t_final=1.0, plant_crane=object())
+    with pytest.raises(ValueError, match="input_offset"):
+        simulate_rhc(crane, ref, t_final=1.0, input_offset=[0.0, 0.0, 0.1])
+    with pytest.raises(ValueError, match="input_offset"):
+        simulate_rhc(crane, ref, t_final=1.0, input_offset=[0.0, float("nan")])
+    with pytest.raises(ValueError, match="input_offset"):  # the plant's string would be <= 0
+        simulate_rhc(crane, ref, t_final=1.0, input_offset=[0.0, -1.0])
+
+
+class _ReferenceInputs:
+    """A controller that ignores its state estimate: it returns the reference input, so the
+    commanded inputs are known in advance and the plant can be checked open loop."""
+
+    horizon_steps = 4
+
+    def step(self, x_est: Any, X_ref: Any, U_ref: Any, u_now: Any = None) -> Any:
+        self.seen.append(np.array(x_est))
+        return np.array(U_ref[0])
+
+    def __init__(self) -> None:
+        self.seen: list[Any] = []
+
+
+@pytest.mark.parametrize("system", ["planar", "spatial"])
+def test_robot_height_and_string_offset_reach_the_plant(system: str) -> None:
+    """The plant of a mismatched robot height and actuator offsets, checked open loop
+    against the plant's own integrator: it starts with the mass hanging on its own string
+    (the reference starts at rest, the robot above the mass), is driven by the commands
+    plus the offsets, and the controller sees its configurations less the offsets."""
+    from craneopt import MidpointVI, SpatialCrane, run_closed_loop
+    from craneopt.reference import Lissajous3D
+
+    dh, f = 0.04, 10.0
+    if system == "planar":
+        crane, ref, off = PlanarCrane(), Superellipse(), np.array([0.015, 0.03])
+    else:
+        crane, ref, off = SpatialCrane(), Lissajous3D(), np.array([0.015, -0.01, 0.03])
+    plant = type(crane)(robot_height=crane.robot_height + dh, damping=0.08)
+    ctrl = _ReferenceInputs()
+    vi = MidpointVI(crane, dt=1.0 / f)
+    run = run_closed_loop(crane, ref, vi, ctrl, freq=f, horizon_steps=4, t_final=1.5,
+                          first_input="reference", plant_crane=plant, input_offset=off)
+    nu = off.size
+    nd = nu
+    X_ref, U_ref = ref.window(run.t)
+    np.testing.assert_allclose(run.U, U_ref, rtol=0, atol=1e-12)  # the reference inputs
+    # the plant's start, by hand: robot at the reference's (kinematic + offset, h + dh),
+    # string r + dr, the mass straight below it (the reference's start hangs straight down)
+    qk = X_ref[0, nd:nd + nu] + off
+    x0 = np.zeros(2 * (nd + nu))
+    x0[nd:nd + nu] = qk
+    x0[:nd - 1] = qk[:-1]
+    x0[nd - 1] = crane.robot_height + dh - qk[-1]
+    np.testing.assert_allclose(run.X[0], x0, rtol=0, atol=1e-12)
+    expected = MidpointVI(plant, dt=1.0 / f).rollout(x0, U_ref + off)
+    np.testing.assert_allclose(run.X, expected, rtol=0, atol=1e-12)
+    q_seen = np.array(run.X[:, : nd + nu])
+    q_seen[:, nd:] -= off
+    np.testing.assert_allclose(run.Z, q_seen, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.array(ctrl.seen)[:, : nd + nu], q_seen[1:], atol=1e-15)
+    # the metrics are the plant's: the mass error against the reference
+    err = np.linalg.norm(run.X[:, :nd] - X_ref[:, :nd], axis=1)
+    np.testing.assert_allclose(run.mass_error_m, err, rtol=1e-12, atol=1e-15)
+
+
+def test_offsets_in_the_monte_carlo_table_and_their_effect() -> None:
+    crane, ref = PlanarCrane(), Superellipse()
+    kw: dict[str, Any] = dict(freq=10.0, horizon_steps=5, t_final=3.0, noise_std=0.001)
+    rows = run_monte_carlo(crane, ref, 4, seed=5, robot_height_offset=Uniform(-0.05, 0.05),
+                           string_offset=Normal(0.0, 0.02, low=-0.04, high=0.04), **kw)
+    assert all(-0.05 <= r.robot_height_offset_m <= 0.05 for r in rows)
+    assert all(-0.04 <= r.string_offset_m <= 0.04 for r in rows)
+    assert len({r.string_offset_m for r in rows}) == 4
+    for r in rows:
+        assert r.plant_robot_height == crane.robot_height + r.robot_height_offset_m
+        assert np.isnan(r.input_violation_max) and r.limit_bound_periods == 0  # no limits
+    # the offsets are drawn after the other quantities: the other draws are unchanged
+    plain = run_monte_carlo(crane, ref, 4, seed=5, **kw)
+    assert [r.seed for r in plain] == [r.seed for r in rows]
+    assert [r.noise_std for r in plain] == [r.noise_std for r in rows]
+    # a row is the simulation of its draws
+    r = rows[2]
+    run = simulate_rhc(crane, ref, freq=10.0, horizon_steps=5, t_final=3.0,
+                       plant_crane=PlanarCrane(robot_height=r.plant_robot_height),
+                       input_offset=[0.0, r.string_offset_m], noise_std=r.noise_std,
+                       seed=r.seed)
+    assert run.J_norm == r.J_norm and run.rms_error_m == r.rms_error_m
+
+    # the tracking error grows with either offset (the controller's model is exact at 0)
+    def rms(**off: float) -> float:
+        return float(np.mean([x.rms_error_m for x in
+                              run_monte_carlo(crane, ref, 2, seed=3, **off, **kw)]))
+
+    base = rms()
+    assert rms(robot_height_offset=0.05) > base and rms(robot_height_offset=-0.05) > base
+    assert rms(string_offset=0.04) > base and rms(string_offset=-0.04) > base
+
+
+def test_limit_columns_of_the_monte_carlo_table(tmp_path: Path) -> None:
+    from craneopt import Limits
+    from craneopt.studies import BIND_TOL, limit_record
+
+    crane, ref = PlanarCrane(), Superellipse()
+    r_max = 1.02
+    lim = Limits(u_lower=[-0.3, 0.5], u_upper=[0.3, r_max], rate_max=[0.5, 1.0])
+    kw: dict[str, Any] = dict(freq=10.0, horizon_steps=5, t_final=2.0, limits=lim)
+    rows = run_monte_carlo(crane, ref, 2, seed=1, **kw)
+    run = simulate_rhc(crane, ref, freq=10.0, horizon_steps=5, t_final=2.0, limits=lim,
+                       seed=rows[0].seed)
+    U = np.asarray(run.U)
+    q = np.vstack([run.X[:1, 2:4], U])
+    speed = np.abs(np.diff(q, axis=0)) * 10.0
+    # by hand: the periods whose input sits on the rail, string or speed limit
+    at = ((np.abs(np.abs(U[:, 0]) - 0.3) <= BIND_TOL) | (np.abs(U[:, 1] - r_max) <= BIND_TOL)
+          | (np.abs(U[:, 1] - 0.5) <= BIND_TOL) | np.any(np.array([0.5, 1.0]) - speed
+                                                           <= BIND_TOL, axis=1))
+    assert at.sum() >= 5  # the limits bind (the unconstrained loop goes past 0.3 m, 1.02 m)
+    assert rows[0].limit_bound_periods == int(at.sum())
+    for r in rows:  # input limits are hard: the plant's inputs are the commands here
+        assert r.input_violation_max == 0.0 and r.rate_violation_max == 0.0
+        assert r.state_violation_max == 0.0
+    # a winch 2 cm long: the plant's string exceeds r_max by the offset while the
+    # commands press on it
+    dr = 0.02
+    long = run_monte_carlo(crane, ref, 1, seed=1, string_offset=dr, **kw)[0]
+    assert dr - BIND_TOL <= long.input_violation_max <= dr
+    # a state limit the plant passes: |pxm| <= 0.02 (the loop needs more), measured by hand
+    xl = np.full(8, -np.inf)
+    xu = np.full(8, np.inf)
+    xl[4], xu[4] = -0.02, 0.02
+    slim = Limits(x_lower=xl, x_upper=xu)
+    srun = simulate_rhc(crane, ref, freq=10.0, horizon_steps=5, t_final=2.0, limits=slim)
+    u_v, r_v, x_v, n = limit_record(srun, slim)
+    assert (u_v, r_v) == (0.0, 0.0)
+    assert x_v == pytest.approx(max(0.0, float(np.abs(srun.X[:, 4]).max()) - 0.02), abs=1e-15)
+    assert n == int(np.sum(np.abs(srun.X[1:, 4]) >= 0.02 - BIND_TOL))
+    # both tables carry the columns
+    cols = ("input_violation_max", "rate_violation_max", "state_violation_max",
+            "limit_bound_periods", "robot_height_offset_m", "string_offset_m")
+    header = write_table_csv(rows, tmp_path / "l.csv").read_text().splitlines()[0].split(",")
+    assert all(c in header for c in cols)
+    pq = pytest.importorskip("pyarrow.parquet")
+    t = pq.read_table(str(write_table_parquet(rows, tmp_path / "l.parquet")))
+    assert t.column("limit_bound_periods").to_pylist() == [r.limit_bound_periods for r in rows]
 
 
 def test_bad_input() -> None:
@@ -210,6 +354,16 @@ def test_bad_input() -> None:
         run_monte_carlo(crane, ref, 2, freq=0.0)
     with pytest.raises(TypeError, match="crane"):
         run_monte_carlo(object(), ref, 2)
+    with pytest.raises(DistributionError, match="string_offset"):  # unbounded below
+        run_monte_carlo(crane, ref, 2, string_offset=Normal(0.0, 0.01))
+    with pytest.raises(DistributionError, match="string_offset"):  # the string would be <= 0
+        run_monte_carlo(crane, ref, 2, string_offset=Uniform(-1.5, 0.0))
+    with pytest.raises(DistributionError, match="robot_height_offset"):
+        run_monte_carlo(crane, ref, 2, robot_height_offset=float("inf"))
+    with pytest.raises(TypeError, match="robot_height_offset"):
+        run_monte_carlo(crane, ref, 2, robot_height_offset="0.1")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="plant_crane"):
+        run_monte_carlo(crane, ref, 2, plant_crane=PlanarCrane())
     with pytest.raises(ValueError, match="workers"):
         with open_executor(workers=0):
             pass

@@ -539,13 +539,12 @@ def _check_plant(plant: str, lay: Layout) -> None:
 
 def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
     """The plant's crane: ``crane`` when None, else one of the same system with valid
-    parameters and the model's ``robot_height`` (the reference and the initial state are
-    built on the model crane; a plant whose robot hangs elsewhere would start off its
-    string constraint), so mass, damping and gravity may differ."""
+    parameters (mass, gravity, damping and robot_height may all differ from the model's;
+    the plant's initial state is placed on its own string, :func:`_plant_start`)."""
     if plant_crane is None or plant_crane is crane:
         return crane
     try:
-        _, _, _, h_plant = crane_parameters(plant_crane)
+        crane_parameters(plant_crane)
     except (TypeError, ValueError) as e:
         raise type(e)(f"plant_crane: {e}") from None
     if _layout(plant_crane).system_name != lay.system_name:
@@ -553,13 +552,28 @@ def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
             f"plant_crane must be the same system as the crane ({lay.system_name}), got "
             f"{type(plant_crane).__name__}"
         )
-    h_model = crane_parameters(crane)[3]
-    if h_plant != h_model:
-        raise ValueError(
-            f"plant_crane.robot_height = {h_plant!r} differs from the crane's {h_model!r}; "
-            "only mass, gravity and damping may differ between the plant and the model"
-        )
     return plant_crane
+
+
+def _plant_start(x0: FloatArray, lay: Layout, h_model: float, h_plant: float,
+                 offset: FloatArray) -> FloatArray:
+    """The plant's initial state for the model's ``x0 (nx,)``: its kinematic configurations
+    are the model's plus ``offset (nu,)``; for a crane the mass hangs on the plant's string
+    (robot at height ``h_plant``, length r + offset[-1]) in the direction the model's string
+    has (from its robot at ``h_model``), at rest like ``x0``."""
+    x = np.array(x0)
+    x[lay.kinematic] += offset
+    if lay.system_name in ("PlanarCrane", "SpatialCrane"):
+        qk_m, qk_p = x0[lay.kinematic], x[lay.kinematic]
+        if not qk_p[-1] > 0.0:
+            raise ValueError(
+                f"input_offset: the plant's initial string length r + input_offset[-1] = "
+                f"{qk_p[-1]!r} must be > 0 (r = {qk_m[-1]!r})"
+            )
+        robot_m = np.append(qk_m[:-1], h_model)
+        robot_p = np.append(qk_p[:-1], h_plant)
+        x[lay.dynamic] = robot_p + (x0[lay.dynamic] - robot_m) * (qk_p[-1] / qk_m[-1])
+    return x
 
 
 def _reference_rows(ref: Reference, lay: Layout, dt: float) -> FloatArray:
@@ -661,6 +675,7 @@ def run_closed_loop(
     measurement_delay_steps: int = 0,
     plant_crane: Any = None,
     limits: Any = None,
+    input_offset: ArrayLike | None = None,
 ) -> SimulationResult:
     """The closed loop of :func:`simulate_rhc` with a given ``vi`` and ``controller``.
 
@@ -675,7 +690,8 @@ def run_closed_loop(
     applies to the first inputs (the controller is given its own); parts that disagree
     (``vi.dt`` and ``freq``, the controller's horizon, the reference's and the crane's ``robot_height``) raise
     ``ValueError``. ``plant_crane`` (default: ``crane``) is the simulated plant when it
-    differs from the controller's model (see :func:`simulate_rhc`).
+    differs from the controller's model, ``input_offset`` the plant's actuator offsets (see
+    :func:`simulate_rhc`).
     """
     freq_f, tf, L = _timing(freq, t_final)
     N = _int_at_least("horizon_steps", horizon_steps, 1)
@@ -697,6 +713,8 @@ def run_closed_loop(
     _check_plant(plant, lay)
     pcrane = _check_plant_crane(plant_crane, crane, lay)
     _check_limits(limits, lay)
+    u_off = np.zeros(lay.nu) if input_offset is None else lay.vector(
+        "input_offset", input_offset, "input")
     Qd, Rd = default_weights(lay)
     Qm = _weight("Q", Q, Qd, lay.nx)
     Rm = _weight("R", R, Rd, lay.nu)
@@ -742,6 +760,16 @@ def run_closed_loop(
     # initial state: the reference configuration at t = 0, the mass at rest (p = v = 0)
     X[0] = 0.0
     X[0, cfg] = _reference_rows(ref, lay, dt)[0, cfg]
+    # a mismatched plant (robot height, actuator offsets) starts on its own string; the
+    # controller measures its kinematic configurations less the offsets
+    q_off = np.zeros(nq)
+    q_off[lay.kinematic] = u_off
+    offset = bool(np.any(u_off != 0.0))
+    h_m, h_p = crane_parameters(crane)[3], crane_parameters(pcrane)[3]
+    if offset or h_p != h_m:
+        X[0] = _plant_start(X[0], lay, h_m, h_p, u_off)
+    x0_seen = np.array(X[0])
+    x0_seen[cfg] -= q_off
     cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
     if plant == "continuous":
         cplant = continuous_plant(pcrane, dt, X[0])
@@ -762,24 +790,26 @@ def run_closed_loop(
             process_noise(dt, sigma_position=1e-5, sigma_momentum=1e-4, sigma_robot=1e-5,
                           system=lay),
             sig_m**2 * np.eye(nq),
-            X[0],
+            x0_seen,
             np.diag(P0),
             max_delay_steps=delay,
         )
 
     def measure(k: int) -> None:
         Z[k] = X[k, cfg]
+        if offset:
+            Z[k] -= q_off
         if sigma > 0.0:
             Z[k] += sigma * rng.standard_normal(nq)
 
     # callback 0: u_0 is applied on [0, dt], u_1 is kept as the next input
-    U[0], u_key, setup_event = _first_inputs(first, ref, vi, X[0], dt, N, Qm, Rm, tol, max_it, lay,
+    U[0], u_key, setup_event = _first_inputs(first, ref, vi, x0_seen, dt, N, Qm, Rm, tol, max_it, lay,
                                              limits)
     measure(0)
     if ekf is not None:
         X_est[0] = ekf.update(Z[0]) if sigma > 0.0 else ekf.x
     else:
-        X_est[0] = X[0]
+        X_est[0] = x0_seen
         X_est[0, cfg] = Z[0]
 
     plant_errors: tuple[type[BaseException], ...] = (RuntimeError, _core().CraneoptError)
@@ -789,10 +819,11 @@ def run_closed_loop(
         """X[k+1] from U[k]; False (and ``error`` set) when the plant fails."""
         nonlocal error
         try:
+            u_plant = U[k] + u_off if offset else U[k]
             if cplant is not None:
-                X[k + 1] = cplant.advance(U[k])
+                X[k + 1] = cplant.advance(u_plant)
             else:
-                X[k + 1] = pvi.step(X[k], U[k])
+                X[k + 1] = pvi.step(X[k], u_plant)
         except plant_errors as e:
             error = f"plant failed on [{k * dt:.6g}, {(k + 1) * dt:.6g}] s: {type(e).__name__}: {e}"
             return False
@@ -917,6 +948,7 @@ def simulate_rhc(
     measurement_delay_steps: int = 0,
     plant_crane: Any = None,
     limits: Any = None,
+    input_offset: ArrayLike | None = None,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -988,9 +1020,18 @@ def simulate_rhc(
         state as if current; the EKF updates its past estimate and predicts forward again.
     plant_crane
         The simulated plant's crane when it differs from the controller's model ``crane``
-        (model mismatch; default: ``crane``). Same system and ``robot_height`` (the reference
-        guard and the initial state use the model crane); mass, gravity and damping may
-        differ. With ``plant="vi"`` the plant is a ``MidpointVI`` of ``plant_crane``.
+        (model mismatch; default: ``crane``): the same system, whose mass, gravity, damping
+        and ``robot_height`` may differ (the reference and the controller use the model's).
+        A plant robot at another height starts with the mass hanging on its own string, in
+        the direction of the model's initial string. With ``plant="vi"`` the plant is a
+        ``MidpointVI`` of ``plant_crane``.
+    input_offset
+        ``(nu,)`` [m] actuator calibration errors (default: none): the plant's kinematic
+        configurations are the commanded inputs plus ``input_offset`` (for a crane the robot
+        position and the string length, e.g. ``[0, 0.02]``: a string 2 cm longer than the
+        controller believes), and the controller measures them less the offset (encoders).
+        ``X`` and the metrics are the plant's; ``U`` the commanded inputs (inside
+        ``limits``).
     limits
         A :class:`craneopt.Limits` (input sizes ``nu``, state sizes ``nx``) or None. Applied
         from the first period on: the controller's every input is inside the input limits,
@@ -1068,4 +1109,5 @@ def simulate_rhc(
         measurement_delay_steps=measurement_delay_steps,
         plant_crane=plant_crane,
         limits=limits,
+        input_offset=input_offset,
     )

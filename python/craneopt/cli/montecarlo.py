@@ -12,7 +12,7 @@ from typing import Any
 
 from .._core import PlanarCrane
 from .._optional import require
-from ._common import CliError, _estimator, _progress_enabled, _say
+from ._common import CliError, _estimator, _limits, _progress_enabled, _say
 from .demo import _protocol
 
 
@@ -31,6 +31,22 @@ def _executor(args: argparse.Namespace) -> Iterator[Any]:
         raise CliError(f"--workers/--scheduler/--local-cluster: {e}") from e
     with stack:
         yield ex
+
+
+@contextlib.contextmanager
+def _named_options() -> Iterator[None]:
+    """A distribution the options built that is invalid (``DistributionError``) becomes a
+    CliError naming the option."""
+    from ..studies import DistributionError
+
+    options = {"mass_scale": "--mass-mismatch", "damping_scale": "--damping-mismatch",
+               "robot_height_offset": "--height-offset", "string_offset": "--string-offset",
+               "noise_std": "--max-noise", "dropout_rate": "--max-dropout"}
+    try:
+        yield
+    except DistributionError as e:
+        name = next((o for k, o in options.items() if str(e).startswith(k)), "option")
+        raise CliError(f"{name}: {e}") from e
 
 
 def add_executor_args(sp: argparse.ArgumentParser) -> None:
@@ -73,18 +89,23 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
                        f"got {mm!r}, {dm!r}")
     if not 0 <= args.max_dropout < 1:
         raise CliError(f"--max-dropout must be in [0, 1), got {args.max_dropout!r}")
+    ho, so = args.height_offset, args.string_offset
+    limits = _limits(args)
     _say(args, f"craneopt montecarlo: {runs} runs, seed {args.seed}, mass ±{100 * mm:g} %, "
-               f"damping ±{100 * dm:g} %, noise ≤ {args.max_noise:g} m, dropout ≤ "
+               f"damping ±{100 * dm:g} %, robot height ±{ho:g} m, string ±{so:g} m, "
+               f"noise ≤ {args.max_noise:g} m, dropout ≤ "
                f"{args.max_dropout:g}, {args.freq:g} Hz, N={args.horizon_steps}, "
                f"plant={args.plant}, t_final {t_final:g} s")
-    with _executor(args) as ex:
+    with _executor(args) as ex, _named_options():
         rows = run_monte_carlo(
             crane, ref, runs, mass_scale=Uniform(1 - mm, 1 + mm),
-            damping_scale=Uniform(1 - dm, 1 + dm), noise_std=Uniform(0.0, args.max_noise),
+            damping_scale=Uniform(1 - dm, 1 + dm), robot_height_offset=Uniform(-ho, ho),
+            string_offset=Uniform(-so, so), noise_std=Uniform(0.0, args.max_noise),
             dropout_rate=Uniform(0.0, args.max_dropout), seed=args.seed, executor=ex,
             progress=_progress_enabled(args), success_tol_m=args.success_tol,
             freq=args.freq, horizon_steps=args.horizon_steps, plant=args.plant,
-            t_final=t_final, tolerance=args.tolerance, estimator=_estimator(args), **kw)
+            t_final=t_final, tolerance=args.tolerance, estimator=_estimator(args),
+            limits=limits, **kw)
     files = [write_table_csv(rows, out / "montecarlo.csv"),
              write_table_parquet(rows, out / "montecarlo.parquet")]
     fig = out / f"robustness.{args.format}"
@@ -92,7 +113,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     files.append(fig)
     ok = sum(r.success for r in rows)
     summary = {"command": "montecarlo", "runs": runs, "seed": args.seed, "successes": ok,
-               "mass_mismatch": mm, "damping_mismatch": dm, "max_noise": args.max_noise,
+               "mass_mismatch": mm, "damping_mismatch": dm, "height_offset": ho,
+               "string_offset": so, "rail": args.rail, "string": args.string,
+               "max_speed": args.max_speed, "max_noise": args.max_noise,
                "max_dropout": args.max_dropout, "freq": args.freq,
                "horizon_steps": args.horizon_steps, "plant": args.plant, "t_final": t_final,
                "elapsed_s": time.perf_counter() - t_start}

@@ -110,8 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_sweep)
 
     m = sub.add_parser("montecarlo", help="robustness: closed loops with model mismatch, noise "
-                       "and dropouts", description="Closed loops whose plant's mass and damping "
-                       "differ from the controller's model, with measurement noise and dropouts "
+                       "and dropouts", description="Closed loops whose plant's mass, damping, "
+                       "robot height and string length differ from the controller's model, with measurement noise and dropouts "
                        "drawn per run from a study seed; writes montecarlo.csv, "
                        "montecarlo.parquet, montecarlo_summary.json and robustness.png.")
     common(m, "out/montecarlo")
@@ -123,6 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plant mass uniform in model·[1-FRAC, 1+FRAC] (default: 0.5)")
     m.add_argument("--damping-mismatch", type=_nonneg_float, default=0.3, metavar="FRAC",
                    help="plant damping uniform in model·[1-FRAC, 1+FRAC] (default: 0.3)")
+    m.add_argument("--height-offset", type=_nonneg_float, default=0.0, metavar="M",
+                   help="plant robot height uniform in model + [-M, M] m (default: 0)")
+    m.add_argument("--string-offset", type=_nonneg_float, default=0.0, metavar="M",
+                   help="plant string length uniform in commanded + [-M, M] m: the winch's "
+                        "calibration error (default: 0)")
     m.add_argument("--max-noise", type=_nonneg_float, default=0.02, metavar="STD",
                    help="noise std uniform in [0, STD] m (default: 0.02)")
     m.add_argument("--max-dropout", type=_nonneg_float, default=0.2, metavar="P",
@@ -143,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--protocol", default="default", choices=("default", "paper"),
                    help="the library's defaults or the paper's protocol (default: default)")
     add_executor_args(m)
+    add_limit_options(m)
     m.set_defaults(func=_cmd_montecarlo)
 
     i = sub.add_parser("interactive", help="draw the mass path with the mouse; the crane follows",

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .executors import SchedulerUnreachableError, is_dask_client, map_cases, open_executor
 from .montecarlo import (
+    BIND_TOL,
     TIMING_FIELDS,
     Distribution,
     DistributionError,
@@ -17,6 +18,7 @@ from .montecarlo import (
     Normal,
     Uniform,
     draw_cases,
+    limit_record,
     plot_robustness,
     run_monte_carlo,
     write_table_csv,
@@ -28,6 +30,7 @@ __all__ = [
     "is_dask_client",
     "map_cases",
     "open_executor",
+    "BIND_TOL",
     "TIMING_FIELDS",
     "Distribution",
     "DistributionError",
@@ -36,6 +39,7 @@ __all__ = [
     "Normal",
     "Uniform",
     "draw_cases",
+    "limit_record",
     "plot_robustness",
     "run_monte_carlo",
     "write_table_csv",
