@@ -86,6 +86,60 @@ def test_map_cases_order_on_every_executor(pool: Any, dask_client: Any) -> None:
             map_cases(_boom, cases, ex)
 
 
+class _Recording(cf.Executor):
+    """Runs each case at once in this process and records the order of submission."""
+
+    def __init__(self) -> None:
+        self.submitted: list[Any] = []
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        self.submitted.append(args[0])
+        fut: cf.Future[Any] = cf.Future()
+        fut.set_result(fn(*args, **kwargs))
+        return fut
+
+
+def test_longest_cases_are_submitted_first() -> None:
+    ex = _Recording()
+    cases = [3, 1, 4, 1, 5, 9, 2, 6]
+    assert map_cases(_square, cases, ex, cost=float) == [c * c for c in cases]
+    assert ex.submitted == [9, 6, 5, 4, 3, 2, 1, 1]
+    ex = _Recording()
+    assert map_cases(_square, cases, ex) == [c * c for c in cases]
+    assert ex.submitted == cases  # no cost: case order
+    # the sweep submits its longest loops (30 Hz, long horizons) first, its rows stay in order
+    ex = _Recording()
+    crane, ref = PlanarCrane(), Superellipse()
+    rows = run_sweep(crane, ref, freqs=(10.0, 30.0), horizons_s=(0.2, 0.4), t_final=0.3,
+                     executor=ex)
+    assert [(r.freq, r.horizon_steps) for r in rows] == [(10.0, 2), (10.0, 4), (30.0, 6),
+                                                        (30.0, 12)]
+    assert ex.submitted == [(30.0, 12), (30.0, 6), (10.0, 4), (10.0, 2)]
+
+
+def _session_and_env(_: int) -> tuple[int, int, str | None]:
+    time.sleep(0.2)  # hold this worker so that the next case goes to the other one
+    return os.getpid(), os.getsid(0), os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def test_pool_workers_run_in_sessions_of_their_own() -> None:
+    """Linux's autogroup scheduler shares the CPUs between sessions: the pool's workers each
+    lead a session of their own (and use one BLAS thread)."""
+    from craneopt.studies import WORKER_ENV, process_pool
+
+    with process_pool(2) as ex:
+        got = map_cases(_session_and_env, [0, 1], ex)
+    assert len({pid for pid, _, _ in got}) == 2
+    for pid, sid, blas in got:
+        assert sid == pid != os.getsid(0)
+        assert blas == WORKER_ENV["OPENBLAS_NUM_THREADS"] == "1"
+    with process_pool(2, own_session=False) as ex:
+        assert all(sid == os.getsid(0) for _, sid, _ in map_cases(_session_and_env, [0, 1], ex))
+    with pytest.raises(ValueError, match="workers"):
+        with process_pool(0):
+            pass
+
+
 def test_sweep_identical_serial_pool_dask(pool: Any, dask_client: Any) -> None:
     crane, ref = PlanarCrane(), Superellipse()
     kw: dict[str, Any] = dict(freqs=(10.0, 20.0), horizons_s=(0.2, 0.5), t_final=1.0)
@@ -259,7 +313,8 @@ def test_offsets_in_the_monte_carlo_table_and_their_effect() -> None:
     assert len({r.string_offset_m for r in rows}) == 4
     for r in rows:
         assert r.plant_robot_height == crane.robot_height + r.robot_height_offset_m
-        assert np.isnan(r.input_violation_max) and r.limit_bound_periods == 0  # no limits
+        assert (r.input_violation_max, r.state_violation_max, r.limit_bound_periods) == (
+            0.0, 0.0, 0)  # no limits
     # the offsets are drawn after the other quantities: the other draws are unchanged
     plain = run_monte_carlo(crane, ref, 4, seed=5, **kw)
     assert [r.seed for r in plain] == [r.seed for r in rows]

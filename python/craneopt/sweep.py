@@ -9,6 +9,7 @@ same shape for comparison.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
@@ -276,11 +277,36 @@ def run_sweep(
             if on_run is not None:
                 on_run(row, run)
         return rows
-    for row, run in map_cases(fn, tasks, executor, progress=progress, desc="sweep"):
+    if plant == "continuous":
+        # import the plant's integrator here, so that workers forked from now on have it
+        with contextlib.suppress(ImportError):  # reported by the first case
+            importlib.import_module("scipy.integrate")
+    cost = functools.partial(_case_cost, _periods_for(t_final), plant)
+    for row, run in map_cases(fn, tasks, executor, progress=progress, desc="sweep", cost=cost):
         rows.append(row)
         if on_run is not None:
             on_run(row, run)
     return rows
+
+
+def _periods_for(t_final: float) -> Callable[[float], int]:
+    """``freq -> L``, the number of control periods of a run of ``t_final`` seconds (a
+    guess of 1 s when ``t_final`` is not a valid time: the run reports it)."""
+    try:
+        tf = float(t_final)
+    except (TypeError, ValueError):
+        tf = 1.0
+    if not (math.isfinite(tf) and tf > 0):
+        tf = 1.0
+    return lambda f: int(tf * f) + 1
+
+
+def _case_cost(periods: Callable[[float], int], plant: str, task: tuple[float, int]) -> float:
+    """A run-time estimate of one sweep case, for the order of submission only: per period,
+    the plant (a continuous period costs about as much as an optimizer iteration over 30
+    stages, a VI period's bookkeeping about 10) plus the solve, linear in N."""
+    f, n = task
+    return periods(f) * ((30.0 if plant == "continuous" else 10.0) + n)
 
 
 def _sweep_case(

@@ -7,7 +7,14 @@ loops whose plant differs from the controller's model and tabulates them.
 
 from __future__ import annotations
 
-from .executors import SchedulerUnreachableError, is_dask_client, map_cases, open_executor
+from .executors import (
+    WORKER_ENV,
+    SchedulerUnreachableError,
+    is_dask_client,
+    map_cases,
+    open_executor,
+    process_pool,
+)
 from .montecarlo import (
     BIND_TOL,
     TIMING_FIELDS,
@@ -30,6 +37,8 @@ __all__ = [
     "is_dask_client",
     "map_cases",
     "open_executor",
+    "process_pool",
+    "WORKER_ENV",
     "BIND_TOL",
     "TIMING_FIELDS",
     "Distribution",

@@ -3,8 +3,8 @@
 :func:`map_cases` is the one dispatch point of the studies: it submits ``fn(case)`` for every
 case, reports progress as cases finish (in completion order) and returns the results in case
 order, so a study's output does not depend on where or in which order its cases ran.
-:func:`open_executor` builds the executor the CLI asks for (a local process pool, a dask
-scheduler at an address, or a dask ``LocalCluster``).
+:func:`open_executor` builds the executor the CLI asks for (a local process pool,
+:func:`process_pool`, a dask scheduler at an address, or a dask ``LocalCluster``).
 """
 
 from __future__ import annotations
@@ -12,13 +12,21 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import importlib
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from .._optional import require
 
-__all__ = ["SchedulerUnreachableError", "is_dask_client", "map_cases", "open_executor"]
+__all__ = [
+    "SchedulerUnreachableError",
+    "WORKER_ENV",
+    "is_dask_client",
+    "map_cases",
+    "open_executor",
+    "process_pool",
+]
 
 class SchedulerUnreachableError(ConnectionError):
     """The dask ``scheduler`` address could not be reached within the timeout."""
@@ -66,6 +74,7 @@ def map_cases(
     *,
     progress: bool = False,
     desc: str = "cases",
+    cost: Callable[[Any], float] | None = None,
 ) -> list[Any]:
     """``[fn(c) for c in cases]``, run on ``executor``, in case order.
 
@@ -81,6 +90,11 @@ def map_cases(
         ``dask.distributed.Client``. Anything else raises ``TypeError`` naming ``executor``.
     progress
         Report each case as it finishes (tqdm when installed, else a line on stderr).
+    cost
+        An estimate of each case's run time (any unit): on an executor the cases are
+        submitted longest first (ties in case order), so that the last case to start is a
+        short one and the workers finish together (the longest-processing-time rule). Only
+        the order of work changes, never the results. Default: case order.
 
     An exception in a case propagates (the other submitted cases are cancelled).
     """
@@ -90,6 +104,10 @@ def map_cases(
             f"dask.distributed.Client, got {type(executor).__name__}"
         )
     items = list(cases)
+    order = list(range(len(items)))
+    if cost is not None:
+        weights = [float(cost(c)) for c in items]
+        order.sort(key=lambda i: -weights[i])  # stable: equal costs keep case order
     bar = _Progress(len(items), desc, progress)
     results: list[Any] = [None] * len(items)
     try:
@@ -98,7 +116,7 @@ def map_cases(
                 results[i] = fn(case)
                 bar.tick(i)
         elif isinstance(executor, cf.Executor):
-            futures = {executor.submit(fn, case): i for i, case in enumerate(items)}
+            futures = {executor.submit(fn, items[i]): i for i in order}
             try:
                 for fut in cf.as_completed(futures):
                     i = futures[fut]
@@ -109,8 +127,10 @@ def map_cases(
                     fut.cancel()
         else:
             distributed = require("distributed", "distributed", "a dask executor")
-            dfutures = [executor.submit(fn, case, pure=False) for case in items]
-            index = {f.key: i for i, f in enumerate(dfutures)}
+            # dask runs higher priorities first
+            dfutures = [executor.submit(fn, items[i], pure=False, priority=len(order) - rank)
+                        for rank, i in enumerate(order)]
+            index = {f.key: i for f, i in zip(dfutures, order)}
             try:
                 for fut in distributed.as_completed(dfutures):
                     i = index[fut.key]
@@ -123,9 +143,54 @@ def map_cases(
     return results
 
 
-def _warm_worker() -> None:
-    """Import the package in a new worker process before its first case."""
+#: Environment of the pool's worker processes: one thread per BLAS/OpenMP library, so two
+#: workers on two cores do not oversubscribe them (the cases are single-threaded).
+WORKER_ENV: dict[str, str] = {
+    "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+}
+
+
+def _init_worker(own_session: bool) -> None:
+    """A new pool worker: its own session (so that Linux's autogroup scheduler gives it a
+    share of the CPUs of its own), one BLAS thread, the package imported before its first
+    case."""
+    if own_session and hasattr(os, "setsid"):
+        with contextlib.suppress(OSError):  # already a session leader
+            os.setsid()
+    os.environ.update(WORKER_ENV)
     importlib.import_module("craneopt.simulate")
+
+
+@contextlib.contextmanager
+def process_pool(workers: int, *, own_session: bool = True) -> Iterator[cf.ProcessPoolExecutor]:
+    """A ``ProcessPoolExecutor`` of ``workers`` processes set up for the studies (closed on
+    exit).
+
+    ``own_session``: each worker starts a session of its own (``os.setsid``). On a Linux
+    kernel with autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``, the
+    default of most distributions) the CPUs are shared fairly between sessions, not
+    processes, so workers left in the caller's session share one session's part of a busy
+    machine and run no faster than one process; in sessions of their own each gets its
+    part. Such workers do not see the terminal's Ctrl-C, so on ``KeyboardInterrupt`` in the
+    ``with`` block (or any exception) the pool's workers are terminated instead of waited
+    for. The workers also get :data:`WORKER_ENV` and import the package first.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                  initargs=(bool(own_session),))
+    try:
+        yield pool
+    except BaseException:
+        # the running cases would otherwise finish first (workers in their own session
+        # get no SIGINT from the terminal)
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            with contextlib.suppress(Exception):
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
+        pool.shutdown(wait=True)
 
 
 @contextlib.contextmanager
@@ -138,8 +203,8 @@ def open_executor(
 ) -> Iterator[Any]:
     """The executor of a CLI run, closed on exit; at most one option may be given.
 
-    ``workers``: a ``ProcessPoolExecutor`` of that many processes (1 or None: serial, yields
-    None); ``scheduler``: a ``dask.distributed.Client`` connected to that address (raises
+    ``workers``: a ``ProcessPoolExecutor`` of that many processes (:func:`process_pool`; 1
+    or None: serial, yields None); ``scheduler``: a ``dask.distributed.Client`` connected to that address (raises
     :class:`SchedulerUnreachableError` naming it after ``timeout_s`` seconds);
     ``local_cluster``: a dask ``LocalCluster`` of that many single-threaded worker processes.
     """
@@ -171,7 +236,7 @@ def open_executor(
         ) as cluster, distributed.Client(cluster) as client:
             yield client
     elif workers is not None and workers > 1:
-        with cf.ProcessPoolExecutor(max_workers=workers, initializer=_warm_worker) as pool:
+        with process_pool(workers) as pool:
             yield pool
     else:
         yield None

@@ -190,8 +190,8 @@ class MonteCarloRow:
     [m/s] over the rate limit, ``state_violation_max`` (the state's units) over the state
     box (0.0: every limit held), and ``limit_bound_periods`` the number of periods whose
     commanded input is at (within :data:`BIND_TOL` of) an input or rate limit, or whose
-    plant state ends at or beyond a state limit. Without limits the violations are NaN and
-    the count 0.
+    plant state ends at or beyond a state limit. Without limits all four are 0 (nothing to
+    violate; rows stay comparable with ``==``, which NaN would break).
     """
 
     run: int
@@ -260,10 +260,10 @@ def limit_record(run: Any, limits: Any,
     is within :data:`BIND_TOL` of an input bound or its speed within it of the rate limit, or
     the plant state
     ``X[k+1]`` is within it of a state bound or beyond. Without limits:
-    ``(nan, nan, nan, 0)``.
+    ``(0.0, 0.0, 0.0, 0)``.
     """
     if limits is None:
-        return math.nan, math.nan, math.nan, 0
+        return 0.0, 0.0, 0.0, 0
     from ..systems import run_layout
 
     lay = run_layout(run)
