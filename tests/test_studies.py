@@ -184,7 +184,8 @@ def test_monte_carlo_same_table_on_1_or_many_workers(
     assert run.J_norm == r.J_norm and float(np.max(run.mass_error_m)) == r.max_error_m
     # CSV bytes are the same once the wall-clock columns are fixed
     nan = float("nan")
-    fixed = [[dataclasses.replace(x, **dict.fromkeys(TIMING_FIELDS, nan)) for x in rows_]
+    no_times: dict[str, Any] = dict.fromkeys(TIMING_FIELDS, nan)
+    fixed = [[dataclasses.replace(x, **no_times) for x in rows_]
              for rows_ in (serial, more[:6])]
     a = write_table_csv(fixed[0], tmp_path / "a.csv").read_bytes()
     b = write_table_csv(fixed[1], tmp_path / "b.csv").read_bytes()
@@ -271,6 +272,8 @@ def test_robot_height_and_string_offset_reach_the_plant(system: str) -> None:
     from craneopt.reference import Lissajous3D
 
     dh, f = 0.04, 10.0
+    crane: Any
+    ref: Any
     if system == "planar":
         crane, ref, off = PlanarCrane(), Superellipse(), np.array([0.015, 0.03])
     else:
@@ -328,7 +331,7 @@ def test_offsets_in_the_monte_carlo_table_and_their_effect() -> None:
     assert run.J_norm == r.J_norm and run.rms_error_m == r.rms_error_m
 
     # the tracking error grows with either offset (the controller's model is exact at 0)
-    def rms(**off: float) -> float:
+    def rms(**off: Any) -> float:
         return float(np.mean([x.rms_error_m for x in
                               run_monte_carlo(crane, ref, 2, seed=3, **off, **kw)]))
 
