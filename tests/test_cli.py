@@ -158,3 +158,51 @@ def test_demo_shows_both_protocols(tmp_path: Path, capsys: pytest.CaptureFixture
         assert rms["default"][case] <= 23.0 < rms["paper"][case]
     names = {Path(f).name for f in summary["files"]}
     assert {"tracking_paper_10hz.png", "fig2_sweep_paper.png", "path_paper.png"} <= names
+
+
+def test_demo_spatial_with_limits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """``craneopt demo --system spatial --rail --rail-y --string --max-speed``: the limits
+    are the spatial crane's [xr, yr, r] (the robot speed on each horizontal axis), every
+    input stays inside them while they bind, and the summary records the periods at a limit."""
+    from typing import Any
+
+    import craneopt
+    from craneopt.cli import demo as cli_demo
+    from craneopt.studies import limit_record
+
+    runs: list[Any] = []
+
+    def recording(*a: Any, **kw: Any) -> Any:
+        runs.append(craneopt.simulate_rhc(*a, **kw))
+        return runs[-1]
+
+    monkeypatch.setattr(cli_demo, "simulate_rhc", recording)
+    out = tmp_path / "sp"
+    rc = cli.main(["demo", "--system", "spatial", "--quick", "--freqs", "10", "--t-final", "2",
+                   "--no-animation", "--dpi", "40", "-q", "--out", str(out),
+                   "--rail", "-0.3", "0.3", "--rail-y", "-0.08", "0.08", "--string", "0.9",
+                   "1.05", "--max-speed", "0.4", "0.2"])
+    assert rc == 0 and len(runs) == 1
+    run = runs[0]
+    U, U_ref = np.asarray(run.U), np.asarray(run.U_ref)
+    assert U.shape[1] == 3
+    assert np.max(np.abs(U_ref[:, 1])) > 0.1  # the reference leaves the robot's box in y
+    assert np.all(np.abs(U[:, 0]) <= 0.3) and np.all(np.abs(U[:, 1]) <= 0.08)
+    assert np.all((U[:, 2] >= 0.9) & (U[:, 2] <= 1.05))
+    q = np.vstack([run.X[0, 3:6], U])
+    assert np.all(np.abs(np.diff(q, axis=0)) <= np.array([0.4, 0.4, 0.2]) * 0.1 * (1 + 1e-12))
+    lim = run.limits
+    np.testing.assert_array_equal(lim.u_lower, [-0.3, -0.08, 0.9])
+    np.testing.assert_array_equal(lim.rate_max, [0.4, 0.4, 0.2])
+    summary = json.loads((out / "demo_summary.json").read_text())
+    rec = summary["limits"]["per_run"]["10Hz"]
+    n_bound = limit_record(run, lim)[3]
+    assert rec["limit_bound_periods"] == n_bound > 0 and rec["input_violation_max"] == 0.0
+    assert summary["limits"]["rail_y"] == [-0.08, 0.08]
+    # --rail-y is the spatial crane's; bad bounds name the options
+    assert cli.main(["demo", "--quick", "--rail-y", "-1", "1", "-q", "--out", str(out)]) == 2
+    assert "--rail-y" in capsys.readouterr().err
+    assert cli.main(["demo", "--system", "spatial", "--quick", "--rail-y", "1", "-1", "-q",
+                     "--out", str(out)]) == 2
+    assert "--rail-y" in capsys.readouterr().err

@@ -20,33 +20,48 @@ class CliError(Exception):
 # helpers
 
 
-def add_limit_options(sp: argparse.ArgumentParser) -> None:
-    """``--rail``, ``--string``, ``--max-speed``: the planar crane's actuator limits."""
+def add_limit_options(sp: argparse.ArgumentParser, spatial: bool = False) -> None:
+    """``--rail``, ``--string``, ``--max-speed`` (and ``--rail-y`` with ``spatial``): the
+    crane's actuator limits (:func:`_limits`)."""
     sp.add_argument("--rail", type=float, nargs=2, default=None, metavar=("X_MIN", "X_MAX"),
                     help="robot rail limits [m] on xr (default: none)")
+    if spatial:
+        sp.add_argument("--rail-y", type=float, nargs=2, default=None,
+                        metavar=("Y_MIN", "Y_MAX"),
+                        help="--system spatial: robot limits [m] on yr, the second "
+                             "horizontal axis (default: none)")
     sp.add_argument("--string", type=float, nargs=2, default=None, metavar=("R_MIN", "R_MAX"),
                     help="string length limits [m] on r (default: none)")
     sp.add_argument("--max-speed", type=float, nargs=2, default=None,
                     metavar=("V_ROBOT", "V_WINCH"),
-                    help="speed limits [m/s] of the robot and the winch (default: none)")
+                    help="speed limits [m/s] of the robot (each horizontal axis: xr, and yr "
+                         "on the spatial crane) and of the winch (r) (default: none)")
 
 
-def _limits(args: argparse.Namespace) -> Any:
-    """The :class:`craneopt.Limits` of ``--rail``/``--string``/``--max-speed``, or None."""
+def _limits(args: argparse.Namespace, system: str = "planar") -> Any:
+    """The :class:`craneopt.Limits` of ``--rail``/``--rail-y``/``--string``/``--max-speed``
+    for the ``system``'s inputs (planar ``[xr, r]``, spatial ``[xr, yr, r]``), or None."""
     rail = getattr(args, "rail", None)
+    rail_y = getattr(args, "rail_y", None)
     string = getattr(args, "string", None)
     speed = getattr(args, "max_speed", None)
-    if rail is None and string is None and speed is None:
+    if rail_y is not None and system != "spatial":
+        raise CliError("--rail-y: the spatial crane's second horizontal axis (yr); only with "
+                       "--system spatial")
+    if rail is None and rail_y is None and string is None and speed is None:
         return None
     from .._core import Limits
 
     inf = math.inf
-    lo = [rail[0] if rail else -inf, string[0] if string else -inf]
-    hi = [rail[1] if rail else inf, string[1] if string else inf]
+    axes = [rail] + ([rail_y] if system == "spatial" else [])  # the robot's axes, then r
+    lo = [b[0] if b else -inf for b in axes] + [string[0] if string else -inf]
+    hi = [b[1] if b else inf for b in axes] + [string[1] if string else inf]
+    rate = None if speed is None else [speed[0]] * len(axes) + [speed[1]]
     try:
-        return Limits(u_lower=lo, u_upper=hi, rate_max=speed)
+        return Limits(u_lower=lo, u_upper=hi, rate_max=rate)
     except ValueError as e:
-        raise CliError(f"--rail/--string/--max-speed: {e}") from e
+        names = "--rail/--rail-y" if system == "spatial" else "--rail"
+        raise CliError(f"{names}/--string/--max-speed: {e}") from e
 
 
 def _say(args: argparse.Namespace, *msg: Any) -> None:

@@ -87,12 +87,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         write_sweep_json,
     )
 
-    limits = _limits(args)
-    if getattr(args, "system", "planar") == "spatial":
-        if limits is not None:
-            raise CliError("--rail/--string/--max-speed: the planar crane's limits; not with "
-                           "--system spatial")
-        return _cmd_demo_spatial(args)
+    system = getattr(args, "system", "planar")
+    limits = _limits(args, system)
+    if system == "spatial":
+        return _cmd_demo_spatial(args, limits)
     require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -246,13 +244,17 @@ def spatial_crane() -> Any:
     return cls()
 
 
-def _cmd_demo_spatial(args: argparse.Namespace) -> int:
+def _cmd_demo_spatial(args: argparse.Namespace, limits: Any = None) -> int:
     """``craneopt demo --system spatial``: the spatial crane tracks a closed 3-D curve
     (:class:`craneopt.reference.Lissajous3D`) with the default protocol; the table, the
     tracking figures (x, y, z), the top and side views of the path, the convergence of one
-    window and the animation in two views."""
+    window and the animation in two views. ``limits`` (``--rail`` on xr, ``--rail-y`` on yr,
+    ``--string`` on r, ``--max-speed``: the robot's speed on each horizontal axis and the
+    winch's) apply to the closed loops; the summary records, per run, the worst limit
+    violation and the periods at which a limit binds (:func:`craneopt.studies.limit_record`)."""
     from .. import plotting
     from ..reference import Lissajous3D
+    from ..studies.montecarlo import limit_record
     from ..sweep import horizon_steps_for, progress_iter, resolve_budget, summarize_run
 
     require("matplotlib", "plot", "craneopt demo")  # fail before the runs, not after
@@ -276,13 +278,21 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
         b = resolve_budget(args.budget, f)
         run = simulate_rhc(crane, ref, freq=f, horizon_steps=n, tolerance=args.tolerance,
                            plant=args.plant, budget_s=b, t_final=t_final,
-                           noise_std=args.noise, estimator=_estimator(args))
+                           noise_std=args.noise, estimator=_estimator(args), limits=limits)
         runs[f] = run
         rows.append(summarize_run(run, freq=f, horizon_steps=n, plant=args.plant,
                                   tolerance=args.tolerance, budget_s=b, noise_std=args.noise,
                                   t_final=t_final))
     _say(args, "\nSpatial crane, closed loop (compute time = controller solve per RHC step):")
     _say(args, _results_table(rows))
+    limit_rows: dict[str, Any] = {}
+    if limits is not None:
+        for f, run in runs.items():
+            u_v, r_v, x_v, n_bound = limit_record(run, limits)
+            limit_rows[f"{f:g}Hz"] = {"input_violation_max": u_v, "rate_violation_max": r_v,
+                                      "limit_bound_periods": n_bound, "periods": run.L}
+            _say(args, f"limits at {f:g} Hz: a limit binds in {n_bound} of {run.L} periods; "
+                       f"worst input violation {u_v:g} m, speed {r_v:g} m/s")
     written: list[Path] = []
     for f, run in runs.items():
         written.append(out / f"tracking_spatial_{f:g}hz.{fmt}")
@@ -299,6 +309,9 @@ def _cmd_demo_spatial(args: argparse.Namespace) -> int:
         "t_final": t_final, "horizon_s": horizon_s, "tolerance": args.tolerance,
         "budget": args.budget, "noise_std": args.noise, "estimator": args.estimator,
         "reference": repr(ref), "runs": [r.as_dict() for r in rows],
+        "limits": {"rail": args.rail, "rail_y": getattr(args, "rail_y", None),
+                   "string": args.string, "max_speed": args.max_speed,
+                   "per_run": limit_rows} if limits is not None else None,
         "window": {"freq": f0, "horizon_steps": n_win, "t0": float(run0.t[k0]),
                    "iterations": int(sol.iterations), "cost": float(sol.cost),
                    "status": status_name(sol.status), "solve_time_s": float(sol.solve_time_s)},

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="planar: the paper's superellipse experiment (both protocols, the "
                         "sweep); spatial: the 3-D crane tracking a closed 3-D curve "
                         "(Lissajous3D), its figures and animation (default: planar)")
-    add_limit_options(d)
+    add_limit_options(d, spatial=True)
     d.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("sweep", help="the Fig. 2 sweep: cost and compute time vs horizon",
