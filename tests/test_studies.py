@@ -465,3 +465,27 @@ def test_cli_montecarlo_and_sweep_workers(tmp_path: Path) -> None:
     assert cli.main(["sweep", "--freqs", "10", "--horizons", "0.2", "0.5", "--t-final", "1",
                      "--workers", "2", "--out", str(sw), "-q", "--no-progress"]) == 0
     assert (sw / "sweep.csv").read_text().count("\n") == 3
+
+
+def test_cli_montecarlo_offsets_and_limits(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    import csv
+    import json
+
+    out = tmp_path / "mc"
+    assert cli.main(["montecarlo", "--runs", "3", "--t-final", "1.5", "--horizon-steps", "5",
+                     "--height-offset", "0.03", "--string-offset", "0.02", "--rail", "-0.15",
+                     "0.15", "--out", str(out), "-q", "--no-progress"]) == 0
+    rows = list(csv.DictReader((out / "montecarlo.csv").open()))
+    assert len(rows) == 3
+    for r in rows:
+        assert abs(float(r["robot_height_offset_m"])) <= 0.03
+        assert abs(float(r["string_offset_m"])) <= 0.02
+        assert float(r["input_violation_max"]) == 0.0  # the rail is xr, which has no offset
+        assert int(r["limit_bound_periods"]) > 0  # the superellipse leaves x = ±0.15 m
+    assert len({r["string_offset_m"] for r in rows}) == 3
+    summary = json.loads((out / "montecarlo_summary.json").read_text())
+    assert summary["height_offset"] == 0.03 and summary["rail"] == [-0.15, 0.15]
+    assert cli.main(["montecarlo", "--runs", "2", "--string-offset", "1.5", "--out",
+                     str(tmp_path / "bad"), "-q"]) == 2
+    assert "--string-offset" in capsys.readouterr().err
