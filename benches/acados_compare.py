@@ -117,10 +117,10 @@ class _CraneoptController:
         t0 = time.perf_counter()
         u = self.ctrl.step(x8, Xw, Uw, u_now=u_now)
         wall = time.perf_counter() - t0
-        sol = self.ctrl.last_solution
-        assert sol is not None
-        return np.asarray(u, dtype=float), dict(iters=sol.iterations, solve_s=wall,
-                                                status=sol.status.name)
+        last = self.ctrl.last_solution
+        assert last is not None
+        return np.asarray(u, dtype=float), dict(iters=last.iterations, solve_s=wall,
+                                                status=last.status.name)
 
 
 def run_craneopt(peers: str, cases: list[tuple[int, int]], lo: Any, hi: Any,
