@@ -540,7 +540,7 @@ def _check_plant(plant: str, lay: Layout) -> None:
 def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
     """The plant's crane: ``crane`` when None, else one of the same system with valid
     parameters (mass, gravity, damping and robot_height may all differ from the model's;
-    the plant's initial state is placed on its own string, :func:`_plant_start`)."""
+    the plant's initial state is placed on its own string, ``_plant_start``)."""
     if plant_crane is None or plant_crane is crane:
         return crane
     try:

@@ -4,7 +4,7 @@
 case, reports progress as cases finish (in completion order) and returns the results in case
 order, so a study's output does not depend on where or in which order its cases ran.
 :func:`open_executor` builds the executor the CLI asks for (a local process pool,
-:func:`process_pool`, a dask scheduler at an address, or a dask ``LocalCluster``).
+:func:`craneopt.studies.process_pool`, a dask scheduler at an address, or a dask ``LocalCluster``).
 """
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def process_pool(workers: int, *, own_session: bool = True) -> Iterator[cf.Proce
     machine and run no faster than one process; in sessions of their own each gets its
     part. Such workers do not see the terminal's Ctrl-C, so on ``KeyboardInterrupt`` in the
     ``with`` block (or any exception) the pool's workers are terminated instead of waited
-    for. The workers also get :data:`WORKER_ENV` and import the package first.
+    for. The workers also get :data:`craneopt.studies.WORKER_ENV` and import the package first.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
@@ -203,7 +203,7 @@ def open_executor(
 ) -> Iterator[Any]:
     """The executor of a CLI run, closed on exit; at most one option may be given.
 
-    ``workers``: a ``ProcessPoolExecutor`` of that many processes (:func:`process_pool`; 1
+    ``workers``: a ``ProcessPoolExecutor`` of that many processes (:func:`craneopt.studies.process_pool`; 1
     or None: serial, yields None); ``scheduler``: a ``dask.distributed.Client`` connected to that address (raises
     :class:`SchedulerUnreachableError` naming it after ``timeout_s`` seconds);
     ``local_cluster``: a dask ``LocalCluster`` of that many single-threaded worker processes.

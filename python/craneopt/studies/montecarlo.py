@@ -184,12 +184,12 @@ class MonteCarloRow:
     ``fallbacks`` the controller's degraded periods; ``error`` the plant failure (empty:
     none); ``success``: no plant failure and ``settled_max_error_m <= success_tol_m``.
 
-    With ``limits`` (:func:`limit_record`, on the plant's side: its kinematic
+    With ``limits`` (:func:`craneopt.studies.limit_record`, on the plant's side: its kinematic
     configurations, i.e. the commands plus the offsets, and its states):
     ``input_violation_max`` [m] the worst excess over the input box, ``rate_violation_max``
     [m/s] over the rate limit, ``state_violation_max`` (the state's units) over the state
     box (0.0: every limit held), and ``limit_bound_periods`` the number of periods whose
-    commanded input is at (within :data:`BIND_TOL` of) an input or rate limit, or whose
+    commanded input is at (within :data:`craneopt.studies.BIND_TOL` of) an input or rate limit, or whose
     plant state ends at or beyond a state limit. Without limits all four are 0 (nothing to
     violate; rows stay comparable with ``==``, which NaN would break).
     """
@@ -257,7 +257,7 @@ def limit_record(run: Any, limits: Any,
     The input [m] and rate [m/s] excesses are those of the plant's kinematic configurations
     ``U + input_offset`` (``(nu,)``, default 0) from ``X[0]``'s on, the state excess that of
     the plant states ``X`` (0.0: the limit held). Period k binds when the commanded ``U[k]``
-    is within :data:`BIND_TOL` of an input bound or its speed within it of the rate limit, or
+    is within :data:`craneopt.studies.BIND_TOL` of an input bound or its speed within it of the rate limit, or
     the plant state
     ``X[k+1]`` is within it of a state bound or beyond. Without limits:
     ``(0.0, 0.0, 0.0, 0)``.
@@ -437,7 +437,7 @@ def run_monte_carlo(
         of the run stays at most this [m] (the nominal loop's is 0.05 m at 10 Hz, N = 10).
     freq, horizon_steps, plant, t_final, sim_kwargs
         Passed to :func:`craneopt.simulate_rhc` (``estimator``, ``budget_s``, ``limits``,
-        ...); with ``limits`` the rows record their violations (:func:`limit_record`).
+        ...); with ``limits`` the rows record their violations (:func:`craneopt.studies.limit_record`).
 
     Returns
     -------
