@@ -30,7 +30,13 @@ from collections.abc import Iterator
 from typing import Any
 
 from craneopt import PlanarCrane, Superellipse, run_sweep
-from craneopt.studies import TIMING_FIELDS, Uniform, process_pool, run_monte_carlo
+from craneopt.studies import (
+    TIMING_FIELDS,
+    Uniform,
+    open_executor,
+    process_pool,
+    run_monte_carlo,
+)
 
 SWEEP_TIMES = {"time_mean_s", "time_std_s", "time_median_s", "time_max_s",
                "ctrl_time_mean_s", "ctrl_time_max_s", "feasible", "feasible_max"}
@@ -38,12 +44,8 @@ SWEEP_TIMES = {"time_mean_s", "time_std_s", "time_median_s", "time_max_s",
 
 @contextlib.contextmanager
 def executor(workers: int, dask: bool, same_session: bool) -> Iterator[Any]:
-    if dask:
-        import distributed
-
-        with distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                      processes=True, dashboard_address=None) as cluster, \
-                distributed.Client(cluster) as client:
+    if dask:  # the CLI's --local-cluster (workers in sessions of their own)
+        with open_executor(local_cluster=workers) as client:
             yield client
     else:  # the CLI's pool (craneopt.studies.process_pool)
         with process_pool(workers, own_session=not same_session) as pool:

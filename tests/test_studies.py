@@ -133,6 +133,9 @@ def test_pool_workers_run_in_sessions_of_their_own() -> None:
     for pid, sid, blas in got:
         assert sid == pid != os.getsid(0)
         assert blas == WORKER_ENV["OPENBLAS_NUM_THREADS"] == "1"
+    with open_executor(local_cluster=1) as client:  # dask's local workers too
+        (sid, pid), = client.run(lambda: (os.getsid(0), os.getpid())).values()
+        assert sid == pid != os.getsid(0)
     with process_pool(2, own_session=False) as ex:
         assert all(sid == os.getsid(0) for _, sid, _ in map_cases(_session_and_env, [0, 1], ex))
     with pytest.raises(ValueError, match="workers"):

@@ -150,13 +150,22 @@ WORKER_ENV: dict[str, str] = {
 }
 
 
+def _own_session() -> int:
+    """Make this process the leader of a new session (see :func:`craneopt.studies.process_pool`);
+    returns its session id."""
+    if hasattr(os, "setsid"):
+        with contextlib.suppress(OSError):  # already a session (or group) leader
+            os.setsid()
+        return os.getsid(0)
+    return -1
+
+
 def _init_worker(own_session: bool) -> None:
     """A new pool worker: its own session (so that Linux's autogroup scheduler gives it a
     share of the CPUs of its own), one BLAS thread, the package imported before its first
     case."""
-    if own_session and hasattr(os, "setsid"):
-        with contextlib.suppress(OSError):  # already a session leader
-            os.setsid()
+    if own_session:
+        _own_session()
     os.environ.update(WORKER_ENV)
     importlib.import_module("craneopt.simulate")
 
@@ -206,7 +215,9 @@ def open_executor(
     ``workers``: a ``ProcessPoolExecutor`` of that many processes (:func:`craneopt.studies.process_pool`; 1
     or None: serial, yields None); ``scheduler``: a ``dask.distributed.Client`` connected to that address (raises
     :class:`SchedulerUnreachableError` naming it after ``timeout_s`` seconds);
-    ``local_cluster``: a dask ``LocalCluster`` of that many single-threaded worker processes.
+    ``local_cluster``: a dask ``LocalCluster`` of that many single-threaded worker processes,
+    each moved to a session of its own like the pool's (a remote ``scheduler``'s workers are
+    left as they are).
     """
     given = [n for n, v in (("workers", workers), ("scheduler", scheduler),
                             ("local_cluster", local_cluster)) if v is not None]
@@ -234,6 +245,8 @@ def open_executor(
             n_workers=local_cluster, threads_per_worker=1, processes=True,
             dashboard_address=None,
         ) as cluster, distributed.Client(cluster) as client:
+            # the local workers in sessions of their own, as the pool's (process_pool)
+            client.run(_own_session)
             yield client
     elif workers is not None and workers > 1:
         with process_pool(workers) as pool:
