@@ -7,8 +7,16 @@ loops whose plant differs from the controller's model and tabulates them.
 
 from __future__ import annotations
 
-from .executors import SchedulerUnreachableError, is_dask_client, map_cases, open_executor
+from .executors import (
+    WORKER_ENV,
+    SchedulerUnreachableError,
+    is_dask_client,
+    map_cases,
+    open_executor,
+    process_pool,
+)
 from .montecarlo import (
+    BIND_TOL,
     TIMING_FIELDS,
     Distribution,
     DistributionError,
@@ -17,6 +25,7 @@ from .montecarlo import (
     Normal,
     Uniform,
     draw_cases,
+    limit_record,
     plot_robustness,
     run_monte_carlo,
     write_table_csv,
@@ -28,6 +37,9 @@ __all__ = [
     "is_dask_client",
     "map_cases",
     "open_executor",
+    "process_pool",
+    "WORKER_ENV",
+    "BIND_TOL",
     "TIMING_FIELDS",
     "Distribution",
     "DistributionError",
@@ -36,6 +48,7 @@ __all__ = [
     "Normal",
     "Uniform",
     "draw_cases",
+    "limit_record",
     "plot_robustness",
     "run_monte_carlo",
     "write_table_csv",
