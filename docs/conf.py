@@ -41,7 +41,7 @@ root_doc = "index"
 # runs offline), so they are exempt.
 nitpicky = True
 nitpick_ignore_regex = [
-    (r"py:.*", r"(np|numpy|numpy\.typing|npt|matplotlib|mpl|typing|collections|pathlib|os|argparse|threading)(\..*)?"),
+    (r"py:.*", r"(np|numpy|numpy\.typing|npt|matplotlib|mpl|typing|collections|pathlib|os|argparse|threading|concurrent)(\..*)?"),
     (r"py:.*", r"(NDArray|ArrayLike|FloatArray|IntArray|Figure|Axes|Artist|FuncAnimation|Path|PathLike|"
                r"Any|Callable|Iterable|Iterator|Sequence|Mapping|Protocol|ClassVar|Literal|Self|"
                r"float64|int64|optional|callable|array_like|ndarray)"),
