@@ -492,3 +492,25 @@ def test_cli_montecarlo_offsets_and_limits(tmp_path: Path,
     assert cli.main(["montecarlo", "--runs", "2", "--string-offset", "1.5", "--out",
                      str(tmp_path / "bad"), "-q"]) == 2
     assert "--string-offset" in capsys.readouterr().err
+
+
+def _sleep_long(_: int) -> int:
+    time.sleep(60.0)
+    return 0
+
+
+def test_pool_workers_are_terminated_on_an_error() -> None:
+    """Own-session workers get no Ctrl-C from the terminal: an exception (KeyboardInterrupt
+    included) in the ``with`` block terminates them instead of waiting for their cases."""
+    from craneopt.studies import process_pool
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        with process_pool(2) as ex:
+            futs = [ex.submit(_sleep_long, i) for i in range(2)]
+            time.sleep(0.5)  # the cases are running
+            raise KeyboardInterrupt
+    assert time.perf_counter() - t0 < 30.0  # not the 60 s of the cases (generous: load)
+    for fut in futs:
+        with pytest.raises(Exception):  # noqa: B017 -- broken pool or cancelled
+            fut.result(timeout=30.0)
