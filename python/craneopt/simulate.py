@@ -788,9 +788,13 @@ def run_closed_loop(
     q_off = np.zeros(nq)
     q_off[lay.kinematic] = u_off
     offset = bool(np.any(u_off != 0.0))
-    h_m, h_p = crane_parameters(crane)[3], crane_parameters(pcrane)[3]
-    if offset or h_p != h_m:
-        X[0] = _plant_start(X[0], lay, h_m, h_p, u_off)
+    if hasattr(crane, "robot_height"):  # a built-in crane (a frames system has none)
+        h_m, h_p = crane_parameters(crane)[3], crane_parameters(pcrane)[3]
+        if offset or h_p != h_m:
+            X[0] = _plant_start(X[0], lay, h_m, h_p, u_off)
+    elif offset:
+        raise ValueError("input_offset: supported for the built-in cranes only (the plant's "
+                         "start on its own string), not for a frames system")
     x0_seen = np.array(X[0])
     x0_seen[cfg] -= q_off
     cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
