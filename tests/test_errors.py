@@ -225,7 +225,7 @@ def test_real_scalars_of_any_real_type_are_accepted(crane) -> None:  # type: ign
         craneopt.RecedingHorizonController(vi, Q8, R2, warm_start=1)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="^methods: "):
         craneopt.optimize(vi, X, XW, UW, Q8, R2, methods="newton")  # type: ignore[arg-type]
-    with pytest.raises(TypeError, match="^vi: must be a MidpointVI, not PlanarCrane$"):
+    with pytest.raises(TypeError, match="^vi: must be a MidpointVI, RK4 or ExplicitEuler, not PlanarCrane$"):
         craneopt.optimize(crane, X, XW, UW, Q8, R2)  # type: ignore[arg-type]
 
 
