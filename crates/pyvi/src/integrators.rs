@@ -110,13 +110,17 @@ impl PyStepInfo {
 
 /// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
 ///
-/// `system` is any built-in system (PlanarCrane, SpatialCrane); the sizes follow it
+/// `system` is a built-in system (PlanarCrane, SpatialCrane), a FramesSystem, or any
+/// object whose `__craneopt_system__()` returns a FramesSystem (a `craneopt.frames.System`;
+/// `system` then returns that object, and pickling pickles it); the sizes follow it
 /// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
 /// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
 /// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
 /// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
-/// u = [xr, yr, r]. Each step solves the discrete Euler-Lagrange equations by Newton's
-/// method to `tolerance` (on the residual norm, and on |h| for the string constraint)
+/// u = [xr, yr, r]; for a frames system x = [q, p (dynamic), v (kinematic)] and
+/// u = [force inputs, kinematic configurations at the next step]. Each step solves the
+/// discrete Euler-Lagrange equations by Newton's method to `tolerance` (on the residual
+/// norm, and on |h| for the constraints)
 /// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
 /// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
 ///

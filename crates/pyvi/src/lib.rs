@@ -1,8 +1,10 @@
 //! Python bindings of `vi_core`: the `craneopt._core` extension module.
 //!
 //! Every class and function is written once, generic over the system, and dispatched over
-//! the built-in systems (see [`systems`]): `MidpointVI`, `optimize`, `Solution` and
-//! `RecedingHorizonController` accept any of them, and their array sizes follow it.
+//! the built-in systems and the size classes of frames systems (see [`systems`],
+//! [`frames`]): `MidpointVI`, `optimize`, `Solution`, `Limits` and
+//! `RecedingHorizonController` accept any of them, and their array sizes follow it (the
+//! user's, through [`embed`]).
 // Methods return tuples of numpy arrays, which clippy counts as complex types.
 #![allow(clippy::type_complexity)]
 use pyo3::prelude::*;

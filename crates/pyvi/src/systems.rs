@@ -1,9 +1,12 @@
 //! The built-in systems: their Python classes (`PlanarCrane`, `SpatialCrane`) and
-//! [`Model`], what the generic bindings need to know of each system's integrator.
+//! [`Model`], what the generic bindings need to know of each system's integrator (frames
+//! systems implement it in `crate::frames`).
 //!
 //! Python classes cannot be generic, so every binding is written once as a generic function
-//! over a [`Model`] and dispatched over the built-in systems by [`crate::with_vi`] (an enum
-//! of the integrators, [`crate::integrators::AnyVI`]). Adding a system is one [`crane_class!`] (or a
+//! over a [`Model`] and dispatched over the systems by [`crate::with_vi`] (an enum of the
+//! integrators, [`crate::integrators::AnyVI`]). A model's sizes and names are runtime
+//! values and its arrays go through its [`crate::embed::Embedding`], so one compiled size
+//! can host systems of smaller user sizes. Adding a system is one [`crane_class!`] (or a
 //! hand-written class), one [`Model`] impl and one enum variant in each of `AnyVI` and
 //! `AnyRhc`; the compiler points at every `match` that needs the new arm.
 
