@@ -12,6 +12,7 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 use vi_core::cost::MAX_HORIZON;
 use vi_core::cost::OutputCost;
 use vi_core::integrators::{ExplicitEuler, Rk4};
+use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::pronto::StdClock;
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
 use vi_core::{CraneVI, SpatialCraneVI};
@@ -51,6 +52,12 @@ pub enum AnyRhc {
             OutputCost<ExplicitEuler, 6, 8, 2>,
         >,
     ),
+    /// A `FramesSystem` in the small size class.
+    FramesSmall(RecedingHorizonController<Watched<FramesVISmall>, 12, 4>),
+    /// A `FramesSystem` in the medium size class.
+    FramesMedium(RecedingHorizonController<Watched<FramesVIMedium>, 20, 6>),
+    /// A `FramesSystem` in the large size class.
+    FramesLarge(RecedingHorizonController<Watched<FramesVILarge>, 30, 8>),
 }
 
 /// Evaluates `$body` with `$c` bound to the controller inside an [`AnyRhc`] (compiled
@@ -62,6 +69,9 @@ macro_rules! with_rhc {
             AnyRhc::Spatial($v) => $body,
             AnyRhc::PlanarRk4($v) => $body,
             AnyRhc::PlanarEuler($v) => $body,
+            AnyRhc::FramesSmall($v) => $body,
+            AnyRhc::FramesMedium($v) => $body,
+            AnyRhc::FramesLarge($v) => $body,
         }
     };
 }

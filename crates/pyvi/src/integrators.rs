@@ -6,18 +6,23 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
 use vi_core::integrators::{ExplicitEuler, Rk4};
+use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::{CraneVI, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count, real, try_filled};
 use crate::embed::Embedding;
 use crate::errors::{guard, invalid_parameter, non_finite_output, step_error};
+use crate::frames::frames_system;
 use crate::interrupt::{self, Watched};
 use crate::systems::{Model, PyPlanarCrane, PySpatialCrane, names};
 
 /// The largest `max_iterations` of a `MidpointVI` (Newton updates per step).
 pub const MAX_NEWTON_ITERATIONS: usize = 10_000;
 
-/// The integrator of one of the built-in systems.
+/// The integrator of a system: a built-in one, or a frames system in its size class.
+// One per Python integrator: the variants' sizes (a frames class holds its padded K^-1)
+// do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone)]
 pub enum AnyVI {
     /// `PlanarCrane`.
@@ -28,6 +33,12 @@ pub enum AnyVI {
     PlanarRk4(Rk4),
     /// `ExplicitEuler(PlanarCrane)`.
     PlanarEuler(ExplicitEuler),
+    /// A `FramesSystem` in the small size class.
+    FramesSmall(FramesVISmall),
+    /// A `FramesSystem` in the medium size class.
+    FramesMedium(FramesVIMedium),
+    /// A `FramesSystem` in the large size class.
+    FramesLarge(FramesVILarge),
 }
 
 /// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
@@ -40,6 +51,9 @@ macro_rules! with_vi {
             $crate::integrators::AnyVI::Spatial($v) => $body,
             $crate::integrators::AnyVI::PlanarRk4($v) => $body,
             $crate::integrators::AnyVI::PlanarEuler($v) => $body,
+            $crate::integrators::AnyVI::FramesSmall($v) => $body,
+            $crate::integrators::AnyVI::FramesMedium($v) => $body,
+            $crate::integrators::AnyVI::FramesLarge($v) => $body,
         }
     };
 }
@@ -53,6 +67,9 @@ impl AnyVI {
         match self {
             AnyVI::Planar(v) => v.tolerance(),
             AnyVI::Spatial(v) => v.tolerance(),
+            AnyVI::FramesSmall(v) => v.tolerance(),
+            AnyVI::FramesMedium(v) => v.tolerance(),
+            AnyVI::FramesLarge(v) => v.tolerance(),
             AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => f64::NAN,
         }
     }
@@ -60,6 +77,9 @@ impl AnyVI {
         match self {
             AnyVI::Planar(v) => v.max_iterations(),
             AnyVI::Spatial(v) => v.max_iterations(),
+            AnyVI::FramesSmall(v) => v.max_iterations(),
+            AnyVI::FramesMedium(v) => v.max_iterations(),
+            AnyVI::FramesLarge(v) => v.max_iterations(),
             AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => 0,
         }
     }
@@ -112,13 +132,17 @@ impl PyStepInfo {
 
 /// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
 ///
-/// `system` is any built-in system (PlanarCrane, SpatialCrane); the sizes follow it
+/// `system` is a built-in system (PlanarCrane, SpatialCrane), a FramesSystem, or any
+/// object whose `__craneopt_system__()` returns a FramesSystem (a `craneopt.frames.System`;
+/// `system` then returns that object, and pickling pickles it); the sizes follow it
 /// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
 /// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
 /// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
 /// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
-/// u = [xr, yr, r]. Each step solves the discrete Euler-Lagrange equations by Newton's
-/// method to `tolerance` (on the residual norm, and on |h| for the string constraint)
+/// u = [xr, yr, r]; for a frames system x = [q, p (dynamic), v (kinematic)] and
+/// u = [force inputs, kinematic configurations at the next step]. Each step solves the
+/// discrete Euler-Lagrange equations by Newton's method to `tolerance` (on the residual
+/// norm, and on |h| for the constraints)
 /// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
 /// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
 ///
@@ -295,7 +319,8 @@ fn del_residual<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     Ok(r.into_pyarray(py))
 }
 
-/// The integrator of `system` (a built-in system object), or a `TypeError` naming it.
+/// The integrator of `system` (a built-in system, a `FramesSystem` or an object with
+/// `__craneopt_system__()`), or a `TypeError` naming it.
 fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
     if let Ok(c) = system.cast::<PyPlanarCrane>() {
         return CraneVI::new(c.get().inner, dt)
@@ -307,8 +332,12 @@ fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
             .map(AnyVI::Spatial)
             .map_err(invalid_parameter);
     }
+    if let Some(f) = frames_system(system)? {
+        return f.get().vi(dt);
+    }
     Err(PyTypeError::new_err(format!(
-        "system: must be a PlanarCrane or a SpatialCrane, not {}",
+        "system: must be a PlanarCrane, a SpatialCrane, a FramesSystem or an object with \
+         __craneopt_system__() (a craneopt.frames.System), not {}",
         system
             .get_type()
             .name()
@@ -346,6 +375,9 @@ impl PyMidpointVI {
             let inner = match vi {
                 AnyVI::Planar(v) => newton!(v),
                 AnyVI::Spatial(v) => newton!(v),
+                AnyVI::FramesSmall(v) => newton!(v),
+                AnyVI::FramesMedium(v) => newton!(v),
+                AnyVI::FramesLarge(v) => newton!(v),
                 // `build` makes midpoint VIs only.
                 v @ (AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_)) => Ok(v),
             }

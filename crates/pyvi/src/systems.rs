@@ -1,9 +1,12 @@
 //! The built-in systems: their Python classes (`PlanarCrane`, `SpatialCrane`) and
-//! [`Model`], what the generic bindings need to know of each system's integrator.
+//! [`Model`], what the generic bindings need to know of each system's integrator (frames
+//! systems implement it in `crate::frames`).
 //!
 //! Python classes cannot be generic, so every binding is written once as a generic function
-//! over a [`Model`] and dispatched over the built-in systems by [`crate::with_vi`] (an enum
-//! of the integrators, [`crate::integrators::AnyVI`]). Adding a system is one [`crane_class!`] (or a
+//! over a [`Model`] and dispatched over the systems by [`crate::with_vi`] (an enum of the
+//! integrators, [`crate::integrators::AnyVI`]). A model's sizes and names are runtime
+//! values and its arrays go through its [`crate::embed::Embedding`], so one compiled size
+//! can host systems of smaller user sizes. Adding a system is one [`crane_class!`] (or a
 //! hand-written class), one [`Model`] impl and one enum variant in each of `AnyVI` and
 //! `AnyRhc`; the compiler points at every `match` that needs the new arm.
 
@@ -93,6 +96,11 @@ pub trait Model<const NX: usize, const NU: usize>:
     fn wrap_vi(self) -> AnyVI;
     /// Where the kinematic inputs sit in the state, and the period (for rate limits).
     fn kinematics(&self) -> KinematicMap<NU>;
+    /// How many (user) inputs lead the input vector as force inputs, which have no
+    /// kinematic configuration and so no rate limit (default none).
+    fn force_inputs(&self) -> usize {
+        0
+    }
 
     /// Why a state outside the domain ([`DiscreteSystem::state_in_domain`]) is refused:
     /// the message after the argument name.
