@@ -40,12 +40,6 @@ pub enum AnyRhc {
     Planar(RecedingHorizonController<Watched<CraneVI>, 8, 2>),
     /// `SpatialCrane`.
     Spatial(RecedingHorizonController<Watched<SpatialCraneVI>, 12, 3>),
-    /// A `FramesSystem` in the small size class.
-    FramesSmall(RecedingHorizonController<Watched<FramesVISmall>, 12, 4>),
-    /// A `FramesSystem` in the medium size class.
-    FramesMedium(RecedingHorizonController<Watched<FramesVIMedium>, 20, 6>),
-    /// A `FramesSystem` in the large size class.
-    FramesLarge(RecedingHorizonController<Watched<FramesVILarge>, 30, 8>),
     /// `RK4(PlanarCrane)`: the cost on the crane's tracking output.
     PlanarRk4(RecedingHorizonController<Watched<Rk4>, 6, 2, StdClock, OutputCost<Rk4, 6, 8, 2>>),
     /// `ExplicitEuler(PlanarCrane)`.
@@ -58,6 +52,12 @@ pub enum AnyRhc {
             OutputCost<ExplicitEuler, 6, 8, 2>,
         >,
     ),
+    /// A `FramesSystem` in the small size class.
+    FramesSmall(RecedingHorizonController<Watched<FramesVISmall>, 12, 4>),
+    /// A `FramesSystem` in the medium size class.
+    FramesMedium(RecedingHorizonController<Watched<FramesVIMedium>, 20, 6>),
+    /// A `FramesSystem` in the large size class.
+    FramesLarge(RecedingHorizonController<Watched<FramesVILarge>, 30, 8>),
 }
 
 /// Evaluates `$body` with `$c` bound to the controller inside an [`AnyRhc`] (compiled
@@ -67,11 +67,11 @@ macro_rules! with_rhc {
         match $c {
             AnyRhc::Planar($v) => $body,
             AnyRhc::Spatial($v) => $body,
+            AnyRhc::PlanarRk4($v) => $body,
+            AnyRhc::PlanarEuler($v) => $body,
             AnyRhc::FramesSmall($v) => $body,
             AnyRhc::FramesMedium($v) => $body,
             AnyRhc::FramesLarge($v) => $body,
-            AnyRhc::PlanarRk4($v) => $body,
-            AnyRhc::PlanarEuler($v) => $body,
         }
     };
 }

@@ -655,7 +655,15 @@ macro_rules! frames_model {
                     .collect())
             }
             $crate::state_tracking_cost!($nx, $nu);
-            fn wrap_rhc(c: RecedingHorizonController<Watched<Self>, $nx, $nu>) -> AnyRhc {
+            fn wrap_rhc(
+                c: RecedingHorizonController<
+                    Watched<Self>,
+                    $nx,
+                    $nu,
+                    vi_core::pronto::StdClock,
+                    Self::Cost,
+                >,
+            ) -> AnyRhc {
                 AnyRhc::$variant(c)
             }
             fn wrap_vi(self) -> AnyVI {

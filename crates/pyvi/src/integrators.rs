@@ -29,16 +29,16 @@ pub enum AnyVI {
     Planar(CraneVI),
     /// `SpatialCrane`.
     Spatial(SpatialCraneVI),
+    /// `RK4(PlanarCrane)` (an explicit integrator, see [`crate::explicit`]).
+    PlanarRk4(Rk4),
+    /// `ExplicitEuler(PlanarCrane)`.
+    PlanarEuler(ExplicitEuler),
     /// A `FramesSystem` in the small size class.
     FramesSmall(FramesVISmall),
     /// A `FramesSystem` in the medium size class.
     FramesMedium(FramesVIMedium),
     /// A `FramesSystem` in the large size class.
     FramesLarge(FramesVILarge),
-    /// `RK4(PlanarCrane)` (an explicit integrator, see [`crate::explicit`]).
-    PlanarRk4(Rk4),
-    /// `ExplicitEuler(PlanarCrane)`.
-    PlanarEuler(ExplicitEuler),
 }
 
 /// Evaluates `$body` with `$v` bound to the integrator inside an [`AnyVI`]: the body is
@@ -49,11 +49,11 @@ macro_rules! with_vi {
         match $vi {
             $crate::integrators::AnyVI::Planar($v) => $body,
             $crate::integrators::AnyVI::Spatial($v) => $body,
+            $crate::integrators::AnyVI::PlanarRk4($v) => $body,
+            $crate::integrators::AnyVI::PlanarEuler($v) => $body,
             $crate::integrators::AnyVI::FramesSmall($v) => $body,
             $crate::integrators::AnyVI::FramesMedium($v) => $body,
             $crate::integrators::AnyVI::FramesLarge($v) => $body,
-            $crate::integrators::AnyVI::PlanarRk4($v) => $body,
-            $crate::integrators::AnyVI::PlanarEuler($v) => $body,
         }
     };
 }
@@ -132,13 +132,17 @@ impl PyStepInfo {
 
 /// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
 ///
-/// `system` is any built-in system (PlanarCrane, SpatialCrane); the sizes follow it
+/// `system` is a built-in system (PlanarCrane, SpatialCrane), a FramesSystem, or any
+/// object whose `__craneopt_system__()` returns a FramesSystem (a `craneopt.frames.System`;
+/// `system` then returns that object, and pickling pickles it); the sizes follow it
 /// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
 /// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
 /// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
 /// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
-/// u = [xr, yr, r]. Each step solves the discrete Euler-Lagrange equations by Newton's
-/// method to `tolerance` (on the residual norm, and on |h| for the string constraint)
+/// u = [xr, yr, r]; for a frames system x = [q, p (dynamic), v (kinematic)] and
+/// u = [force inputs, kinematic configurations at the next step]. Each step solves the
+/// discrete Euler-Lagrange equations by Newton's method to `tolerance` (on the residual
+/// norm, and on |h| for the constraints)
 /// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
 /// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
 ///
