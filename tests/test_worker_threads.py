@@ -81,7 +81,9 @@ def test_controller_is_bit_identical_for_any_thread_count_and_pickles_threads(cr
             out.append(u_next)
             x = vi.step(x, u)
             u = u_next
-        plans.append((np.array(out), ctrl.last_solution.U.copy()))
+        last = ctrl.last_solution
+        assert last is not None
+        plans.append((np.array(out), last.U.copy()))
         if threads == 2:
             for clone in (pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)):
                 assert clone.threads == 2

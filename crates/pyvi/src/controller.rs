@@ -533,7 +533,10 @@ impl PyRecedingHorizonController {
     #[getter]
     fn resolve_stages(&self) -> PyResult<bool> {
         let g = self.lock()?;
-        Ok(with_rhc!(&g.inner, |c| c.optimizer().settings().resolve_stages))
+        Ok(with_rhc!(&g.inner, |c| c
+            .optimizer()
+            .settings()
+            .resolve_stages))
     }
     /// Horizon N (steps).
     #[getter]

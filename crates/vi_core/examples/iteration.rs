@@ -432,8 +432,10 @@ fn count_default(it: &mut Iter<'_>, reps: usize) {
 }
 #[inline(never)]
 fn count_resolve(it: &mut Iter<'_>, reps: usize) {
-    for _ in 0..reps {
+    // (A body of its own, so that the linker does not fold it into `count_default`.)
+    for i in 0..reps {
         it.full();
+        black_box(i);
     }
 }
 #[inline(never)]

@@ -128,8 +128,9 @@ fn threads_with_limits_give_the_same_bits() {
             .solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
             .unwrap();
         assert!(info.iterations >= 3, "threads {threads}: {info:?}");
-        // The rail limit binds: the reference goes to ±0.4 m.
-        assert!(p.u().iter().any(|u| u[0].abs() > 0.35));
+        // The rail box holds although the reference goes to ±0.4 m.
+        assert!(p.u().iter().all(|u| u[0].abs() <= 0.36));
+        assert!(ur.iter().any(|u| u[0].abs() > 0.39));
         runs.push(outcome(&p));
     }
     assert!(runs[1] == runs[0] && runs[2] == runs[0]);

@@ -31,6 +31,7 @@ multiversion! {
 /// One descent-direction computation at the stored iterate (MODEL_SPEC §6 steps 1–6).
 /// Returns `(dcost, method used)`, or `Err(dcost)` when no method gives a descent direction
 /// (or the projection LQR fails, with `dcost = NaN`).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn direction_kernel<S, const NX: usize, const NU: usize>(
     system: &S,
