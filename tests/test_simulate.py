@@ -157,7 +157,8 @@ def test_reproduces_rhc_runs(freq: float, nsteps: int) -> None:
     every 10 and 30 Hz run of rhc_runs.json with descent_tolerance 1e-6 (measured: states to ~1e-14)."""
     run = next(r for r in _rhc_runs() if r["freq"] == freq and r["nsteps"] == nsteps)
     res = simulate_rhc(
-        _crane(), paper_ref(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6, **PAPER
+        _crane(), paper_ref(), freq=run["freq"], horizon_steps=run["nsteps"], tolerance=1e-6,
+        resolve_stages=True, **PAPER
     )
     assert res.X.shape == (run["M"] + 1, 8)
     np.testing.assert_allclose(res.t, np.asarray(run["t"]), rtol=0, atol=1e-12)

@@ -917,6 +917,7 @@ def simulate_rhc(
     measurement_delay_steps: int = 0,
     plant_crane: Any = None,
     limits: Any = None,
+    resolve_stages: bool = False,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -996,6 +997,11 @@ def simulate_rhc(
         from the first period on: the controller's every input is inside the input limits,
         the setup window of ``first_input="solve"`` is optimized with them and the
         ``"reference"`` first inputs are saturated into them.
+    resolve_stages
+        Re-solve every stage before linearizing it, as the reference implementation does
+        (``RecedingHorizonController(resolve_stages=...)``): with the paper's protocol the
+        stored reference runs are then reproduced to round-off. Default False (the results
+        differ only within the integrator's Newton tolerance).
 
     The controller degrades instead of raising when a window cannot be solved (see
     ``SimulationResult.events``); a plant failure ends the run with the partial result and
@@ -1043,6 +1049,7 @@ def simulate_rhc(
         max_iterations=int(max_iterations),
         warm_start=bool(warm_start),
         limits=limits,
+        resolve_stages=bool(resolve_stages),
     )
     return run_closed_loop(
         crane,
