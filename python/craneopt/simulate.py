@@ -983,6 +983,7 @@ def simulate_rhc(
     integrator: str = "vi",
     substeps: int = 1,
     input_offset: ArrayLike | None = None,
+    resolve_stages: bool = False,
 ) -> SimulationResult:
     """Simulate receding-horizon control of the crane along ``ref`` (MODEL_SPEC §7).
 
@@ -1084,6 +1085,11 @@ def simulate_rhc(
     substeps
         Scheme steps per period of an explicit ``integrator`` (an int >= 1; ignored for
         ``"vi"``).
+    resolve_stages
+        Re-solve every stage before linearizing it, as the reference implementation does
+        (``RecedingHorizonController(resolve_stages=...)``): with the paper's protocol the
+        stored reference runs are then reproduced to round-off. Default False (the results
+        differ only within the integrator's Newton tolerance).
 
     The controller degrades instead of raising when a window cannot be solved (see
     ``SimulationResult.events``); a plant failure ends the run with the partial result and
@@ -1133,6 +1139,7 @@ def simulate_rhc(
         max_iterations=int(max_iterations),
         warm_start=bool(warm_start),
         limits=limits,
+        resolve_stages=bool(resolve_stages),
     )
     if integrator != "vi":
         ctrl = MinimalStateController(ctrl, model)
