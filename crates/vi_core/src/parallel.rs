@@ -23,9 +23,8 @@
 //! the previous one. The optimizer's own code allocates nothing.
 //!
 //! # Short horizons stay on one thread
-//! Below [`PARALLEL_MIN_STAGES`] stages (measured on the planar crane, `benches/README.md`)
-//! handing work to another thread costs more than it saves, and the solve runs on the
-//! calling thread without touching the pool.
+//! Below [`PARALLEL_MIN_STAGES`] stages handing work to another thread costs more than it
+//! saves, and the solve runs on the calling thread without touching the pool.
 
 use std::sync::Arc;
 
@@ -35,8 +34,9 @@ use crate::error::InputError;
 pub const MAX_THREADS: usize = 64;
 
 /// Horizons shorter than this run on the calling thread whatever `threads` is: below it
-/// the hand-off to the pool's workers costs more than the per-stage work it spreads
-/// (measured: `benches/README.md`, "threads").
+/// the hand-off to the pool's workers costs more than the per-stage work it spreads.
+/// Provisional: the shared machine's load has not allowed a clean break-even measurement
+/// yet (`benches/README.md`, issue 15).
 pub const PARALLEL_MIN_STAGES: usize = 200;
 
 /// Stages per chunk of parallel work (fixed, independent of the thread count).
