@@ -246,10 +246,14 @@ def test_lqr_at_the_3d_sizes(vi3) -> None:  # type: ignore[no-untyped-def]
     Ks, Ps = craneopt.tv_lqr(np.tile(A, (n, 1, 1)), np.tile(B, (n, 1, 1)), Q3, R3, Q3)
     assert Ks.shape == (n, 3, 12) and Ps.shape == (n + 1, 12, 12)
     np.testing.assert_allclose(Ps[0], P, rtol=1e-7, atol=1e-8)
-    with pytest.raises(ValueError, match=r"^B: expected shape \(12, 3\)"):
+    with pytest.raises(ValueError, match=r"^B: expected shape \(12, 3\), got \(11, 3\)"):
+        craneopt.dare(A, B[:11], Q3, R3)
+    # nu follows B: two inputs want a (2, 2) R.
+    with pytest.raises(ValueError, match=r"^R: expected shape \(2, 2\), got \(3, 3\)"):
         craneopt.dare(A, B[:, :2], Q3, R3)
-    with pytest.raises(ValueError, match="^A: state dimension 5 is not that of a built-in"):
-        craneopt.dare(np.eye(5), np.ones((5, 1)), np.eye(5), np.eye(1))
+    # Other sizes are solved too (tests/test_lqr_any_size.py); beyond 30 states, refused.
+    with pytest.raises(ValueError, match=r"^A: expected shape \(nx, nx\) with 1 <= nx <= 30"):
+        craneopt.dare(np.eye(31), np.ones((31, 1)), np.eye(31), np.eye(1))
 
 
 def test_every_3d_object_pickles(vi3) -> None:  # type: ignore[no-untyped-def]

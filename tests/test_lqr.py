@@ -65,7 +65,8 @@ def test_long_horizon_tv_lqr_approaches_dare(crane_linearization) -> None:  # ty
 
 
 def test_scalar_dare_closed_form() -> None:
-    # x' = a x + b u, cost q x^2 + r u^2 (embedded in the 8/2-dimensional API).
+    # x' = a x + b u, cost q x^2 + r u^2, embedded in an 8-state, 2-input problem with
+    # decoupled other states (tests/test_lqr_any_size.py solves it at size (1, 1)).
     a, b, q, r = 1.2, 0.5, 2.0, 0.3
     A = np.eye(8) * 0.5
     A[0, 0] = a

@@ -29,7 +29,8 @@ use crate::errors::value_error;
 /// steps returns 640 MB of states). Longer arrays are refused before anything is copied.
 pub const MAX_ARRAY_STAGES: usize = 10_000_000;
 
-fn shape_str(s: &[usize]) -> String {
+/// A shape as the tuple numpy prints: `(3,)`, `(2, 3)`.
+pub fn shape_str(s: &[usize]) -> String {
     match s {
         [n] => format!("({n},)"),
         _ => {
@@ -358,8 +359,21 @@ pub fn matrix<const R: usize, const C: usize>(
     name: &str,
     obj: &Bound<'_, PyAny>,
 ) -> PyResult<SMatrix<f64, R, C>> {
-    with_array(name, obj, &[Some(R), Some(C)], |v| {
-        Ok(SMatrix::from_fn(|i, j| v[[i, j]]))
+    matrix_block(name, obj, (R, C))
+}
+
+/// Reads a `(rows, cols)` array as a compiled `R x C` matrix holding it in its top-left
+/// block, zero elsewhere (`rows <= R`, `cols <= C`).
+pub fn matrix_block<const R: usize, const C: usize>(
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+    (rows, cols): (usize, usize),
+) -> PyResult<SMatrix<f64, R, C>> {
+    debug_assert!(rows <= R && cols <= C);
+    with_array(name, obj, &[Some(rows), Some(cols)], |v| {
+        Ok(SMatrix::from_fn(|i, j| {
+            if i < rows && j < cols { v[[i, j]] } else { 0.0 }
+        }))
     })
 }
 
@@ -374,15 +388,24 @@ pub fn vectors<const N: usize>(
     })
 }
 
-/// Reads a `(T, R, C)` array as `T` matrices; `len` fixes `T` when given.
+/// Reads a `(T, rows, cols)` array as `T` compiled `R x C` matrices holding it in their
+/// top-left block, zero elsewhere (`rows <= R`, `cols <= C`); `len` fixes `T` when given.
 pub fn matrices<const R: usize, const C: usize>(
     name: &str,
     obj: &Bound<'_, PyAny>,
     len: Option<usize>,
+    (rows, cols): (usize, usize),
 ) -> PyResult<Vec<SMatrix<f64, R, C>>> {
-    with_array(name, obj, &[len, Some(R), Some(C)], |v| {
+    debug_assert!(rows <= R && cols <= C);
+    with_array(name, obj, &[len, Some(rows), Some(cols)], |v| {
         try_collect(name, v.shape()[0], |t| {
-            SMatrix::from_fn(|i, j| v[[t, i, j]])
+            SMatrix::from_fn(|i, j| {
+                if i < rows && j < cols {
+                    v[[t, i, j]]
+                } else {
+                    0.0
+                }
+            })
         })
     })
 }
@@ -411,12 +434,15 @@ pub fn vectors_out<'py, const N: usize>(
     Array2::from_shape_fn((vs.len(), N), |(t, i)| vs[t][i]).into_pyarray(py)
 }
 
-/// Matrices as a new `(T, R, C)` numpy array.
+/// The top-left `(rows, cols)` blocks of compiled matrices as a new `(T, rows, cols)` numpy
+/// array (`rows <= R`, `cols <= C`).
 pub fn matrices_out<'py, const R: usize, const C: usize>(
     py: Python<'py>,
     ms: &[SMatrix<f64, R, C>],
+    (rows, cols): (usize, usize),
 ) -> Bound<'py, PyArray3<f64>> {
-    Array3::from_shape_fn((ms.len(), R, C), |(t, i, j)| ms[t][(i, j)]).into_pyarray(py)
+    debug_assert!(rows <= R && cols <= C);
+    Array3::from_shape_fn((ms.len(), rows, cols), |(t, i, j)| ms[t][(i, j)]).into_pyarray(py)
 }
 
 /// Checks that `m` is symmetric to 1e-12 relative to its largest entry.
@@ -464,38 +490,13 @@ pub fn check_definite(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
     Ok(())
 }
 
-fn dynamic<const N: usize>(m: &SMatrix<f64, N, N>) -> DMatrix<f64> {
-    DMatrix::from_column_slice(N, N, m.as_slice())
-}
-
-/// Reads a symmetric positive semidefinite weight matrix.
-pub fn psd_weight<const N: usize>(
-    name: &str,
-    obj: &Bound<'_, PyAny>,
-) -> PyResult<SMatrix<f64, N, N>> {
-    let m = matrix::<N, N>(name, obj)?;
-    check_semidefinite(name, &dynamic(&m))?;
-    Ok(m)
-}
-
-/// Reads a symmetric positive definite weight matrix.
-pub fn pd_weight<const N: usize>(
-    name: &str,
-    obj: &Bound<'_, PyAny>,
-) -> PyResult<SMatrix<f64, N, N>> {
-    let m = matrix::<N, N>(name, obj)?;
-    check_definite(name, &dynamic(&m))?;
-    Ok(m)
-}
-
 /// Whether every entry is finite.
 pub fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
     values.into_iter().all(|v| v.is_finite())
 }
 
-/// The last dimension of array argument `obj` (after the same dtype checks as every array
-/// argument), or `None` for a 0-d array: the bindings that take any system's sizes
-/// dispatch on it.
-pub fn last_dim(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
-    Ok(real_array(name, obj)?.shape().last().copied())
+/// The shape of array argument `obj` (after the same dtype checks as every array argument):
+/// the bindings that take any size read the sizes from it.
+pub fn shape(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
+    Ok(real_array(name, obj)?.shape().to_vec())
 }

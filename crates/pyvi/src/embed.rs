@@ -21,10 +21,11 @@
 //!
 //! Every binding entry point reads and writes through an [`Embedding`] (the system's, from
 //! [`crate::systems::Model::embedding`]): `MidpointVI`'s methods, `optimize`,
-//! `RecedingHorizonController`, `Solution`, `Limits`. (`tv_lqr`/`dare` take matrices only,
-//! at built-in sizes.) A controller's pickled warm-start state is kept in the compiled
-//! layout: it is internal (never returned as an array) and is restored into the same size
-//! class, since the pickle carries the system it was built for.
+//! `RecedingHorizonController`, `Solution`, `Limits`; `tv_lqr`/`dare` embed a problem of
+//! any size in a size class of their own, the user's components first. A controller's
+//! pickled warm-start state is kept in the compiled layout: it is internal (never returned
+//! as an array) and is restored into the same size class, since the pickle carries the
+//! system it was built for.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use numpy::ndarray::Array2;

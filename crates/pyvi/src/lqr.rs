@@ -1,10 +1,20 @@
-//! `tv_lqr` and `dare` at the sizes of every built-in system.
+//! `tv_lqr` and `dare` for any system size: 1 <= nx <= 30 states, 1 <= nu <= 8 inputs.
 //!
-//! The core's Riccati recursions are const-generic (fixed-size, allocation-free); the
-//! bindings dispatch on the state dimension nx of `A` over the built-in systems' sizes
-//! (`with_lqr_size!`): nx = 8 (PlanarCrane, nu = 2) and nx = 12 (SpatialCrane, nu = 3).
-//! The numbers are the core's at those sizes, bit for bit; other sizes are a `ValueError`
-//! naming `A`.
+//! The core's Riccati recursions are const-generic (fixed-size, allocation-free), so the
+//! bindings run a problem in the smallest compiled *size class* `(NX, NU)` that holds it
+//! (`with_lqr_class!`). The built-in systems' sizes, (8, 2)
+//! (PlanarCrane) and (12, 3) (SpatialCrane), are classes of their own: their arrays are
+//! the compiled matrices, and the numbers are the core's at those sizes bit for bit.
+//!
+//! A smaller problem is embedded in its class with inert padding after the user's
+//! components: padded states have zero dynamics (their rows and columns of `A`, their rows
+//! of `B` are 0) and zero weight in `Q`, `Qf`; padded inputs have zero columns of `B` and
+//! identity `R` (the padding of [`crate::embed`]'s weights). Then every padded entry of the
+//! recursion is a zero that the core's products add after the user's terms (`x + 0 = x`),
+//! the Cholesky factor of `R + B'PB` is block diagonal with the padding's block the
+//! identity, and the padded gains and cost-to-go blocks are exactly 0: the user's blocks
+//! are those of the unpadded problem to the last bit (tests/test_lqr_any_size.py checks it
+//! between classes), and they are gathered back at the user's sizes.
 
 use nalgebra::SMatrix;
 use numpy::{PyArray2, PyArray3};
@@ -13,31 +23,82 @@ use vi_core::cost::MAX_HORIZON;
 use vi_core::lqr;
 
 use crate::convert::{
-    Arg, all_finite, count, last_dim, matrices, matrices_out, matrix, matrix_out, pd_weight,
-    psd_weight, real, try_filled,
+    Arg, all_finite, count, matrices, matrices_out, matrix_block, real, shape, shape_str,
+    try_filled,
 };
+use crate::embed::{Embedding, Slots, Weight};
 use crate::errors::{guard, lqr_error, value_error};
 use crate::interrupt;
 
 /// The largest `max_iterations` of `dare`.
 pub const MAX_DARE_ITERATIONS: usize = 1_000_000;
 
-/// Calls `$f::<NX, NU>($args)` at the built-in sizes whose state dimension is `$nx`
-/// (`None`: an array without dimensions, whose shape error the first size reports).
-macro_rules! with_lqr_size {
-    ($nx:expr, $f:ident($($arg:expr),*)) => {
-        match $nx {
-            None | Some(8) => $f::<8, 2>($($arg),*),
-            Some(12) => $f::<12, 3>($($arg),*),
-            Some(n) => Err(value_error(
-                "A",
+/// The largest state dimension nx of `tv_lqr` and `dare`.
+pub const MAX_NX: usize = 30;
+/// The largest input dimension nu of `tv_lqr` and `dare`.
+pub const MAX_NU: usize = 8;
+
+/// Calls `$f::<NX, NU>($args)` in the first compiled size class `(NX, NU)` that holds
+/// `$dims` (checked to be at most (`MAX_NX`, `MAX_NU`) before). The classes, smallest
+/// first: (8, 2) and (12, 3), the built-in systems' sizes; (12, 4), (20, 6) and (30, 8),
+/// those of the frames size classes (small, medium, large).
+macro_rules! with_lqr_class {
+    ($dims:expr, $f:ident($($arg:expr),*)) => {
+        match $dims {
+            (..=8, ..=2) => $f::<8, 2>($($arg),*),
+            (..=12, ..=3) => $f::<12, 3>($($arg),*),
+            (..=12, ..=4) => $f::<12, 4>($($arg),*),
+            (..=20, ..=6) => $f::<20, 6>($($arg),*),
+            _ => $f::<30, 8>($($arg),*),
+        }
+    };
+}
+
+/// Slot `i` is user component `i`: the user's components lead, the padding follows.
+const PREFIX: [usize; MAX_NX] = {
+    let mut s = [0; MAX_NX];
+    let mut i = 0;
+    while i < MAX_NX {
+        s[i] = i;
+        i += 1;
+    }
+    s
+};
+
+/// The first `n` of the `N` compiled slots (the identity when `n == N`).
+fn prefix<const N: usize>(n: usize) -> Slots<'static> {
+    if n == N {
+        Slots::IDENTITY
+    } else {
+        Slots::padded(&PREFIX[..n])
+    }
+}
+
+/// `(nx, nu)` of an LQR problem, read from the last dimensions of `A` and `B` (whose
+/// shapes `a_shape`, `b_shape` are written into the error messages), checked to be in
+/// 1..=`MAX_NX`, 1..=`MAX_NU`; the full shapes are checked when the arrays are read.
+fn lqr_dims(
+    a: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    a_shape: &str,
+    b_shape: &str,
+) -> PyResult<(usize, usize)> {
+    let dim = |name: &str, obj: &Bound<'_, PyAny>, expected: &str, what: &str, max: usize| {
+        let s = shape(name, obj)?;
+        match s.last() {
+            Some(&n) if (1..=max).contains(&n) => Ok(n),
+            _ => Err(value_error(
+                name,
                 format!(
-                    "state dimension {n} is not that of a built-in system: expected 8 \
-                     (PlanarCrane, nu = 2) or 12 (SpatialCrane, nu = 3)"
+                    "expected shape {expected} with 1 <= {what} <= {max}, got {}",
+                    shape_str(&s)
                 ),
             )),
         }
     };
+    let nx = dim("A", a, a_shape, "nx", MAX_NX)?;
+    let nu = dim("B", b, b_shape, "nu", MAX_NU)?;
+    Ok((nx, nu))
 }
 
 /// `LqrError` for a result that overflowed.
@@ -60,7 +121,7 @@ fn lqr_overflow(what: &str) -> PyErr {
 ///     (K, P): gains (N, nu, nx) for the feedback u = u_bar - K (x - x_bar), and the
 ///     cost-to-go matrices (N+1, nx, nx) with P[N] = Qf.
 ///
-/// (nx, nu) is that of a built-in system: (8, 2) (PlanarCrane) or (12, 3) (SpatialCrane).
+/// Any size 1 <= nx <= 30, 1 <= nu <= 8 (a larger one is a ValueError naming A or B).
 ///
 /// N is at most 1_000_000. Raises LqrError when R + B'PB is not positive definite or the
 /// result overflows float64; Ctrl-C stops it (KeyboardInterrupt).
@@ -75,39 +136,34 @@ pub fn py_tv_lqr<'py>(
     R: &Bound<'py, PyAny>,
     Qf: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)> {
-    guard(|| with_lqr_size!(last_dim("A", A)?, tv_lqr(py, A, B, Q, R, Qf)))
+    guard(|| {
+        let dims = lqr_dims(A, B, "(N, nx, nx)", "(N, nx, nu)")?;
+        with_lqr_class!(dims, tv_lqr(py, dims, A, B, Q, R, Qf))
+    })
 }
 
 #[allow(non_snake_case)]
 fn tv_lqr<'py, const NX: usize, const NU: usize>(
     py: Python<'py>,
+    (nx, nu): (usize, usize),
     A: &Bound<'py, PyAny>,
     B: &Bound<'py, PyAny>,
     Q: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     Qf: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>)> {
-    let a = matrices::<NX, NX>("A", A, None)?;
+    let a = matrices::<NX, NX>("A", A, None, (nx, nx))?;
     if a.len() > MAX_HORIZON {
         return Err(value_error(
             "A",
             format!("expected a horizon N <= {MAX_HORIZON}, got {}", a.len()),
         ));
     }
-    let b = matrices::<NX, NU>("B", B, None)?;
-    if b.len() != a.len() {
-        return Err(value_error(
-            "B",
-            format!(
-                "expected shape ({}, {NX}, {NU}) to match A's horizon, got horizon {}",
-                a.len(),
-                b.len()
-            ),
-        ));
-    }
-    let q = psd_weight::<NX>("Q", Q)?;
-    let r = pd_weight::<NU>("R", R)?;
-    let qf = psd_weight::<NX>("Qf", Qf)?;
+    let b = matrices::<NX, NU>("B", B, Some(a.len()), (nx, nu))?;
+    let (x, u) = (prefix::<NX>(nx), prefix::<NU>(nu));
+    let q = Embedding::weight::<NX>("Q", Q, x, Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", R, u, Weight::Definite)?;
+    let qf = Embedding::weight::<NX>("Qf", Qf, x, Weight::Semidefinite)?;
     let n = a.len();
     let mut k = try_filled("A", n, SMatrix::<f64, NU, NX>::zeros())?;
     let mut p = try_filled("A", n + 1, SMatrix::<f64, NX, NX>::zeros())?;
@@ -117,14 +173,17 @@ fn tv_lqr<'py, const NX: usize, const NU: usize>(
     {
         return Err(lqr_overflow("tv_lqr"));
     }
-    Ok((matrices_out(py, &k), matrices_out(py, &p)))
+    Ok((
+        matrices_out(py, &k, (nu, nx)),
+        matrices_out(py, &p, (nx, nx)),
+    ))
 }
 
 /// Infinite-horizon discrete LQR: the stabilizing solution of the DARE by Riccati iteration.
 ///
 /// Args:
-///     A: (nx, nx), B: (nx, nu), Q: (nx, nx) symmetric PSD, R: (nu, nu) symmetric PD, with
-///         (nx, nu) that of a built-in system: (8, 2) or (12, 3).
+///     A: (nx, nx), B: (nx, nu), Q: (nx, nx) symmetric PSD, R: (nu, nu) symmetric PD, of
+///         any size 1 <= nx <= 30, 1 <= nu <= 8 (a larger one is a ValueError naming A or B).
 ///     tolerance: relative change of P at which the iteration has converged.
 ///     max_iterations: iteration cap (1 to 1_000_000); reaching it raises LqrError.
 ///
@@ -151,16 +210,15 @@ pub fn py_dare<'py>(
     max_iterations: Arg<i128>,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
     guard(|| {
-        with_lqr_size!(
-            last_dim("A", A)?,
-            dare(py, A, B, Q, R, tolerance, max_iterations)
-        )
+        let dims = lqr_dims(A, B, "(nx, nx)", "(nx, nu)")?;
+        with_lqr_class!(dims, dare(py, dims, A, B, Q, R, tolerance, max_iterations))
     })
 }
 
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 fn dare<'py, const NX: usize, const NU: usize>(
     py: Python<'py>,
+    (nx, nu): (usize, usize),
     A: &Bound<'py, PyAny>,
     B: &Bound<'py, PyAny>,
     Q: &Bound<'py, PyAny>,
@@ -170,10 +228,11 @@ fn dare<'py, const NX: usize, const NU: usize>(
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
     let tolerance = real("tolerance", tolerance)?;
     let max_iterations = count("max_iterations", max_iterations, 1, MAX_DARE_ITERATIONS)?;
-    let a = matrix::<NX, NX>("A", A)?;
-    let b = matrix::<NX, NU>("B", B)?;
-    let q = psd_weight::<NX>("Q", Q)?;
-    let r = pd_weight::<NU>("R", R)?;
+    let a = matrix_block::<NX, NX>("A", A, (nx, nx))?;
+    let b = matrix_block::<NX, NU>("B", B, (nx, nu))?;
+    let (x, u) = (prefix::<NX>(nx), prefix::<NU>(nu));
+    let q = Embedding::weight::<NX>("Q", Q, x, Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", R, u, Weight::Definite)?;
     if !(tolerance.is_finite() && tolerance > 0.0) {
         return Err(value_error(
             "tolerance",
@@ -185,5 +244,8 @@ fn dare<'py, const NX: usize, const NU: usize>(
     if !all_finite(sol.k.iter()) || !all_finite(sol.p.iter()) {
         return Err(lqr_overflow("dare"));
     }
-    Ok((matrix_out(py, &sol.k), matrix_out(py, &sol.p)))
+    Ok((
+        Embedding::matrix_out(py, &sol.k, u, x),
+        Embedding::matrix_out(py, &sol.p, x, x),
+    ))
 }
