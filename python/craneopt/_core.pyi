@@ -286,7 +286,10 @@ class ExplicitEuler:
 
 def tv_lqr(
     A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, Qf: ArrayLike
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A (N, nx, nx), B (N, nx, nu), Q, Qf (nx, nx), R (nu, nu) -> K (N, nu, nx),
+    P (N+1, nx, nx); any 1 <= nx <= 30, 1 <= nu <= 8."""
+
 def dare(
     A: ArrayLike,
     B: ArrayLike,
@@ -294,7 +297,9 @@ def dare(
     R: ArrayLike,
     tolerance: float = 1e-12,
     max_iterations: int = 100000,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A (nx, nx), B (nx, nu), Q (nx, nx), R (nu, nu) -> K (nu, nx), P (nx, nx); any
+    1 <= nx <= 30, 1 <= nu <= 8."""
 
 @final
 class Status:
