@@ -254,17 +254,9 @@ pub fn try_collect<T>(name: &str, n: usize, f: impl FnMut(usize) -> T) -> PyResu
     Ok(v)
 }
 
-/// A zero-filled vector of `n` elements, allocated fallibly.
+/// A vector of `n` copies of `value`, allocated fallibly.
 pub fn try_filled<T: Clone>(name: &str, n: usize, value: T) -> PyResult<Vec<T>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(n).map_err(|_| {
-        PyMemoryError::new_err(format!(
-            "{name}: could not allocate {} bytes",
-            n.saturating_mul(size_of::<T>())
-        ))
-    })?;
-    v.resize(n, value);
-    Ok(v)
+    try_collect(name, n, |_| value.clone())
 }
 
 /// Reads `obj` as a float64 array of exactly `shape` (`None` entries are free) with finite

@@ -74,6 +74,19 @@ fn prefix<const N: usize>(n: usize) -> Slots<'static> {
     }
 }
 
+/// The stage weights `Q` (PSD, padding 0) and `R` (PD, padding identity) at the user's
+/// sizes `(nx, nu)`, embedded in the class `(NX, NU)`.
+#[allow(non_snake_case)]
+fn weights<const NX: usize, const NU: usize>(
+    Q: &Bound<'_, PyAny>,
+    R: &Bound<'_, PyAny>,
+    (nx, nu): (usize, usize),
+) -> PyResult<(SMatrix<f64, NX, NX>, SMatrix<f64, NU, NU>)> {
+    let q = Embedding::weight::<NX>("Q", Q, prefix::<NX>(nx), Weight::Semidefinite)?;
+    let r = Embedding::weight::<NU>("R", R, prefix::<NU>(nu), Weight::Definite)?;
+    Ok((q, r))
+}
+
 /// `(nx, nu)` of an LQR problem, read from the last dimensions of `A` and `B` (whose
 /// shapes `a_shape`, `b_shape` are written into the error messages), checked to be in
 /// 1..=`MAX_NX`, 1..=`MAX_NU`; the full shapes are checked when the arrays are read.
@@ -160,10 +173,8 @@ fn tv_lqr<'py, const NX: usize, const NU: usize>(
         ));
     }
     let b = matrices::<NX, NU>("B", B, Some(a.len()), (nx, nu))?;
-    let (x, u) = (prefix::<NX>(nx), prefix::<NU>(nu));
-    let q = Embedding::weight::<NX>("Q", Q, x, Weight::Semidefinite)?;
-    let r = Embedding::weight::<NU>("R", R, u, Weight::Definite)?;
-    let qf = Embedding::weight::<NX>("Qf", Qf, x, Weight::Semidefinite)?;
+    let (q, r) = weights::<NX, NU>(Q, R, (nx, nu))?;
+    let qf = Embedding::weight::<NX>("Qf", Qf, prefix::<NX>(nx), Weight::Semidefinite)?;
     let n = a.len();
     let mut k = try_filled("A", n, SMatrix::<f64, NU, NX>::zeros())?;
     let mut p = try_filled("A", n + 1, SMatrix::<f64, NX, NX>::zeros())?;
@@ -230,9 +241,7 @@ fn dare<'py, const NX: usize, const NU: usize>(
     let max_iterations = count("max_iterations", max_iterations, 1, MAX_DARE_ITERATIONS)?;
     let a = matrix_block::<NX, NX>("A", A, (nx, nx))?;
     let b = matrix_block::<NX, NU>("B", B, (nx, nu))?;
-    let (x, u) = (prefix::<NX>(nx), prefix::<NU>(nu));
-    let q = Embedding::weight::<NX>("Q", Q, x, Weight::Semidefinite)?;
-    let r = Embedding::weight::<NU>("R", R, u, Weight::Definite)?;
+    let (q, r) = weights::<NX, NU>(Q, R, (nx, nu))?;
     if !(tolerance.is_finite() && tolerance > 0.0) {
         return Err(value_error(
             "tolerance",
@@ -244,6 +253,7 @@ fn dare<'py, const NX: usize, const NU: usize>(
     if !all_finite(sol.k.iter()) || !all_finite(sol.p.iter()) {
         return Err(lqr_overflow("dare"));
     }
+    let (x, u) = (prefix::<NX>(nx), prefix::<NU>(nu));
     Ok((
         Embedding::matrix_out(py, &sol.k, u, x),
         Embedding::matrix_out(py, &sol.p, x, x),

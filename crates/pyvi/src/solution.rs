@@ -54,14 +54,18 @@ impl PyStatus {
     }
 }
 
+/// The status named `name` (the inverse of `SolveStatus::as_str`, the one name table).
 fn status_from_name(name: &str) -> PyResult<SolveStatus> {
-    Ok(match name {
-        "CONVERGED" => SolveStatus::Converged,
-        "MAX_ITERATIONS" => SolveStatus::MaxIterations,
-        "TIME_LIMIT" => SolveStatus::TimeLimit,
-        "LINE_SEARCH_FAILED" => SolveStatus::LineSearchFailed,
-        _ => return Err(value_error("state", format!("unknown status '{name}'"))),
-    })
+    [
+        PyStatus::CONVERGED,
+        PyStatus::MAX_ITERATIONS,
+        PyStatus::TIME_LIMIT,
+        PyStatus::LINE_SEARCH_FAILED,
+    ]
+    .into_iter()
+    .map(SolveStatus::from)
+    .find(|s| s.as_str() == name)
+    .ok_or_else(|| value_error("state", format!("unknown status '{name}'")))
 }
 
 pub fn method_from_name(name: &str) -> PyResult<Method> {
