@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import vector as _vector
 from .systems import Layout, known_layout, layout
 
 __all__ = [
@@ -71,16 +72,6 @@ def symmetric_matrix(name: str, value: ArrayLike, n: int, *, positive_definite: 
         raise ValueError(f"{name} must be positive definite, smallest eigenvalue {ev[0]!r}")
     if not positive_definite and float(ev[0]) < -1e-12 * scale:
         raise ValueError(f"{name} must be positive semidefinite, smallest eigenvalue {ev[0]!r}")
-    return a
-
-
-def _vector(name: str, value: ArrayLike, n: int, lay: Layout | None = None) -> FloatArray:
-    a = np.asarray(value, dtype=np.float64)
-    if a.shape != (n,):
-        of = "" if lay is None else f" for {lay.describe()}"
-        raise ValueError(f"{name} must have shape ({n},){of}, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
     return a
 
 

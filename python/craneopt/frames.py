@@ -46,13 +46,14 @@ the :class:`System` itself.
 
 from __future__ import annotations
 
-import math
 import types
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ._checks import real as _real
 
 __all__ = [
     "TRANSFORMS",
@@ -97,15 +98,6 @@ class FramesError(ValueError, KeyError):
 
 
 # --------------------------------------------------------------------------- checks
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
 
 
 def _nonnegative(name: str, value: object) -> float:

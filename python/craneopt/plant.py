@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import vector as _vector
 from ._optional import require
 from .systems import known_layout, layout
 
@@ -68,15 +69,6 @@ def crane_parameters(crane: Any) -> tuple[float, float, float, float]:
     if c < 0.0:
         raise ValueError(f"crane.damping must be >= 0, got {c!r}")
     return m, g, c, h0
-
-
-def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
-    a = np.asarray(value, dtype=np.float64)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
 
 
 class _ContinuousPlant:

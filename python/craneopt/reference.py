@@ -55,6 +55,7 @@ from typing import Protocol, Union, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import real as _finite_float
 from .systems import crane_configuration
 
 __all__ = [
@@ -88,15 +89,6 @@ class ReferenceUnavailableError(LookupError):
 
 
 # ---------------------------------------------------------------------------- helpers
-
-
-def _finite_float(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
 
 
 def _positive_float(name: str, value: object) -> float:
