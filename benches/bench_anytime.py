@@ -65,8 +65,9 @@ def run_config(N: int, budget_s: float, repeats: int, step: int) -> dict[str, An
     import craneopt
 
     vi = craneopt.MidpointVI(craneopt.PlanarCrane(), dt=1.0 / FREQ)
-    Q = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
-    R = np.diag([0.1, 0.1])
+    from craneopt.simulate import DEFAULT_Q, DEFAULT_R  # the seed's weights
+
+    Q, R = DEFAULT_Q, DEFAULT_R
     wins = windows(N, step)
     for X_ref, U_ref in wins[:5]:  # warm-up (caches, page faults)
         craneopt.optimize(vi, X_ref[0], X_ref, U_ref, Q, R, budget_s=budget_s, tolerance=1e-6)

@@ -144,8 +144,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vi.linearize              {_fmt_ns(r_lin)}")
         results["call_ns"]["vi_linearize"] = r_lin
 
-    Q = np.diag([20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0])
-    R = np.diag([0.1, 0.1])
+    from craneopt.simulate import DEFAULT_Q, DEFAULT_R  # the seed's weights
+
+    Q, R = DEFAULT_Q, DEFAULT_R
     if hasattr(craneopt, "optimize"):
         print("## optimize one window (10 Hz, N = 20, from rest, tolerance 1e-6)")
         sol_holder: dict[str, Any] = {}
