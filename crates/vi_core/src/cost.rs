@@ -31,6 +31,13 @@ pub enum CostHessian {
     GaussNewton,
 }
 
+/// The stage Hessian blocks `(l_xx, l_xu, l_uu)` of an [`Objective`].
+pub type StageHessian<const NX: usize, const NU: usize> = (
+    SMatrix<f64, NX, NX>,
+    SMatrix<f64, NX, NU>,
+    SMatrix<f64, NU, NU>,
+);
+
 /// A stage-wise cost `J(X, U) = Σ_{k<N} l_k(x_k, u_k) + m(x_N)` with references, as the
 /// optimizer ([`crate::pronto::Pronto`]) sees it: values, gradients and Hessians per stage.
 /// Implementations must not allocate in any method but [`Objective::set_reference`]'s
@@ -71,18 +78,13 @@ pub trait Objective<const NX: usize, const NU: usize>: Sync {
     fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX>;
 
     /// Stage Hessians `(l_xx, l_xu, l_uu)` of the requested `model`.
-    #[allow(clippy::type_complexity)]
     fn stage_hessian(
         &self,
         k: usize,
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
         model: CostHessian,
-    ) -> (
-        SMatrix<f64, NX, NX>,
-        SMatrix<f64, NX, NU>,
-        SMatrix<f64, NU, NU>,
-    );
+    ) -> StageHessian<NX, NU>;
 
     /// Terminal Hessian `m_xx` of the requested `model`.
     fn terminal_hessian(&self, x: &SVector<f64, NX>, model: CostHessian) -> SMatrix<f64, NX, NX>;
@@ -322,36 +324,40 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
         &self.u_ref
     }
 
+    /// The state error `x − x̄_k` at stage `k` (`k = N`: the terminal one).
+    #[inline(always)]
+    pub(crate) fn state_error(&self, k: usize, x: &SVector<f64, NX>) -> SVector<f64, NX> {
+        x - self.x_ref[k]
+    }
+
+    /// The input error `u − ū_k` at stage `k`.
+    #[inline(always)]
+    fn input_error(&self, k: usize, u: &SVector<f64, NU>) -> SVector<f64, NU> {
+        u - self.u_ref[k]
+    }
+
     /// Stage cost `l(x, u, k)`.
     #[inline(always)]
     pub fn stage(&self, k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> f64 {
-        let ex = x - self.x_ref[k];
-        let eu = u - self.u_ref[k];
+        let ex = self.state_error(k, x);
+        let eu = self.input_error(k, u);
         0.5 * ex.dot(&(self.q * ex)) + 0.5 * eu.dot(&(self.r * eu))
     }
 
     /// Terminal cost `m(x_N)`.
     #[inline(always)]
     pub fn terminal(&self, x: &SVector<f64, NX>) -> f64 {
-        let ex = x - self.x_ref[self.horizon()];
+        let ex = self.state_error(self.horizon(), x);
         0.5 * ex.dot(&(self.qf * ex))
     }
 
-    /// `J(X, U)` for `N + 1` states and `N` inputs.
+    /// `J(X, U)` for `N + 1` states and `N` inputs ([`Objective::value`]).
     ///
     /// # Panics
     /// When the lengths do not match the horizon.
+    #[inline]
     pub fn value(&self, xs: &[SVector<f64, NX>], us: &[SVector<f64, NU>]) -> f64 {
-        let n = self.horizon();
-        assert!(
-            xs.len() == n + 1 && us.len() == n,
-            "TrackingCost::value: lengths"
-        );
-        let mut j = self.terminal(&xs[n]);
-        for k in 0..n {
-            j += self.stage(k, &xs[k], &us[k]);
-        }
-        j
+        Objective::value(self, xs, us)
     }
 
     /// Stage gradients `(l_x, l_u)` at `(x, u)`.
@@ -362,19 +368,24 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
         x: &SVector<f64, NX>,
         u: &SVector<f64, NU>,
     ) -> (SVector<f64, NX>, SVector<f64, NU>) {
-        (self.q * (x - self.x_ref[k]), self.r * (u - self.u_ref[k]))
+        (
+            self.q * self.state_error(k, x),
+            self.r * self.input_error(k, u),
+        )
     }
 
     /// Terminal gradient `m_x` at `x_N`.
     #[inline(always)]
     pub fn terminal_gradient(&self, x: &SVector<f64, NX>) -> SVector<f64, NX> {
-        self.qf * (x - self.x_ref[self.horizon()])
+        self.qf * self.state_error(self.horizon(), x)
     }
 
-    /// Directional derivative `DJ(X, U)·(dX, dU) = Σ_k [l_xᵀdX_k + l_uᵀdU_k] + m_xᵀdX_N`.
+    /// Directional derivative `DJ(X, U)·(dX, dU) = Σ_k [l_xᵀdX_k + l_uᵀdU_k] + m_xᵀdX_N`
+    /// ([`Objective::directional_derivative`]).
     ///
     /// # Panics
     /// When the lengths do not match the horizon.
+    #[inline]
     pub fn directional_derivative(
         &self,
         xs: &[SVector<f64, NX>],
@@ -382,17 +393,7 @@ impl<const NX: usize, const NU: usize> TrackingCost<NX, NU> {
         dx: &[SVector<f64, NX>],
         du: &[SVector<f64, NU>],
     ) -> f64 {
-        let n = self.horizon();
-        assert!(
-            xs.len() == n + 1 && us.len() == n && dx.len() == n + 1 && du.len() == n,
-            "TrackingCost::directional_derivative: lengths"
-        );
-        let mut d = self.terminal_gradient(&xs[n]).dot(&dx[n]);
-        for k in 0..n {
-            let (lx, lu) = self.stage_gradient(k, &xs[k], &us[k]);
-            d += lx.dot(&dx[k]) + lu.dot(&du[k]);
-        }
-        d
+        Objective::directional_derivative(self, xs, us, dx, du)
     }
 }
 
@@ -438,19 +439,12 @@ impl<const NX: usize, const NU: usize> Objective<NX, NU> for TrackingCost<NX, NU
         _x: &SVector<f64, NX>,
         _u: &SVector<f64, NU>,
         _model: CostHessian,
-    ) -> (
-        SMatrix<f64, NX, NX>,
-        SMatrix<f64, NX, NU>,
-        SMatrix<f64, NU, NU>,
-    ) {
+    ) -> StageHessian<NX, NU> {
         (self.q, SMatrix::zeros(), self.r)
     }
     #[inline(always)]
     fn terminal_hessian(&self, _x: &SVector<f64, NX>, _model: CostHessian) -> SMatrix<f64, NX, NX> {
         self.qf
-    }
-    fn value(&self, xs: &[SVector<f64, NX>], us: &[SVector<f64, NU>]) -> f64 {
-        TrackingCost::value(self, xs, us)
     }
 }
 

@@ -18,7 +18,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::{CostHessian, Objective, TrackingCost};
+use super::{CostHessian, Objective, StageHessian, TrackingCost};
 use crate::error::InputError;
 pub use crate::integrators::OutputMap;
 
@@ -169,24 +169,26 @@ where
         &self,
         k: usize,
         x: &SVector<f64, NX>,
-        _u: &SVector<f64, NU>,
+        u: &SVector<f64, NU>,
         model: CostHessian,
-    ) -> (
-        SMatrix<f64, NX, NX>,
-        SMatrix<f64, NX, NU>,
-        SMatrix<f64, NU, NU>,
-    ) {
-        let e = self.map.output(x) - self.tracking.x_ref()[k];
+    ) -> StageHessian<NX, NU> {
+        let y = self.map.output(x);
+        // The tracking cost's blocks on the output: `l_yy = Q`, `l_yu = 0`, `l_uu = R`; so
+        // `l_xu = Cᵀ l_yu = 0` and `l_uu` is the tracking cost's.
+        let (lyy, _, luu) = self.tracking.stage_hessian(k, &y, u, model);
+        let e = self.tracking.state_error(k, &y);
         (
-            self.state_hessian(x, self.tracking.q(), &e, model),
+            self.state_hessian(x, &lyy, &e, model),
             SMatrix::zeros(),
-            *self.tracking.r(),
+            luu,
         )
     }
 
     #[inline(always)]
     fn terminal_hessian(&self, x: &SVector<f64, NX>, model: CostHessian) -> SMatrix<f64, NX, NX> {
-        let e = self.map.output(x) - self.tracking.x_ref()[self.horizon()];
-        self.state_hessian(x, self.tracking.qf(), &e, model)
+        let y = self.map.output(x);
+        let n = self.horizon();
+        let myy = self.tracking.terminal_hessian(&y, model);
+        self.state_hessian(x, &myy, &self.tracking.state_error(n, &y), model)
     }
 }
