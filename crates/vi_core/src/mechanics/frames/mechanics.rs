@@ -369,10 +369,10 @@ impl<const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const N
         &self.slots[..self.system.spec().configs.len()]
     }
 
-    /// The Hessian blocks of `L` (frames part only) over the first `N` configurations and
-    /// velocities.
+    /// The Hessian blocks of `L` over the first `N` configurations and velocities: the
+    /// frames part and the padding `½ q̇²` of the padded dynamic slots.
     #[inline]
-    fn frames_hessian<const N: usize>(
+    fn padded_hessian<const N: usize>(
         &self,
         q: &SVector<f64, NQ>,
         v: &SVector<f64, NQ>,
@@ -408,7 +408,11 @@ impl<const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const N
             .lagrangian_t(slots, &qh, &vh)
             .eps1eps2
             .unwrap_generic(Const::<N>, Const::<N>);
-        PhaseHessian { qq, qv, vv }
+        let mut h = PhaseHessian { qq, qv, vv };
+        for j in self.nd..ND {
+            h.vv[(j, j)] += 1.0;
+        }
+        h
     }
 }
 
@@ -457,11 +461,7 @@ impl<const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const N
     }
 
     fn lagrangian_hessian(&self, q: &SVector<f64, NQ>, v: &SVector<f64, NQ>) -> PhaseHessian<NQ> {
-        let mut h = self.frames_hessian::<NQ>(q, v);
-        for j in self.nd..ND {
-            h.vv[(j, j)] += 1.0;
-        }
-        h
+        self.padded_hessian::<NQ>(q, v)
     }
 
     fn lagrangian_hessian_dynamic(
@@ -469,11 +469,7 @@ impl<const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const N
         q: &SVector<f64, NQ>,
         v: &SVector<f64, NQ>,
     ) -> PhaseHessian<ND> {
-        let mut h = self.frames_hessian::<ND>(q, v);
-        for j in self.nd..ND {
-            h.vv[(j, j)] += 1.0;
-        }
-        h
+        self.padded_hessian::<ND>(q, v)
     }
 
     fn lagrangian_third(
@@ -484,7 +480,7 @@ impl<const NQ: usize, const ND: usize, const NK: usize, const NC: usize, const N
         cv: &SVector<f64, NQ>,
     ) -> PhaseHessian<NQ> {
         // The Hessian of the directional derivative D_c L: the same blocks as
-        // `frames_hessian`, over scalars whose inner `Dual64` carries the direction. The
+        // `padded_hessian`, over scalars whose inner `Dual64` carries the direction. The
         // padding (½ q̇²) has no third derivative.
         let sys = &*self.system;
         let slots = self.slots();
