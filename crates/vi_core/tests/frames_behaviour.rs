@@ -59,6 +59,23 @@ fn run<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     )
 }
 
+/// `run` of the VI `$vi` (time step `$dt`) on `$mech::new($sys)`, in that size class's
+/// layout: the user-layout `x`, `u`, `z` scattered in, the results gathered out.
+macro_rules! run_in {
+    ($mech:ty, $vi:ty, $sys:expr, $dt:expr, $x:expr, $u:expr, $z:expr) => {{
+        let m = <$mech>::new($sys.clone()).unwrap();
+        let e = m.embedding().clone();
+        run(
+            &<$vi>::new(m, $dt).unwrap(),
+            &e.states,
+            &e.inputs,
+            $x,
+            $u,
+            $z,
+        )
+    }};
+}
+
 fn assert_same(a: &Gathered, b: &Gathered, what: &str) {
     let e = [
         max_abs_diff1(&a.0, &b.0),
@@ -83,38 +100,9 @@ fn the_crane_is_the_same_in_every_class() {
     let x = [0.3, 0.15, 0.1, 1.0, 0.05, -0.02, 0.3, 0.1];
     let u = [0.14, 0.97];
     let z = [0.5, -0.4, 0.3, 0.2, -0.7, 0.9, 0.1, -0.3];
-    let ms = FramesMechanicsSmall::new(sys.clone()).unwrap();
-    let mm = FramesMechanicsMedium::new(sys.clone()).unwrap();
-    let ml = FramesMechanicsLarge::new(sys.clone()).unwrap();
-    let (es, em, el) = (
-        ms.embedding().clone(),
-        mm.embedding().clone(),
-        ml.embedding().clone(),
-    );
-    let gs = run(
-        &FramesVISmall::new(ms, 0.05).unwrap(),
-        &es.states,
-        &es.inputs,
-        &x,
-        &u,
-        &z,
-    );
-    let gm = run(
-        &FramesVIMedium::new(mm, 0.05).unwrap(),
-        &em.states,
-        &em.inputs,
-        &x,
-        &u,
-        &z,
-    );
-    let gl = run(
-        &FramesVILarge::new(ml, 0.05).unwrap(),
-        &el.states,
-        &el.inputs,
-        &x,
-        &u,
-        &z,
-    );
+    let gs = run_in!(FramesMechanicsSmall, FramesVISmall, sys, 0.05, &x, &u, &z);
+    let gm = run_in!(FramesMechanicsMedium, FramesVIMedium, sys, 0.05, &x, &u, &z);
+    let gl = run_in!(FramesMechanicsLarge, FramesVILarge, sys, 0.05, &x, &u, &z);
     assert_same(&gs, &gm, "crane small vs medium");
     assert_same(&gs, &gl, "crane small vs large");
 }
@@ -129,25 +117,8 @@ fn the_rich_tree_is_the_same_in_medium_and_large() {
     let z: Vec<f64> = (0..x.len())
         .map(|i| ((i * 7 % 5) as f64 - 2.0) * 0.3)
         .collect();
-    let mm = FramesMechanicsMedium::new(sys.clone()).unwrap();
-    let ml = FramesMechanicsLarge::new(sys.clone()).unwrap();
-    let (em, el) = (mm.embedding().clone(), ml.embedding().clone());
-    let gm = run(
-        &FramesVIMedium::new(mm, 0.02).unwrap(),
-        &em.states,
-        &em.inputs,
-        &x,
-        &u,
-        &z,
-    );
-    let gl = run(
-        &FramesVILarge::new(ml, 0.02).unwrap(),
-        &el.states,
-        &el.inputs,
-        &x,
-        &u,
-        &z,
-    );
+    let gm = run_in!(FramesMechanicsMedium, FramesVIMedium, sys, 0.02, &x, &u, &z);
+    let gl = run_in!(FramesMechanicsLarge, FramesVILarge, sys, 0.02, &x, &u, &z);
     assert_same(&gm, &gl, "rich tree medium vs large");
 }
 

@@ -7,6 +7,7 @@ mod common;
 use std::time::Duration;
 
 use common::alloc::{Counting, count};
+use common::crane::{crane_at_rest, crane_lateral_reference, crane_weights};
 use common::{PendulumChain, reference};
 use nalgebra::{SMatrix, SVector};
 use vi_core::cost::TrackingCost;
@@ -19,6 +20,37 @@ use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
 static GLOBAL: Counting = Counting;
 
 type Sys = PendulumChain<8, 2>;
+
+/// Runs `steps` closed-loop steps of `ctrl` from `x` with the previous input `u` on the
+/// windows `k + 1 ..` of `xref`, `uref`; `plant(x, u_applied, u_next)` gives the next
+/// state. Returns the allocations of the controller steps (only) and the final `(x, u)`.
+fn closed_loop_allocations<S: DiscreteSystem<8, 2>>(
+    ctrl: &mut RecedingHorizonController<S, 8, 2>,
+    xref: &[SVector<f64, 8>],
+    uref: &[SVector<f64, 2>],
+    steps: usize,
+    mut plant: impl FnMut(&SVector<f64, 8>, &SVector<f64, 2>, &SVector<f64, 2>) -> SVector<f64, 8>,
+) -> (usize, SVector<f64, 8>, SVector<f64, 2>) {
+    let n = ctrl.horizon();
+    let mut x = crane_at_rest();
+    let mut u = uref[0];
+    let mut total = 0;
+    for k in 0..steps {
+        let (un, allocs) = count(|| {
+            ctrl.step(
+                &x,
+                &xref[k + 1..k + 2 + n],
+                &uref[k + 1..k + 1 + n],
+                Some(&u),
+            )
+            .unwrap()
+        });
+        total += allocs;
+        x = plant(&x, &u, &un);
+        u = un;
+    }
+    (total, x, u)
+}
 
 #[test]
 fn solves_and_controller_steps_allocate_nothing() {
@@ -79,29 +111,9 @@ fn solves_and_controller_steps_allocate_nothing() {
     // Crane VI: optimizer solves and controller steps.
     let dt = 0.1;
     let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
-    let qc = SMatrix::<f64, 8, 8>::from_diagonal(&SVector::from_column_slice(&[
-        20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
-    ]));
-    let rc = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let (qc, rc) = crane_weights();
     let n = 20;
-    let xm = |t: f64| 0.2 * (0.5 * t).sin();
-    let xref: Vec<SVector<f64, 8>> = (0..80)
-        .map(|i| {
-            SVector::from_column_slice(&[
-                xm(i as f64 * dt),
-                0.0,
-                xm(i as f64 * dt),
-                1.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            ])
-        })
-        .collect();
-    let uref: Vec<SVector<f64, 2>> = (0..80)
-        .map(|i| SVector::<f64, 2>::new(xm((i + 1) as f64 * dt), 1.0))
-        .collect();
+    let (xref, uref) = crane_lateral_reference(|t| 0.2 * (0.5 * t).sin(), dt, 80, 80);
     let cfg = RhcConfig {
         horizon: n,
         budget: Some(Duration::from_millis(50)),
@@ -112,31 +124,16 @@ fn solves_and_controller_steps_allocate_nothing() {
         ..RhcConfig::default()
     };
     let mut ctrl = RecedingHorizonController::new(vi, qc, rc, qc, cfg).unwrap();
-    let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-    let mut u = uref[0];
-    let mut total = 0;
-    for k in 0..20 {
-        let (un, allocs) = count(|| {
-            ctrl.step(
-                &x,
-                &xref[k + 1..k + 2 + n],
-                &uref[k + 1..k + 1 + n],
-                Some(&u),
-            )
-            .unwrap()
-        });
-        total += allocs;
-        x = vi
-            .step_from_guess(
-                &x,
-                &u,
-                &x.fixed_rows::<2>(0).into_owned(),
-                &SVector::zeros(),
-                &mut Default::default(),
-            )
-            .unwrap();
-        u = un;
-    }
+    let (total, x, _) = closed_loop_allocations(&mut ctrl, &xref, &uref, 20, |x, u, _| {
+        vi.step_from_guess(
+            x,
+            u,
+            &x.fixed_rows::<2>(0).into_owned(),
+            &SVector::zeros(),
+            &mut Default::default(),
+        )
+        .unwrap()
+    });
     assert_eq!(total, 0, "controller steps allocated");
     // The degraded paths: a prediction that fails (u_now jumps 50 m: the plan's next
     // input), then a 30 m window (the reference rollout fails, the hold is optimized).
@@ -188,22 +185,10 @@ fn vi_step_and_derivatives_allocate_nothing() {
 fn controller_steps_under_limits_allocate_nothing() {
     let dt = 0.1;
     let vi = CraneVI::new(PlanarCrane::SEED, dt).unwrap();
-    let qc = SMatrix::<f64, 8, 8>::from_diagonal(&SVector::from_column_slice(&[
-        20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0,
-    ]));
-    let rc = SMatrix::<f64, 2, 2>::identity() * 0.1;
+    let (qc, rc) = crane_weights();
     let n = 20;
     // The rail reference swings ±0.2 m against a ±0.15 m box: the limits bind.
-    let xm = |t: f64| 0.2 * (0.5 * t).sin();
-    let xref: Vec<SVector<f64, 8>> = (0..80)
-        .map(|i| {
-            let v = xm(i as f64 * dt);
-            SVector::from_column_slice(&[v, 0.0, v, 1.0, 0.0, 0.0, 0.0, 0.0])
-        })
-        .collect();
-    let uref: Vec<SVector<f64, 2>> = (0..80)
-        .map(|i| SVector::<f64, 2>::new(xm((i + 1) as f64 * dt), 1.0))
-        .collect();
+    let (xref, uref) = crane_lateral_reference(|t| 0.2 * (0.5 * t).sin(), dt, 80, 80);
     let mut xl = SVector::<f64, 8>::repeat(f64::NEG_INFINITY);
     xl[1] = -0.1;
     let limits = Limits::new(
@@ -223,23 +208,10 @@ fn controller_steps_under_limits_allocate_nothing() {
     };
     let mut ctrl = RecedingHorizonController::new(vi, qc, rc, qc, cfg).unwrap();
     ctrl.set_limits(Some(limits)).unwrap();
-    let mut x = SVector::<f64, 8>::from_column_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-    let mut u = uref[0];
-    let mut total = 0;
-    for k in 0..20 {
-        let (un, allocs) = count(|| {
-            ctrl.step(
-                &x,
-                &xref[k + 1..k + 2 + n],
-                &uref[k + 1..k + 1 + n],
-                Some(&u),
-            )
-            .unwrap()
-        });
-        total += allocs;
-        x = vi.step(&x, &u, &mut Default::default()).unwrap();
-        assert_eq!(limits.input_violation(&x, &un), 0.0);
-        u = un;
-    }
+    let (total, _, _) = closed_loop_allocations(&mut ctrl, &xref, &uref, 20, |x, u, un| {
+        let xn = vi.step(x, u, &mut Default::default()).unwrap();
+        assert_eq!(limits.input_violation(&xn, un), 0.0);
+        xn
+    });
     assert_eq!(total, 0, "controller steps under limits allocated");
 }

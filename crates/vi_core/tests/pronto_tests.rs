@@ -61,6 +61,36 @@ fn assert_feasible<C: vi_core::pronto::Clock>(p: &Pronto<Sys, NX, NU, C>, x0: &S
     );
 }
 
+/// The optimizer's gains are the projection gains (TV-LQR with identity weights) about the
+/// trajectory `xs`, `us`, to 1e-12.
+fn assert_projection_gains<C: vi_core::pronto::Clock>(
+    p: &Pronto<Sys, NX, NU, C>,
+    xs: &[SVector<f64, NX>],
+    us: &[SVector<f64, NU>],
+) {
+    let n = us.len();
+    let mut a = vec![SMatrix::zeros(); n];
+    let mut b = vec![SMatrix::zeros(); n];
+    for k in 0..n {
+        p.system()
+            .linearize(&xs[k], &us[k], &(), &mut a[k], &mut b[k])
+            .unwrap();
+    }
+    let mut k_ref = vec![SMatrix::zeros(); n];
+    tv_lqr_gains(
+        &a,
+        &b,
+        &SMatrix::identity(),
+        &SMatrix::identity(),
+        &SMatrix::identity(),
+        &mut k_ref,
+    )
+    .unwrap();
+    for (kr, kg) in k_ref.iter().zip(p.gains()) {
+        assert!(amax(&(kr - kg)) < 1e-12);
+    }
+}
+
 #[test]
 fn test_system_derivatives_match_finite_differences() {
     let sys = Sys::new(H);
@@ -166,27 +196,8 @@ fn converges_with_monotone_decrease_and_quadratic_newton_tail() {
     }
     assert!(checked >= 1, "no Newton tail to check: {d:?}");
     // The gains are the projection gains about the returned (converged) trajectory.
-    let mut a = vec![SMatrix::zeros(); n];
-    let mut b = vec![SMatrix::zeros(); n];
-    for k in 0..n {
-        p.system()
-            .linearize(&p.x()[k], &p.u()[k], &(), &mut a[k], &mut b[k])
-            .unwrap();
-    }
-    let mut k_ref = vec![SMatrix::zeros(); n];
-    tv_lqr_gains(
-        &a,
-        &b,
-        &SMatrix::identity(),
-        &SMatrix::identity(),
-        &SMatrix::identity(),
-        &mut k_ref,
-    )
-    .unwrap();
     assert!(info.has_gains);
-    for (kr, kg) in k_ref.iter().zip(p.gains()) {
-        assert!(amax(&(kr - kg)) < 1e-12);
-    }
+    assert_projection_gains(&p, p.x(), p.u());
 }
 
 #[test]
@@ -240,26 +251,7 @@ fn one_iteration_cap_returns_feasible_step_and_gains_before_it() {
     assert_feasible(&p, &x0());
     // sol.K is about the iterate before the last step: the initial rollout.
     let xs0 = reroll(p.system(), &x0(), &uinit);
-    let mut a = vec![SMatrix::zeros(); n];
-    let mut b = vec![SMatrix::zeros(); n];
-    for k in 0..n {
-        p.system()
-            .linearize(&xs0[k], &uinit[k], &(), &mut a[k], &mut b[k])
-            .unwrap();
-    }
-    let mut k_ref = vec![SMatrix::zeros(); n];
-    tv_lqr_gains(
-        &a,
-        &b,
-        &SMatrix::identity(),
-        &SMatrix::identity(),
-        &SMatrix::identity(),
-        &mut k_ref,
-    )
-    .unwrap();
-    for (kr, kg) in k_ref.iter().zip(p.gains()) {
-        assert!(amax(&(kr - kg)) < 1e-12);
-    }
+    assert_projection_gains(&p, &xs0, &uinit);
 }
 
 /// A fake clock advanced 1 ms per system step (and 1 µs per clock read): rollout of N

@@ -21,6 +21,42 @@ use vi_core::mechanics::{
 };
 use vi_core::{DiscreteSystem, MidpointStageData, MidpointVI};
 
+/// The `Mechanics` methods of a one-configuration system without constraints whose force
+/// is linear in `(q, q̇)`: zero force Hessian, no constraint rows.
+macro_rules! linear_forces_no_constraints_1d {
+    () => {
+        fn force_hessian(
+            &self,
+            _q: &SVector<f64, 1>,
+            _v: &SVector<f64, 1>,
+            _w: &SVector<f64, 1>,
+        ) -> PhaseHessian<1> {
+            PhaseHessian::zeros()
+        }
+        fn constraint(&self, _q: &SVector<f64, 1>) -> SVector<f64, 0> {
+            SVector::zeros()
+        }
+        fn constraint_jacobian(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 0, 1> {
+            SMatrix::zeros()
+        }
+        fn constraint_hessian(
+            &self,
+            _q: &SVector<f64, 1>,
+            _l: &SVector<f64, 0>,
+        ) -> SMatrix<f64, 1, 1> {
+            SMatrix::zeros()
+        }
+        fn constraint_third(
+            &self,
+            _q: &SVector<f64, 1>,
+            _l: &SVector<f64, 0>,
+            _w: &SVector<f64, 1>,
+        ) -> SMatrix<f64, 1, 1> {
+            SMatrix::zeros()
+        }
+    };
+}
+
 /// A point mass `m` on a line with viscous damping `c`, pushed by the force input `u`:
 /// `L = ½ m q̇²`, `F = −c q̇ + u`. No constraint, no kinematic configuration.
 #[derive(Debug, Clone, Copy)]
@@ -64,14 +100,6 @@ impl Mechanics<1, 1, 0, 0, 1> for Cart {
             v: SMatrix::<f64, 1, 1>::new(-self.c),
         }
     }
-    fn force_hessian(
-        &self,
-        _q: &SVector<f64, 1>,
-        _v: &SVector<f64, 1>,
-        _w: &SVector<f64, 1>,
-    ) -> PhaseHessian<1> {
-        PhaseHessian::zeros()
-    }
     fn input_force(
         &self,
         _q: &SVector<f64, 1>,
@@ -99,23 +127,7 @@ impl Mechanics<1, 1, 0, 0, 1> for Cart {
     ) -> InputForceHessian<1, 1> {
         InputForceHessian::zeros()
     }
-    fn constraint(&self, _q: &SVector<f64, 1>) -> SVector<f64, 0> {
-        SVector::zeros()
-    }
-    fn constraint_jacobian(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 0, 1> {
-        SMatrix::zeros()
-    }
-    fn constraint_hessian(&self, _q: &SVector<f64, 1>, _l: &SVector<f64, 0>) -> SMatrix<f64, 1, 1> {
-        SMatrix::zeros()
-    }
-    fn constraint_third(
-        &self,
-        _q: &SVector<f64, 1>,
-        _l: &SVector<f64, 0>,
-        _w: &SVector<f64, 1>,
-    ) -> SMatrix<f64, 1, 1> {
-        SMatrix::zeros()
-    }
+    linear_forces_no_constraints_1d!();
 }
 
 /// State `[q, p]`, input `[force]`.
@@ -468,31 +480,7 @@ impl Mechanics<1, 1, 0, 0> for LyingMass {
             v: SMatrix::zeros(),
         }
     }
-    fn force_hessian(
-        &self,
-        _q: &SVector<f64, 1>,
-        _v: &SVector<f64, 1>,
-        _w: &SVector<f64, 1>,
-    ) -> PhaseHessian<1> {
-        PhaseHessian::zeros()
-    }
-    fn constraint(&self, _q: &SVector<f64, 1>) -> SVector<f64, 0> {
-        SVector::zeros()
-    }
-    fn constraint_jacobian(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 0, 1> {
-        SMatrix::zeros()
-    }
-    fn constraint_hessian(&self, _q: &SVector<f64, 1>, _l: &SVector<f64, 0>) -> SMatrix<f64, 1, 1> {
-        SMatrix::zeros()
-    }
-    fn constraint_third(
-        &self,
-        _q: &SVector<f64, 1>,
-        _l: &SVector<f64, 0>,
-        _w: &SVector<f64, 1>,
-    ) -> SMatrix<f64, 1, 1> {
-        SMatrix::zeros()
-    }
+    linear_forces_no_constraints_1d!();
 }
 
 type LyingVI = MidpointVI<LyingMass, 1, 1, 0, 0, 1, 2>;

@@ -8,6 +8,7 @@
 #![allow(dead_code)]
 
 pub mod alloc;
+pub mod crane;
 pub mod data;
 pub mod fd;
 
