@@ -250,6 +250,11 @@ class _MassPath:
     mass: float | None
     gravity: float | None
 
+    def _set_targets(self, targets: object, mass: object, gravity: object) -> None:
+        """Validates and sets ``targets``, ``mass`` and ``gravity`` (see the subclasses)."""
+        self.targets = _targets(targets)
+        self.mass, self.gravity = _optional_mass(mass, gravity)
+
     def _masses(self, t: FloatArray, increasing: bool = False) -> FloatArray:
         raise NotImplementedError
 
@@ -290,7 +295,21 @@ class _MassPath:
 # ---------------------------------------------------------------------------- superellipse
 
 
-class Superellipse(_MassPath):
+class _ClosedCurve(_MassPath):
+    """A mass path over one ``period`` from a start point at string length ``r0`` below
+    the robot height."""
+
+    period: float
+    r0: float
+
+    def _set_period_and_start(self, period: object, r0: object, robot_height: object) -> None:
+        """Validates and sets ``period`` > 0, ``r0`` > 0 and a finite ``robot_height``."""
+        self.period = _positive_float("period", period)
+        self.r0 = _positive_float("r0", r0)
+        self.robot_height = _finite_float("robot_height", robot_height)
+
+
+class Superellipse(_ClosedCurve):
     """The paper's superellipse reference for the mass (MODEL_SPEC §5).
 
     With ``θ(t) = 2π t / period + π/2`` for ``0 <= t <= period`` (``θ = π/2`` for ``t < 0``,
@@ -332,14 +351,11 @@ class Superellipse(_MassPath):
         mass: float | None = None,
         gravity: float | None = None,
     ) -> None:
-        self.targets: str = _targets(targets)
-        self.mass, self.gravity = _optional_mass(mass, gravity)
+        self._set_targets(targets, mass, gravity)
         self.rx: float = _positive_float("rx", rx)
         self.ry: float = _positive_float("ry", ry)
         self.power: float = _positive_float("power", power)
-        self.period: float = _positive_float("period", period)
-        self.r0: float = _positive_float("r0", r0)
-        self.robot_height: float = _finite_float("robot_height", robot_height)
+        self._set_period_and_start(period, r0, robot_height)
         if lead_in is None:
             self.lead_in: float | None = None
         else:
@@ -392,7 +408,7 @@ class Superellipse(_MassPath):
 # ---------------------------------------------------------------------------- 3-D
 
 
-class Lissajous3D(_MassPath):
+class Lissajous3D(_ClosedCurve):
     """A smooth closed 3-D curve for the mass of the spatial crane: a figure-eight.
 
     With ``θ(t) = 2π t / period`` for ``0 <= t <= period`` (``θ = 0`` before, ``2π`` after:
@@ -429,16 +445,13 @@ class Lissajous3D(_MassPath):
         mass: float | None = None,
         gravity: float | None = None,
     ) -> None:
-        self.targets: str = _targets(targets)
-        self.mass, self.gravity = _optional_mass(mass, gravity)
+        self._set_targets(targets, mass, gravity)
         self.ax: float = _positive_float("ax", ax)
         self.ay: float = _finite_float("ay", ay)
         self.az: float = _finite_float("az", az)
         if self.ay < 0.0 or self.az < 0.0:
             raise ValueError(f"ay and az must be >= 0 (m), got ay={self.ay!r}, az={self.az!r}")
-        self.period: float = _positive_float("period", period)
-        self.r0: float = _positive_float("r0", r0)
-        self.robot_height: float = _finite_float("robot_height", robot_height)
+        self._set_period_and_start(period, r0, robot_height)
 
     def __repr__(self) -> str:
         return (
@@ -523,8 +536,7 @@ class StreamingReference(_MassPath):
         mass: float | None = None,
         gravity: float | None = None,
     ) -> None:
-        self.targets: str = _targets(targets)
-        self.mass, self.gravity = _optional_mass(mass, gravity)
+        self._set_targets(targets, mass, gravity)
         d = _finite_float("delay", delay)
         if d < 0.0:
             raise ValueError(f"delay must be >= 0 (seconds), got {d!r}")
