@@ -153,22 +153,41 @@ pub(crate) fn check_symmetric<const N: usize>(
     Ok(())
 }
 
+/// Checks that `m` is symmetric and that `½(M + Mᵀ) + shift·I` has a Cholesky factor (with a
+/// positive diagonal); else [`InputError::Invalid`] with `expected` and `got`.
+fn check_cholesky<const N: usize>(
+    name: &'static str,
+    m: &SMatrix<f64, N, N>,
+    shift: f64,
+    expected: &'static str,
+    got: &'static str,
+) -> Result<(), InputError> {
+    check_symmetric(name, m)?;
+    let ms = 0.5 * (m + m.transpose()) + SMatrix::<f64, N, N>::identity() * shift;
+    let ok = Cholesky::new(ms).is_some_and(|c| (0..N).all(|i| c.l_dirty()[(i, i)] > 0.0));
+    if ok {
+        Ok(())
+    } else {
+        Err(InputError::Invalid {
+            name,
+            expected,
+            got: got.into(),
+        })
+    }
+}
+
 /// Checks that `m` is symmetric positive semidefinite (to round-off).
 pub(crate) fn check_psd<const N: usize>(
     name: &'static str,
     m: &SMatrix<f64, N, N>,
 ) -> Result<(), InputError> {
-    check_symmetric(name, m)?;
-    let shift = 1e-12 * m.amax().max(f64::MIN_POSITIVE);
-    let ms = 0.5 * (m + m.transpose()) + SMatrix::<f64, N, N>::identity() * shift;
-    if Cholesky::new(ms).is_none() {
-        return Err(InputError::Invalid {
-            name,
-            expected: "a positive semidefinite matrix",
-            got: "a matrix with a negative eigenvalue".into(),
-        });
-    }
-    Ok(())
+    check_cholesky(
+        name,
+        m,
+        1e-12 * m.amax().max(f64::MIN_POSITIVE),
+        "a positive semidefinite matrix",
+        "a matrix with a negative eigenvalue",
+    )
 }
 
 /// Checks that `m` is symmetric positive definite.
@@ -176,18 +195,13 @@ pub(crate) fn check_pd<const N: usize>(
     name: &'static str,
     m: &SMatrix<f64, N, N>,
 ) -> Result<(), InputError> {
-    check_symmetric(name, m)?;
-    let ok = Cholesky::new(0.5 * (m + m.transpose()))
-        .map(|c| (0..N).all(|i| c.l_dirty()[(i, i)] > 0.0))
-        .unwrap_or(false);
-    if !ok {
-        return Err(InputError::Invalid {
-            name,
-            expected: "a positive definite matrix",
-            got: "a matrix that is not positive definite".into(),
-        });
-    }
-    Ok(())
+    check_cholesky(
+        name,
+        m,
+        0.0,
+        "a positive definite matrix",
+        "a matrix that is not positive definite",
+    )
 }
 
 pub(crate) fn check_len(name: &'static str, expected: usize, got: usize) -> Result<(), InputError> {
