@@ -152,11 +152,20 @@ def _stub_signatures(path: Path) -> dict[str, tuple[str, str | None]]:
         ret = ast.unparse(fn.returns) if fn.returns is not None else None
         return f"({ast.unparse(args)})", ret
 
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+
+    def members(node: ast.ClassDef) -> list[ast.stmt]:
+        # A class's own members after those of its bases in the stub (stub-only private
+        # bases that hold members several classes share), so its own ones win.
+        inherited = [m for b in node.bases if isinstance(b, ast.Name) and b.id in classes
+                     for m in members(classes[b.id])]
+        return inherited + node.body
+
     for node in tree.body:
         if isinstance(node, ast.FunctionDef):
             out[node.name] = sig(node, False)
         elif isinstance(node, ast.ClassDef):
-            for item in node.body:
+            for item in members(node):
                 if isinstance(item, ast.FunctionDef):
                     is_prop = any(isinstance(d, ast.Name) and d.id == "property" for d in item.decorator_list)
                     if item.name == "__new__":
