@@ -274,6 +274,7 @@ fn controller_state<'py, const NX: usize, const NU: usize>(
     d.set_item("plan", flat(&s.plan))?;
     d.set_item("plan_next", s.plan_next)?;
     d.set_item("fallback", s.fallback.map(|f| f.as_str()))?;
+    d.set_item("barrier_weight", s.barrier_weight)?;
     // The failure behind a fallback is a diagnostic of the core (not exposed to Python):
     // it is not pickled.
     Ok(d)
@@ -320,6 +321,13 @@ fn controller_state_from<const NX: usize, const NU: usize>(
             None => None,
         },
         fallback_error: None,
+        // Absent from states pickled before the warm barrier: the full schedule.
+        barrier_weight: match d.get_item("barrier_weight")? {
+            Some(v) => v
+                .extract::<Option<f64>>()
+                .map_err(|_| value_error("state", "bad 'barrier_weight'"))?,
+            None => None,
+        },
     })
 }
 

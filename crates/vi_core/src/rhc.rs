@@ -25,6 +25,11 @@ use crate::pronto::{
 };
 use crate::system::DiscreteSystem;
 
+/// Under limits, a warm-started solve starts its barrier continuation at this multiple of
+/// the weight the previous period's solve ended at (instead of restarting the whole
+/// schedule every period); cold solves run the full schedule.
+pub const WARM_BARRIER_MULTIPLE: f64 = 1.0;
+
 /// Configuration of a [`RecedingHorizonController`]. Defaults follow the Python API:
 /// horizon 10, budget 0.1 s, warm start on, optimizer tolerance 0.1 and 100 iterations
 /// (the other optimizer settings at their [`Settings::default`] values).
@@ -149,6 +154,9 @@ pub struct RecedingHorizonController<
     hold: Vec<SVector<f64, NU>>,
     fallback: Option<Fallback>,
     fallback_error: Option<StepError>,
+    /// The barrier weight the last solve ended at (under limits), where the next warm
+    /// solve's continuation starts ([`WARM_BARRIER_MULTIPLE`]).
+    barrier_weight: Option<f64>,
 }
 
 impl<S, const NX: usize, const NU: usize> RecedingHorizonController<S, NX, NU, StdClock>
@@ -244,6 +252,7 @@ where
             hold: vec![SVector::zeros(); n],
             fallback: None,
             fallback_error: None,
+            barrier_weight: None,
         })
     }
 
@@ -328,6 +337,12 @@ where
             self.solve_cold(u_ref, budget)
         } else {
             self.last_cold = false;
+            // Under limits the continuation goes on from the previous period's weight
+            // (the solve restarts the full schedule once if its line search fails there).
+            if self.pronto.limits().is_some() {
+                self.pronto
+                    .set_warm_barrier(self.barrier_weight.map(|m| m * WARM_BARRIER_MULTIPLE));
+            }
             match self
                 .pronto
                 .solve(&x_pred, InitialGuess::Previous { shift: 1 }, budget)
@@ -342,6 +357,7 @@ where
         let solved = match solved {
             Err(ProntoError::InitialRollout { source, .. }) => {
                 self.fallback_error = Some(source);
+                self.pronto.set_warm_barrier(None);
                 self.hold.iter_mut().for_each(|u| *u = u_now);
                 self.last_cold = true;
                 self.failures = 0;
@@ -372,6 +388,8 @@ where
         } else {
             self.failures = 0;
         }
+        let mu = self.pronto.barrier_weight();
+        self.barrier_weight = (!mu.is_nan()).then_some(mu);
         self.plan.copy_from_slice(self.pronto.u());
         self.plan_next = 1;
         let u_next = self.plan[0];
@@ -414,6 +432,7 @@ where
         self.plan_next = (self.plan_next + 1).min(n);
         // The next solve starts cold (the stored solution, if any, is off by a period).
         self.pronto.reset_warm_start();
+        self.barrier_weight = None;
         self.failures = 0;
         self.fallback = Some(fallback);
         self.fallback_error = Some(error);
@@ -429,6 +448,7 @@ where
     ) -> Result<SolveInfo, ProntoError> {
         self.last_cold = true;
         self.failures = 0;
+        self.pronto.set_warm_barrier(None);
         let x_pred = self.x_pred;
         self.pronto
             .solve(&x_pred, InitialGuess::Inputs(u_ref), budget)
@@ -493,9 +513,11 @@ where
     /// state it is applied from, so every input the controller returns satisfies them.
     ///
     /// # Errors
-    /// As [`Pronto::set_limits`].
+    /// As [`Pronto::set_limits`]. The next warm solve runs the full barrier continuation.
     pub fn set_limits(&mut self, limits: Option<Limits<NX, NU>>) -> Result<(), InputError> {
-        self.pronto.set_limits(limits)
+        self.pronto.set_limits(limits)?;
+        self.barrier_weight = None;
+        Ok(())
     }
 
     /// Changes the time budget per step.
@@ -515,6 +537,7 @@ where
         self.plan_next = self.plan.len();
         self.fallback = None;
         self.fallback_error = None;
+        self.barrier_weight = None;
         self.pronto.reset_warm_start();
     }
 }
@@ -557,6 +580,9 @@ pub struct ControllerState<const NX: usize, const NU: usize> {
     pub fallback: Option<Fallback>,
     /// The failure that made it degrade.
     pub fallback_error: Option<StepError>,
+    /// The barrier weight the last solve ended at (under limits; `None` otherwise), where
+    /// the next warm solve's continuation starts.
+    pub barrier_weight: Option<f64>,
 }
 
 impl Fallback {
@@ -601,6 +627,7 @@ where
             plan_next: self.plan_next,
             fallback: self.fallback,
             fallback_error: self.fallback_error.clone(),
+            barrier_weight: self.barrier_weight,
         }
     }
 
@@ -622,6 +649,15 @@ where
         let n = self.plan.len();
         crate::cost::check_len("plan", n, s.plan.len())?;
         crate::cost::check_finite("plan", &s.plan)?;
+        if let Some(m) = s.barrier_weight
+            && !(m > 0.0 && m.is_finite())
+        {
+            return Err(InputError::Invalid {
+                name: "barrier_weight",
+                expected: "finite > 0",
+                got: m.to_string(),
+            });
+        }
         if s.plan_next > n {
             return Err(InputError::Invalid {
                 name: "plan_next",
@@ -647,6 +683,7 @@ where
         self.plan_next = s.plan_next;
         self.fallback = s.fallback;
         self.fallback_error = s.fallback_error.clone();
+        self.barrier_weight = s.barrier_weight;
         Ok(())
     }
 

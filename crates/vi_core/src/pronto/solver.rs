@@ -41,6 +41,10 @@ where
     has_gains: bool,
     limits: Option<Limits<NX, NU>>,
     schedule: BarrierSchedule,
+    /// The first barrier weight of the next solve instead of the schedule's (one solve).
+    warm_barrier: Option<f64>,
+    /// The barrier weight the last solve ended at.
+    weight: f64,
     max_violation: f64,
     pool: StagePool,
 }
@@ -96,6 +100,8 @@ where
             has_gains: false,
             limits: None,
             schedule: BarrierSchedule::default(),
+            warm_barrier: None,
+            weight: f64::NAN,
             max_violation: 0.0,
         })
     }
@@ -144,7 +150,9 @@ where
     /// History entries beyond `max_iterations + 1` (one direction per barrier reduction).
     fn history_need(&self, max_iterations: usize) -> usize {
         match self.limits {
-            Some(_) => max_iterations.saturating_add(self.schedule.reductions()),
+            // A warm barrier start may restart the continuation once (with its failed
+            // direction): twice the reductions.
+            Some(_) => max_iterations.saturating_add(2 * self.schedule.reductions() + 2),
             None => max_iterations,
         }
     }
@@ -193,6 +201,22 @@ where
     /// The barrier continuation.
     pub fn barrier_schedule(&self) -> &BarrierSchedule {
         &self.schedule
+    }
+
+    /// Starts the barrier continuation of the next solve (only that one) at the weight
+    /// `mu`, clamped into `[final_weight, initial_weight]` of the schedule, instead of at
+    /// `initial_weight`: for a warm start near the optimum of a barrier problem of weight
+    /// `mu` (the previous solve's [`Pronto::barrier_weight`]), the continuation then goes
+    /// on from where it was instead of restarting. `None` (or a NaN) restores the full
+    /// schedule. Without limits it has no effect.
+    pub fn set_warm_barrier(&mut self, mu: Option<f64>) {
+        self.warm_barrier = mu.filter(|m| !m.is_nan());
+    }
+
+    /// The barrier weight the last solve ended at (`final_weight` after a converged
+    /// solve under limits; NaN before the first solve or without limits).
+    pub fn barrier_weight(&self) -> f64 {
+        self.weight
     }
 
     /// Worst limit violation of the stored iterate after the last solve (0.0 without
@@ -420,10 +444,15 @@ where
         let t_start = self.clock.now();
         self.history.clear();
         self.info = None;
+        let warm_barrier = self.warm_barrier.take();
         self.validate_guess(x0, &init)?;
         let deadline = budget.deadline(t_start);
         let limits = self.limits;
-        let mut mu = self.schedule.initial_weight;
+        let mut mu = match warm_barrier {
+            Some(m) => m.clamp(self.schedule.final_weight, self.schedule.initial_weight),
+            None => self.schedule.initial_weight,
+        };
+        self.weight = f64::NAN;
         let mut states = limits.is_some_and(|l| l.has_state_limits());
         let bar = |mu, states| {
             limits.as_ref().map(|l| Barrier {
@@ -458,6 +487,17 @@ where
             states = false;
             bval = Barrier { states, ..b }.value(&self.ws.x, &self.ws.u);
         }
+        // A warm barrier start whose line search fails restarts the continuation at the
+        // schedule's first weight, once, from the (strictly feasible) current iterate.
+        let mut warm_restart = warm_barrier.is_some_and(|_| mu < self.schedule.initial_weight);
+        let initial_weight = self.schedule.initial_weight;
+        let mut restart_once = |mu: &mut f64| {
+            let r = std::mem::take(&mut warm_restart);
+            if r {
+                *mu = initial_weight;
+            }
+            r
+        };
         let mut cost = j0;
         let mut iterations = 0usize;
         let mut trials_total = 0usize;
@@ -500,6 +540,9 @@ where
                 trials: 0,
             });
             if !ok {
+                if restart_once(&mut mu) {
+                    continue;
+                }
                 break SolveStatus::LineSearchFailed;
             }
             if dcost.abs() < s.tolerance {
@@ -542,6 +585,7 @@ where
                     iterations += 1;
                 }
                 None if timed_out => break SolveStatus::TimeLimit,
+                None if restart_once(&mut mu) => {}
                 None => break SolveStatus::LineSearchFailed,
             }
         };
@@ -560,6 +604,7 @@ where
             self.ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
         }
         self.max_violation = limits.map_or(0.0, |l| l.max_violation(&self.ws.x, &self.ws.u));
+        self.weight = if limits.is_some() { mu } else { f64::NAN };
         self.info = Some(info);
         Ok(info)
     }
