@@ -88,6 +88,85 @@ def test_constrained_optimum_matches_slsqp(crane: craneopt.PlanarCrane, t0: floa
     assert np.max(np.abs(sol.U - U_s)) < 0.05
 
 
+def slsqp_state_floor(vi: craneopt.MidpointVI, x0: np.ndarray, X_ref: np.ndarray,
+                      U_ref: np.ndarray, i: int, floor: float) -> tuple[float, np.ndarray]:
+    """min J(U) subject to X[k, i] >= floor for k >= 1 (scipy SLSQP; the constraint's
+    Jacobian from the forward sensitivities dX/dU of vi.linearize)."""
+    optimize = pytest.importorskip("scipy.optimize")
+    n, nu = U_ref.shape
+    nx = X_ref.shape[1]
+
+    def rollout(z: np.ndarray) -> np.ndarray:
+        return np.asarray(vi.rollout(x0, z.reshape(n, nu)))
+
+    def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
+        U = z.reshape(n, nu)
+        try:
+            X = rollout(z)
+        except craneopt.ConvergenceError:
+            return 1e6, np.zeros_like(z)
+        lam = Q_SEED @ (X[n] - X_ref[n])
+        g = np.empty_like(U)
+        for k in range(n - 1, -1, -1):
+            A, B = vi.linearize(X[k], U[k])
+            g[k] = R_SEED @ (U[k] - U_ref[k]) + B.T @ lam
+            lam = Q_SEED @ (X[k] - X_ref[k]) + A.T @ lam
+        return tracking_cost(X, U, X_ref, U_ref), g.ravel()
+
+    def con(z: np.ndarray) -> np.ndarray:
+        return rollout(z)[1:, i] - floor
+
+    def con_jac(z: np.ndarray) -> np.ndarray:
+        U = z.reshape(n, nu)
+        X = rollout(z)
+        S = np.zeros((nx, n * nu))  # dX_k / dU
+        J = np.empty((n, n * nu))
+        for k in range(n):
+            A, B = vi.linearize(X[k], U[k])
+            S = A @ S
+            S[:, k * nu:(k + 1) * nu] += B
+            J[k] = S[i]
+        return J
+
+    res = optimize.minimize(fun, U_ref.ravel(), jac=True, method="SLSQP",
+                            constraints=[{"type": "ineq", "fun": con, "jac": con_jac}],
+                            options={"ftol": 1e-14, "maxiter": 1000})
+    assert res.success, res.message
+    return float(res.fun), res.x.reshape(n, nu)
+
+
+def test_state_constrained_optimum_matches_slsqp(crane: craneopt.PlanarCrane) -> None:
+    """A floor under the mass's horizontal position that the unconstrained optimum goes
+    below, from a start above it: the barrier's optimum is SLSQP's with the state constraints, to 0.2 % in cost,
+    and the floor holds at every stage."""
+    vi = craneopt.MidpointVI(crane, dt=DT)
+    x0, X_ref, U_ref = window(1.8, 15)
+    free = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, tolerance=1e-10,
+                             max_iterations=300)
+    # a strictly feasible start: the optimum with the rail at -0.42 m (its mass stays
+    # above -0.48 m, the free optimum's goes to -0.505 m)
+    start = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=RAIL,
+                              tolerance=1e-10, max_iterations=300).U
+    floor = float(np.min(free.X[1:, 0])) + 0.015
+    assert np.min(np.asarray(vi.rollout(x0, start))[1:, 0]) > floor + 5e-3
+    x_lo = np.full(8, -np.inf)
+    x_lo[0] = floor
+    limits = craneopt.Limits(x_lower=x_lo)
+    sol = craneopt.optimize(vi, x0, X_ref, U_ref, Q_SEED, R_SEED, limits=limits, U_init=start,
+                            tolerance=1e-10, max_iterations=300)
+    j_s, U_s = slsqp_state_floor(vi, x0, X_ref, U_ref, 0, floor)
+    X_s = np.asarray(vi.rollout(x0, U_s))
+    assert np.min(X_s[1:, 0]) > floor - 1e-6  # SLSQP's answer is feasible
+    assert sol.converged
+    assert sol.max_violation == 0.0
+    assert np.all(sol.X[1:, 0] > floor)
+    assert free.cost < j_s  # the floor matters
+    assert abs(sol.cost - j_s) / j_s < 2e-3, (sol.cost, j_s)
+    # the floor binds where SLSQP's does, with the same inputs
+    assert np.min(sol.X[1:, 0]) - floor < 1e-3
+    assert np.max(np.abs(sol.U - U_s)) < 0.05
+
+
 @pytest.mark.parametrize("kw", [dict(budget_s=1e-9), dict(max_iterations=1),
                                 dict(tolerance=1e-9, max_iterations=200)],
                          ids=["time_limit", "one_iteration", "converged"])

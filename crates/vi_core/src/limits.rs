@@ -469,6 +469,64 @@ impl<const NX: usize, const NU: usize> Barrier<'_, NX, NU> {
             luu: d.luu * self.weight,
         }
     }
+    /// The fraction-to-the-boundary step of a direction `(dx, du)` at the strictly
+    /// feasible `(xs, us)`: the largest `t ≤ 1` such that `t · (dx, du)` keeps every slack
+    /// of the barrier at least `1 − tau` of its value, to first order (input box, rate
+    /// window and, with `states`, the state box). A Newton step of a barrier with a small
+    /// weight overshoots a bound it approaches; starting the line search at `t` instead of
+    /// 1 lets the slack shrink by `1 − tau` in one step instead of being halved by the
+    /// line search over many trials.
+    pub fn max_step(
+        &self,
+        xs: &[SVector<f64, NX>],
+        us: &[SVector<f64, NU>],
+        dx: &[SVector<f64, NX>],
+        du: &[SVector<f64, NU>],
+        tau: f64,
+    ) -> f64 {
+        // The step t at which the slack s (> 0) moving at ds reaches (1 − tau) s.
+        let limit = |t: f64, s: f64, ds: f64| {
+            if ds < 0.0 && s > 0.0 {
+                t.min(tau * s / -ds)
+            } else {
+                t
+            }
+        };
+        let l = self.limits;
+        let mut t = 1.0f64;
+        for k in 0..us.len() {
+            let (u, d) = (&us[k], &du[k]);
+            for i in 0..NU {
+                if l.u_lower[i].is_finite() {
+                    t = limit(t, u[i] - l.u_lower[i], d[i]);
+                }
+                if l.u_upper[i].is_finite() {
+                    t = limit(t, l.u_upper[i] - u[i], -d[i]);
+                }
+                if let Some(m) = &l.kin
+                    && l.step_max[i].is_finite()
+                {
+                    let j = m.index[i];
+                    let (z, dz) = (u[i] - xs[k][j], d[i] - dx[k][j]);
+                    t = limit(t, z + l.step_max[i], dz);
+                    t = limit(t, l.step_max[i] - z, -dz);
+                }
+            }
+        }
+        if self.states {
+            for (x, d) in xs.iter().zip(dx).skip(1) {
+                for i in 0..NX {
+                    if l.x_lower[i].is_finite() {
+                        t = limit(t, x[i] - l.x_lower[i], d[i]);
+                    }
+                    if l.x_upper[i].is_finite() {
+                        t = limit(t, l.x_upper[i] - x[i], -d[i]);
+                    }
+                }
+            }
+        }
+        t
+    }
     /// Weighted terminal gradient and Hessian diagonal.
     #[inline(always)]
     pub fn terminal_derivatives(

@@ -18,6 +18,9 @@ use crate::limits::{Barrier, BarrierSchedule, Limits};
 use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, rollout};
 
+/// Fraction to the boundary of a step under limits (see [`Barrier::max_step`]).
+const TAU: f64 = 0.995;
+
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
 ///
 /// Generic over the system `S`, the dimensions, the clock `C` (default [`StdClock`]) and
@@ -490,6 +493,7 @@ where
         // A warm barrier start whose line search fails restarts the continuation at the
         // schedule's first weight, once, from the (strictly feasible) current iterate.
         let mut warm_restart = warm_barrier.is_some_and(|_| mu < self.schedule.initial_weight);
+        let newton_first = warm_restart;
         let initial_weight = self.schedule.initial_weight;
         let mut restart_once = |mu: &mut f64| {
             let r = std::mem::take(&mut warm_restart);
@@ -507,7 +511,13 @@ where
                 break SolveStatus::MaxIterations;
             }
             let j_dir = self.history.len();
-            let requested = s.method_for(j_dir);
+            // A warm barrier start is near a barrier optimum: newton from the first
+            // direction (a steepest step there is cut to nothing by the barrier).
+            let requested = if newton_first {
+                s.method
+            } else {
+                s.method_for(j_dir)
+            };
             let now = self.clock.now();
             let pred = dir_stats.predict(s.predictor).unwrap_or(first_dir);
             if stop_before(deadline, now, pred) {
@@ -554,6 +564,16 @@ where
                 }
                 break SolveStatus::Converged;
             }
+            // Under limits the line search starts at the fraction-to-the-boundary step (the
+            // stored direction is scaled to it).
+            let t = match bar(mu, states) {
+                Some(b) => b.max_step(&self.ws.x, &self.ws.u, &self.ws.dx, &self.ws.du, TAU),
+                None => 1.0,
+            };
+            if t < 1.0 {
+                self.ws.dx.iter_mut().for_each(|v| *v *= t);
+                self.ws.du.iter_mut().for_each(|v| *v *= t);
+            }
             let Armijo {
                 accepted,
                 timed_out,
@@ -567,7 +587,7 @@ where
                 x0,
                 &mut self.ws,
                 cost + mu * bval,
-                dcost,
+                dcost * t,
                 bar(mu, states).as_ref(),
                 &mut trial_stats,
                 roll,
