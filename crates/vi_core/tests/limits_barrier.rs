@@ -82,3 +82,78 @@ fn barrier_derivatives_match_finite_differences() {
     // The rate window of u_0 (q = x[2] = 0.45, ±0.2) meets the box at [0.25, 0.65].
     assert!(s[0] < 0.65 && s[0] > 0.64, "{s:?}");
 }
+
+/// The fraction-to-the-boundary step against the barrier's own domain: with `tau = 1` it
+/// is where the first slack along the (linear) step reaches zero (the barrier is finite
+/// just before it and infinite just after), and with `tau < 1` that step times `tau`.
+#[test]
+fn max_step_is_where_the_first_slack_closes() {
+    use vi_core::limits::Barrier;
+    let l = Limits::new(
+        Some(V2::new(-1.0, 0.5)),
+        Some(V2::new(1.0, f64::INFINITY)),
+        Some(V2::new(2.0, 3.0)),
+        Some(V4::new(-2.0, f64::NEG_INFINITY, 0.0, -1.0)),
+        Some(V4::new(2.0, 1.0, f64::INFINITY, 1.0)),
+    )
+    .unwrap()
+    .with_kinematics(KinematicMap {
+        dt: 0.1,
+        index: [2, 0],
+    })
+    .unwrap();
+    let xs = [
+        V4::new(0.3, -0.4, 0.45, 0.2),
+        V4::new(0.5, 0.1, 0.5, -0.3),
+        V4::new(-0.5, 0.7, 0.6, 0.1),
+    ];
+    let us = [V2::new(0.55, 0.58), V2::new(0.4, 0.62)];
+    // Directions that cross different limits first (input box, rate window, state box).
+    let cases = [
+        (
+            [V4::zeros(), V4::new(0.0, 0.0, 0.0, 0.0), V4::zeros()],
+            [V2::new(-3.0, 0.0), V2::zeros()],
+        ),
+        (
+            [V4::zeros(), V4::new(0.0, 0.0, 0.0, 0.0), V4::zeros()],
+            [V2::zeros(), V2::new(0.0, -0.9)],
+        ),
+        (
+            [
+                V4::zeros(),
+                V4::new(0.0, 0.0, -0.8, 0.0),
+                V4::new(0.0, 2.0, 0.0, 0.0),
+            ],
+            [V2::new(0.1, 0.0), V2::new(0.05, 0.0)],
+        ),
+        (
+            [V4::zeros(), V4::new(0.01, 0.0, 0.0, 0.0), V4::zeros()],
+            [V2::new(0.01, 0.0), V2::zeros()],
+        ),
+    ];
+    let b = Barrier {
+        limits: &l,
+        weight: 1.0,
+        states: true,
+    };
+    assert!(b.value(&xs, &us).is_finite());
+    let at = |t: f64, dx: &[V4; 3], du: &[V2; 2]| {
+        let x: Vec<V4> = xs.iter().zip(dx).map(|(x, d)| x + d * t).collect();
+        let u: Vec<V2> = us.iter().zip(du).map(|(u, d)| u + d * t).collect();
+        b.value(&x, &u)
+    };
+    for (c, (dx, du)) in cases.iter().enumerate() {
+        let t1 = b.max_step(&xs, &us, dx, du, 1.0);
+        if t1 < 1.0 {
+            assert!(at(t1 * (1.0 - 1e-9), dx, du).is_finite(), "case {c}");
+            assert_eq!(at(t1 * (1.0 + 1e-9), dx, du), f64::INFINITY, "case {c}");
+        } else {
+            // The last case stays inside over the whole step.
+            assert_eq!(c, 3);
+            assert!(at(1.0, dx, du).is_finite());
+        }
+        let t = b.max_step(&xs, &us, dx, du, 0.995);
+        let expected = if t1 < 1.0 { 0.995 * t1 } else { 1.0 };
+        assert!((t - expected).abs() < 1e-15, "case {c}: {t} {t1}");
+    }
+}

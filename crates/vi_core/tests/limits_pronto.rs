@@ -358,3 +358,50 @@ fn bad_limits_are_errors_naming_the_argument() {
     .unwrap();
     assert_eq!(solve_err(far), "u_lower");
 }
+
+/// `set_warm_barrier` starts one solve's continuation at the given weight: from the
+/// converged box-constrained optimum, a solve started at the last weight converges at its
+/// first direction with the same answer, and the next solve (without it) runs the full
+/// schedule again.
+#[test]
+fn a_warm_barrier_starts_one_solve_at_the_given_weight() {
+    let w = window("w10_N20");
+    let l = box_limits();
+    let mut p = optimizer(&w, Some(l), 200);
+    let full = BarrierSchedule::default();
+    let a = p
+        .solve(&w.x0, InitialGuess::Inputs(&w.uinit), Budget::Unlimited)
+        .unwrap();
+    assert_eq!(a.status, SolveStatus::Converged);
+    assert_eq!(p.barrier_weight(), full.final_weight);
+    let u_a = p.u().to_vec();
+    p.set_warm_barrier(Some(p.barrier_weight()));
+    let b = p
+        .solve(
+            &w.x0,
+            InitialGuess::Previous { shift: 0 },
+            Budget::Unlimited,
+        )
+        .unwrap();
+    assert_eq!(b.status, SolveStatus::Converged);
+    assert!(b.directions <= 2, "{b:?}");
+    assert!(max_diff(&u_a, p.u()) < 1e-6);
+    assert!((a.cost - b.cost).abs() < 1e-9 * a.cost);
+    // One solve only: the next one runs every weight of the schedule (a direction that
+    // converges per weight at least).
+    let c = p
+        .solve(
+            &w.x0,
+            InitialGuess::Previous { shift: 0 },
+            Budget::Unlimited,
+        )
+        .unwrap();
+    assert_eq!(c.status, SolveStatus::Converged);
+    assert!(c.directions > full.reductions(), "{c:?}");
+    assert_eq!(p.barrier_weight(), full.final_weight);
+    // Without limits the weight is NaN.
+    let mut free = optimizer(&w, None, 50);
+    free.solve(&w.x0, InitialGuess::Inputs(&w.uinit), Budget::Unlimited)
+        .unwrap();
+    assert!(free.barrier_weight().is_nan());
+}
