@@ -492,7 +492,8 @@ where
         }
         // A warm barrier start whose line search fails restarts the continuation at the
         // schedule's first weight, once, from the (strictly feasible) current iterate.
-        let mut warm_restart = warm_barrier.is_some_and(|_| mu < self.schedule.initial_weight);
+        let mut warm_restart =
+            limits.is_some() && warm_barrier.is_some_and(|_| mu < self.schedule.initial_weight);
         let newton_first = warm_restart;
         let initial_weight = self.schedule.initial_weight;
         let mut restart_once = |mu: &mut f64| {
