@@ -18,6 +18,9 @@ use crate::limits::{Barrier, BarrierSchedule, Limits};
 use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, rollout};
 
+/// Fraction to the boundary of a step under limits (see [`Barrier::max_step`]).
+const TAU: f64 = 0.995;
+
 /// The projection-based trajectory optimizer over a [`DiscreteSystem`].
 ///
 /// Generic over the system `S`, the dimensions, the clock `C` (default [`StdClock`]) and
@@ -41,6 +44,10 @@ where
     has_gains: bool,
     limits: Option<Limits<NX, NU>>,
     schedule: BarrierSchedule,
+    /// The first barrier weight of the next solve instead of the schedule's (one solve).
+    warm_barrier: Option<f64>,
+    /// The barrier weight the last solve ended at.
+    weight: f64,
     max_violation: f64,
     pool: StagePool,
 }
@@ -96,6 +103,8 @@ where
             has_gains: false,
             limits: None,
             schedule: BarrierSchedule::default(),
+            warm_barrier: None,
+            weight: f64::NAN,
             max_violation: 0.0,
         })
     }
@@ -144,7 +153,9 @@ where
     /// History entries beyond `max_iterations + 1` (one direction per barrier reduction).
     fn history_need(&self, max_iterations: usize) -> usize {
         match self.limits {
-            Some(_) => max_iterations.saturating_add(self.schedule.reductions()),
+            // A warm barrier start may restart the continuation once (with its failed
+            // direction): twice the reductions.
+            Some(_) => max_iterations.saturating_add(2 * self.schedule.reductions() + 2),
             None => max_iterations,
         }
     }
@@ -193,6 +204,22 @@ where
     /// The barrier continuation.
     pub fn barrier_schedule(&self) -> &BarrierSchedule {
         &self.schedule
+    }
+
+    /// Starts the barrier continuation of the next solve (only that one) at the weight
+    /// `mu`, clamped into `[final_weight, initial_weight]` of the schedule, instead of at
+    /// `initial_weight`: for a warm start near the optimum of a barrier problem of weight
+    /// `mu` (the previous solve's [`Pronto::barrier_weight`]), the continuation then goes
+    /// on from where it was instead of restarting. `None` (or a NaN) restores the full
+    /// schedule. Without limits it has no effect.
+    pub fn set_warm_barrier(&mut self, mu: Option<f64>) {
+        self.warm_barrier = mu.filter(|m| !m.is_nan());
+    }
+
+    /// The barrier weight the last solve ended at (`final_weight` after a converged
+    /// solve under limits; NaN before the first solve or without limits).
+    pub fn barrier_weight(&self) -> f64 {
+        self.weight
     }
 
     /// Worst limit violation of the stored iterate after the last solve (0.0 without
@@ -420,10 +447,15 @@ where
         let t_start = self.clock.now();
         self.history.clear();
         self.info = None;
+        let warm_barrier = self.warm_barrier.take();
         self.validate_guess(x0, &init)?;
         let deadline = budget.deadline(t_start);
         let limits = self.limits;
-        let mut mu = self.schedule.initial_weight;
+        let mut mu = match warm_barrier {
+            Some(m) => m.clamp(self.schedule.final_weight, self.schedule.initial_weight),
+            None => self.schedule.initial_weight,
+        };
+        self.weight = f64::NAN;
         let mut states = limits.is_some_and(|l| l.has_state_limits());
         let bar = |mu, states| {
             limits.as_ref().map(|l| Barrier {
@@ -458,6 +490,19 @@ where
             states = false;
             bval = Barrier { states, ..b }.value(&self.ws.x, &self.ws.u);
         }
+        // A warm barrier start whose line search fails restarts the continuation at the
+        // schedule's first weight, once, from the (strictly feasible) current iterate.
+        let mut warm_restart =
+            limits.is_some() && warm_barrier.is_some_and(|_| mu < self.schedule.initial_weight);
+        let newton_first = warm_restart;
+        let initial_weight = self.schedule.initial_weight;
+        let mut restart_once = |mu: &mut f64| {
+            let r = std::mem::take(&mut warm_restart);
+            if r {
+                *mu = initial_weight;
+            }
+            r
+        };
         let mut cost = j0;
         let mut iterations = 0usize;
         let mut trials_total = 0usize;
@@ -467,7 +512,13 @@ where
                 break SolveStatus::MaxIterations;
             }
             let j_dir = self.history.len();
-            let requested = s.method_for(j_dir);
+            // A warm barrier start is near a barrier optimum: newton from the first
+            // direction (a steepest step there is cut to nothing by the barrier).
+            let requested = if newton_first {
+                s.method
+            } else {
+                s.method_for(j_dir)
+            };
             let now = self.clock.now();
             let pred = dir_stats.predict(s.predictor).unwrap_or(first_dir);
             if stop_before(deadline, now, pred) {
@@ -500,6 +551,9 @@ where
                 trials: 0,
             });
             if !ok {
+                if restart_once(&mut mu) {
+                    continue;
+                }
                 break SolveStatus::LineSearchFailed;
             }
             if dcost.abs() < s.tolerance {
@@ -510,6 +564,16 @@ where
                     continue;
                 }
                 break SolveStatus::Converged;
+            }
+            // Under limits the line search starts at the fraction-to-the-boundary step (the
+            // stored direction is scaled to it).
+            let t = match bar(mu, states) {
+                Some(b) => b.max_step(&self.ws.x, &self.ws.u, &self.ws.dx, &self.ws.du, TAU),
+                None => 1.0,
+            };
+            if t < 1.0 {
+                self.ws.dx.iter_mut().for_each(|v| *v *= t);
+                self.ws.du.iter_mut().for_each(|v| *v *= t);
             }
             let Armijo {
                 accepted,
@@ -524,7 +588,7 @@ where
                 x0,
                 &mut self.ws,
                 cost + mu * bval,
-                dcost,
+                dcost * t,
                 bar(mu, states).as_ref(),
                 &mut trial_stats,
                 roll,
@@ -542,6 +606,7 @@ where
                     iterations += 1;
                 }
                 None if timed_out => break SolveStatus::TimeLimit,
+                None if restart_once(&mut mu) => {}
                 None => break SolveStatus::LineSearchFailed,
             }
         };
@@ -560,6 +625,7 @@ where
             self.ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
         }
         self.max_violation = limits.map_or(0.0, |l| l.max_violation(&self.ws.x, &self.ws.u));
+        self.weight = if limits.is_some() { mu } else { f64::NAN };
         self.info = Some(info);
         Ok(info)
     }
