@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Instructions per call (callgrind) of the VI's hot functions and of the bare-metal floor:
-# load-independent numbers for regressions. Usage: bash scripts/callgrind.sh
+# load-independent numbers for regressions, for the planar crane and (spatial_*) the
+# spatial crane. Usage: bash scripts/callgrind.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p vi_core --example hot_path
@@ -11,5 +12,5 @@ reps=1000
 callgrind_annotate --inclusive=yes "$out" | grep 'hot_path::count_' |
     awk -v reps="$reps" '{gsub(",", "", $1); n = $1 / reps;
         sub(/.*hot_path::count_/, "", $0); sub(/[ (].*/, "", $0);
-        printf "%-14s %8.0f instructions per call\n", $0, n}'
+        printf "%-22s %8.0f instructions per call\n", $0, n}'
 rm -f "$out"

@@ -51,33 +51,9 @@ fn bench(c: &mut Criterion) {
     bench_derivatives(c, "", &vi, &x, &u, &z, &data);
 }
 
-/// The planar swinging state turned by 0.6 rad about the vertical, plus an out-of-plane
-/// momentum: a 3-D swing (state, input, covector).
-fn spatial_swinging() -> (SVector<f64, 12>, SVector<f64, 3>, SVector<f64, 12>) {
-    let (x, u, z) = floor::swinging();
-    let (s, c) = 0.6f64.sin_cos();
-    let x3 = SVector::<f64, 12>::from_column_slice(&[
-        c * x[0],
-        s * x[0],
-        x[1],
-        c * x[2],
-        s * x[2],
-        x[3],
-        c * x[4] - s * 0.03,
-        s * x[4] + c * 0.03,
-        x[5],
-        c * x[6],
-        s * x[6],
-        x[7],
-    ]);
-    let u3 = SVector::<f64, 3>::new(c * u[0], s * u[0], u[1]);
-    let z3 = SVector::<f64, 12>::from_fn(|i, _| z[i % 8] * if i % 2 == 0 { 1.0 } else { -0.8 });
-    (x3, u3, z3)
-}
-
 fn bench_spatial(c: &mut Criterion) {
     let vi = SpatialCraneVI::new(SpatialCrane::SEED, 0.1).unwrap();
-    let (x, u, z) = spatial_swinging();
+    let (x, u, z) = floor::spatial_swinging();
     let mut data = MidpointStageData::default();
     vi.step(&x, &u, &mut data).unwrap();
     println!(

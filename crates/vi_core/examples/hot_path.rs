@@ -3,7 +3,7 @@
 //!
 //! * `hot_path` (no argument) makes `REPS` calls of each inside its own `count_*`
 //!   function, for callgrind's instruction counts (`scripts/callgrind.sh` runs it and
-//!   divides);
+//!   divides), for the planar crane and (`count_spatial_*`) the spatial crane;
 //! * `hot_path ratio` times `step` and the floor in alternating batches and prints the
 //!   median of the per-round ratios `step / floor` (load slows both alike within a round).
 #![allow(missing_docs)]
@@ -15,7 +15,9 @@ use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector};
 use vi_core::lqr::tv_lqr;
-use vi_core::{CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane};
+use vi_core::{
+    CraneVI, DiscreteSystem, MidpointStageData, PlanarCrane, SpatialCrane, SpatialCraneVI,
+};
 
 const REPS: usize = 1000;
 
@@ -26,66 +28,83 @@ type U = SVector<f64, 2>;
 // cannot hoist the per-call setup (which depends only on the integrator) out of its calls.
 
 #[inline(never)]
-fn op_step(vi: &CraneVI, x: &X, u: &U, d: &mut MidpointStageData<4, 1>) -> X {
+fn op_step<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &mut S::StageData,
+) -> SVector<f64, NX> {
     vi.step(x, u, d).unwrap()
 }
 
 #[inline(never)]
-fn op_linearize(
-    vi: &CraneVI,
-    x: &X,
-    u: &U,
-    d: &MidpointStageData<4, 1>,
-    a: &mut SMatrix<f64, 8, 8>,
-    b: &mut SMatrix<f64, 8, 2>,
+fn op_linearize<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &S::StageData,
+    a: &mut SMatrix<f64, NX, NX>,
+    b: &mut SMatrix<f64, NX, NU>,
 ) {
     vi.linearize(x, u, d, a, b).unwrap();
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn op_second_order(
-    vi: &CraneVI,
-    x: &X,
-    u: &U,
-    d: &MidpointStageData<4, 1>,
-    z: &X,
-    fxx: &mut SMatrix<f64, 8, 8>,
-    fxu: &mut SMatrix<f64, 8, 2>,
-    fuu: &mut SMatrix<f64, 2, 2>,
+fn op_second_order<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &S::StageData,
+    z: &SVector<f64, NX>,
+    fxx: &mut SMatrix<f64, NX, NX>,
+    fxu: &mut SMatrix<f64, NX, NU>,
+    fuu: &mut SMatrix<f64, NU, NU>,
 ) {
     vi.second_order(x, u, d, z, fxx, fxu, fuu).unwrap();
 }
 
-#[inline(never)]
-fn count_step(vi: &CraneVI, x: &X, u: &U, d: &mut MidpointStageData<4, 1>) {
+// The `count_*` loops: `REPS` calls each, one named function per system and operation, for
+// callgrind's inclusive counts (the generic bodies are inlined into each).
+
+#[inline(always)]
+fn reps_step<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &mut S::StageData,
+) {
     for _ in 0..REPS {
         black_box(op_step(vi, black_box(x), black_box(u), d));
     }
 }
 
-#[inline(never)]
-fn count_floor(cr: &floor::Crane, x: &[f64; 8], u: &[f64; 2]) {
-    for _ in 0..REPS {
-        black_box(floor::step(cr, black_box(x), black_box(u)).unwrap());
-    }
-}
-
-#[inline(never)]
-fn count_linearize(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>) {
-    let mut a = SMatrix::<f64, 8, 8>::zeros();
-    let mut b = SMatrix::<f64, 8, 2>::zeros();
+#[inline(always)]
+fn reps_linearize<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &S::StageData,
+) {
+    let mut a = SMatrix::<f64, NX, NX>::zeros();
+    let mut b = SMatrix::<f64, NX, NU>::zeros();
     for _ in 0..REPS {
         op_linearize(vi, black_box(x), black_box(u), black_box(d), &mut a, &mut b);
         black_box((&a, &b));
     }
 }
 
-#[inline(never)]
-fn count_second_order(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>, z: &X) {
-    let mut fxx = SMatrix::<f64, 8, 8>::zeros();
-    let mut fxu = SMatrix::<f64, 8, 2>::zeros();
-    let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+#[inline(always)]
+fn reps_second_order<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    d: &S::StageData,
+    z: &SVector<f64, NX>,
+) {
+    let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+    let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+    let mut fuu = SMatrix::<f64, NU, NU>::zeros();
     for _ in 0..REPS {
         op_second_order(
             vi,
@@ -99,6 +118,52 @@ fn count_second_order(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>, z
         );
         black_box((&fxx, &fxu, &fuu));
     }
+}
+
+#[inline(never)]
+fn count_step(vi: &CraneVI, x: &X, u: &U, d: &mut MidpointStageData<4, 1>) {
+    reps_step(vi, x, u, d);
+}
+
+#[inline(never)]
+fn count_floor(cr: &floor::Crane, x: &[f64; 8], u: &[f64; 2]) {
+    for _ in 0..REPS {
+        black_box(floor::step(cr, black_box(x), black_box(u)).unwrap());
+    }
+}
+
+#[inline(never)]
+fn count_linearize(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>) {
+    reps_linearize(vi, x, u, d);
+}
+
+#[inline(never)]
+fn count_second_order(vi: &CraneVI, x: &X, u: &U, d: &MidpointStageData<4, 1>, z: &X) {
+    reps_second_order(vi, x, u, d, z);
+}
+
+type X3 = SVector<f64, 12>;
+type U3 = SVector<f64, 3>;
+
+#[inline(never)]
+fn count_spatial_step(vi: &SpatialCraneVI, x: &X3, u: &U3, d: &mut MidpointStageData<6, 1>) {
+    reps_step(vi, x, u, d);
+}
+
+#[inline(never)]
+fn count_spatial_linearize(vi: &SpatialCraneVI, x: &X3, u: &U3, d: &MidpointStageData<6, 1>) {
+    reps_linearize(vi, x, u, d);
+}
+
+#[inline(never)]
+fn count_spatial_second_order(
+    vi: &SpatialCraneVI,
+    x: &X3,
+    u: &U3,
+    d: &MidpointStageData<6, 1>,
+    z: &X3,
+) {
+    reps_second_order(vi, x, u, d, z);
 }
 
 /// Nanoseconds per call of `f` over a batch of `n` calls.
@@ -213,8 +278,17 @@ fn main() {
     count_floor(&cr, &xa, &ua);
     count_linearize(&vi, &x, &u, &d);
     count_second_order(&vi, &x, &u, &d, &z);
+    // The spatial crane at a 3-D swing (`floor::spatial_swinging`).
+    let vi3 = SpatialCraneVI::new(SpatialCrane::SEED, 0.1).unwrap();
+    let (x3, u3, z3) = floor::spatial_swinging();
+    let mut d3 = MidpointStageData::default();
+    vi3.step(&x3, &u3, &mut d3).unwrap();
+    count_spatial_step(&vi3, &x3, &u3, &mut d3);
+    count_spatial_linearize(&vi3, &x3, &u3, &d3);
+    count_spatial_second_order(&vi3, &x3, &u3, &d3, &z3);
     println!(
-        "{REPS} calls each; {} Newton updates per step",
-        d.iterations()
+        "{REPS} calls each; {} Newton updates per planar step, {} per spatial step",
+        d.iterations(),
+        d3.iterations()
     );
 }

@@ -33,6 +33,30 @@ pub fn swinging() -> (SVector<f64, 8>, SVector<f64, 2>, SVector<f64, 8>) {
     (x, u, z)
 }
 
+/// The planar swinging state turned by 0.6 rad about the vertical, plus an out-of-plane
+/// momentum: a 3-D swing (state, input, covector).
+pub fn spatial_swinging() -> (SVector<f64, 12>, SVector<f64, 3>, SVector<f64, 12>) {
+    let (x, u, z) = swinging();
+    let (s, c) = 0.6f64.sin_cos();
+    let x3 = SVector::<f64, 12>::from_column_slice(&[
+        c * x[0],
+        s * x[0],
+        x[1],
+        c * x[2],
+        s * x[2],
+        x[3],
+        c * x[4] - s * 0.03,
+        s * x[4] + c * 0.03,
+        x[5],
+        c * x[6],
+        s * x[6],
+        x[7],
+    ]);
+    let u3 = SVector::<f64, 3>::new(c * u[0], s * u[0], u[1]);
+    let z3 = SVector::<f64, 12>::from_fn(|i, _| z[i % 8] * if i % 2 == 0 { 1.0 } else { -0.8 });
+    (x3, u3, z3)
+}
+
 /// The crane at rest below the robot, with its input: the step takes a single Newton
 /// update (the per-call overhead).
 pub fn at_rest() -> (SVector<f64, 8>, SVector<f64, 2>) {
