@@ -26,7 +26,7 @@ pub mod planar_crane;
 pub mod spatial_crane;
 
 pub use frames::{FrameSystem, FramesMechanics, InvalidModel};
-pub use planar_crane::PlanarCrane;
+pub use planar_crane::{CraneParameters, PlanarCrane};
 pub use spatial_crane::SpatialCrane;
 
 use nalgebra::{SMatrix, SVector};
@@ -200,6 +200,27 @@ pub trait Mechanics<
     /// time step instead of at every Newton iterate. Declaring it for a system where it
     /// does not hold gives wrong Newton steps; debug builds check it at every step's root.
     const CONSTANT_DYNAMIC_HESSIAN: bool = false;
+
+    /// `true` if the kinematic configurations enter the dynamics only through the
+    /// constraints (and at most linearly through `L`): the Lagrangian's Hessian
+    /// ([`Mechanics::lagrangian_hessian`]) and the force Jacobian
+    /// ([`Mechanics::force_jacobian`]) vanish in every row and column of a kinematic
+    /// configuration or velocity, so that [`Mechanics::lagrangian_hessian_dynamic`] and
+    /// [`Mechanics::force_jacobian_dynamic`] hold all their nonzero entries. So for point
+    /// masses hung on strings from prescribed, massless robots. The midpoint VI's
+    /// derivatives then assemble only the `ND × ND` blocks of these (systems without force
+    /// inputs; with `NF > 0` the general path is taken). Declaring it for a system where it
+    /// does not hold gives wrong derivatives; debug builds check it at every linearization.
+    const KINEMATICS_ONLY_IN_CONSTRAINTS: bool = false;
+
+    /// `true` if every third derivative the second-order terms need is zero:
+    /// [`Mechanics::lagrangian_third`] (`L` at most quadratic in `(q, q̇)`),
+    /// [`Mechanics::force_hessian`] (`F` affine in `(q, q̇)`) and
+    /// [`Mechanics::constraint_third`] (`h` at most quadratic in `q`). The midpoint VI's
+    /// second-order terms then skip them (systems without force inputs; with `NF > 0` the
+    /// general path is taken). Declaring it for a system where it does not hold gives wrong
+    /// second derivatives; debug builds check it at every evaluation.
+    const ZERO_THIRD_DERIVATIVES: bool = false;
 
     /// Where the model holds, as a condition on the kinematic configurations (the crane:
     /// `r > 0`), for error messages.

@@ -12,26 +12,27 @@ use nalgebra::{SMatrix, SVector};
 
 use super::{InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
 
-/// The planar crane (see the module documentation for the model).
+/// The physical parameters of a crane, validated: shared by [`PlanarCrane`] and
+/// [`super::SpatialCrane`], which read them through `Deref` (`crane.mass()`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlanarCrane {
+pub struct CraneParameters {
     mass: f64,
     gravity: f64,
     damping: f64,
     robot_height: f64,
 }
 
-impl PlanarCrane {
+impl CraneParameters {
     /// The seed's crane: `mass = 0.1244`, `gravity = 9.81`, `damping = 0.05`,
     /// `robot_height = 1`.
-    pub const SEED: PlanarCrane = PlanarCrane {
+    pub const SEED: CraneParameters = CraneParameters {
         mass: 0.1244,
         gravity: 9.81,
         damping: 0.05,
         robot_height: 1.0,
     };
 
-    /// A crane with the given parameters.
+    /// Parameters with the given values.
     ///
     /// # Errors
     /// [`InvalidParameter`] naming the first offending parameter unless `mass > 0` and
@@ -75,22 +76,55 @@ impl PlanarCrane {
         self.mass
     }
 
-    /// The gravitational acceleration `g` (m/s², acting in `−y`).
+    /// The gravitational acceleration `g` (m/s², acting downwards: `−y` for the planar
+    /// crane, `−z` for the spatial one).
     #[inline]
     pub fn gravity(&self) -> f64 {
         self.gravity
     }
 
-    /// The viscous damping coefficient `c` on the mass.
+    /// The viscous damping coefficient `c` on the mass (N s/m).
     #[inline]
     pub fn damping(&self) -> f64 {
         self.damping
     }
 
-    /// The robot's height `h0`.
+    /// The robot's height `h0` (m).
     #[inline]
     pub fn robot_height(&self) -> f64 {
         self.robot_height
+    }
+}
+
+/// The planar crane (see the module documentation for the model). Its parameters are
+/// read through `Deref` to [`CraneParameters`] (`crane.mass()`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarCrane(CraneParameters);
+
+impl PlanarCrane {
+    /// The seed's crane ([`CraneParameters::SEED`]).
+    pub const SEED: PlanarCrane = PlanarCrane(CraneParameters::SEED);
+
+    /// A crane with the given parameters.
+    ///
+    /// # Errors
+    /// As [`CraneParameters::new`].
+    pub fn new(
+        mass: f64,
+        gravity: f64,
+        damping: f64,
+        robot_height: f64,
+    ) -> Result<Self, InvalidParameter> {
+        CraneParameters::new(mass, gravity, damping, robot_height).map(Self)
+    }
+}
+
+impl std::ops::Deref for PlanarCrane {
+    type Target = CraneParameters;
+
+    #[inline(always)]
+    fn deref(&self) -> &CraneParameters {
+        &self.0
     }
 }
 
@@ -104,6 +138,13 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     /// The mass matrix is `m I` and the damping linear.
     const CONSTANT_DYNAMIC_HESSIAN: bool = true;
 
+    /// The robot is massless and the damping acts on the mass only: the robot's
+    /// configurations enter through the string constraint alone.
+    const KINEMATICS_ONLY_IN_CONSTRAINTS: bool = true;
+
+    /// `L` is quadratic, the damping linear and the constraint quadratic.
+    const ZERO_THIRD_DERIVATIVES: bool = true;
+
     const KINEMATIC_DOMAIN: &'static str = "a string length r > 0";
 
     /// A string of length `r ≤ 0` is no crane (the constraint only sees `r²`).
@@ -114,22 +155,22 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
 
     #[inline(always)]
     fn lagrangian(&self, q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> f64 {
-        0.5 * self.mass * (v[0] * v[0] + v[1] * v[1]) - self.mass * self.gravity * q[1]
+        0.5 * self.0.mass * (v[0] * v[0] + v[1] * v[1]) - self.0.mass * self.0.gravity * q[1]
     }
 
     #[inline(always)]
     fn lagrangian_gradient(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> PhaseGradient<4> {
         PhaseGradient {
-            q: SVector::<f64, 4>::new(0.0, -self.mass * self.gravity, 0.0, 0.0),
-            v: SVector::<f64, 4>::new(self.mass * v[0], self.mass * v[1], 0.0, 0.0),
+            q: SVector::<f64, 4>::new(0.0, -self.0.mass * self.0.gravity, 0.0, 0.0),
+            v: SVector::<f64, 4>::new(self.0.mass * v[0], self.0.mass * v[1], 0.0, 0.0),
         }
     }
 
     #[inline(always)]
     fn lagrangian_hessian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseHessian<4> {
         let mut h = PhaseHessian::zeros();
-        h.vv[(0, 0)] = self.mass;
-        h.vv[(1, 1)] = self.mass;
+        h.vv[(0, 0)] = self.0.mass;
+        h.vv[(1, 1)] = self.0.mass;
         h
     }
 
@@ -142,7 +183,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
         PhaseHessian {
             qq: SMatrix::zeros(),
             qv: SMatrix::zeros(),
-            vv: SMatrix::<f64, 2, 2>::new(self.mass, 0.0, 0.0, self.mass),
+            vv: SMatrix::<f64, 2, 2>::new(self.0.mass, 0.0, 0.0, self.0.mass),
         }
     }
 
@@ -159,14 +200,14 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
 
     #[inline(always)]
     fn force(&self, _q: &SVector<f64, 4>, v: &SVector<f64, 4>) -> SVector<f64, 2> {
-        SVector::<f64, 2>::new(-self.damping * v[0], -self.damping * v[1])
+        SVector::<f64, 2>::new(-self.0.damping * v[0], -self.0.damping * v[1])
     }
 
     #[inline(always)]
     fn force_jacobian(&self, _q: &SVector<f64, 4>, _v: &SVector<f64, 4>) -> PhaseJacobian<2, 4> {
         let mut dv = SMatrix::<f64, 2, 4>::zeros();
-        dv[(0, 0)] = -self.damping;
-        dv[(1, 1)] = -self.damping;
+        dv[(0, 0)] = -self.0.damping;
+        dv[(1, 1)] = -self.0.damping;
         PhaseJacobian {
             q: SMatrix::zeros(),
             v: dv,
@@ -181,7 +222,7 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     ) -> PhaseJacobian<2, 2> {
         PhaseJacobian {
             q: SMatrix::zeros(),
-            v: SMatrix::<f64, 2, 2>::new(-self.damping, 0.0, 0.0, -self.damping),
+            v: SMatrix::<f64, 2, 2>::new(-self.0.damping, 0.0, 0.0, -self.0.damping),
         }
     }
 
@@ -198,14 +239,14 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     #[inline(always)]
     fn constraint(&self, q: &SVector<f64, 4>) -> SVector<f64, 1> {
         let dx = q[0] - q[2];
-        let dy = q[1] - self.robot_height;
+        let dy = q[1] - self.0.robot_height;
         SVector::<f64, 1>::new(dx * dx + dy * dy - q[3] * q[3])
     }
 
     #[inline(always)]
     fn constraint_jacobian(&self, q: &SVector<f64, 4>) -> SMatrix<f64, 1, 4> {
         let dx = q[0] - q[2];
-        let dy = q[1] - self.robot_height;
+        let dy = q[1] - self.0.robot_height;
         SMatrix::<f64, 1, 4>::new(2.0 * dx, 2.0 * dy, -2.0 * dx, -2.0 * q[3])
     }
 

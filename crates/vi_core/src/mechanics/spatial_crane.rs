@@ -14,70 +14,39 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::{InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian};
+use super::{
+    CraneParameters, InvalidParameter, Mechanics, PhaseGradient, PhaseHessian, PhaseJacobian,
+};
 
-/// The spatial crane (see the module documentation for the model).
+/// The spatial crane (see the module documentation for the model). Its parameters are
+/// read through `Deref` to [`CraneParameters`] (`crane.mass()`), as for the planar crane.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpatialCrane {
-    mass: f64,
-    gravity: f64,
-    damping: f64,
-    robot_height: f64,
-}
+pub struct SpatialCrane(CraneParameters);
 
 impl SpatialCrane {
-    /// The seed's parameters, as for the planar crane: `mass = 0.1244`, `gravity = 9.81`,
-    /// `damping = 0.05`, `robot_height = 1`.
-    pub const SEED: SpatialCrane = SpatialCrane {
-        mass: 0.1244,
-        gravity: 9.81,
-        damping: 0.05,
-        robot_height: 1.0,
-    };
+    /// The seed's parameters, as for the planar crane ([`CraneParameters::SEED`]).
+    pub const SEED: SpatialCrane = SpatialCrane(CraneParameters::SEED);
 
     /// A crane with the given parameters.
     ///
     /// # Errors
-    /// [`InvalidParameter`] naming the first offending parameter unless `mass > 0` and
-    /// finite, `gravity` finite, `damping ≥ 0` and finite, and `robot_height` finite (the
-    /// same rules as [`super::PlanarCrane::new`]).
+    /// As [`CraneParameters::new`] (the same rules as [`super::PlanarCrane::new`]).
     pub fn new(
         mass: f64,
         gravity: f64,
         damping: f64,
         robot_height: f64,
     ) -> Result<Self, InvalidParameter> {
-        let p = super::PlanarCrane::new(mass, gravity, damping, robot_height)?;
-        Ok(Self {
-            mass: p.mass(),
-            gravity: p.gravity(),
-            damping: p.damping(),
-            robot_height: p.robot_height(),
-        })
+        CraneParameters::new(mass, gravity, damping, robot_height).map(Self)
     }
+}
 
-    /// The mass `m` (kg).
-    #[inline]
-    pub fn mass(&self) -> f64 {
-        self.mass
-    }
+impl std::ops::Deref for SpatialCrane {
+    type Target = CraneParameters;
 
-    /// The gravitational acceleration `g` (m/s², acting in `−z`).
-    #[inline]
-    pub fn gravity(&self) -> f64 {
-        self.gravity
-    }
-
-    /// The viscous damping coefficient `c` on the mass (N s/m).
-    #[inline]
-    pub fn damping(&self) -> f64 {
-        self.damping
-    }
-
-    /// The robot's height `h0` (m).
-    #[inline]
-    pub fn robot_height(&self) -> f64 {
-        self.robot_height
+    #[inline(always)]
+    fn deref(&self) -> &CraneParameters {
+        &self.0
     }
 }
 
@@ -91,6 +60,13 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     /// The mass matrix is `m I` and the damping linear.
     const CONSTANT_DYNAMIC_HESSIAN: bool = true;
 
+    /// The robot is massless and the damping acts on the mass only: the robot's
+    /// configurations enter through the string constraint alone.
+    const KINEMATICS_ONLY_IN_CONSTRAINTS: bool = true;
+
+    /// `L` is quadratic, the damping linear and the constraint quadratic.
+    const ZERO_THIRD_DERIVATIVES: bool = true;
+
     const KINEMATIC_DOMAIN: &'static str = "a string length r > 0";
 
     /// A string of length `r ≤ 0` is no crane (the constraint only sees `r²`).
@@ -101,15 +77,15 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
 
     #[inline(always)]
     fn lagrangian(&self, q: &SVector<f64, 6>, v: &SVector<f64, 6>) -> f64 {
-        0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            - self.mass * self.gravity * q[2]
+        0.5 * self.mass() * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            - self.mass() * self.gravity() * q[2]
     }
 
     #[inline(always)]
     fn lagrangian_gradient(&self, _q: &SVector<f64, 6>, v: &SVector<f64, 6>) -> PhaseGradient<6> {
-        let m = self.mass;
+        let m = self.mass();
         PhaseGradient {
-            q: SVector::<f64, 6>::new(0.0, 0.0, -m * self.gravity, 0.0, 0.0, 0.0),
+            q: SVector::<f64, 6>::new(0.0, 0.0, -m * self.gravity(), 0.0, 0.0, 0.0),
             v: SVector::<f64, 6>::new(m * v[0], m * v[1], m * v[2], 0.0, 0.0, 0.0),
         }
     }
@@ -118,7 +94,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     fn lagrangian_hessian(&self, _q: &SVector<f64, 6>, _v: &SVector<f64, 6>) -> PhaseHessian<6> {
         let mut h = PhaseHessian::zeros();
         for i in 0..3 {
-            h.vv[(i, i)] = self.mass;
+            h.vv[(i, i)] = self.mass();
         }
         h
     }
@@ -132,7 +108,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
         PhaseHessian {
             qq: SMatrix::zeros(),
             qv: SMatrix::zeros(),
-            vv: SMatrix::<f64, 3, 3>::from_diagonal_element(self.mass),
+            vv: SMatrix::<f64, 3, 3>::from_diagonal_element(self.mass()),
         }
     }
 
@@ -149,7 +125,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
 
     #[inline(always)]
     fn force(&self, _q: &SVector<f64, 6>, v: &SVector<f64, 6>) -> SVector<f64, 3> {
-        let c = self.damping;
+        let c = self.damping();
         SVector::<f64, 3>::new(-c * v[0], -c * v[1], -c * v[2])
     }
 
@@ -157,7 +133,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     fn force_jacobian(&self, _q: &SVector<f64, 6>, _v: &SVector<f64, 6>) -> PhaseJacobian<3, 6> {
         let mut dv = SMatrix::<f64, 3, 6>::zeros();
         for i in 0..3 {
-            dv[(i, i)] = -self.damping;
+            dv[(i, i)] = -self.damping();
         }
         PhaseJacobian {
             q: SMatrix::zeros(),
@@ -173,7 +149,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     ) -> PhaseJacobian<3, 3> {
         PhaseJacobian {
             q: SMatrix::zeros(),
-            v: SMatrix::<f64, 3, 3>::from_diagonal_element(-self.damping),
+            v: SMatrix::<f64, 3, 3>::from_diagonal_element(-self.damping()),
         }
     }
 
@@ -191,7 +167,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     fn constraint(&self, q: &SVector<f64, 6>) -> SVector<f64, 1> {
         let dx = q[0] - q[3];
         let dy = q[1] - q[4];
-        let dz = q[2] - self.robot_height;
+        let dz = q[2] - self.robot_height();
         SVector::<f64, 1>::new(dx * dx + dy * dy + dz * dz - q[5] * q[5])
     }
 
@@ -199,7 +175,7 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     fn constraint_jacobian(&self, q: &SVector<f64, 6>) -> SMatrix<f64, 1, 6> {
         let dx = q[0] - q[3];
         let dy = q[1] - q[4];
-        let dz = q[2] - self.robot_height;
+        let dz = q[2] - self.robot_height();
         SMatrix::<f64, 1, 6>::new(
             2.0 * dx,
             2.0 * dy,

@@ -17,7 +17,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::del::{EndpointBlocks, endpoint_blocks};
+use super::del::endpoint_blocks;
 use super::midpoint::{MidpointStageData, MidpointVI};
 use crate::error::StepError;
 use crate::mechanics::{Mechanics, PhaseHessian};
@@ -41,8 +41,10 @@ struct Sensitivity<
     lr: SMatrix<f64, NC, NK>,
     xf: SMatrix<f64, ND, NF>,
     lf: SMatrix<f64, NC, NF>,
-    /// `Δt T_aᵀ ∇²L T_b` at the midpoint.
-    m: EndpointBlocks<NQ>,
+    /// Rows `0..ND` of `M21 = M12ᵀ` and of `M22`, with `M_ab = Δt T_aᵀ ∇²L T_b` at the
+    /// midpoint (the only rows the derivatives read).
+    m21: SMatrix<f64, ND, NQ>,
+    m22: SMatrix<f64, ND, NQ>,
     qm: SVector<f64, NQ>,
     vm: SVector<f64, NQ>,
     q1: SVector<f64, NQ>,
@@ -75,30 +77,54 @@ where
         let q2 = data.q2;
         let (qm, vm) = self.midpoint(&q1, &q2);
         let mech = &self.mechanics;
-        let m = endpoint_blocks(&mech.lagrangian_hessian(&qm, &vm), dt, dt);
-        let mut df = mech.force_jacobian(&qm, &vm);
-        // ∂F_d/∂u_f = Δt ∂F_u/∂u_f.
-        let mut fu = SMatrix::<f64, ND, NF>::zeros();
-        if NF > 0 {
-            let du = mech.input_force_jacobian(&qm, &vm, uf);
-            df.q += du.q;
-            df.v += du.v;
-            fu = du.u * dt;
-        }
-        let g1 = df.q * (0.5 * dt) - df.v;
-        let g2 = df.q * (0.5 * dt) + df.v;
         let hl1 = mech.constraint_hessian(&q1, &data.lambda);
         let dh2 = mech.constraint_jacobian(&q2);
-
-        let top_q: SMatrix<f64, ND, NQ> = m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
-        let top_r: SMatrix<f64, ND, NK> = (m.b12.fixed_rows::<ND>(0) + g2)
-            .fixed_columns::<NK>(ND)
-            .into_owned();
         let jd = jinv.fixed_columns::<ND>(0);
         let jc = jinv.fixed_columns::<NC>(ND);
+        // ∂F_d/∂u_f = Δt ∂F_u/∂u_f.
+        let mut fu = SMatrix::<f64, ND, NF>::zeros();
+        let mut m21 = SMatrix::<f64, ND, NQ>::zeros();
+        let mut m22 = SMatrix::<f64, ND, NQ>::zeros();
+        // ∂F_d/∂q(k) and ∂F_d/∂ρ (the latter through L and F, without the constraint term).
+        let top_q: SMatrix<f64, ND, NQ>;
+        let sr: SMatrix<f64, NS, NK>;
+        if M::KINEMATICS_ONLY_IN_CONSTRAINTS && NF == 0 {
+            // Only the dynamic blocks of ∇²L and ∂F are nonzero: ∂F_d/∂ρ comes from the
+            // constraint alone, and the kinematic columns of ∂F_d/∂q(k) from λ · ∂²h.
+            let md = endpoint_blocks(&mech.lagrangian_hessian_dynamic(&qm, &vm), dt, dt);
+            let dfd = mech.force_jacobian_dynamic(&qm, &vm);
+            #[cfg(debug_assertions)]
+            self.debug_check_kinematics_only_in_constraints(&qm, &vm);
+            let g1 = dfd.q * (0.5 * dt) - dfd.v;
+            let mut tq = -hl1.fixed_rows::<ND>(0);
+            tq.fixed_columns_mut::<ND>(0)
+                .copy_from(&(md.b11 + g1 - hl1.fixed_view::<ND, ND>(0, 0)));
+            top_q = tq;
+            m21.fixed_columns_mut::<ND>(0)
+                .copy_from(&md.b12.transpose());
+            m22.fixed_columns_mut::<ND>(0).copy_from(&md.b22);
+            sr = -(jc * dh2.fixed_columns::<NK>(ND));
+        } else {
+            let m = endpoint_blocks(&mech.lagrangian_hessian(&qm, &vm), dt, dt);
+            let mut df = mech.force_jacobian(&qm, &vm);
+            if NF > 0 {
+                let du = mech.input_force_jacobian(&qm, &vm, uf);
+                df.q += du.q;
+                df.v += du.v;
+                fu = du.u * dt;
+            }
+            let g1 = df.q * (0.5 * dt) - df.v;
+            let g2 = df.q * (0.5 * dt) + df.v;
+            top_q = m.b11.fixed_rows::<ND>(0) + g1 - hl1.fixed_rows::<ND>(0);
+            let top_r: SMatrix<f64, ND, NK> = (m.b12.fixed_rows::<ND>(0) + g2)
+                .fixed_columns::<NK>(ND)
+                .into_owned();
+            m21 = m.b12.transpose().fixed_rows::<ND>(0).into_owned();
+            m22 = m.b22.fixed_rows::<ND>(0).into_owned();
+            sr = -(jd * top_r + jc * dh2.fixed_columns::<NK>(ND));
+        }
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
         let sp: SMatrix<f64, NS, ND> = -jd;
-        let sr: SMatrix<f64, NS, NK> = -(jd * top_r + jc * dh2.fixed_columns::<NK>(ND));
         let sf: SMatrix<f64, NS, NF> = -(jd * fu);
         Ok(Sensitivity {
             jinv,
@@ -110,11 +136,75 @@ where
             lr: sr.fixed_rows::<NC>(ND).into_owned(),
             xf: sf.fixed_rows::<ND>(0).into_owned(),
             lf: sf.fixed_rows::<NC>(ND).into_owned(),
-            m,
+            m21,
+            m22,
             qm,
             vm,
             q1,
         })
+    }
+
+    /// Debug builds: panics unless the Lagrangian's Hessian and the force Jacobian vanish
+    /// outside their dynamic blocks at `(q, q̇)` and those blocks are
+    /// [`Mechanics::lagrangian_hessian_dynamic`] and [`Mechanics::force_jacobian_dynamic`],
+    /// as [`Mechanics::KINEMATICS_ONLY_IN_CONSTRAINTS`] promises.
+    #[cfg(debug_assertions)]
+    fn debug_check_kinematics_only_in_constraints(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+    ) {
+        let mech = &self.mechanics;
+        let (h, hd) = (
+            mech.lagrangian_hessian(q, v),
+            mech.lagrangian_hessian_dynamic(q, v),
+        );
+        let (f, fd) = (mech.force_jacobian(q, v), mech.force_jacobian_dynamic(q, v));
+        let mut ok = true;
+        for (full, dynamic) in [(&h.qq, &hd.qq), (&h.qv, &hd.qv), (&h.vv, &hd.vv)] {
+            let mut rest = *full;
+            rest.fixed_view_mut::<ND, ND>(0, 0).fill(0.0);
+            ok &= rest.amax() == 0.0 && full.fixed_view::<ND, ND>(0, 0) == *dynamic;
+        }
+        for (full, dynamic) in [(&f.q, &fd.q), (&f.v, &fd.v)] {
+            ok &= full.fixed_columns::<NK>(ND).amax() == 0.0
+                && full.fixed_columns::<ND>(0) == *dynamic;
+        }
+        assert!(
+            ok,
+            "Mechanics::KINEMATICS_ONLY_IN_CONSTRAINTS is declared, but at q = {q:?}, \
+             q̇ = {v:?} the Lagrangian's Hessian or the force Jacobian has nonzero entries \
+             outside its dynamic blocks (or those differ from the *_dynamic methods)"
+        );
+    }
+
+    /// Debug builds: panics unless the third derivatives vanish at the midpoint
+    /// `(q, q̇)` and at `q1`, as [`Mechanics::ZERO_THIRD_DERIVATIVES`] promises (checked
+    /// with unit contractions).
+    #[cfg(debug_assertions)]
+    fn debug_check_zero_third_derivatives(
+        &self,
+        q: &SVector<f64, NQ>,
+        v: &SVector<f64, NQ>,
+        q1: &SVector<f64, NQ>,
+        w: &SVector<f64, NQ>,
+        lambda: &SVector<f64, NC>,
+    ) {
+        let mech = &self.mechanics;
+        let ones_q = SVector::<f64, NQ>::repeat(1.0);
+        let l3 = mech.lagrangian_third(q, v, &ones_q, &ones_q);
+        let f2 = mech.force_hessian(q, v, &SVector::<f64, ND>::repeat(1.0));
+        let h3 = mech.constraint_third(q1, &SVector::<f64, NC>::repeat(1.0), &ones_q);
+        let h3w = mech.constraint_third(q1, lambda, w);
+        let zero = [l3.qq, l3.qv, l3.vv, f2.qq, f2.qv, f2.vv, h3, h3w]
+            .iter()
+            .all(|m| m.amax() == 0.0);
+        assert!(
+            zero,
+            "Mechanics::ZERO_THIRD_DERIVATIVES is declared, but at q = {q:?}, q̇ = {v:?} \
+             the Lagrangian's third derivative, the force Hessian or the constraints' third \
+             derivative is nonzero"
+        );
     }
 
     /// `A = ∂f/∂x`, `B = ∂f/∂u` at the root stored in `data` (see the module docs).
@@ -133,9 +223,9 @@ where
         let (uf, _) = Self::split_input(u);
         let s = self.sensitivity(x, &uf, data)?;
         let inv_dt = 1.0 / self.dt;
-        let m22_dd = s.m.b22.fixed_view::<ND, ND>(0, 0);
-        let m22_dk = s.m.b22.fixed_view::<ND, NK>(0, ND);
-        let pq: SMatrix<f64, ND, NQ> = s.m.b12.transpose().fixed_rows::<ND>(0) + m22_dd * s.xq;
+        let m22_dd = s.m22.fixed_view::<ND, ND>(0, 0);
+        let m22_dk = s.m22.fixed_view::<ND, NK>(0, ND);
+        let pq: SMatrix<f64, ND, NQ> = s.m21 + m22_dd * s.xq;
         let pp: SMatrix<f64, ND, ND> = m22_dd * s.xp;
         let pr: SMatrix<f64, ND, NK> = m22_dd * s.xr + m22_dk;
 
@@ -195,67 +285,80 @@ where
         let zp = z.fixed_rows::<ND>(NQ);
 
         // Adjoint: J_sᵀ μ = ∇_s Φ = [z_d + (∂p2/∂q_d2)ᵀ z_p; 0].
-        let gs: SVector<f64, ND> = zd + s.m.b22.fixed_view::<ND, ND>(0, 0).transpose() * zp;
+        let gs: SVector<f64, ND> = zd + s.m22.fixed_view::<ND, ND>(0, 0).transpose() * zp;
         let mu: SVector<f64, NS> = s.jinv.fixed_rows::<ND>(0).transpose() * gs;
         let mu_d: SVector<f64, ND> = mu.fixed_rows::<ND>(0).into_owned();
         let mu_c: SVector<f64, NC> = mu.fixed_rows::<NC>(ND).into_owned();
         let mut mu_q = SVector::<f64, NQ>::zeros();
         mu_q.fixed_rows_mut::<ND>(0).copy_from(&mu_d);
-        let mut zp_q = SVector::<f64, NQ>::zeros();
-        zp_q.fixed_rows_mut::<ND>(0).copy_from(&zp);
 
-        // Hessian of 𝓛 over the endpoint configurations (q1, q2).
-        let cq = (zp_q - mu_q) * 0.5;
-        let cv = (zp_q + mu_q) * (1.0 / dt);
-        let l3 = mech.lagrangian_third(&s.qm, &s.vm, &cq, &cv);
-        let mut f2 = mech.force_hessian(&s.qm, &s.vm, &mu_d);
+        // Hessian of 𝓛 over the endpoint configurations (q1, q2): W11, W12, W22. Without
+        // third derivatives only the constraint's Hessian at q2 is left (W22).
+        let third = !(M::ZERO_THIRD_DERIVATIVES && NF == 0);
+        let mut w11 = SMatrix::<f64, NQ, NQ>::zeros();
+        let mut w12 = SMatrix::<f64, NQ, NQ>::zeros();
+        let w22: SMatrix<f64, NQ, NQ>;
         // The force inputs' blocks of 𝓛 = … − μ_d · Δt F_u: (q1, u_f), (q2, u_f), (u_f, u_f).
         let mut w1u = SMatrix::<f64, NQ, NF>::zeros();
         let mut w2u = SMatrix::<f64, NQ, NF>::zeros();
         let mut wuu = SMatrix::<f64, NF, NF>::zeros();
-        if NF > 0 {
-            let fh = mech.input_force_hessian(&s.qm, &s.vm, &uf, &mu_d);
-            f2.qq += fh.phase.qq;
-            f2.qv += fh.phase.qv;
-            f2.vv += fh.phase.vv;
-            w1u = fh.vu - fh.qu * (0.5 * dt);
-            w2u = -(fh.qu * (0.5 * dt) + fh.vu);
-            wuu = -(fh.uu * dt);
+        if third {
+            let mut zp_q = SVector::<f64, NQ>::zeros();
+            zp_q.fixed_rows_mut::<ND>(0).copy_from(&zp);
+            let cq = (zp_q - mu_q) * 0.5;
+            let cv = (zp_q + mu_q) * (1.0 / dt);
+            let l3 = mech.lagrangian_third(&s.qm, &s.vm, &cq, &cv);
+            let mut f2 = mech.force_hessian(&s.qm, &s.vm, &mu_d);
+            if NF > 0 {
+                let fh = mech.input_force_hessian(&s.qm, &s.vm, &uf, &mu_d);
+                f2.qq += fh.phase.qq;
+                f2.qv += fh.phase.qv;
+                f2.vv += fh.phase.vv;
+                w1u = fh.vu - fh.qu * (0.5 * dt);
+                w2u = -(fh.qu * (0.5 * dt) + fh.vu);
+                wuu = -(fh.uu * dt);
+            }
+            let hy = PhaseHessian {
+                qq: l3.qq - f2.qq,
+                qv: l3.qv - f2.qv,
+                vv: l3.vv - f2.vv,
+            };
+            let w = endpoint_blocks(&hy, dt, dt);
+            w11 = w.b11 + mech.constraint_third(&s.q1, &data.lambda, &mu_q);
+            w12 = w.b12;
+            w22 = w.b22 - mech.constraint_hessian(&data.q2, &mu_c);
+        } else {
+            #[cfg(debug_assertions)]
+            self.debug_check_zero_third_derivatives(&s.qm, &s.vm, &s.q1, &mu_q, &data.lambda);
+            w22 = -mech.constraint_hessian(&data.q2, &mu_c);
         }
-        let hy = PhaseHessian {
-            qq: l3.qq - f2.qq,
-            qv: l3.qv - f2.qv,
-            vv: l3.vv - f2.vv,
-        };
-        let w = endpoint_blocks(&hy, dt, dt);
-        let w11 = w.b11 + mech.constraint_third(&s.q1, &data.lambda, &mu_q);
-        let w12 = w.b12;
-        let w22 = w.b22 - mech.constraint_hessian(&data.q2, &mu_c);
         let c = mech.constraint_hessian_dir(&s.q1, &mu_q);
 
-        // Total derivatives of q2 with respect to q1, p1, ρ.
-        let mut q2q = SMatrix::<f64, NQ, NQ>::zeros();
-        q2q.fixed_rows_mut::<ND>(0).copy_from(&s.xq);
-        let mut q2p = SMatrix::<f64, NQ, ND>::zeros();
-        q2p.fixed_rows_mut::<ND>(0).copy_from(&s.xp);
-        let mut q2r = SMatrix::<f64, NQ, NK>::zeros();
-        q2r.fixed_rows_mut::<ND>(0).copy_from(&s.xr);
-        for i in 0..NK {
-            q2r[(ND + i, i)] = 1.0;
-        }
-
-        let w22q = w22 * q2q;
-        let w22p = w22 * q2p;
-        let w22r = w22 * q2r;
+        // The total derivatives of q2 with respect to q1, p1, ρ are [x_q; 0], [x_p; 0] and
+        // [x_r; I] (the kinematic part of q2 is ρ): the products below use only their
+        // nonzero rows. `_d` marks rows 0..ND.
+        let w22_dd = w22.fixed_view::<ND, ND>(0, 0);
+        let w22q_d: SMatrix<f64, ND, NQ> = w22_dd * s.xq;
+        let w22p_d: SMatrix<f64, ND, ND> = w22_dd * s.xp;
+        let w22r: SMatrix<f64, NQ, NK> =
+            w22.fixed_columns::<ND>(0) * s.xr + w22.fixed_columns::<NK>(ND);
+        let w22r_d = w22r.fixed_rows::<ND>(0);
         let ctl_q = c.transpose() * s.lq;
-        let w12q = w12 * q2q;
-        let phi_qq =
-            w11 + w12q + w12q.transpose() + q2q.transpose() * w22q + ctl_q + ctl_q.transpose();
-        let phi_qp = w12 * q2p + q2q.transpose() * w22p + c.transpose() * s.lp;
-        let phi_pp = q2p.transpose() * w22p;
-        let phi_qr = w12 * q2r + q2q.transpose() * w22r + c.transpose() * s.lr;
-        let phi_pr = q2p.transpose() * w22r;
-        let phi_rr = q2r.transpose() * w22r;
+        let xqt = s.xq.transpose();
+        let xpt = s.xp.transpose();
+        let mut phi_qq = xqt * w22q_d + ctl_q + ctl_q.transpose();
+        let mut phi_qp = xqt * w22p_d + c.transpose() * s.lp;
+        let phi_pp = xpt * w22p_d;
+        let mut phi_qr = xqt * w22r_d + c.transpose() * s.lr;
+        let phi_pr = xpt * w22r_d;
+        let phi_rr = s.xr.transpose() * w22r_d + w22r.fixed_rows::<NK>(ND);
+        if third {
+            let w12_d = w12.fixed_columns::<ND>(0);
+            let w12q: SMatrix<f64, NQ, NQ> = w12_d * s.xq;
+            phi_qq += w11 + w12q + w12q.transpose();
+            phi_qp += w12_d * s.xp;
+            phi_qr += w12_d * s.xr + w12.fixed_columns::<NK>(ND);
+        }
 
         *fxx = SMatrix::zeros();
         fxx.fixed_view_mut::<NQ, NQ>(0, 0)
@@ -271,15 +374,16 @@ where
         fuu.fixed_view_mut::<NK, NK>(NF, NF)
             .copy_from(&((phi_rr + phi_rr.transpose()) * 0.5));
         if NF > 0 {
-            // q2's and λ's total derivatives with respect to u_f.
-            let mut q2f = SMatrix::<f64, NQ, NF>::zeros();
-            q2f.fixed_rows_mut::<ND>(0).copy_from(&s.xf);
-            let w2f = w22 * q2f + w2u;
-            let phi_qf = w12 * q2f + c.transpose() * s.lf + w1u + q2q.transpose() * w2f;
-            let phi_pf = q2p.transpose() * w2f;
-            let phi_rf = q2r.transpose() * w2f;
-            let phi_ff =
-                q2f.transpose() * w22 * q2f + q2f.transpose() * w2u + w2u.transpose() * q2f + wuu;
+            // q2's total derivative with respect to u_f is [x_f; 0].
+            let w2f: SMatrix<f64, NQ, NF> = w22.fixed_columns::<ND>(0) * s.xf + w2u;
+            let w2f_d = w2f.fixed_rows::<ND>(0);
+            let phi_qf =
+                w12.fixed_columns::<ND>(0) * s.xf + c.transpose() * s.lf + w1u + xqt * w2f_d;
+            let phi_pf = xpt * w2f_d;
+            let phi_rf = s.xr.transpose() * w2f_d + w2f.fixed_rows::<NK>(ND);
+            let xft = s.xf.transpose();
+            let w2u_d = w2u.fixed_rows::<ND>(0);
+            let phi_ff = xft * w22_dd * s.xf + xft * w2u_d + w2u_d.transpose() * s.xf + wuu;
             fxu.fixed_view_mut::<NQ, NF>(0, 0).copy_from(&phi_qf);
             fxu.fixed_view_mut::<ND, NF>(NQ, 0).copy_from(&phi_pf);
             fuu.fixed_view_mut::<NF, NF>(0, 0)
