@@ -8,6 +8,9 @@
 //!   reference rollout, the paper's initial iterate.
 //! * `rhc_warm/N`: one receding-horizon step (prediction, warm start, converged solve at
 //!   tolerance 1e-6) inside a closed loop with the VI as the plant.
+//! * `spatial_iteration/N`, `spatial_rhc_warm/N`: the same for the spatial crane
+//!   (`SpatialCraneVI`, 10 Hz) tracking a closed 3-D figure-eight (the Python layer's
+//!   `Lissajous3D` defaults, periodic), with the planar weights extended to three axes.
 
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -19,7 +22,7 @@ use vi_core::cost::TrackingCost;
 use vi_core::limits::{BarrierSchedule, KinematicMap, Limits};
 use vi_core::pronto::{Budget, InitialGuess, Method, Pronto, Settings, SolveStatus};
 use vi_core::rhc::{RecedingHorizonController, RhcConfig};
-use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
+use vi_core::{CraneVI, DiscreteSystem, PlanarCrane, SpatialCrane, SpatialCraneVI};
 
 const DT: f64 = 0.1;
 
@@ -56,37 +59,110 @@ fn vi() -> CraneVI {
     CraneVI::new(PlanarCrane::SEED, DT).unwrap()
 }
 
-fn optimizer(
-    n: usize,
-    max_iterations: usize,
-    first_method: Method,
-) -> (Pronto<CraneVI, 8, 2>, Vec<SVector<f64, 2>>) {
+/// `Lissajous3D` (ax 0.4, ay 0.2, az 0.05, period 10 s, r0 = h0 = 1) made periodic: the
+/// mass configuration `(xm, ym, zm)` and the robot above it, `[xm, ym, zm, xr, yr, r]`.
+fn q_ref_3d(t: f64) -> [f64; 6] {
+    let (ax, ay, az, per, r0, h0) = (0.4, 0.2, 0.05, 10.0, 1.0, 1.0);
+    let th = 2.0 * PI * t / per;
+    let (xm, ym) = (ax * th.sin(), ay * (2.0 * th).sin());
+    let zm = (h0 - r0) - az * (1.0 - th.cos());
+    [xm, ym, zm, xm, ym, h0 - zm]
+}
+
+fn x_ref_3d(i: usize) -> SVector<f64, 12> {
+    let mut x = SVector::<f64, 12>::zeros();
+    x.fixed_rows_mut::<6>(0)
+        .copy_from_slice(&q_ref_3d(i as f64 * DT));
+    x
+}
+
+fn u_ref_3d(i: usize) -> SVector<f64, 3> {
+    let q = q_ref_3d((i + 1) as f64 * DT);
+    SVector::<f64, 3>::new(q[3], q[4], q[5])
+}
+
+/// A tracking problem: the system, its reference by stage and its weights.
+struct Problem<S, const NX: usize, const NU: usize> {
+    vi: S,
+    x_ref: fn(usize) -> SVector<f64, NX>,
+    u_ref: fn(usize) -> SVector<f64, NU>,
+    q: SMatrix<f64, NX, NX>,
+    r: SMatrix<f64, NU, NU>,
+}
+
+fn planar() -> Problem<CraneVI, 8, 2> {
     let (q, r) = weights();
-    let xr: Vec<_> = (0..=n).map(x_ref).collect();
-    let ur: Vec<_> = (0..n).map(u_ref).collect();
-    let mut c = TrackingCost::new(q, r, q, n).unwrap();
-    c.set_reference(&xr, &ur).unwrap();
-    let s = Settings {
-        tolerance: 1e-6,
-        max_iterations,
-        first_method,
-        ..Settings::default()
-    };
-    (Pronto::new(vi(), c, s).unwrap(), ur)
+    Problem {
+        vi: vi(),
+        x_ref,
+        u_ref,
+        q,
+        r,
+    }
+}
+
+/// The planar weights on each axis: 20 on the mass position, 0.1 on the robot, the string
+/// and the momenta, 1 on the kinematic velocities, 0.1 on the inputs.
+fn spatial() -> Problem<SpatialCraneVI, 12, 3> {
+    Problem {
+        vi: SpatialCraneVI::new(SpatialCrane::SEED, DT).unwrap(),
+        x_ref: x_ref_3d,
+        u_ref: u_ref_3d,
+        q: SMatrix::from_diagonal(&SVector::from_column_slice(&[
+            20.0, 20.0, 20.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0,
+        ])),
+        r: SMatrix::identity() * 0.1,
+    }
+}
+
+impl<S, const NX: usize, const NU: usize> Problem<S, NX, NU>
+where
+    S: DiscreteSystem<NX, NU> + Clone,
+{
+    fn optimizer(
+        &self,
+        n: usize,
+        max_iterations: usize,
+        first_method: Method,
+    ) -> (Pronto<S, NX, NU>, Vec<SVector<f64, NU>>) {
+        let xr: Vec<_> = (0..=n).map(self.x_ref).collect();
+        let ur: Vec<_> = (0..n).map(self.u_ref).collect();
+        let mut c = TrackingCost::new(self.q, self.r, self.q, n).unwrap();
+        c.set_reference(&xr, &ur).unwrap();
+        let s = Settings {
+            tolerance: 1e-6,
+            max_iterations,
+            first_method,
+            ..Settings::default()
+        };
+        (Pronto::new(self.vi.clone(), c, s).unwrap(), ur)
+    }
 }
 
 const HORIZONS: [usize; 6] = [10, 20, 30, 100, 300, 1000];
 
 fn bench_iteration(c: &mut Criterion) {
-    let mut g = c.benchmark_group("iteration");
-    for n in HORIZONS {
+    iteration_group(c, "iteration", &planar(), &HORIZONS);
+    iteration_group(c, "spatial_iteration", &spatial(), &HORIZONS);
+}
+
+fn iteration_group<S, const NX: usize, const NU: usize>(
+    c: &mut Criterion,
+    name: &str,
+    problem: &Problem<S, NX, NU>,
+    horizons: &[usize],
+) where
+    S: DiscreteSystem<NX, NU> + Clone,
+{
+    let mut g = c.benchmark_group(name);
+    for &n in horizons {
         // A newton iteration from the iterate after the first (steepest) one, as in a solve.
-        let (mut p0, ur) = optimizer(n, 1, Method::Steepest);
-        let x0 = x_ref(0);
+        let (mut p0, ur) = problem.optimizer(n, 1, Method::Steepest);
+        let x0 = (problem.x_ref)(0);
         p0.solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
             .unwrap();
         let u1 = p0.u().to_vec();
-        let (mut p, _) = optimizer(n, 1, Method::Newton);
+        let (mut p, _) = problem.optimizer(n, 1, Method::Newton);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
@@ -113,8 +189,9 @@ fn bench_iteration(c: &mut Criterion) {
 
 fn bench_solve(c: &mut Criterion) {
     let mut g = c.benchmark_group("solve");
+    let problem = planar();
     for n in HORIZONS {
-        let (mut p, ur) = optimizer(n, 50, Method::Steepest);
+        let (mut p, ur) = problem.optimizer(n, 50, Method::Steepest);
         let x0 = x_ref(0);
         let info = p
             .solve(&x0, InitialGuess::Inputs(&ur), Budget::Unlimited)
@@ -136,14 +213,24 @@ fn bench_solve(c: &mut Criterion) {
 }
 
 fn bench_rhc(c: &mut Criterion) {
-    rhc_group(c, "rhc_warm", 1, &HORIZONS);
+    rhc_group(c, "rhc_warm", &planar(), 1, &HORIZONS);
     // The same with newton from the first iteration (`first_method_iterations = 0`).
-    rhc_group(c, "rhc_warm_newton", 0, &[10, 20, 30, 100]);
+    rhc_group(c, "rhc_warm_newton", &planar(), 0, &[10, 20, 30, 100]);
+    // The 3-D crane's warm converged step at 10 Hz.
+    rhc_group(c, "spatial_rhc_warm", &spatial(), 1, &[10, 20, 30]);
 }
 
-fn rhc_group(c: &mut Criterion, name: &str, first_method_iterations: usize, horizons: &[usize]) {
+fn rhc_group<S, const NX: usize, const NU: usize>(
+    c: &mut Criterion,
+    name: &str,
+    problem: &Problem<S, NX, NU>,
+    first_method_iterations: usize,
+    horizons: &[usize],
+) where
+    S: DiscreteSystem<NX, NU> + Clone,
+{
     let mut g = c.benchmark_group(name);
-    let (q, r) = weights();
+    let (q, r) = (problem.q, problem.r);
     for &n in horizons {
         let cfg = RhcConfig {
             horizon: n,
@@ -157,17 +244,17 @@ fn rhc_group(c: &mut Criterion, name: &str, first_method_iterations: usize, hori
             },
             ..RhcConfig::default()
         };
-        let plant = vi();
-        let mut ctrl = RecedingHorizonController::new(vi(), q, r, q, cfg).unwrap();
-        let xr: Vec<_> = (0..100 + n + 2).map(x_ref).collect();
-        let ur: Vec<_> = (0..100 + n + 2).map(u_ref).collect();
-        let mut x = x_ref(0);
-        let mut u = u_ref(0);
+        let plant = problem.vi.clone();
+        let mut ctrl = RecedingHorizonController::new(problem.vi.clone(), q, r, q, cfg).unwrap();
+        let xr: Vec<_> = (0..100 + n + 2).map(problem.x_ref).collect();
+        let ur: Vec<_> = (0..100 + n + 2).map(problem.u_ref).collect();
+        let mut x = (problem.x_ref)(0);
+        let mut u = (problem.u_ref)(0);
         let mut k = 0usize;
         let mut iters_total = 0usize;
         let mut steps = 0usize;
         let mut not_converged = 0usize;
-        let mut step = |ctrl: &mut RecedingHorizonController<CraneVI, 8, 2>| {
+        let mut step = |ctrl: &mut RecedingHorizonController<S, NX, NU>| {
             // The reference is periodic with 100 steps: window k starts at stage k + 1.
             let kk = k % 100;
             let un = ctrl

@@ -375,6 +375,20 @@ pub trait Mechanics<
         lambda: &SVector<f64, NC>,
     ) -> SMatrix<f64, NQ, NQ>;
 
+    /// The constraint Hessian contracted with a multiplier, times a matrix:
+    /// `(Σ_c λ_c ∂²h_c/∂q²) X` for `X` (`NQ × K`). The default multiplies
+    /// [`Mechanics::constraint_hessian`] out; override it when the Hessian is sparse (the
+    /// second-order terms apply it to the `NQ × NQ` total derivative of `q(k+1)`).
+    #[inline(always)]
+    fn constraint_hessian_mul<const K: usize>(
+        &self,
+        q: &SVector<f64, NQ>,
+        lambda: &SVector<f64, NC>,
+        x: &SMatrix<f64, NQ, K>,
+    ) -> SMatrix<f64, NQ, K> {
+        self.constraint_hessian(q, lambda) * x
+    }
+
     /// The constraint Hessians applied to a direction `w ∈ R^NQ`: row `c` is
     /// `(∂²h_c/∂q²) w`. The default builds it from [`Mechanics::constraint_hessian`] with
     /// unit multipliers; override it when a cheaper form exists.

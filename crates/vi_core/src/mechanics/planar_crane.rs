@@ -268,6 +268,25 @@ impl Mechanics<4, 2, 2, 1> for PlanarCrane {
     }
 
     #[inline(always)]
+    fn constraint_hessian_mul<const K: usize>(
+        &self,
+        _q: &SVector<f64, 4>,
+        lambda: &SVector<f64, 1>,
+        x: &SMatrix<f64, 4, K>,
+    ) -> SMatrix<f64, 4, K> {
+        let l2 = 2.0 * lambda[0];
+        let mut out = SMatrix::<f64, 4, K>::zeros();
+        for j in 0..K {
+            let d = l2 * (x[(0, j)] - x[(2, j)]);
+            out[(0, j)] = d;
+            out[(1, j)] = l2 * x[(1, j)];
+            out[(2, j)] = -d;
+            out[(3, j)] = -l2 * x[(3, j)];
+        }
+        out
+    }
+
+    #[inline(always)]
     fn constraint_hessian_dir(
         &self,
         _q: &SVector<f64, 4>,

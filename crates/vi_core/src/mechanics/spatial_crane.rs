@@ -207,6 +207,29 @@ impl Mechanics<6, 3, 3, 1> for SpatialCrane {
     }
 
     #[inline(always)]
+    fn constraint_hessian_mul<const K: usize>(
+        &self,
+        _q: &SVector<f64, 6>,
+        lambda: &SVector<f64, 1>,
+        x: &SMatrix<f64, 6, K>,
+    ) -> SMatrix<f64, 6, K> {
+        let l2 = 2.0 * lambda[0];
+        let mut out = SMatrix::<f64, 6, K>::zeros();
+        for j in 0..K {
+            // (xm, xr) and (ym, yr) pairs: [[1, −1], [−1, 1]]; zm: 1; r: −1.
+            let dx = l2 * (x[(0, j)] - x[(3, j)]);
+            let dy = l2 * (x[(1, j)] - x[(4, j)]);
+            out[(0, j)] = dx;
+            out[(1, j)] = dy;
+            out[(2, j)] = l2 * x[(2, j)];
+            out[(3, j)] = -dx;
+            out[(4, j)] = -dy;
+            out[(5, j)] = -l2 * x[(5, j)];
+        }
+        out
+    }
+
+    #[inline(always)]
     fn constraint_hessian_dir(
         &self,
         _q: &SVector<f64, 6>,

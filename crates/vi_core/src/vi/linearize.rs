@@ -22,6 +22,17 @@ use super::midpoint::{MidpointStageData, MidpointVI};
 use crate::error::StepError;
 use crate::mechanics::{Mechanics, PhaseHessian};
 
+/// The `R × C` block of `m` at `(r0, c0)`, copied element by element (`into_owned` on a
+/// view goes through an iterator that the compiler does not always inline).
+#[inline(always)]
+fn block<const R: usize, const C: usize, const MR: usize, const MC: usize>(
+    m: &SMatrix<f64, MR, MC>,
+    r0: usize,
+    c0: usize,
+) -> SMatrix<f64, R, C> {
+    SMatrix::from_fn(|i, j| m[(r0 + i, c0 + j)])
+}
+
 /// Sensitivities of the root with respect to `(q(k), p(k), ρ, u_f)`.
 struct Sensitivity<
     const NQ: usize,
@@ -96,9 +107,16 @@ where
             #[cfg(debug_assertions)]
             self.debug_check_kinematics_only_in_constraints(&qm, &vm);
             let g1 = dfd.q * (0.5 * dt) - dfd.v;
-            let mut tq = -hl1.fixed_rows::<ND>(0);
+            let mut tq: SMatrix<f64, ND, NQ> = SMatrix::zeros();
             tq.fixed_columns_mut::<ND>(0)
                 .copy_from(&(md.b11 + g1 - hl1.fixed_view::<ND, ND>(0, 0)));
+            // (Element by element: negating a matrix view goes through a copy that is not
+            // inlined.)
+            for j in ND..NQ {
+                for i in 0..ND {
+                    tq[(i, j)] = -hl1[(i, j)];
+                }
+            }
             top_q = tq;
             m21.fixed_columns_mut::<ND>(0)
                 .copy_from(&md.b12.transpose());
@@ -120,22 +138,22 @@ where
                 .fixed_columns::<NK>(ND)
                 .into_owned();
             m21 = m.b12.transpose().fixed_rows::<ND>(0).into_owned();
-            m22 = m.b22.fixed_rows::<ND>(0).into_owned();
+            m22 = block(&m.b22, 0, 0);
             sr = -(jd * top_r + jc * dh2.fixed_columns::<NK>(ND));
         }
         let sq: SMatrix<f64, NS, NQ> = -(jd * top_q);
-        let sp: SMatrix<f64, NS, ND> = -jd;
+        let sp: SMatrix<f64, NS, ND> = -block::<NS, ND, NS, NS>(&jinv, 0, 0);
         let sf: SMatrix<f64, NS, NF> = -(jd * fu);
         Ok(Sensitivity {
             jinv,
-            xq: sq.fixed_rows::<ND>(0).into_owned(),
-            xp: sp.fixed_rows::<ND>(0).into_owned(),
-            xr: sr.fixed_rows::<ND>(0).into_owned(),
-            lq: sq.fixed_rows::<NC>(ND).into_owned(),
-            lp: sp.fixed_rows::<NC>(ND).into_owned(),
-            lr: sr.fixed_rows::<NC>(ND).into_owned(),
-            xf: sf.fixed_rows::<ND>(0).into_owned(),
-            lf: sf.fixed_rows::<NC>(ND).into_owned(),
+            xq: block(&sq, 0, 0),
+            xp: block(&sp, 0, 0),
+            xr: block(&sr, 0, 0),
+            lq: block(&sq, ND, 0),
+            lp: block(&sp, ND, 0),
+            lr: block(&sr, ND, 0),
+            xf: block(&sf, 0, 0),
+            lf: block(&sf, ND, 0),
             m21,
             m22,
             qm,
@@ -287,8 +305,8 @@ where
         // Adjoint: J_sᵀ μ = ∇_s Φ = [z_d + (∂p2/∂q_d2)ᵀ z_p; 0].
         let gs: SVector<f64, ND> = zd + s.m22.fixed_view::<ND, ND>(0, 0).transpose() * zp;
         let mu: SVector<f64, NS> = s.jinv.fixed_rows::<ND>(0).transpose() * gs;
-        let mu_d: SVector<f64, ND> = mu.fixed_rows::<ND>(0).into_owned();
-        let mu_c: SVector<f64, NC> = mu.fixed_rows::<NC>(ND).into_owned();
+        let mu_d: SVector<f64, ND> = block(&mu, 0, 0);
+        let mu_c: SVector<f64, NC> = block(&mu, ND, 0);
         let mut mu_q = SVector::<f64, NQ>::zeros();
         mu_q.fixed_rows_mut::<ND>(0).copy_from(&mu_d);
 
@@ -297,7 +315,13 @@ where
         let third = !(M::ZERO_THIRD_DERIVATIVES && NF == 0);
         let mut w11 = SMatrix::<f64, NQ, NQ>::zeros();
         let mut w12 = SMatrix::<f64, NQ, NQ>::zeros();
-        let w22: SMatrix<f64, NQ, NQ>;
+        let mut w22 = SMatrix::<f64, NQ, NQ>::zeros();
+        // W22 times the total derivatives of q2 with respect to q1, p1, ρ, which are
+        // [x_q; 0], [x_p; 0] and [x_r; I] (the kinematic part of q2 is ρ). `_d` marks rows
+        // 0..ND.
+        let w22q_d: SMatrix<f64, ND, NQ>;
+        let w22p_d: SMatrix<f64, ND, ND>;
+        let w22r: SMatrix<f64, NQ, NK>;
         // The force inputs' blocks of 𝓛 = … − μ_d · Δt F_u: (q1, u_f), (q2, u_f), (u_f, u_f).
         let mut w1u = SMatrix::<f64, NQ, NF>::zeros();
         let mut w2u = SMatrix::<f64, NQ, NF>::zeros();
@@ -327,21 +351,38 @@ where
             w11 = w.b11 + mech.constraint_third(&s.q1, &data.lambda, &mu_q);
             w12 = w.b12;
             w22 = w.b22 - mech.constraint_hessian(&data.q2, &mu_c);
+            // Only the nonzero rows of the total derivatives enter the products.
+            let w22_dd = w22.fixed_view::<ND, ND>(0, 0);
+            w22q_d = w22_dd * s.xq;
+            w22p_d = w22_dd * s.xp;
+            w22r = w22.fixed_columns::<ND>(0) * s.xr + w22.fixed_columns::<NK>(ND);
         } else {
             #[cfg(debug_assertions)]
             self.debug_check_zero_third_derivatives(&s.qm, &s.vm, &s.q1, &mu_q, &data.lambda);
-            w22 = -mech.constraint_hessian(&data.q2, &mu_c);
+            // W22 = −μ_c · ∂²h(q2), applied by the mechanics (which knows its sparsity).
+            let neg_mu_c = -mu_c;
+            let mut q2q = SMatrix::<f64, NQ, NQ>::zeros();
+            q2q.fixed_rows_mut::<ND>(0).copy_from(&s.xq);
+            let mut q2p = SMatrix::<f64, NQ, ND>::zeros();
+            q2p.fixed_rows_mut::<ND>(0).copy_from(&s.xp);
+            let mut q2r = SMatrix::<f64, NQ, NK>::zeros();
+            q2r.fixed_rows_mut::<ND>(0).copy_from(&s.xr);
+            for i in 0..NK {
+                q2r[(ND + i, i)] = 1.0;
+            }
+            w22q_d = block(
+                &mech.constraint_hessian_mul(&data.q2, &neg_mu_c, &q2q),
+                0,
+                0,
+            );
+            w22p_d = block(
+                &mech.constraint_hessian_mul(&data.q2, &neg_mu_c, &q2p),
+                0,
+                0,
+            );
+            w22r = mech.constraint_hessian_mul(&data.q2, &neg_mu_c, &q2r);
         }
         let c = mech.constraint_hessian_dir(&s.q1, &mu_q);
-
-        // The total derivatives of q2 with respect to q1, p1, ρ are [x_q; 0], [x_p; 0] and
-        // [x_r; I] (the kinematic part of q2 is ρ): the products below use only their
-        // nonzero rows. `_d` marks rows 0..ND.
-        let w22_dd = w22.fixed_view::<ND, ND>(0, 0);
-        let w22q_d: SMatrix<f64, ND, NQ> = w22_dd * s.xq;
-        let w22p_d: SMatrix<f64, ND, ND> = w22_dd * s.xp;
-        let w22r: SMatrix<f64, NQ, NK> =
-            w22.fixed_columns::<ND>(0) * s.xr + w22.fixed_columns::<NK>(ND);
         let w22r_d = w22r.fixed_rows::<ND>(0);
         let ctl_q = c.transpose() * s.lq;
         let xqt = s.xq.transpose();
@@ -360,14 +401,27 @@ where
             phi_qr += w12_d * s.xr + w12.fixed_columns::<NK>(ND);
         }
 
-        *fxx = SMatrix::zeros();
-        fxx.fixed_view_mut::<NQ, NQ>(0, 0)
-            .copy_from(&((phi_qq + phi_qq.transpose()) * 0.5));
+        // Only the structural zeros are written (the kinematic velocities' rows and
+        // columns); the symmetric blocks are symmetrized from their two halves.
+        fxx.fixed_view_mut::<NK, NX>(NQ + ND, 0).fill(0.0);
+        fxx.fixed_view_mut::<NX, NK>(0, NQ + ND).fill(0.0);
+        for j in 0..NQ {
+            for i in 0..=j {
+                let v = 0.5 * (phi_qq[(i, j)] + phi_qq[(j, i)]);
+                fxx[(i, j)] = v;
+                fxx[(j, i)] = v;
+            }
+        }
         fxx.fixed_view_mut::<NQ, ND>(0, NQ).copy_from(&phi_qp);
         fxx.fixed_view_mut::<ND, NQ>(NQ, 0)
             .copy_from(&phi_qp.transpose());
-        fxx.fixed_view_mut::<ND, ND>(NQ, NQ)
-            .copy_from(&((phi_pp + phi_pp.transpose()) * 0.5));
+        for j in 0..ND {
+            for i in 0..=j {
+                let v = 0.5 * (phi_pp[(i, j)] + phi_pp[(j, i)]);
+                fxx[(NQ + i, NQ + j)] = v;
+                fxx[(NQ + j, NQ + i)] = v;
+            }
+        }
         *fxu = SMatrix::zeros();
         fxu.fixed_view_mut::<NQ, NK>(0, NF).copy_from(&phi_qr);
         fxu.fixed_view_mut::<ND, NK>(NQ, NF).copy_from(&phi_pr);
@@ -383,7 +437,10 @@ where
             let phi_rf = s.xr.transpose() * w2f_d + w2f.fixed_rows::<NK>(ND);
             let xft = s.xf.transpose();
             let w2u_d = w2u.fixed_rows::<ND>(0);
-            let phi_ff = xft * w22_dd * s.xf + xft * w2u_d + w2u_d.transpose() * s.xf + wuu;
+            let phi_ff = xft * w22.fixed_view::<ND, ND>(0, 0) * s.xf
+                + xft * w2u_d
+                + w2u_d.transpose() * s.xf
+                + wuu;
             fxu.fixed_view_mut::<NQ, NF>(0, 0).copy_from(&phi_qf);
             fxu.fixed_view_mut::<ND, NF>(NQ, 0).copy_from(&phi_pf);
             fuu.fixed_view_mut::<NF, NF>(0, 0)
