@@ -302,3 +302,154 @@ fn spatial_energy_is_bounded_and_vertical_angular_momentum_conserved() {
     assert!(first > 0.0);
     assert!(max_dl < 1e-9 * lz0.abs().max(1.0), "Lz drift {max_dl:e}");
 }
+
+type V6 = SVector<f64, 6>;
+
+/// The spatial crane without its structure declarations or shortcuts: the integrator takes
+/// its general path (full 6 × 6 blocks, third derivatives, dense constraint Hessian).
+struct GeneralSpatial(SpatialCrane);
+
+impl Mechanics<6, 3, 3, 1> for GeneralSpatial {
+    fn lagrangian(&self, q: &V6, v: &V6) -> f64 {
+        self.0.lagrangian(q, v)
+    }
+    fn lagrangian_gradient(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseGradient<6> {
+        self.0.lagrangian_gradient(q, v)
+    }
+    fn lagrangian_hessian(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseHessian<6> {
+        self.0.lagrangian_hessian(q, v)
+    }
+    fn lagrangian_third(
+        &self,
+        q: &V6,
+        v: &V6,
+        cq: &V6,
+        cv: &V6,
+    ) -> vi_core::mechanics::PhaseHessian<6> {
+        self.0.lagrangian_third(q, v, cq, cv)
+    }
+    fn force(&self, q: &V6, v: &V6) -> SVector<f64, 3> {
+        self.0.force(q, v)
+    }
+    fn force_jacobian(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseJacobian<3, 6> {
+        self.0.force_jacobian(q, v)
+    }
+    fn force_hessian(
+        &self,
+        q: &V6,
+        v: &V6,
+        w: &SVector<f64, 3>,
+    ) -> vi_core::mechanics::PhaseHessian<6> {
+        self.0.force_hessian(q, v, w)
+    }
+    fn constraint(&self, q: &V6) -> SVector<f64, 1> {
+        self.0.constraint(q)
+    }
+    fn constraint_jacobian(&self, q: &V6) -> SMatrix<f64, 1, 6> {
+        self.0.constraint_jacobian(q)
+    }
+    fn constraint_hessian(&self, q: &V6, l: &SVector<f64, 1>) -> SMatrix<f64, 6, 6> {
+        self.0.constraint_hessian(q, l)
+    }
+    fn constraint_third(&self, q: &V6, l: &SVector<f64, 1>, w: &V6) -> SMatrix<f64, 6, 6> {
+        self.0.constraint_third(q, l, w)
+    }
+}
+
+proptest! {
+    #![proptest_config(common::proptest_config(48, 24))]
+
+    /// The structured derivatives (KINEMATICS_ONLY_IN_CONSTRAINTS, ZERO_THIRD_DERIVATIVES,
+    /// CONSTANT_DYNAMIC_HESSIAN, the sparse constraint Hessian) against the general path
+    /// for the same crane: the same step, A/B and second-order terms to round-off.
+    #[test]
+    fn structured_derivatives_equal_the_general_path(
+        mass in 0.03f64..0.5, damping in 0.0f64..0.2, h0 in 0.5f64..2.0, dti in 0usize..3,
+        xr in -1.0f64..1.0, yr in -1.0f64..1.0, r in 0.3f64..2.0,
+        theta in -1.2f64..1.2, phi in 0.0f64..std::f64::consts::TAU,
+        vm in proptest::array::uniform3(-1.0f64..1.0),
+        vk in proptest::array::uniform3(-1.0f64..1.0),
+        du in proptest::array::uniform3(-0.04f64..0.04),
+        zs in proptest::array::uniform12(-1.0f64..1.0),
+    ) {
+        let dt = DTS[dti];
+        prop_assume!(
+            common::crane_step_in_newton_domain(
+                SVector::from(vm).norm(), SVector::from(du).norm(), dt, r),
+            "the mass moves more than half a string length per step: Newton may not converge"
+        );
+        let crane = SpatialCrane::new(mass, 9.81, damping, h0).unwrap();
+        let fast = SpatialCraneVI::new(crane, dt).unwrap();
+        let general =
+            vi_core::MidpointVI::<_, 6, 3, 3, 1, 4, 12>::new(GeneralSpatial(crane), dt).unwrap();
+        let (st, ct) = theta.sin_cos();
+        let x = SVector::<f64, 12>::from_column_slice(&[
+            xr + r * st * phi.cos(), yr + r * st * phi.sin(), h0 - r * ct, xr, yr, r,
+            mass * vm[0], mass * vm[1], mass * vm[2], vk[0], vk[1], vk[2],
+        ]);
+        let u = SVector::<f64, 3>::new(xr + du[0], yr + du[1], r + du[2]);
+        let z = SVector::from(zs);
+        let df = derivs(&fast, &x, &u, &z);
+        let dg = derivs(&general, &x, &u, &z);
+        prop_assert_eq!(df.iterations, dg.iterations);
+        let e = [
+            rel_err(&df.f, &dg.f),
+            rel_err(&df.a, &dg.a),
+            rel_err(&df.b, &dg.b),
+            rel_err(&df.fxx, &dg.fxx),
+            rel_err(&df.fxu, &dg.fxu),
+            rel_err(&df.fuu, &dg.fuu),
+        ]
+        .into_iter()
+        .fold(0.0, worst);
+        prop_assert!(e < 1e-10, "structured vs general path {e:e}");
+    }
+}
+
+#[test]
+fn declared_structure_holds_for_both_cranes() {
+    // What KINEMATICS_ONLY_IN_CONSTRAINTS and ZERO_THIRD_DERIVATIVES promise, at an
+    // arbitrary point, and constraint_hessian_mul against the dense product.
+    let c = SpatialCrane::new(0.3, 9.0, 0.07, 1.3).unwrap();
+    const { assert!(<SpatialCrane as Mechanics<6, 3, 3, 1>>::KINEMATICS_ONLY_IN_CONSTRAINTS) };
+    const { assert!(<SpatialCrane as Mechanics<6, 3, 3, 1>>::ZERO_THIRD_DERIVATIVES) };
+    let q = V6::from_column_slice(&[0.3, -0.2, 0.4, 0.1, 0.05, 0.9]);
+    let v = V6::from_column_slice(&[0.2, -0.4, 0.3, 0.5, -0.1, 0.2]);
+    let w = V6::from_column_slice(&[0.1, 0.2, -0.3, 0.4, -0.5, 0.6]);
+    let lam = SVector::<f64, 1>::new(0.7);
+    let h = c.lagrangian_hessian(&q, &v);
+    let hd = c.lagrangian_hessian_dynamic(&q, &v);
+    let f = c.force_jacobian(&q, &v);
+    let fd = c.force_jacobian_dynamic(&q, &v);
+    for (full, dynamic) in [(h.qq, hd.qq), (h.qv, hd.qv), (h.vv, hd.vv)] {
+        let mut rest = full;
+        rest.fixed_view_mut::<3, 3>(0, 0).fill(0.0);
+        assert_eq!(rest.amax(), 0.0);
+        assert_eq!(full.fixed_view::<3, 3>(0, 0), dynamic);
+    }
+    for (full, dynamic) in [(f.q, fd.q), (f.v, fd.v)] {
+        assert_eq!(full.fixed_columns::<3>(3).amax(), 0.0);
+        assert_eq!(full.fixed_columns::<3>(0), dynamic);
+    }
+    let l3 = c.lagrangian_third(&q, &v, &w, &v);
+    let f2 = c.force_hessian(&q, &v, &SVector::<f64, 3>::new(1.0, -2.0, 0.5));
+    for m in [
+        l3.qq,
+        l3.qv,
+        l3.vv,
+        f2.qq,
+        f2.qv,
+        f2.vv,
+        c.constraint_third(&q, &lam, &w),
+    ] {
+        assert_eq!(m.amax(), 0.0);
+    }
+    let x = SMatrix::<f64, 6, 4>::from_fn(|i, j| ((i * 4 + j) as f64 * 0.37).sin());
+    let dense = c.constraint_hessian(&q, &lam) * x;
+    assert!((c.constraint_hessian_mul(&q, &lam, &x) - dense).amax() < 1e-15);
+    let p = PlanarCrane::new(0.3, 9.0, 0.07, 1.3).unwrap();
+    let q4 = SVector::<f64, 4>::new(0.3, 0.4, 0.1, 0.9);
+    let x4 = SMatrix::<f64, 4, 5>::from_fn(|i, j| ((i * 5 + j) as f64 * 0.41).cos());
+    let dense4 = p.constraint_hessian(&q4, &lam) * x4;
+    assert!((p.constraint_hessian_mul(&q4, &lam, &x4) - dense4).amax() < 1e-15);
+}
