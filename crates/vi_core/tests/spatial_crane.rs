@@ -453,3 +453,95 @@ fn declared_structure_holds_for_both_cranes() {
     let dense4 = p.constraint_hessian(&q4, &lam) * x4;
     assert!((p.constraint_hessian_mul(&q4, &lam, &x4) - dense4).amax() < 1e-15);
 }
+
+/// The spatial crane with one false structure declaration: `KIN` declares
+/// KINEMATICS_ONLY_IN_CONSTRAINTS while `L` couples the robot's velocity to the mass
+/// position; otherwise ZERO_THIRD_DERIVATIVES is declared while `lagrangian_third` is not
+/// zero.
+struct Lying<const KIN: bool>(SpatialCrane);
+
+impl<const KIN: bool> Mechanics<6, 3, 3, 1> for Lying<KIN> {
+    const KINEMATICS_ONLY_IN_CONSTRAINTS: bool = KIN;
+    const ZERO_THIRD_DERIVATIVES: bool = !KIN;
+    fn lagrangian(&self, q: &V6, v: &V6) -> f64 {
+        self.0.lagrangian(q, v)
+    }
+    fn lagrangian_gradient(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseGradient<6> {
+        self.0.lagrangian_gradient(q, v)
+    }
+    fn lagrangian_hessian(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseHessian<6> {
+        let mut h = self.0.lagrangian_hessian(q, v);
+        h.qv[(0, 3)] = 0.01;
+        h
+    }
+    fn lagrangian_third(
+        &self,
+        q: &V6,
+        v: &V6,
+        cq: &V6,
+        cv: &V6,
+    ) -> vi_core::mechanics::PhaseHessian<6> {
+        let mut t = self.0.lagrangian_third(q, v, cq, cv);
+        t.qq[(0, 0)] = 0.01 * cq[0];
+        t
+    }
+    fn force(&self, q: &V6, v: &V6) -> SVector<f64, 3> {
+        self.0.force(q, v)
+    }
+    fn force_jacobian(&self, q: &V6, v: &V6) -> vi_core::mechanics::PhaseJacobian<3, 6> {
+        self.0.force_jacobian(q, v)
+    }
+    fn force_hessian(
+        &self,
+        q: &V6,
+        v: &V6,
+        w: &SVector<f64, 3>,
+    ) -> vi_core::mechanics::PhaseHessian<6> {
+        self.0.force_hessian(q, v, w)
+    }
+    fn constraint(&self, q: &V6) -> SVector<f64, 1> {
+        self.0.constraint(q)
+    }
+    fn constraint_jacobian(&self, q: &V6) -> SMatrix<f64, 1, 6> {
+        self.0.constraint_jacobian(q)
+    }
+    fn constraint_hessian(&self, q: &V6, l: &SVector<f64, 1>) -> SMatrix<f64, 6, 6> {
+        self.0.constraint_hessian(q, l)
+    }
+    fn constraint_third(&self, q: &V6, l: &SVector<f64, 1>, w: &V6) -> SMatrix<f64, 6, 6> {
+        self.0.constraint_third(q, l, w)
+    }
+}
+
+fn lying_derivatives<const KIN: bool>() {
+    let vi =
+        vi_core::MidpointVI::<_, 6, 3, 3, 1, 4, 12>::new(Lying::<KIN>(SpatialCrane::SEED), 0.1)
+            .unwrap();
+    let x = SVector::<f64, 12>::from_column_slice(&[
+        0.2, 0.1, 0.05, 0.0, 0.0, 1.0, 0.01, 0.02, 0.0, 0.0, 0.0, 0.0,
+    ]);
+    let u = SVector::<f64, 3>::new(0.01, 0.0, 1.0);
+    let _ = derivs(&vi, &x, &u, &SVector::repeat(0.5));
+}
+
+/// Debug builds check both declarations at every evaluation (release builds skip the
+/// checks; `cargo test` without `--release` runs these).
+#[test]
+#[cfg_attr(
+    not(debug_assertions),
+    ignore = "the check is a debug assertion: run without --release"
+)]
+#[should_panic(expected = "KINEMATICS_ONLY_IN_CONSTRAINTS")]
+fn a_false_kinematics_declaration_panics_in_debug_builds() {
+    lying_derivatives::<true>();
+}
+
+#[test]
+#[cfg_attr(
+    not(debug_assertions),
+    ignore = "the check is a debug assertion: run without --release"
+)]
+#[should_panic(expected = "ZERO_THIRD_DERIVATIVES")]
+fn a_false_third_derivative_declaration_panics_in_debug_builds() {
+    lying_derivatives::<false>();
+}
