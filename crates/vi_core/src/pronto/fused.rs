@@ -1,19 +1,25 @@
 //! The newton direction's backward passes, fused chunk by chunk and pipelined over two
 //! threads (issue 15).
 //!
-//! A newton direction runs three recursions backwards along the horizon: the projection
-//! gains' Riccati recursion with the adjoint `z_k = q_k − K_kᵀr_k + (A_k − B_kK_k)ᵀz_{k+1}`
-//! (stage `k` needs `K_k`), and, per stage, the second-order terms contracted with
-//! `z_{k+1}` followed by the LQ subproblem's Riccati step. Each recursion stays
-//! sequential, but the second needs only what the first has already produced, so the
-//! horizon is cut into fixed chunks of [`PIPELINE_CHUNK`] stages and, while the first
-//! recursion works on chunk `j`, the second works on chunk `j + 1` (the one above it). With
-//! one thread the same chunks run in the same order one after the other: every stage is
+//! A newton direction runs three pieces of work backwards along the horizon: the
+//! projection gains' Riccati recursion with the adjoint
+//! `z_k = q_k − K_kᵀr_k + (A_k − B_kK_k)ᵀz_{k+1}` (stage `k` needs `K_k`), the newton
+//! model of each stage (the second-order terms contracted with `z_{k+1}`, the cost's and
+//! the barrier's Hessians: independent from stage to stage once the adjoint is known), and
+//! the LQ subproblem's Riccati recursion over that model. The two recursions stay
+//! sequential, but each needs only what the previous piece has already produced, so the
+//! horizon is cut into fixed chunks of [`PIPELINE_CHUNK`] stages and run as a three-stage
+//! pipeline: while the gains recursion works on chunk `j`, the model is built on chunk
+//! `j + 1` and the LQ recursion works on chunk `j + 2`. Per step of the pipeline the first
+//! thread runs the gains chunk and the lower [`MODEL_SPLIT`] stages of the model chunk,
+//! the second thread the rest of the model chunk and the LQ chunk (the two recursions cost
+//! about the same, the model is split between them to balance the threads). With one
+//! thread the same pieces run in the same order one after the other: every stage is
 //! computed by the same code from the same inputs, so any thread count gives the same bits.
 //!
 //! Failures follow the serial passes: a projection-gain failure ends the pass (no
-//! direction); a second-order or LQ failure stops the second recursion only (the gains are
-//! still needed by the fallback model).
+//! direction); a model or LQ failure stops the model and the LQ recursion only (the gains
+//! are still needed by the fallback model).
 
 use nalgebra::{SMatrix, SVector};
 
@@ -27,6 +33,11 @@ use crate::system::DiscreteSystem;
 
 /// Stages per pipeline chunk (fixed: independent of the thread count).
 pub(super) const PIPELINE_CHUNK: usize = 64;
+
+/// Stages of each model chunk built by the gains recursion's thread (the lower ones; the
+/// LQ recursion's thread builds the rest). Fixed: it only decides where a stage's model is
+/// computed, never its value.
+pub(super) const MODEL_SPLIT: usize = PIPELINE_CHUNK / 2;
 
 /// How the fused backward pass ended.
 pub(super) struct Fused {
@@ -86,45 +97,59 @@ where
     let mut pg = *pq;
     let mut pl = qxx[n];
     let mut bv = qx[n];
-    let (mut gains, mut second) = (true, true);
-    let (mut model, mut lq) = (true, true);
-    for t in 0..=m {
-        // First recursion on chunk m − 1 − t, the second on chunk m − t (above it).
-        let bnd = ((m - t) * c).min(n);
-        let (zl, zu) = z.split_at_mut(bnd);
+    let (mut gains, mut model, mut lq) = (true, true, true);
+    // Step t: gains on chunk m − 1 − t, model on chunk m − t, LQ on chunk m + 1 − t
+    // (chunk j: stages j·c .. min((j + 1)·c, n)).
+    for t in 0..m + 2 {
+        let alive = model && lq;
+        let lo = |j: usize| (j * c).min(n);
+        let g_chunk = (t < m).then(|| m - 1 - t);
+        let m_chunk = (alive && (1..=m).contains(&t)).then(|| m - t);
+        let q_chunk = (alive && (2..=m + 1).contains(&t)).then(|| m + 1 - t);
+        // The adjoint below `zs` is the gains recursion's, from `zs` on it is read-only.
+        let zs = if t <= m { lo(m - t) } else { 0 };
+        let (zl, zu) = z.split_at_mut(zs);
         let zu: &[SVector<f64, NX>] = zu;
-        let first_chunk = (t < m).then(|| (m - 1 - t) * c);
-        let second_chunk = (t >= 1 && second).then(|| (bnd, (bnd + c).min(n)));
+        // The model below `ms` is being built, from `ms` on the LQ recursion reads it.
+        let ms = if t >= 1 { lo(m + 1 - t) } else { n };
+        // The model chunk [mlo, mhi) is split at `mmid` between the two threads.
+        let (mlo, mhi) = m_chunk.map_or((ms, ms), |j| (lo(j), lo(j + 1)));
+        let mmid = (mlo + MODEL_SPLIT).min(mhi);
+        let (qxx_l, qxx_u) = qxx.split_at_mut(ms);
+        let (sxu_l, sxu_u) = sxu.split_at_mut(ms);
+        let (ruu_l, ruu_u) = ruu.split_at_mut(ms);
+        let (qxx_a, qxx_b) = qxx_l[mlo..mhi].split_at_mut(mmid - mlo);
+        let (sxu_a, sxu_b) = sxu_l[mlo..mhi].split_at_mut(mmid - mlo);
+        let (ruu_a, ruu_b) = ruu_l[mlo..mhi].split_at_mut(mmid - mlo);
+        let (qxx_u, sxu_u, ruu_u): (&[_], &[_], &[_]) = (qxx_u, sxu_u, ruu_u);
         let kproj = &mut kproj[..];
+        let (klq, clq) = (&mut klq[..], &mut clq[..]);
         let (pg, pl, bv) = (&mut pg, &mut pl, &mut bv);
-        let (qxx, sxu, ruu, klq, clq) = (
-            &mut qxx[..],
-            &mut sxu[..],
-            &mut ruu[..],
-            &mut klq[..],
-            &mut clq[..],
-        );
-        let first = move || -> bool {
-            match first_chunk {
-                Some(lo) => gains_chunk(a, b, pq, pr, pg, qx, ru, kproj, zl, zu, lo, bnd),
+        let first = move || -> (bool, bool) {
+            let g = match g_chunk {
+                Some(j) => gains_chunk(a, b, pq, pr, pg, qx, ru, kproj, zl, zu, lo(j), zs),
                 None => true,
-            }
+            };
+            let mo = model_chunk(
+                system, cost, barrier, x, u, data, zu, zs, mlo, qxx_a, sxu_a, ruu_a,
+            );
+            (g, mo)
         };
-        let second_fn = move || -> (bool, bool) {
-            match second_chunk {
-                Some((lo, hi)) => model_lq_chunk(
-                    system, cost, barrier, x, u, data, a, b, qx, ru, zu, bnd, lo, hi, qxx, sxu,
-                    ruu, klq, clq, pl, bv,
+        let second = move || -> (bool, bool) {
+            let mo = model_chunk(
+                system, cost, barrier, x, u, data, zu, zs, mmid, qxx_b, sxu_b, ruu_b,
+            );
+            let l = match q_chunk {
+                Some(j) => lq_chunk(
+                    a, b, qxx_u, sxu_u, ruu_u, ms, qx, ru, klq, clq, lo(j), lo(j + 1), pl, bv,
                 ),
-                None => (true, true),
-            }
+                None => true,
+            };
+            (mo, l)
         };
-        let (g, (mo, l)) = st.join(first, second_fn);
-        if !(mo && l) {
-            second = false;
-            model &= mo;
-            lq &= l;
-        }
+        let ((g, mo_a), (mo_b, l)) = st.join(first, second);
+        model &= mo_a && mo_b;
+        lq &= l;
         if !g {
             gains = false;
             break;
@@ -185,64 +210,47 @@ fn gains_chunk_kernel<const NX: usize, const NU: usize>(
 }
 
 multiversion! {
-    fn model_lq_chunk / model_lq_chunk_fast = model_lq_chunk_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
+    fn model_chunk / model_chunk_fast = model_chunk_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
         barrier: Option<&Barrier<'_, NX, NU>>,
         x: &[SVector<f64, NX>],
         u: &[SVector<f64, NU>],
         data: &[S::StageData],
-        a: &[SMatrix<f64, NX, NX>],
-        b: &[SMatrix<f64, NX, NU>],
-        qx: &[SVector<f64, NX>],
-        ru: &[SVector<f64, NU>],
         zu: &[SVector<f64, NX>],
-        bnd: usize,
+        zbase: usize,
         lo: usize,
-        hi: usize,
         qxx: &mut [SMatrix<f64, NX, NX>],
         sxu: &mut [SMatrix<f64, NX, NU>],
         ruu: &mut [SMatrix<f64, NU, NU>],
-        klq: &mut [SMatrix<f64, NU, NX>],
-        clq: &mut [SVector<f64, NU>],
-        pl: &mut SMatrix<f64, NX, NX>,
-        bv: &mut SVector<f64, NX>,
-    ) -> (bool, bool)
+    ) -> bool
 }
 
-/// The newton model (second-order terms with `z_{k+1} = zu[k + 1 − bnd]`, the barrier's
-/// Hessians) and the LQ backward step on stages `lo..hi` (backwards), continuing from
-/// `pl = P_hi`, `bv = b_hi`; returns `(model built, LQ solved)` so far.
+/// The newton model on the stages `lo..lo + qxx.len()` into `qxx`, `sxu`, `ruu` (entry `i`
+/// is stage `lo + i`): the second-order terms with `z_{k+1} = zu[k + 1 − zbase]`, the
+/// cost's exact Hessians and the barrier's. `false` when a second-order evaluation fails.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn model_lq_chunk_kernel<S, L, const NX: usize, const NU: usize>(
+fn model_chunk_kernel<S, L, const NX: usize, const NU: usize>(
     system: &S,
     cost: &L,
     barrier: Option<&Barrier<'_, NX, NU>>,
     x: &[SVector<f64, NX>],
     u: &[SVector<f64, NU>],
     data: &[S::StageData],
-    a: &[SMatrix<f64, NX, NX>],
-    b: &[SMatrix<f64, NX, NU>],
-    qx: &[SVector<f64, NX>],
-    ru: &[SVector<f64, NU>],
     zu: &[SVector<f64, NX>],
-    bnd: usize,
+    zbase: usize,
     lo: usize,
-    hi: usize,
     qxx: &mut [SMatrix<f64, NX, NX>],
     sxu: &mut [SMatrix<f64, NX, NU>],
     ruu: &mut [SMatrix<f64, NU, NU>],
-    klq: &mut [SMatrix<f64, NU, NX>],
-    clq: &mut [SVector<f64, NU>],
-    pl: &mut SMatrix<f64, NX, NX>,
-    bv: &mut SVector<f64, NX>,
-) -> (bool, bool)
+) -> bool
 where
     S: DiscreteSystem<NX, NU>,
     L: Objective<NX, NU>,
 {
-    for k in (lo..hi).rev() {
+    for (i, ((qxx, sxu), ruu)) in qxx.iter_mut().zip(sxu).zip(ruu).enumerate() {
+        let k = lo + i;
         let mut fxx = SMatrix::<f64, NX, NX>::zeros();
         let mut fuu = SMatrix::<f64, NU, NU>::zeros();
         if system
@@ -250,38 +258,84 @@ where
                 &x[k],
                 &u[k],
                 &data[k],
-                &zu[k + 1 - bnd],
+                &zu[k + 1 - zbase],
                 &mut fxx,
-                &mut sxu[k],
+                sxu,
                 &mut fuu,
             )
             .is_err()
         {
-            return (false, true);
+            return false;
         }
         // The cost's exact Hessians (for a cost on an output, with its curvature terms).
         let (lxx, lxu, luu) = cost.stage_hessian(k, &x[k], &u[k], CostHessian::Exact);
-        qxx[k] = lxx + fxx;
-        sxu[k] += lxu;
-        ruu[k] = luu + fuu;
+        *qxx = lxx + fxx;
+        *sxu += lxu;
+        *ruu = luu + fuu;
         if let Some(bar) = barrier {
             let d = bar.stage_derivatives(k, &x[k], &u[k]);
-            qxx[k] += d.lxx;
-            sxu[k] += d.lxu;
-            ruu[k] += d.luu;
+            *qxx += d.lxx;
+            *sxu += d.lxu;
+            *ruu += d.luu;
         }
+    }
+    true
+}
+
+multiversion! {
+    fn lq_chunk / lq_chunk_fast = lq_chunk_kernel<const NX: usize, const NU: usize>(
+        a: &[SMatrix<f64, NX, NX>],
+        b: &[SMatrix<f64, NX, NU>],
+        qxx: &[SMatrix<f64, NX, NX>],
+        sxu: &[SMatrix<f64, NX, NU>],
+        ruu: &[SMatrix<f64, NU, NU>],
+        mbase: usize,
+        qx: &[SVector<f64, NX>],
+        ru: &[SVector<f64, NU>],
+        klq: &mut [SMatrix<f64, NU, NX>],
+        clq: &mut [SVector<f64, NU>],
+        lo: usize,
+        hi: usize,
+        pl: &mut SMatrix<f64, NX, NX>,
+        bv: &mut SVector<f64, NX>,
+    ) -> bool
+}
+
+/// The LQ backward step on stages `lo..hi` (backwards) over the model
+/// `qxx[k − mbase]`, `sxu[k − mbase]`, `ruu[k − mbase]`, continuing from `pl = P_hi`,
+/// `bv = b_hi`; `false` when `Γ` is singular (or on a cancellation request).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn lq_chunk_kernel<const NX: usize, const NU: usize>(
+    a: &[SMatrix<f64, NX, NX>],
+    b: &[SMatrix<f64, NX, NU>],
+    qxx: &[SMatrix<f64, NX, NX>],
+    sxu: &[SMatrix<f64, NX, NU>],
+    ruu: &[SMatrix<f64, NU, NU>],
+    mbase: usize,
+    qx: &[SVector<f64, NX>],
+    ru: &[SVector<f64, NU>],
+    klq: &mut [SMatrix<f64, NU, NX>],
+    clq: &mut [SVector<f64, NU>],
+    lo: usize,
+    hi: usize,
+    pl: &mut SMatrix<f64, NX, NX>,
+    bv: &mut SVector<f64, NX>,
+) -> bool {
+    for k in (lo..hi).rev() {
         if crate::cancel::at(k) {
-            return (true, false);
+            return false;
         }
+        let i = k - mbase;
         match lq_step(
-            &a[k], &b[k], &qxx[k], &sxu[k], &ruu[k], &qx[k], &ru[k], pl, bv,
+            &a[k], &b[k], &qxx[i], &sxu[i], &ruu[i], &qx[k], &ru[k], pl, bv,
         ) {
             Some((kk, cc)) => {
                 klq[k] = kk;
                 clq[k] = cc;
             }
-            None => return (true, false),
+            None => return false,
         }
     }
-    (true, true)
+    true
 }
