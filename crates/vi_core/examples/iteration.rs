@@ -9,6 +9,7 @@
 //! ```text
 //! cargo run --release -p vi_core --example iteration -- ratio      # N = 300: craneopt / floor
 //! cargo run --release -p vi_core --example iteration -- scaling    # N = 10..10000, threads 1, 2
+//! cargo run --release -p vi_core --example iteration -- scaling 2000 10000  # those horizons only
 //! cargo run --release -p vi_core --example iteration -- rhc        # warm RHC step, N = 10000
 //! valgrind --tool=callgrind target/release/examples/iteration count  # instructions
 //! ```
@@ -271,7 +272,14 @@ fn ratio() {
 }
 
 fn scaling() {
-    let horizons = [10usize, 30, 100, 200, 300, 1000, 2000, 3000, 10000];
+    // `scaling N1 N2 ...`: those horizons only.
+    let mut horizons: Vec<usize> = std::env::args()
+        .skip(2)
+        .filter_map(|s| s.parse().ok())
+        .collect();
+    if horizons.is_empty() {
+        horizons = vec![10, 30, 100, 200, 300, 1000, 2000, 3000, 10000];
+    }
     println!(
         "one newton iteration, 30 Hz; medians over rounds alternating threads = 1 / 2; ratio in the same round"
     );

@@ -166,33 +166,35 @@ pub fn tv_lqr<const NX: usize, const NU: usize>(
     tv_lqr_dispatch(a, b, q, r, qf, k_out, Some(p_out)).map(|_| ())
 }
 
-/// The backward pass shared by [`tv_lqr`] and [`tv_lqr_gains`]; lengths are checked.
-#[inline(always)]
-fn tv_lqr_kernel<const NX: usize, const NU: usize>(
-    a: &[SMatrix<f64, NX, NX>],
-    b: &[SMatrix<f64, NX, NU>],
-    q: &SMatrix<f64, NX, NX>,
-    r: &SMatrix<f64, NU, NU>,
-    qf: &SMatrix<f64, NX, NX>,
-    k_out: &mut [SMatrix<f64, NU, NX>],
-    mut p_out: Option<&mut [SMatrix<f64, NX, NX>]>,
-) -> Result<SMatrix<f64, NX, NX>, LqrError> {
-    let n = a.len();
-    let mut p = *qf;
-    if let Some(po) = p_out.as_deref_mut() {
-        po[n] = p;
-    }
-    for k in (0..n).rev() {
-        if crate::cancel::at(k) {
-            return Err(LqrError::Interrupted);
-        }
-        k_out[k] = riccati_step(&a[k], &b[k], q, r, &mut p)
-            .ok_or(LqrError::NotPositiveDefinite { stage: k })?;
+multiversion! {
+    /// The backward pass shared by [`tv_lqr`] and [`tv_lqr_gains`]; lengths are checked.
+    fn tv_lqr_dispatch / tv_lqr_fast<const NX: usize, const NU: usize>(
+        a: &[SMatrix<f64, NX, NX>],
+        b: &[SMatrix<f64, NX, NU>],
+        q: &SMatrix<f64, NX, NX>,
+        r: &SMatrix<f64, NU, NU>,
+        qf: &SMatrix<f64, NX, NX>,
+        k_out: &mut [SMatrix<f64, NU, NX>],
+        p_out: Option<&mut [SMatrix<f64, NX, NX>]>,
+    ) -> Result<SMatrix<f64, NX, NX>, LqrError> {
+        let mut p_out = p_out;
+        let n = a.len();
+        let mut p = *qf;
         if let Some(po) = p_out.as_deref_mut() {
-            po[k] = p;
+            po[n] = p;
         }
+        for k in (0..n).rev() {
+            if crate::cancel::at(k) {
+                return Err(LqrError::Interrupted);
+            }
+            k_out[k] = riccati_step(&a[k], &b[k], q, r, &mut p)
+                .ok_or(LqrError::NotPositiveDefinite { stage: k })?;
+            if let Some(po) = p_out.as_deref_mut() {
+                po[k] = p;
+            }
+        }
+        Ok(p)
     }
-    Ok(p)
 }
 
 /// Whether the AVX2+FMA builds of the hot kernels can run on this CPU (detected once and
@@ -209,25 +211,38 @@ pub(crate) fn fast_path() -> bool {
     }
 }
 
-/// Defines `$fast`, an AVX2+FMA build of the `#[inline(always)]` kernel `$kernel`, and
-/// `$name`, which calls it when [`fast_path`] holds and the portable build otherwise.
-/// Results of the two builds differ only by rounding (fused multiply-adds).
+/// Declares a hot kernel once and builds it twice: `$fast`, compiled with AVX2+FMA, and
+/// `$name`, which calls `$fast` when [`fast_path`] holds and runs the portable build of the
+/// same body otherwise. Results of the two builds differ only by rounding (fused
+/// multiply-adds).
+///
+/// ```text
+/// multiversion! {
+///     /// Docs of the kernel.
+///     pub(crate) fn name / name_fast<const NX: usize; S: Bound<NX>>(a: &S, b: usize) -> f64 {
+///         body
+///     }
+/// }
+/// ```
+///
+/// Generic parameters: the const ones first, then (after `;`) the type parameters with
+/// one bound each. Arguments are plain identifiers (rebind inside the body for `mut`).
 macro_rules! multiversion {
     (
-        $vis:vis fn $name:ident / $fast:ident = $kernel:ident
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident / $fast:ident
         < $(const $c:ident : usize),* $(; $($t:ident : $bound:path),+)? >
-        ( $($arg:ident : $ty:ty),* $(,)? ) -> $ret:ty $(where $($w:tt)*)?
+        ( $($arg:ident : $ty:ty),* $(,)? ) -> $ret:ty
+        $body:block
     ) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
         #[allow(clippy::too_many_arguments)]
-        fn $fast<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
-            $kernel($($arg),*)
-        }
+        fn $fast<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $body
 
-        #[inline]
+        $(#[$meta])*
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret $(where $($w)*)? {
+        $vis fn $name<$($($t: $bound,)+)? $(const $c: usize),*>($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
                 if $crate::lqr::fast_path() {
@@ -235,30 +250,42 @@ macro_rules! multiversion {
                     return unsafe { $fast($($arg),*) };
                 }
             }
-            $kernel($($arg),*)
+            $body
         }
     };
 }
 pub(crate) use multiversion;
 
 multiversion! {
-    fn tv_lqr_dispatch / tv_lqr_fast = tv_lqr_kernel<const NX: usize, const NU: usize>(
-        a: &[SMatrix<f64, NX, NX>],
-        b: &[SMatrix<f64, NX, NU>],
-        q: &SMatrix<f64, NX, NX>,
-        r: &SMatrix<f64, NU, NU>,
-        qf: &SMatrix<f64, NX, NX>,
-        k_out: &mut [SMatrix<f64, NU, NX>],
-        p_out: Option<&mut [SMatrix<f64, NX, NX>]>,
-    ) -> Result<SMatrix<f64, NX, NX>, LqrError>
-}
-
-multiversion! {
-    fn tv_lq_dispatch / tv_lq_fast = tv_lq_kernel<const NX: usize, const NU: usize>(
+    fn tv_lq_dispatch / tv_lq_fast<const NX: usize, const NU: usize>(
         prob: &LqProblem<'_, NX, NU>,
         k_out: &mut [SMatrix<f64, NU, NX>],
         c_out: &mut [SVector<f64, NU>],
-    ) -> Result<(), LqrError>
+    ) -> Result<(), LqrError> {
+        let n = prob.horizon();
+        let mut p = prob.q_xx[n];
+        let mut bv = prob.q_x[n];
+        for k in (0..n).rev() {
+            if crate::cancel::at(k) {
+                return Err(LqrError::Interrupted);
+            }
+            let (kk, cc) = lq_step(
+                &prob.a[k],
+                &prob.b[k],
+                &prob.q_xx[k],
+                &prob.s_xu[k],
+                &prob.r_uu[k],
+                &prob.q_x[k],
+                &prob.r_u[k],
+                &mut p,
+                &mut bv,
+            )
+            .ok_or(LqrError::Singular { stage: k })?;
+            k_out[k] = kk;
+            c_out[k] = cc;
+        }
+        Ok(())
+    }
 }
 
 /// Like [`tv_lqr`] but keeps only the gains (the cost-to-go matrices are not stored).
@@ -343,37 +370,6 @@ pub fn solve_tv_lq<const NX: usize, const NU: usize>(
     check_len("K", n, k_out.len())?;
     check_len("C", n, c_out.len())?;
     tv_lq_dispatch(prob, k_out, c_out)
-}
-
-#[inline(always)]
-fn tv_lq_kernel<const NX: usize, const NU: usize>(
-    prob: &LqProblem<'_, NX, NU>,
-    k_out: &mut [SMatrix<f64, NU, NX>],
-    c_out: &mut [SVector<f64, NU>],
-) -> Result<(), LqrError> {
-    let n = prob.horizon();
-    let mut p = prob.q_xx[n];
-    let mut bv = prob.q_x[n];
-    for k in (0..n).rev() {
-        if crate::cancel::at(k) {
-            return Err(LqrError::Interrupted);
-        }
-        let (kk, cc) = lq_step(
-            &prob.a[k],
-            &prob.b[k],
-            &prob.q_xx[k],
-            &prob.s_xu[k],
-            &prob.r_uu[k],
-            &prob.q_x[k],
-            &prob.r_u[k],
-            &mut p,
-            &mut bv,
-        )
-        .ok_or(LqrError::Singular { stage: k })?;
-        k_out[k] = kk;
-        c_out[k] = cc;
-    }
-    Ok(())
 }
 
 /// One stage of the LQ subproblem's backward recursion ([`solve_tv_lq`]), in place: given

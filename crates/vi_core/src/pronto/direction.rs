@@ -16,7 +16,10 @@ use crate::parallel::StagePool;
 use crate::system::{DiscreteSystem, StepGuess};
 
 multiversion! {
-    pub(super) fn direction / direction_fast = direction_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
+    /// One descent-direction computation at the stored iterate (MODEL_SPEC §6 steps 1–6).
+    /// Returns `(dcost, method used)`, or `Err(dcost)` when no method gives a descent direction
+    /// (or the projection LQR fails, with `dcost = NaN`).
+    pub(super) fn direction / direction_fast<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
         s: &Settings<NX, NU>,
@@ -25,176 +28,157 @@ multiversion! {
         requested: Method,
         barrier: Option<&Barrier<'_, NX, NU>>,
         has_gains: &mut bool,
-    ) -> Result<(f64, Method), f64>
-}
-
-/// One descent-direction computation at the stored iterate (MODEL_SPEC §6 steps 1–6).
-/// Returns `(dcost, method used)`, or `Err(dcost)` when no method gives a descent direction
-/// (or the projection LQR fails, with `dcost = NaN`).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn direction_kernel<S, L, const NX: usize, const NU: usize>(
-    system: &S,
-    cost: &L,
-    s: &Settings<NX, NU>,
-    pool: &StagePool,
-    ws: &mut Workspace<S::StageData, NX, NU>,
-    requested: Method,
-    barrier: Option<&Barrier<'_, NX, NU>>,
-    has_gains: &mut bool,
-) -> Result<(f64, Method), f64>
-where
-    S: DiscreteSystem<NX, NU>,
-    L: Objective<NX, NU>,
-{
-    let n = cost.horizon();
-    // 1. Linearize along the iterate and 2. the linear terms, stage by stage on the pool's
-    // threads. With `resolve_stages`, like the reference, each step is re-solved from the
-    // known next state first (for an implicit step this moves the root only within the
-    // solver tolerance; if the re-solve fails, the rollout's own root is kept). With
-    // limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
-    let resolve = s.resolve_stages;
-    let (x, u) = (&ws.x, &ws.u);
-    let lin = pool.run(n, |st| {
-        st.for_each(
-            (
-                &mut ws.data[..],
-                &mut ws.a[..],
-                &mut ws.b[..],
-                &mut ws.qx[..n],
-                &mut ws.ru[..],
-            ),
-            |k, (data, a, b, qx, ru)| {
-                linearize_stage(
-                    system,
-                    cost,
-                    barrier,
-                    resolve,
-                    k,
-                    &x[k],
-                    &u[k],
-                    &x[k + 1],
-                    data,
-                    a,
-                    b,
-                    qx,
-                    ru,
-                )
-            },
-        )
-    });
-    // No derivatives at a root (singular DEL Jacobian): no direction.
-    if lin.is_err() {
-        return Err(f64::NAN);
-    }
-    ws.qx[n] = cost.terminal_gradient(&ws.x[n]);
-    if let Some(b) = barrier {
-        ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
-    }
-
-    // Projection gains (a newton direction computes them in its fused backward pass).
-    if requested != Method::Newton {
-        if tv_lqr_gains(
-            &ws.a,
-            &ws.b,
-            &s.projection_q,
-            &s.projection_r,
-            &s.projection_q,
-            &mut ws.kproj,
-        )
-        .is_err()
-        {
-            *has_gains = false;
+    ) -> Result<(f64, Method), f64> {
+        let n = cost.horizon();
+        // 1. Linearize along the iterate and 2. the linear terms, stage by stage on the pool's
+        // threads. With `resolve_stages`, like the reference, each step is re-solved from the
+        // known next state first (for an implicit step this moves the root only within the
+        // solver tolerance; if the re-solve fails, the rollout's own root is kept). With
+        // limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
+        let resolve = s.resolve_stages;
+        let (x, u) = (&ws.x, &ws.u);
+        let lin = pool.run(n, |st| {
+            st.for_each(
+                (
+                    &mut ws.data[..],
+                    &mut ws.a[..],
+                    &mut ws.b[..],
+                    &mut ws.qx[..n],
+                    &mut ws.ru[..],
+                ),
+                |k, (data, a, b, qx, ru)| {
+                    linearize_stage(
+                        system,
+                        cost,
+                        barrier,
+                        resolve,
+                        k,
+                        &x[k],
+                        &u[k],
+                        &x[k + 1],
+                        data,
+                        a,
+                        b,
+                        qx,
+                        ru,
+                    )
+                },
+            )
+        });
+        // No derivatives at a root (singular DEL Jacobian): no direction.
+        if lin.is_err() {
             return Err(f64::NAN);
         }
-        *has_gains = true;
-    }
-    let mut method = requested;
-    loop {
-        let mut model_ok = true;
-        // `Some(solved)` when the fused newton pass also solved the LQ subproblem (with the
-        // barrier's Hessians).
-        let mut fused = None;
-        // 3. Quadratic model.
-        match method {
-            Method::Steepest => {
-                ws.qxx.iter_mut().for_each(|m| *m = SMatrix::identity());
-                ws.sxu.iter_mut().for_each(|m| *m = SMatrix::zeros());
-                ws.ruu.iter_mut().for_each(|m| *m = SMatrix::identity());
+        ws.qx[n] = cost.terminal_gradient(&ws.x[n]);
+        if let Some(b) = barrier {
+            ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
+        }
+
+        // Projection gains (a newton direction computes them in its fused backward pass).
+        if requested != Method::Newton {
+            if tv_lqr_gains(
+                &ws.a,
+                &ws.b,
+                &s.projection_q,
+                &s.projection_r,
+                &s.projection_q,
+                &mut ws.kproj,
+            )
+            .is_err()
+            {
+                *has_gains = false;
+                return Err(f64::NAN);
             }
-            // The cost's own Hessians (Gauss–Newton for a cost on an output).
-            Method::Quasi => {
+            *has_gains = true;
+        }
+        let mut method = requested;
+        loop {
+            let mut model_ok = true;
+            // `Some(solved)` when the fused newton pass also solved the LQ subproblem (with the
+            // barrier's Hessians).
+            let mut fused = None;
+            // 3. Quadratic model.
+            match method {
+                Method::Steepest => {
+                    ws.qxx.iter_mut().for_each(|m| *m = SMatrix::identity());
+                    ws.sxu.iter_mut().for_each(|m| *m = SMatrix::zeros());
+                    ws.ruu.iter_mut().for_each(|m| *m = SMatrix::identity());
+                }
+                // The cost's own Hessians (Gauss–Newton for a cost on an output).
+                Method::Quasi => {
+                    for k in 0..n {
+                        let (lxx, lxu, luu) =
+                            cost.stage_hessian(k, &ws.x[k], &ws.u[k], CostHessian::GaussNewton);
+                        ws.qxx[k] = lxx;
+                        ws.sxu[k] = lxu;
+                        ws.ruu[k] = luu;
+                    }
+                    ws.qxx[n] = cost.terminal_hessian(&ws.x[n], CostHessian::GaussNewton);
+                }
+                Method::Newton => {
+                    let f = pool.run(n, |st| newton_backward(system, cost, s, st, ws, barrier));
+                    if !f.gains {
+                        *has_gains = false;
+                        return Err(f64::NAN);
+                    }
+                    *has_gains = true;
+                    model_ok = f.model;
+                    fused = Some(f.model && f.lq);
+                }
+            }
+            if let (Some(b), true, None) = (barrier, method != Method::Steepest, fused) {
                 for k in 0..n {
-                    let (lxx, lxu, luu) =
-                        cost.stage_hessian(k, &ws.x[k], &ws.u[k], CostHessian::GaussNewton);
-                    ws.qxx[k] = lxx;
-                    ws.sxu[k] = lxu;
-                    ws.ruu[k] = luu;
+                    let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
+                    ws.qxx[k] += d.lxx;
+                    ws.sxu[k] += d.lxu;
+                    ws.ruu[k] += d.luu;
                 }
-                ws.qxx[n] = cost.terminal_hessian(&ws.x[n], CostHessian::GaussNewton);
-            }
-            Method::Newton => {
-                let f = pool.run(n, |st| newton_backward(system, cost, s, st, ws, barrier));
-                if !f.gains {
-                    *has_gains = false;
-                    return Err(f64::NAN);
+                let h = b.terminal_derivatives(&ws.x[n]).1;
+                for i in 0..NX {
+                    ws.qxx[n][(i, i)] += h[i];
                 }
-                *has_gains = true;
-                model_ok = f.model;
-                fused = Some(f.model && f.lq);
             }
-        }
-        if let (Some(b), true, None) = (barrier, method != Method::Steepest, fused) {
-            for k in 0..n {
-                let d = b.stage_derivatives(k, &ws.x[k], &ws.u[k]);
-                ws.qxx[k] += d.lxx;
-                ws.sxu[k] += d.lxu;
-                ws.ruu[k] += d.luu;
+            // 4. LQ subproblem and descent direction.
+            let prob = LqProblem {
+                a: &ws.a,
+                b: &ws.b,
+                q_xx: &ws.qxx,
+                s_xu: &ws.sxu,
+                r_uu: &ws.ruu,
+                q_x: &ws.qx,
+                r_u: &ws.ru,
+            };
+            let solved = match fused {
+                Some(solved) => solved,
+                None => model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok(),
+            };
+            let dcost = if solved {
+                lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
+                // 5. dcost = DJ·(dX, dU) with the linear terms already computed.
+                let mut d = ws.qx[n].dot(&ws.dx[n]);
+                for k in 0..n {
+                    d += ws.qx[k].dot(&ws.dx[k]) + ws.ru[k].dot(&ws.du[k]);
+                }
+                d
+            } else {
+                f64::NAN
+            };
+            // 6. Fallback on non-descent.
+            if dcost > 0.0 || dcost.is_nan() {
+                match method.fallback() {
+                    Some(m) => method = m,
+                    None => return Err(dcost),
+                }
+            } else {
+                return Ok((dcost, method));
             }
-            let h = b.terminal_derivatives(&ws.x[n]).1;
-            for i in 0..NX {
-                ws.qxx[n][(i, i)] += h[i];
-            }
-        }
-        // 4. LQ subproblem and descent direction.
-        let prob = LqProblem {
-            a: &ws.a,
-            b: &ws.b,
-            q_xx: &ws.qxx,
-            s_xu: &ws.sxu,
-            r_uu: &ws.ruu,
-            q_x: &ws.qx,
-            r_u: &ws.ru,
-        };
-        let solved = match fused {
-            Some(solved) => solved,
-            None => model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok(),
-        };
-        let dcost = if solved {
-            lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
-            // 5. dcost = DJ·(dX, dU) with the linear terms already computed.
-            let mut d = ws.qx[n].dot(&ws.dx[n]);
-            for k in 0..n {
-                d += ws.qx[k].dot(&ws.dx[k]) + ws.ru[k].dot(&ws.du[k]);
-            }
-            d
-        } else {
-            f64::NAN
-        };
-        // 6. Fallback on non-descent.
-        if dcost > 0.0 || dcost.is_nan() {
-            match method.fallback() {
-                Some(m) => method = m,
-                None => return Err(dcost),
-            }
-        } else {
-            return Ok((dcost, method));
         }
     }
 }
 
 multiversion! {
-    fn linearize_stage / linearize_stage_fast = linearize_stage_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
+    /// Stage `k` of steps 1–2: the optional re-solve, the linear terms and the linearization.
+    fn linearize_stage / linearize_stage_fast<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
         barrier: Option<&Barrier<'_, NX, NU>>,
@@ -208,45 +192,22 @@ multiversion! {
         b: &mut SMatrix<f64, NX, NU>,
         qx: &mut SVector<f64, NX>,
         ru: &mut SVector<f64, NU>,
-    ) -> Result<(), StepError>
-}
-
-/// Stage `k` of steps 1–2: the optional re-solve, the linear terms and the linearization.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn linearize_stage_kernel<S, L, const NX: usize, const NU: usize>(
-    system: &S,
-    cost: &L,
-    barrier: Option<&Barrier<'_, NX, NU>>,
-    resolve: bool,
-    k: usize,
-    x: &SVector<f64, NX>,
-    u: &SVector<f64, NU>,
-    x_next: &SVector<f64, NX>,
-    data: &mut S::StageData,
-    a: &mut SMatrix<f64, NX, NX>,
-    b: &mut SMatrix<f64, NX, NU>,
-    qx: &mut SVector<f64, NX>,
-    ru: &mut SVector<f64, NU>,
-) -> Result<(), StepError>
-where
-    S: DiscreteSystem<NX, NU>,
-    L: Objective<NX, NU>,
-{
-    if resolve {
-        let mut fresh = S::StageData::default();
-        if system
-            .step_guessed(x, u, StepGuess::Near(x_next), &mut fresh)
-            .is_ok()
-        {
-            *data = fresh;
+    ) -> Result<(), StepError> {
+        if resolve {
+            let mut fresh = S::StageData::default();
+            if system
+                .step_guessed(x, u, StepGuess::Near(x_next), &mut fresh)
+                .is_ok()
+            {
+                *data = fresh;
+            }
         }
+        (*qx, *ru) = cost.stage_gradient(k, x, u);
+        if let Some(bar) = barrier {
+            let d = bar.stage_derivatives(k, x, u);
+            *qx += d.lx;
+            *ru += d.lu;
+        }
+        system.linearize(x, u, data, a, b)
     }
-    (*qx, *ru) = cost.stage_gradient(k, x, u);
-    if let Some(bar) = barrier {
-        let d = bar.stage_derivatives(k, x, u);
-        *qx += d.lx;
-        *ru += d.lu;
-    }
-    system.linearize(x, u, data, a, b)
 }

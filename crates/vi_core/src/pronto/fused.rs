@@ -141,7 +141,20 @@ where
             );
             let l = match q_chunk {
                 Some(j) => lq_chunk(
-                    a, b, qxx_u, sxu_u, ruu_u, ms, qx, ru, klq, clq, lo(j), lo(j + 1), pl, bv,
+                    a,
+                    b,
+                    qxx_u,
+                    sxu_u,
+                    ruu_u,
+                    ms,
+                    qx,
+                    ru,
+                    klq,
+                    clq,
+                    lo(j),
+                    lo(j + 1),
+                    pl,
+                    bv,
                 ),
                 None => true,
             };
@@ -159,7 +172,10 @@ where
 }
 
 multiversion! {
-    fn gains_chunk / gains_chunk_fast = gains_chunk_kernel<const NX: usize, const NU: usize>(
+    /// The projection gains and the adjoint on stages `lo..bnd` (backwards), continuing from
+    /// `pg = P_bnd` and `zu[0] = z_bnd`; `false` when a gain does not exist (or on a
+    /// cancellation request).
+    fn gains_chunk / gains_chunk_fast<const NX: usize, const NU: usize>(
         a: &[SMatrix<f64, NX, NX>],
         b: &[SMatrix<f64, NX, NU>],
         pq: &SMatrix<f64, NX, NX>,
@@ -172,45 +188,28 @@ multiversion! {
         zu: &[SVector<f64, NX>],
         lo: usize,
         bnd: usize,
-    ) -> bool
-}
-
-/// The projection gains and the adjoint on stages `lo..bnd` (backwards), continuing from
-/// `pg = P_bnd` and `zu[0] = z_bnd`; `false` when a gain does not exist (or on a
-/// cancellation request).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn gains_chunk_kernel<const NX: usize, const NU: usize>(
-    a: &[SMatrix<f64, NX, NX>],
-    b: &[SMatrix<f64, NX, NU>],
-    pq: &SMatrix<f64, NX, NX>,
-    pr: &SMatrix<f64, NU, NU>,
-    pg: &mut SMatrix<f64, NX, NX>,
-    qx: &[SVector<f64, NX>],
-    ru: &[SVector<f64, NU>],
-    kproj: &mut [SMatrix<f64, NU, NX>],
-    zl: &mut [SVector<f64, NX>],
-    zu: &[SVector<f64, NX>],
-    lo: usize,
-    bnd: usize,
-) -> bool {
-    for k in (lo..bnd).rev() {
-        if crate::cancel::at(k) {
-            return false;
+    ) -> bool {
+        for k in (lo..bnd).rev() {
+            if crate::cancel::at(k) {
+                return false;
+            }
+            let Some(kk) = riccati_step(&a[k], &b[k], pq, pr, pg) else {
+                return false;
+            };
+            kproj[k] = kk;
+            let zn = if k + 1 == bnd { &zu[0] } else { &zl[k + 1] };
+            let acl = a[k] - b[k] * kk;
+            zl[k] = qx[k] - kk.tr_mul(&ru[k]) + acl.tr_mul(zn);
         }
-        let Some(kk) = riccati_step(&a[k], &b[k], pq, pr, pg) else {
-            return false;
-        };
-        kproj[k] = kk;
-        let zn = if k + 1 == bnd { &zu[0] } else { &zl[k + 1] };
-        let acl = a[k] - b[k] * kk;
-        zl[k] = qx[k] - kk.tr_mul(&ru[k]) + acl.tr_mul(zn);
+        true
     }
-    true
 }
 
 multiversion! {
-    fn model_chunk / model_chunk_fast = model_chunk_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
+    /// The newton model on the stages `lo..lo + qxx.len()` into `qxx`, `sxu`, `ruu` (entry `i`
+    /// is stage `lo + i`): the second-order terms with `z_{k+1} = zu[k + 1 − zbase]`, the
+    /// cost's exact Hessians and the barrier's. `false` when a second-order evaluation fails.
+    fn model_chunk / model_chunk_fast<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
         barrier: Option<&Barrier<'_, NX, NU>>,
@@ -223,67 +222,46 @@ multiversion! {
         qxx: &mut [SMatrix<f64, NX, NX>],
         sxu: &mut [SMatrix<f64, NX, NU>],
         ruu: &mut [SMatrix<f64, NU, NU>],
-    ) -> bool
-}
-
-/// The newton model on the stages `lo..lo + qxx.len()` into `qxx`, `sxu`, `ruu` (entry `i`
-/// is stage `lo + i`): the second-order terms with `z_{k+1} = zu[k + 1 − zbase]`, the
-/// cost's exact Hessians and the barrier's. `false` when a second-order evaluation fails.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn model_chunk_kernel<S, L, const NX: usize, const NU: usize>(
-    system: &S,
-    cost: &L,
-    barrier: Option<&Barrier<'_, NX, NU>>,
-    x: &[SVector<f64, NX>],
-    u: &[SVector<f64, NU>],
-    data: &[S::StageData],
-    zu: &[SVector<f64, NX>],
-    zbase: usize,
-    lo: usize,
-    qxx: &mut [SMatrix<f64, NX, NX>],
-    sxu: &mut [SMatrix<f64, NX, NU>],
-    ruu: &mut [SMatrix<f64, NU, NU>],
-) -> bool
-where
-    S: DiscreteSystem<NX, NU>,
-    L: Objective<NX, NU>,
-{
-    for (i, ((qxx, sxu), ruu)) in qxx.iter_mut().zip(sxu).zip(ruu).enumerate() {
-        let k = lo + i;
-        let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-        let mut fuu = SMatrix::<f64, NU, NU>::zeros();
-        if system
-            .second_order(
-                &x[k],
-                &u[k],
-                &data[k],
-                &zu[k + 1 - zbase],
-                &mut fxx,
-                sxu,
-                &mut fuu,
-            )
-            .is_err()
-        {
-            return false;
+    ) -> bool {
+        for (i, ((qxx, sxu), ruu)) in qxx.iter_mut().zip(sxu).zip(ruu).enumerate() {
+            let k = lo + i;
+            let mut fxx = SMatrix::<f64, NX, NX>::zeros();
+            let mut fuu = SMatrix::<f64, NU, NU>::zeros();
+            if system
+                .second_order(
+                    &x[k],
+                    &u[k],
+                    &data[k],
+                    &zu[k + 1 - zbase],
+                    &mut fxx,
+                    sxu,
+                    &mut fuu,
+                )
+                .is_err()
+            {
+                return false;
+            }
+            // The cost's exact Hessians (for a cost on an output, with its curvature terms).
+            let (lxx, lxu, luu) = cost.stage_hessian(k, &x[k], &u[k], CostHessian::Exact);
+            *qxx = lxx + fxx;
+            *sxu += lxu;
+            *ruu = luu + fuu;
+            if let Some(bar) = barrier {
+                let d = bar.stage_derivatives(k, &x[k], &u[k]);
+                *qxx += d.lxx;
+                *sxu += d.lxu;
+                *ruu += d.luu;
+            }
         }
-        // The cost's exact Hessians (for a cost on an output, with its curvature terms).
-        let (lxx, lxu, luu) = cost.stage_hessian(k, &x[k], &u[k], CostHessian::Exact);
-        *qxx = lxx + fxx;
-        *sxu += lxu;
-        *ruu = luu + fuu;
-        if let Some(bar) = barrier {
-            let d = bar.stage_derivatives(k, &x[k], &u[k]);
-            *qxx += d.lxx;
-            *sxu += d.lxu;
-            *ruu += d.luu;
-        }
+        true
     }
-    true
 }
 
 multiversion! {
-    fn lq_chunk / lq_chunk_fast = lq_chunk_kernel<const NX: usize, const NU: usize>(
+    /// The LQ backward step on stages `lo..hi` (backwards) over the model
+    /// `qxx[k − mbase]`, `sxu[k − mbase]`, `ruu[k − mbase]`, continuing from `pl = P_hi`,
+    /// `bv = b_hi`; `false` when `Γ` is singular (or on a cancellation request).
+    fn lq_chunk / lq_chunk_fast<const NX: usize, const NU: usize>(
         a: &[SMatrix<f64, NX, NX>],
         b: &[SMatrix<f64, NX, NU>],
         qxx: &[SMatrix<f64, NX, NX>],
@@ -298,44 +276,22 @@ multiversion! {
         hi: usize,
         pl: &mut SMatrix<f64, NX, NX>,
         bv: &mut SVector<f64, NX>,
-    ) -> bool
-}
-
-/// The LQ backward step on stages `lo..hi` (backwards) over the model
-/// `qxx[k − mbase]`, `sxu[k − mbase]`, `ruu[k − mbase]`, continuing from `pl = P_hi`,
-/// `bv = b_hi`; `false` when `Γ` is singular (or on a cancellation request).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn lq_chunk_kernel<const NX: usize, const NU: usize>(
-    a: &[SMatrix<f64, NX, NX>],
-    b: &[SMatrix<f64, NX, NU>],
-    qxx: &[SMatrix<f64, NX, NX>],
-    sxu: &[SMatrix<f64, NX, NU>],
-    ruu: &[SMatrix<f64, NU, NU>],
-    mbase: usize,
-    qx: &[SVector<f64, NX>],
-    ru: &[SVector<f64, NU>],
-    klq: &mut [SMatrix<f64, NU, NX>],
-    clq: &mut [SVector<f64, NU>],
-    lo: usize,
-    hi: usize,
-    pl: &mut SMatrix<f64, NX, NX>,
-    bv: &mut SVector<f64, NX>,
-) -> bool {
-    for k in (lo..hi).rev() {
-        if crate::cancel::at(k) {
-            return false;
-        }
-        let i = k - mbase;
-        match lq_step(
-            &a[k], &b[k], &qxx[i], &sxu[i], &ruu[i], &qx[k], &ru[k], pl, bv,
-        ) {
-            Some((kk, cc)) => {
-                klq[k] = kk;
-                clq[k] = cc;
+    ) -> bool {
+        for k in (lo..hi).rev() {
+            if crate::cancel::at(k) {
+                return false;
             }
-            None => return false,
+            let i = k - mbase;
+            match lq_step(
+                &a[k], &b[k], &qxx[i], &sxu[i], &ruu[i], &qx[k], &ru[k], pl, bv,
+            ) {
+                Some((kk, cc)) => {
+                    klq[k] = kk;
+                    clq[k] = cc;
+                }
+                None => return false,
+            }
         }
+        true
     }
-    true
 }

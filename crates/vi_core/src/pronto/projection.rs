@@ -14,7 +14,20 @@ type TrialStep<'a, const NX: usize, const NU: usize> =
     Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
 
 multiversion! {
-    pub(super) fn project / project_fast = project_kernel<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
+    /// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
+    /// feedback `K` from `x0`, into `(xo, uo, data)`; returns the tracking cost `J` and the
+    /// unweighted barrier `B` of the result (`B = 0` without limits, `+∞` when a state leaves
+    /// the limits).
+    ///
+    /// With limits every input is saturated into the strict interior of its window (input box ∩
+    /// rate window, [`crate::limits::Limits::saturate`]) before the step: the result is still a
+    /// trajectory of the system (the saturated feedback is a feedback law, so this is again a
+    /// projection onto the trajectories, one whose image satisfies the input limits), and the
+    /// input limits hold by construction. Where the feedback input is strictly inside its
+    /// window it is not changed, so near a strictly feasible iterate (every iterate of the
+    /// barrier method) the projection and its derivative are the unsaturated ones and the
+    /// method's convergence is kept.
+    pub(super) fn project / project_fast<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
         x0: &SVector<f64, NX>,
@@ -26,77 +39,44 @@ multiversion! {
         xo: &mut [SVector<f64, NX>],
         uo: &mut [SVector<f64, NU>],
         data: &mut [S::StageData],
-    ) -> Result<(f64, f64), (usize, StepError)>
-}
-
-/// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
-/// feedback `K` from `x0`, into `(xo, uo, data)`; returns the tracking cost `J` and the
-/// unweighted barrier `B` of the result (`B = 0` without limits, `+∞` when a state leaves
-/// the limits).
-///
-/// With limits every input is saturated into the strict interior of its window (input box ∩
-/// rate window, [`crate::limits::Limits::saturate`]) before the step: the result is still a
-/// trajectory of the system (the saturated feedback is a feedback law, so this is again a
-/// projection onto the trajectories, one whose image satisfies the input limits), and the
-/// input limits hold by construction. Where the feedback input is strictly inside its
-/// window it is not changed, so near a strictly feasible iterate (every iterate of the
-/// barrier method) the projection and its derivative are the unsaturated ones and the
-/// method's convergence is kept.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn project_kernel<S, L, const NX: usize, const NU: usize>(
-    system: &S,
-    cost: &L,
-    x0: &SVector<f64, NX>,
-    xb: &[SVector<f64, NX>],
-    ub: &[SVector<f64, NU>],
-    k: &[SMatrix<f64, NU, NX>],
-    dir: TrialStep<'_, NX, NU>,
-    barrier: Option<&Barrier<'_, NX, NU>>,
-    xo: &mut [SVector<f64, NX>],
-    uo: &mut [SVector<f64, NU>],
-    data: &mut [S::StageData],
-) -> Result<(f64, f64), (usize, StepError)>
-where
-    S: DiscreteSystem<NX, NU>,
-    L: Objective<NX, NU>,
-{
-    let n = ub.len();
-    xo[0] = *x0;
-    let mut j = 0.0;
-    let mut bsum = 0.0;
-    for i in 0..n {
-        let (bx, bu) = match dir {
-            Some((dx, du, lam)) => (xb[i] + dx[i] * lam, ub[i] + du[i] * lam),
-            None => (xb[i], ub[i]),
-        };
-        let mut u = bu - k[i] * (xo[i] - bx);
-        if !u.iter().all(|v| v.is_finite()) {
-            return Err((i, StepError::NonFinite("input")));
+    ) -> Result<(f64, f64), (usize, StepError)> {
+        let n = ub.len();
+        xo[0] = *x0;
+        let mut j = 0.0;
+        let mut bsum = 0.0;
+        for i in 0..n {
+            let (bx, bu) = match dir {
+                Some((dx, du, lam)) => (xb[i] + dx[i] * lam, ub[i] + du[i] * lam),
+                None => (xb[i], ub[i]),
+            };
+            let mut u = bu - k[i] * (xo[i] - bx);
+            if !u.iter().all(|v| v.is_finite()) {
+                return Err((i, StepError::NonFinite("input")));
+            }
+            if let Some(b) = barrier {
+                u = b.limits.saturate(&xo[i], &u);
+            }
+            // A trial that leaves the domain is infeasible: the line search shrinks the step.
+            if !system.input_in_domain(&u) {
+                return Err((i, StepError::OutOfDomain("input")));
+            }
+            let (guess, stage) = rollout_stage(data, i);
+            let xn = system
+                .step_guessed(&xo[i], &u, guess, stage)
+                .map_err(|e| (i, e))?;
+            if !xn.iter().all(|v| v.is_finite()) {
+                return Err((i, StepError::NonFinite("state")));
+            }
+            j += cost.stage(i, &xo[i], &u);
+            if let Some(b) = barrier {
+                bsum += b.stage(i, &xo[i], &u);
+            }
+            uo[i] = u;
+            xo[i + 1] = xn;
         }
         if let Some(b) = barrier {
-            u = b.limits.saturate(&xo[i], &u);
+            bsum += b.terminal(&xo[n]);
         }
-        // A trial that leaves the domain is infeasible: the line search shrinks the step.
-        if !system.input_in_domain(&u) {
-            return Err((i, StepError::OutOfDomain("input")));
-        }
-        let (guess, stage) = rollout_stage(data, i);
-        let xn = system
-            .step_guessed(&xo[i], &u, guess, stage)
-            .map_err(|e| (i, e))?;
-        if !xn.iter().all(|v| v.is_finite()) {
-            return Err((i, StepError::NonFinite("state")));
-        }
-        j += cost.stage(i, &xo[i], &u);
-        if let Some(b) = barrier {
-            bsum += b.stage(i, &xo[i], &u);
-        }
-        uo[i] = u;
-        xo[i + 1] = xn;
+        Ok((j + cost.terminal(&xo[n]), bsum))
     }
-    if let Some(b) = barrier {
-        bsum += b.terminal(&xo[n]);
-    }
-    Ok((j + cost.terminal(&xo[n]), bsum))
 }
