@@ -11,6 +11,7 @@
 //! cargo run --release -p vi_core --example iteration -- scaling    # N = 10..10000, threads 1, 2
 //! cargo run --release -p vi_core --example iteration -- scaling 2000 10000  # those horizons only
 //! cargo run --release -p vi_core --example iteration -- rhc        # warm RHC step, N = 10000
+//! cargo run --release -p vi_core --example iteration -- rhc 10000 200 30  # 30 ms pause between steps
 //! valgrind --tool=callgrind target/release/examples/iteration count  # instructions
 //! ```
 #![allow(missing_docs)]
@@ -332,11 +333,18 @@ fn rhc() {
         .nth(3)
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
+    // An optional pause between steps (ms), as between the periods of a real controller.
+    let gap: u64 = std::env::args()
+        .nth(4)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     let (q, r) = weights();
     let period = 300;
     let xr: Vec<_> = (0..period + n + 2).map(|i| x_ref(i % period)).collect();
     let ur: Vec<_> = (0..period + n + 2).map(|i| u_ref(i % period)).collect();
-    println!("warm RHC step, 30 Hz, N = {n}, tolerance 1e-6, {steps} steps after 10 warm-up steps");
+    println!(
+        "warm RHC step, 30 Hz, N = {n}, tolerance 1e-6, {steps} steps after 10 warm-up steps, {gap} ms between steps"
+    );
     println!(
         "{:>8} {:>10} {:>10} {:>10} {:>10} {:>12}",
         "threads", "p50", "p90", "p99", "max", "iterations"
@@ -384,6 +392,9 @@ fn rhc() {
                 }
             }
             plan.push(un);
+            if gap > 0 {
+                std::thread::sleep(Duration::from_millis(gap));
+            }
             x = plant.step(&x, &u, &mut Default::default()).unwrap();
             u = un;
         }

@@ -35,8 +35,10 @@ pub const MAX_THREADS: usize = 64;
 
 /// Horizons shorter than this run on the calling thread whatever `threads` is: below it
 /// the hand-off to the pool's workers costs more than the per-stage work it spreads.
-/// Provisional: the shared machine's load has not allowed a clean break-even measurement
-/// yet (`benches/README.md`, issue 15).
+/// Measured (`benches/README.md`, issue 15): with two otherwise idle cores a second thread
+/// takes 0.94–0.96x the one-thread time per newton iteration at 200 stages and 0.86–0.89x
+/// at 300; on cores that other processes keep busy the break-even moves up to about 2000
+/// stages, which no fixed threshold can follow (`threads = 1` is the default).
 pub const PARALLEL_MIN_STAGES: usize = 200;
 
 /// Stages per chunk of parallel work (fixed, independent of the thread count).

@@ -74,23 +74,9 @@ multiversion! {
             ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
         }
 
-        // Projection gains (a newton direction computes them in its fused backward pass).
-        if requested != Method::Newton {
-            if tv_lqr_gains(
-                &ws.a,
-                &ws.b,
-                &s.projection_q,
-                &s.projection_r,
-                &s.projection_q,
-                &mut ws.kproj,
-            )
-            .is_err()
-            {
-                *has_gains = false;
-                return Err(f64::NAN);
-            }
-            *has_gains = true;
-        }
+        // Projection gains: a newton direction computes them in its fused backward pass, the
+        // other methods next to their first LQ subproblem (below).
+        let mut gains_due = requested != Method::Newton;
         let mut method = requested;
         loop {
             let mut model_ok = true;
@@ -139,18 +125,50 @@ multiversion! {
                 }
             }
             // 4. LQ subproblem and descent direction.
-            let prob = LqProblem {
-                a: &ws.a,
-                b: &ws.b,
-                q_xx: &ws.qxx,
-                s_xu: &ws.sxu,
-                r_uu: &ws.ruu,
-                q_x: &ws.qx,
-                r_u: &ws.ru,
-            };
             let solved = match fused {
                 Some(solved) => solved,
-                None => model_ok && solve_tv_lq(&prob, &mut ws.klq, &mut ws.clq).is_ok(),
+                None => {
+                    let Workspace {
+                        a,
+                        b,
+                        kproj,
+                        qx,
+                        ru,
+                        qxx,
+                        sxu,
+                        ruu,
+                        klq,
+                        clq,
+                        ..
+                    } = &mut *ws;
+                    let (a, b): (&[_], &[_]) = (a, b);
+                    let prob = LqProblem {
+                        a,
+                        b,
+                        q_xx: qxx,
+                        s_xu: sxu,
+                        r_uu: ruu,
+                        q_x: qx,
+                        r_u: ru,
+                    };
+                    if gains_due {
+                        gains_due = false;
+                        // The projection gains' recursion does not involve this model: the
+                        // two backward recursions run side by side.
+                        let (pq, pr) = (&s.projection_q, &s.projection_r);
+                        let gains = move || tv_lqr_gains(a, b, pq, pr, pq, kproj).is_ok();
+                        let lq = move || model_ok && solve_tv_lq(&prob, klq, clq).is_ok();
+                        let (g, l) = pool.run(n, |st| st.join(gains, lq));
+                        if !g {
+                            *has_gains = false;
+                            return Err(f64::NAN);
+                        }
+                        *has_gains = true;
+                        l
+                    } else {
+                        model_ok && solve_tv_lq(&prob, klq, clq).is_ok()
+                    }
+                }
             };
             let dcost = if solved {
                 lq_forward(&ws.a, &ws.b, &ws.klq, &ws.clq, &mut ws.dx, &mut ws.du);
