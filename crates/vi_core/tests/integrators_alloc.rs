@@ -7,7 +7,7 @@ mod common;
 use common::alloc::{Counting, count};
 use nalgebra::{SMatrix, SVector};
 use vi_core::integrators::{ExplicitEuler, ExplicitRk, ExplicitScheme, OutputMap, Rk4};
-use vi_core::{DiscreteSystem, PlanarCrane};
+use vi_core::{DiscreteSystem, PlanarCrane, SpatialCrane};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -40,6 +40,41 @@ fn hot_calls<S: ExplicitScheme>(s: &ExplicitRk<S, PlanarCrane>) -> f64 {
             + h[(0, 0)];
     }
     acc
+}
+
+fn spatial_hot_calls<S: ExplicitScheme>(s: &ExplicitRk<S, SpatialCrane>) -> f64 {
+    let x = SVector::<f64, 10>::from([0.35, -0.2, 0.3, 0.4, 0.1, -0.1, 0.9, 0.2, 0.1, -0.1]);
+    let u = SVector::<f64, 3>::new(0.12, -0.09, 0.89);
+    let z = SVector::<f64, 10>::from_fn(|i, _| 0.3 - 0.1 * i as f64);
+    let w = SVector::<f64, 12>::repeat(0.5);
+    let (mut a, mut b) = (SMatrix::zeros(), SMatrix::zeros());
+    let (mut fxx, mut fxu, mut fuu) = (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros());
+    let mut acc = 0.0;
+    for _ in 0..10 {
+        let xn = s.step(&x, &u, &mut ()).unwrap();
+        s.linearize(&x, &u, &(), &mut a, &mut b).unwrap();
+        s.second_order(&x, &u, &(), &z, &mut fxx, &mut fxu, &mut fuu)
+            .unwrap();
+        let y = s.output(&xn);
+        let j = s.output_jacobian(&xn);
+        let h = s.output_hessian_contracted(&xn, &w);
+        let back = s.state_from_output(&y);
+        acc += xn[0] + a[(1, 0)] + fxx[(0, 0)] + y[0] + j[(0, 0)] + h[(0, 0)] + back[0];
+    }
+    acc
+}
+
+/// The spatial crane's step, derivatives (dual numbers through the stages) and output map
+/// allocate nothing.
+#[test]
+fn spatial_step_and_derivatives_allocate_nothing() {
+    for n in [1, 3] {
+        let rk = Rk4::new(SpatialCrane::SEED, 0.1, n).unwrap();
+        let eu = ExplicitEuler::new(SpatialCrane::SEED, 0.1, n).unwrap();
+        let (v, allocs) = count(|| spatial_hot_calls(&rk) + spatial_hot_calls(&eu));
+        assert!(v.is_finite());
+        assert_eq!(allocs, 0, "allocations with {n} substeps");
+    }
 }
 
 #[test]

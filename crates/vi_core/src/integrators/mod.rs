@@ -36,6 +36,7 @@
 //!   continuous: `ω⁺ = ω + cos θ (vxr − vxr⁺)/r`; a jump of `ṙ` does not change `ω`.
 
 mod planar;
+mod spatial;
 
 use std::marker::PhantomData;
 
@@ -44,6 +45,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::mechanics::InvalidParameter;
 
 pub use planar::{PLANAR_OUTPUT_NAMES, PLANAR_STATE_NAMES};
+pub use spatial::{SPATIAL_OUTPUT_NAMES, SPATIAL_STATE_NAMES};
 
 /// The most stages of an [`ExplicitScheme`].
 pub const MAX_STAGES: usize = 4;
@@ -175,6 +177,28 @@ pub trait OutputMap<const NX: usize, const NY: usize> {
         x: &SVector<f64, NX>,
         w: &SVector<f64, NY>,
     ) -> SMatrix<f64, NX, NX>;
+}
+
+/// The spatial VI's state is the spatial crane's output already: the identity.
+impl OutputMap<12, 12> for crate::SpatialCraneVI {
+    #[inline]
+    fn output(&self, x: &SVector<f64, 12>) -> SVector<f64, 12> {
+        *x
+    }
+
+    #[inline]
+    fn output_jacobian(&self, _x: &SVector<f64, 12>) -> SMatrix<f64, 12, 12> {
+        SMatrix::identity()
+    }
+
+    #[inline]
+    fn output_hessian_contracted(
+        &self,
+        _x: &SVector<f64, 12>,
+        _w: &SVector<f64, 12>,
+    ) -> SMatrix<f64, 12, 12> {
+        SMatrix::zeros()
+    }
 }
 
 /// The VI's state is the planar tracking output already: the identity.
