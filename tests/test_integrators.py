@@ -125,7 +125,7 @@ def test_pickle_and_bad_input() -> None:
         assert repr(m2) == repr(m)
         np.testing.assert_array_equal(m2.step(X, U), m.step(X, U))
     with pytest.raises(TypeError, match="system"):
-        craneopt.RK4(craneopt.SpatialCrane(), 0.1)
+        craneopt.RK4(object(), 0.1)
     with pytest.raises(ValueError, match="substeps"):
         craneopt.RK4(CRANE, 0.1, substeps=0)
     with pytest.raises(ValueError, match="dt"):
@@ -158,5 +158,11 @@ def test_simulate_rhc_with_an_explicit_controller_model(integrator: str, substep
     assert run.J_norm == pytest.approx(base.J_norm, rel=0.1)
     with pytest.raises(ValueError, match="integrator"):
         craneopt.simulate_rhc(crane, ref, integrator="rk5", **kw)
-    with pytest.raises(ValueError, match="PlanarCrane"):
-        craneopt.simulate_rhc(craneopt.SpatialCrane(), craneopt.Lissajous3D(), integrator="rk4", **kw)
+    from craneopt import frames as tf
+
+    s = tf.System()
+    s.import_frames([tf.tx("xm", name="x-mass"), [tf.ty("ym", name="y-mass", mass=0.1244)],
+                     tf.ty(1.0, name="robot_plane"), [tf.tx("xr", name="x-robot", kinematic=True)]])
+    tf.Gravity(s, (0, -9.81, 0))
+    with pytest.raises(ValueError, match="PlanarCrane, SpatialCrane"):
+        craneopt.simulate_rhc(s, craneopt.Superellipse(), integrator="rk4", **kw)

@@ -7,6 +7,13 @@ is ``x_{k+1} = vi.step(x_k, u_k) + w_k`` with ``w_k ~ N(0, Qn)``; its Jacobian i
 ``A = vi.linearize(x_k, u_k)[0]`` (the exact derivative of the step). The measurement is the
 ``nq`` configurations with noise, ``z_k = H x_k + v_k``, ``H = [I 0]``, ``v_k ~ N(0, Rn)``.
 
+The model may also be an explicit integrator (:class:`craneopt.RK4`,
+:class:`craneopt.ExplicitEuler`) on its own minimal state, ``[theta, omega, xr, r, vxr, vr]``
+(6) planar or ``[a, b, wa, wb, xr, yr, r, vxr, vyr, vr]`` (10) spatial: the layout comes
+from the integrator itself, the measured configurations are the string angles and the
+kinematic configurations (``H`` picks ``Layout.measured``), and :func:`process_noise` puts
+``sigma_momentum`` on the angular rates [rad/s].
+
 Kinematic-velocity part: the VI sets ``v_{k+1} = (u_k − q_k(k)) / dt``, so the velocities are
 a deterministic function of the previous and the new robot configuration. Their covariance
 comes out of ``A`` (rows ``v`` have ``−I/dt`` on ``q_k(k)``) and is corrected by the robot
@@ -42,9 +49,11 @@ FloatArray = NDArray[np.float64]
 
 
 def measurement_matrix(system: Any) -> FloatArray:
-    """``H = [I 0]`` (nq, nx): the measured configurations of ``system``."""
+    """``H`` (nq, nx): the rows of the identity at the measured configurations of
+    ``system`` (:attr:`craneopt.systems.Layout.measured`): ``[I 0]`` for a MidpointVI's
+    ``[q, p, v]``, the angles and kinematic configurations of an RK4's minimal state."""
     lay = layout(system)
-    return np.eye(lay.nq, lay.nx)
+    return np.eye(lay.nx)[list(lay.measured)]
 
 
 #: The planar crane's ``H = [I4 0]`` (4, 8) (:func:`measurement_matrix`).
@@ -175,14 +184,16 @@ class ExtendedKalmanFilter:
         self.Qn: FloatArray = symmetric_matrix("Qn", Qn, nx, positive_definite=False)
         self.Rn: FloatArray = symmetric_matrix("Rn", Rn, nq, positive_definite=True)
         self._x: FloatArray = _vector("x0", x0, nx, self.layout).copy()
+        # The measured entries of the state (its configurations).
+        self._m: NDArray[np.intp] = np.asarray(self.layout.measured, dtype=np.intp)
         if P0 is None:
             P = self.Qn.copy()
-            P[:nq, :nq] += self.Rn
+            P[np.ix_(self._m, self._m)] += self.Rn
             P += 1e-12 * np.eye(nx)
             self._P: FloatArray = P
         else:
             self._P = symmetric_matrix("P0", P0, nx, positive_definite=False)
-        self._H = np.eye(nq, nx)
+        self._H = np.eye(nx)[self._m]
         self._I = np.eye(nx)
         self.last_innovation: FloatArray = np.zeros(nq)
         self.last_innovation_cov: FloatArray = self.Rn.copy()
@@ -231,13 +242,13 @@ class ExtendedKalmanFilter:
 
         Returns the posterior ``(nx,)``. Joseph form: ``P = (I − K H) P (I − K H)ᵀ + K Rn Kᵀ``.
         """
-        nq = self._nq
-        zz = _vector("z", z, nq, self.layout)
+        zz = _vector("z", z, self._nq, self.layout)
         P = self._P
-        S = P[:nq, :nq] + self.Rn  # H P Hᵀ + Rn
-        PHt = P[:, :nq]  # P Hᵀ
+        m = self._m
+        S = P[np.ix_(m, m)] + self.Rn  # H P Hᵀ + Rn
+        PHt = P[:, m]  # P Hᵀ
         K = np.linalg.solve(S, PHt.T).T  # (nx, nq)
-        innov = zz - self._x[:nq]
+        innov = zz - self._x[m]
         self._x = self._x + K @ innov
         IKH = self._I - K @ self._H
         P = IKH @ P @ IKH.T + K @ self.Rn @ K.T

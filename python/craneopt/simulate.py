@@ -558,7 +558,7 @@ def _check_plant_crane(plant_crane: Any, crane: Any, lay: Layout) -> Any:
     the plant's initial state is placed on its own string, ``_plant_start``)."""
     if plant_crane is None or plant_crane is crane:
         return crane
-    if not hasattr(crane, "robot_height"):  # a frames system: any system of the same layout
+    if not lay.hangs_on_string:  # a frames system: any system of the same layout
         other = _layout(plant_crane)
         if (other.state_names, other.input_names) != (lay.state_names, lay.input_names):
             raise ValueError(
@@ -788,7 +788,7 @@ def run_closed_loop(
     q_off = np.zeros(nq)
     q_off[lay.kinematic] = u_off
     offset = bool(np.any(u_off != 0.0))
-    if hasattr(crane, "robot_height"):  # a built-in crane (a frames system has none)
+    if lay.hangs_on_string:  # a built-in crane (a frames system has none)
         h_m, h_p = crane_parameters(crane)[3], crane_parameters(pcrane)[3]
         if offset or h_p != h_m:
             X[0] = _plant_start(X[0], lay, h_m, h_p, u_off)

@@ -69,17 +69,32 @@ _KNOWN_NAMES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 class Layout:
     """The state layout of a system: sizes, names and the index ranges of each part.
 
-    ``x = [q_d (nd), q_k (nk), p (nd), v (nk)]``, ``nq = nd + nk``, ``nx = 2 nq``; the input
+    ``order="qpv"`` (a :class:`craneopt.MidpointVI`): ``x = [q_d (nd), q_k (nk), p (nd),
+    v (nk)]``; ``order="minimal"`` (the explicit integrators :class:`craneopt.RK4`,
+    :class:`craneopt.ExplicitEuler`, in minimal coordinates): ``x = [q_d (nd), w (nd),
+    q_k (nk), v (nk)]`` with the rates ``w`` of the dynamic coordinates (the string angles)
+    in the place of the momenta. In both ``nq = nd + nk``, ``nx = 2 nq``; the input
     ``u = [f (nf), q_k (nk)]`` holds the ``n_forces`` force inputs (over a step), then the
     kinematic configuration at the end of the step (``nu = nf + nk``; the cranes: nf = 0).
+    The measured part of the state is its configurations, :attr:`measured`.
+
+    ``hangs_on_string``: the system is a crane, a mass on a string from its robot (so a
+    plant with other parameters starts on its own string); default: whether
+    ``system_name`` is a built-in crane.
     """
 
     system_name: str
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     n_forces: int = 0
+    order: str = "qpv"
+    hangs_on_string: bool | None = None
 
     def __post_init__(self) -> None:
+        if self.order not in ("qpv", "minimal"):
+            raise ValueError(f"order must be 'qpv' or 'minimal', got {self.order!r}")
+        if self.hangs_on_string is None:
+            object.__setattr__(self, "hangs_on_string", self.system_name in _KNOWN_NAMES)
         nx, nu, nf = len(self.state_names), len(self.input_names), self.n_forces
         if nx == 0 or nx % 2 or not 0 < nu or not 0 <= nf <= nu or not nu - nf < nx // 2:
             raise ValueError(
@@ -126,6 +141,8 @@ class Layout:
     @property
     def kinematic(self) -> slice:
         """The kinematic configurations ``q_k`` (what the inputs set)."""
+        if self.order == "minimal":
+            return slice(2 * self.nd, 2 * self.nd + self.nk)
         return slice(self.nd, self.nq)
 
     @property
@@ -147,17 +164,35 @@ class Layout:
 
     @property
     def configurations(self) -> slice:
-        """All configurations ``q``."""
+        """All configurations ``q`` (contiguous in the ``"qpv"`` order only; ``TypeError``
+        for a minimal-coordinate state, whose configurations are :attr:`measured`)."""
+        if self.order == "minimal":
+            raise TypeError(
+                f"{self.describe()}: the configurations of a minimal-coordinate state are "
+                f"not contiguous, use Layout.measured {self.measured}"
+            )
         return slice(0, self.nq)
 
     @property
+    def measured(self) -> tuple[int, ...]:
+        """The indices of the configurations ``[q_d, q_k]`` in the state: what a
+        measurement sees (``H = I[measured]``)."""
+        idx = list(range(self.nd)) + list(range(self.nx)[self.kinematic])
+        return tuple(idx)
+
+    @property
     def momenta(self) -> slice:
-        """The momenta ``p`` of the dynamic configurations."""
+        """The momenta ``p`` of the dynamic configurations (in minimal coordinates their
+        rates ``w``)."""
+        if self.order == "minimal":
+            return slice(self.nd, 2 * self.nd)
         return slice(self.nq, self.nq + self.nd)
 
     @property
     def velocities(self) -> slice:
         """The kinematic velocities ``v``."""
+        if self.order == "minimal":
+            return slice(2 * self.nd + self.nk, self.nx)
         return slice(self.nq + self.nd, self.nx)
 
     @property
@@ -199,7 +234,12 @@ class Layout:
 
 
 def layout(obj: Any, default: Layout | None = None) -> Layout:
-    """The :class:`Layout` of a system, of an integrator (its ``.system``) or a Layout.
+    """The :class:`Layout` of a system, of an integrator or a Layout.
+
+    A :class:`craneopt.MidpointVI` has its system's layout; an explicit integrator
+    (:class:`craneopt.RK4`, :class:`craneopt.ExplicitEuler`: it reports
+    ``configuration_indices``) the layout of its own minimal-coordinate state
+    (``order="minimal"``, ``nx`` 6 planar, 10 spatial).
 
     An object that reports no names and is no built-in system (a duck-typed stand-in) gets
     ``default``; ``TypeError`` if there is none.
@@ -209,6 +249,8 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
     """
     if isinstance(obj, Layout):
         return obj
+    if hasattr(obj, "configuration_indices") and hasattr(obj, "system"):
+        return _minimal_layout(obj)
     system = obj
     for attr in ("system", "crane"):  # an integrator (or a stand-in for one) holds its system
         if hasattr(system, attr):
@@ -235,6 +277,22 @@ def layout(obj: Any, default: Layout | None = None) -> Layout:
         n = getattr(system, attr, None)
         if isinstance(n, (int, np.integer)) and int(n) != getattr(lay, attr):
             raise ValueError(f"{name}: {attr} = {n} disagrees with its names ({lay.describe()})")
+    return lay
+
+
+def _minimal_layout(model: Any) -> Layout:
+    """The layout of an explicit integrator's own state (minimal coordinates): its names,
+    checked against its ``configuration_indices``."""
+    name = type(model.system).__name__
+    states = tuple(str(s) for s in model.state_names)
+    inputs = tuple(str(s) for s in model.input_names)
+    lay = Layout(name, states, inputs, 0, order="minimal", hangs_on_string=True)
+    got = tuple(int(i) for i in model.configuration_indices)
+    if got != lay.measured or int(model.nx) != lay.nx or int(model.nq) != lay.nq:
+        raise ValueError(
+            f"{type(model).__name__}: configuration_indices {got} (nx = {model.nx}, "
+            f"nq = {model.nq}) disagree with a minimal-coordinate state {lay.describe()}"
+        )
     return lay
 
 

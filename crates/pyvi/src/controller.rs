@@ -15,7 +15,7 @@ use vi_core::integrators::{ExplicitEuler, Rk4};
 use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::pronto::StdClock;
 use vi_core::rhc::{ControllerState, Fallback, RecedingHorizonController, RhcConfig};
-use vi_core::{CraneVI, SpatialCraneVI};
+use vi_core::{CraneVI, SpatialCrane, SpatialCraneVI};
 
 use crate::convert::{Arg, all_finite, count};
 use crate::errors::{guard, input_error, non_finite_output, rhc_error, value_error};
@@ -52,6 +52,26 @@ pub enum AnyRhc {
             OutputCost<ExplicitEuler, 6, 8, 2>,
         >,
     ),
+    /// `RK4(SpatialCrane)`.
+    SpatialRk4(
+        RecedingHorizonController<
+            Watched<Rk4<SpatialCrane>>,
+            10,
+            3,
+            StdClock,
+            OutputCost<Rk4<SpatialCrane>, 10, 12, 3>,
+        >,
+    ),
+    /// `ExplicitEuler(SpatialCrane)`.
+    SpatialEuler(
+        RecedingHorizonController<
+            Watched<ExplicitEuler<SpatialCrane>>,
+            10,
+            3,
+            StdClock,
+            OutputCost<ExplicitEuler<SpatialCrane>, 10, 12, 3>,
+        >,
+    ),
     /// A `FramesSystem` in the small size class.
     FramesSmall(RecedingHorizonController<Watched<FramesVISmall>, 12, 4>),
     /// A `FramesSystem` in the medium size class.
@@ -69,6 +89,8 @@ macro_rules! with_rhc {
             AnyRhc::Spatial($v) => $body,
             AnyRhc::PlanarRk4($v) => $body,
             AnyRhc::PlanarEuler($v) => $body,
+            AnyRhc::SpatialRk4($v) => $body,
+            AnyRhc::SpatialEuler($v) => $body,
             AnyRhc::FramesSmall($v) => $body,
             AnyRhc::FramesMedium($v) => $body,
             AnyRhc::FramesLarge($v) => $body,

@@ -8,19 +8,19 @@ use pyo3::exceptions::{PyException, PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 
 create_exception!(
-    _core,
+    craneopt._core,
     CraneoptError,
     PyException,
     "Base class of the errors craneopt raises for numerical failures."
 );
 create_exception!(
-    _core,
+    craneopt._core,
     ConvergenceError,
     CraneoptError,
     "Newton's method on the discrete Euler-Lagrange equations did not converge."
 );
 create_exception!(
-    _core,
+    craneopt._core,
     LqrError,
     CraneoptError,
     "A Riccati recursion met a matrix that is not positive definite, or the DARE did not converge."

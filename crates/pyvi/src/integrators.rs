@@ -5,6 +5,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyTuple, PyType};
+use vi_core::SpatialCrane;
 use vi_core::integrators::{ExplicitEuler, Rk4};
 use vi_core::mechanics::frames::{FramesVILarge, FramesVIMedium, FramesVISmall};
 use vi_core::{CraneVI, SpatialCraneVI};
@@ -33,6 +34,10 @@ pub enum AnyVI {
     PlanarRk4(Rk4),
     /// `ExplicitEuler(PlanarCrane)`.
     PlanarEuler(ExplicitEuler),
+    /// `RK4(SpatialCrane)`.
+    SpatialRk4(Rk4<SpatialCrane>),
+    /// `ExplicitEuler(SpatialCrane)`.
+    SpatialEuler(ExplicitEuler<SpatialCrane>),
     /// A `FramesSystem` in the small size class.
     FramesSmall(FramesVISmall),
     /// A `FramesSystem` in the medium size class.
@@ -51,6 +56,8 @@ macro_rules! with_vi {
             $crate::integrators::AnyVI::Spatial($v) => $body,
             $crate::integrators::AnyVI::PlanarRk4($v) => $body,
             $crate::integrators::AnyVI::PlanarEuler($v) => $body,
+            $crate::integrators::AnyVI::SpatialRk4($v) => $body,
+            $crate::integrators::AnyVI::SpatialEuler($v) => $body,
             $crate::integrators::AnyVI::FramesSmall($v) => $body,
             $crate::integrators::AnyVI::FramesMedium($v) => $body,
             $crate::integrators::AnyVI::FramesLarge($v) => $body,
@@ -59,7 +66,7 @@ macro_rules! with_vi {
 }
 
 impl AnyVI {
-    fn dt(&self) -> f64 {
+    pub(crate) fn dt(&self) -> f64 {
         with_vi!(self, |v| v.dt())
     }
     // A MidpointVI holds a midpoint VI; the explicit integrators have no Newton solve.
@@ -70,7 +77,10 @@ impl AnyVI {
             AnyVI::FramesSmall(v) => v.tolerance(),
             AnyVI::FramesMedium(v) => v.tolerance(),
             AnyVI::FramesLarge(v) => v.tolerance(),
-            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => f64::NAN,
+            AnyVI::PlanarRk4(_)
+            | AnyVI::PlanarEuler(_)
+            | AnyVI::SpatialRk4(_)
+            | AnyVI::SpatialEuler(_) => f64::NAN,
         }
     }
     fn max_iterations(&self) -> usize {
@@ -80,7 +90,10 @@ impl AnyVI {
             AnyVI::FramesSmall(v) => v.max_iterations(),
             AnyVI::FramesMedium(v) => v.max_iterations(),
             AnyVI::FramesLarge(v) => v.max_iterations(),
-            AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_) => 0,
+            AnyVI::PlanarRk4(_)
+            | AnyVI::PlanarEuler(_)
+            | AnyVI::SpatialRk4(_)
+            | AnyVI::SpatialEuler(_) => 0,
         }
     }
 }
@@ -130,28 +143,118 @@ impl PyStepInfo {
     }
 }
 
-/// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
-///
-/// `system` is a built-in system (PlanarCrane, SpatialCrane), a FramesSystem, or any
-/// object whose `__craneopt_system__()` returns a FramesSystem (a `craneopt.frames.System`;
-/// `system` then returns that object, and pickling pickles it); the sizes follow it
-/// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
-/// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
-/// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
-/// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
-/// u = [xr, yr, r]; for a frames system x = [q, p (dynamic), v (kinematic)] and
-/// u = [force inputs, kinematic configurations at the next step]. Each step solves the
-/// discrete Euler-Lagrange equations by Newton's method to `tolerance` (on the residual
-/// norm, and on |h| for the constraints)
-/// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
-/// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
-///
-/// Immutable, so safe to share between threads (each call has its own scratch); pickles
-/// and copies. `rollout` stops on Ctrl-C (KeyboardInterrupt) within about 0.1 s.
-#[pyclass(name = "MidpointVI", module = "craneopt._core", frozen)]
-pub struct PyMidpointVI {
-    pub inner: AnyVI,
-    system: Py<PyAny>,
+/// A Python integrator class `$py` (Python name `$name`) over an [`AnyVI`], with the
+/// surface every integrator shares written once: pickling (`__reduce__` calls the class's
+/// inherent `reduce_args`), `system`, `dt`, the sizes and names, `step`, `linearize`,
+/// `second_order` and `rollout`; `$extra` are the class's own methods (its constructor
+/// among them). The struct has the fields `inner` (the integrator) and `system` (the
+/// Python system object).
+#[macro_export]
+macro_rules! integrator_class {
+    ($(#[$doc:meta])* $py:ident, $name:literal, { $($extra:tt)* }) => {
+        $(#[$doc])*
+        #[pyclass(name = $name, module = "craneopt._core", frozen)]
+        pub struct $py {
+            /// The core integrator.
+            pub inner: $crate::integrators::AnyVI,
+            system: Py<PyAny>,
+        }
+
+        #[pymethods]
+        impl $py {
+            fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+                $crate::errors::guard(|| {
+                    let args = slf.get().reduce_args(slf.py())?;
+                    (slf.as_any().get_type(), args).into_pyobject(slf.py())
+                })
+            }
+            /// The mechanical system integrated.
+            #[getter]
+            fn system(&self, py: Python<'_>) -> Py<PyAny> {
+                self.system.clone_ref(py)
+            }
+            /// The period (s) of a step.
+            #[getter]
+            fn dt(&self) -> f64 {
+                self.inner.dt()
+            }
+            /// State dimension.
+            #[getter]
+            fn nx(&self) -> usize {
+                $crate::with_vi!(&self.inner, |v| $crate::integrators::dims(v).0)
+            }
+            /// Input dimension.
+            #[getter]
+            fn nu(&self) -> usize {
+                $crate::with_vi!(&self.inner, |v| $crate::integrators::dims(v).1)
+            }
+            /// Configuration dimension.
+            #[getter]
+            fn nq(&self) -> usize {
+                $crate::with_vi!(&self.inner, |v| $crate::integrators::dims(v).2)
+            }
+            /// Names of the state components, in order.
+            #[getter]
+            fn state_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
+                $crate::with_vi!(&self.inner, |v| $crate::integrators::state_names(py, v))
+            }
+            /// Names of the input components, in order.
+            #[getter]
+            fn input_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
+                $crate::with_vi!(&self.inner, |v| $crate::integrators::input_names(py, v))
+            }
+            /// One step x_{k+1} = f(x_k, u_k): x (nx,), u (nu,) -> (nx,).
+            fn step<'py>(
+                &self,
+                py: Python<'py>,
+                x: &Bound<'py, PyAny>,
+                u: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+                $crate::errors::guard(|| {
+                    $crate::with_vi!(&self.inner, |v| $crate::integrators::step(py, v, x, u))
+                })
+            }
+            /// Exact first derivatives of the step: (A (nx, nx), B (nx, nu)) = (df/dx, df/du).
+            fn linearize<'py>(
+                &self,
+                py: Python<'py>,
+                x: &Bound<'py, PyAny>,
+                u: &Bound<'py, PyAny>,
+            ) -> PyResult<$crate::integrators::Pair<'py>> {
+                $crate::errors::guard(|| {
+                    $crate::with_vi!(&self.inner, |v| $crate::integrators::linearize(py, v, x, u))
+                })
+            }
+            /// Exact Hessians of the scalar z . f(x, u): (fxx (nx, nx), fxu (nx, nu), fuu (nu, nu)).
+            fn second_order<'py>(
+                &self,
+                py: Python<'py>,
+                x: &Bound<'py, PyAny>,
+                u: &Bound<'py, PyAny>,
+                z: &Bound<'py, PyAny>,
+            ) -> PyResult<$crate::integrators::Triple<'py>> {
+                $crate::errors::guard(|| {
+                    $crate::with_vi!(&self.inner, |v| {
+                        $crate::integrators::second_order(py, v, x, u, z)
+                    })
+                })
+            }
+            /// Simulates the inputs U (N, nu) from x0 (nx,): returns the states (N+1, nx).
+            /// N is at most 10_000_000. Ctrl-C stops it (KeyboardInterrupt).
+            #[allow(non_snake_case)]
+            fn rollout<'py>(
+                &self,
+                py: Python<'py>,
+                x0: &Bound<'py, PyAny>,
+                U: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+                $crate::errors::guard(|| {
+                    $crate::with_vi!(&self.inner, |v| $crate::integrators::rollout(py, v, x0, U))
+                })
+            }
+            $($extra)*
+        }
+    };
 }
 
 /// Reads the state `x` and the input `u` (the user's arrays) and checks their domains.
@@ -214,7 +317,7 @@ fn step_info<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     Ok((vi.embedding().x.out(py, &xn), info))
 }
 
-type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+pub(crate) type Pair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
 pub(crate) fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'py>,
@@ -243,7 +346,7 @@ pub(crate) fn linearize<'py, S: Model<NX, NU>, const NX: usize, const NU: usize>
     ))
 }
 
-type Triple<'py> = (
+pub(crate) type Triple<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
@@ -346,8 +449,26 @@ fn build(system: &Bound<'_, PyAny>, dt: f64) -> PyResult<AnyVI> {
     )))
 }
 
-#[pymethods]
-impl PyMidpointVI {
+integrator_class!(
+/// The midpoint variational integrator of a system, as the discrete system x' = f(x, u).
+///
+/// `system` is a built-in system (PlanarCrane, SpatialCrane), a FramesSystem, or any
+/// object whose `__craneopt_system__()` returns a FramesSystem (a `craneopt.frames.System`;
+/// `system` then returns that object, and pickling pickles it); the sizes follow it
+/// (`nx`, `nu`, `state_names`, `input_names`). For the PlanarCrane: state
+/// x = [xm, ym, xr, r, pxm, pym, vxr, vr] (configurations in m, discrete momenta of the
+/// mass in kg m/s, kinematic velocities in m/s) and input u = [xr, r] at the next step (m);
+/// for the SpatialCrane x = [xm, ym, zm, xr, yr, r, pxm, pym, pzm, vxr, vyr, vr] and
+/// u = [xr, yr, r]; for a frames system x = [q, p (dynamic), v (kinematic)] and
+/// u = [force inputs, kinematic configurations at the next step]. Each step solves the
+/// discrete Euler-Lagrange equations by Newton's method to `tolerance` (on the residual
+/// norm, and on |h| for the constraints)
+/// within `max_iterations` updates (at most 10000), or raises ConvergenceError. A result
+/// that overflows float64 (absurdly large inputs) raises ConvergenceError too.
+///
+/// Immutable, so safe to share between threads (each call has its own scratch); pickles
+/// and copies. `rollout` stops on Ctrl-C (KeyboardInterrupt) within about 0.1 s.
+PyMidpointVI, "MidpointVI", {
     #[new]
     #[pyo3(
         signature = (system, dt, tolerance = Arg::of(1e-10), max_iterations = Arg::of(50)),
@@ -379,7 +500,10 @@ impl PyMidpointVI {
                 AnyVI::FramesMedium(v) => newton!(v),
                 AnyVI::FramesLarge(v) => newton!(v),
                 // `build` makes midpoint VIs only.
-                v @ (AnyVI::PlanarRk4(_) | AnyVI::PlanarEuler(_)) => Ok(v),
+                v @ (AnyVI::PlanarRk4(_)
+                | AnyVI::PlanarEuler(_)
+                | AnyVI::SpatialRk4(_)
+                | AnyVI::SpatialEuler(_)) => Ok(v),
             }
             .map_err(invalid_parameter)?;
             Ok(Self {
@@ -389,29 +513,7 @@ impl PyMidpointVI {
         })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
-        guard(|| {
-            let s = slf.get();
-            let args = (
-                s.system.clone_ref(slf.py()),
-                s.inner.dt(),
-                s.inner.tolerance(),
-                s.inner.max_iterations(),
-            );
-            (slf.as_any().get_type(), args).into_pyobject(slf.py())
-        })
-    }
 
-    /// The mechanical system integrated.
-    #[getter]
-    fn system(&self, py: Python<'_>) -> Py<PyAny> {
-        self.system.clone_ref(py)
-    }
-    /// Time step (s).
-    #[getter]
-    fn dt(&self) -> f64 {
-        self.inner.dt()
-    }
     /// Newton tolerance on the DEL residual and on |h|.
     #[getter]
     fn tolerance(&self) -> f64 {
@@ -422,41 +524,7 @@ impl PyMidpointVI {
     fn max_iterations(&self) -> usize {
         self.inner.max_iterations()
     }
-    /// State dimension of the system.
-    #[getter]
-    fn nx(&self) -> usize {
-        with_vi!(&self.inner, |v| dims(v).0)
-    }
-    /// Input dimension of the system.
-    #[getter]
-    fn nu(&self) -> usize {
-        with_vi!(&self.inner, |v| dims(v).1)
-    }
-    /// Configuration dimension of the system.
-    #[getter]
-    fn nq(&self) -> usize {
-        with_vi!(&self.inner, |v| dims(v).2)
-    }
-    /// Names of the state components, in order (the system's).
-    #[getter]
-    fn state_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        with_vi!(&self.inner, |v| state_names(py, v))
-    }
-    /// Names of the input components, in order (the system's).
-    #[getter]
-    fn input_names(&self, py: Python<'_>) -> PyResult<Py<PyTuple>> {
-        with_vi!(&self.inner, |v| input_names(py, v))
-    }
 
-    /// One step x_{k+1} = f(x_k, u_k): x (nx,), u (nu,) -> (nx,).
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-        u: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        guard(|| with_vi!(&self.inner, |v| step(py, v, x, u)))
-    }
 
     /// One step and what its Newton solve found: (x_next (nx,), StepInfo).
     fn step_info<'py>(
@@ -468,38 +536,8 @@ impl PyMidpointVI {
         guard(|| with_vi!(&self.inner, |v| step_info(py, v, x, u)))
     }
 
-    /// Exact first derivatives of the step: (A (nx, nx), B (nx, nu)) = (df/dx, df/du).
-    fn linearize<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-        u: &Bound<'py, PyAny>,
-    ) -> PyResult<Pair<'py>> {
-        guard(|| with_vi!(&self.inner, |v| linearize(py, v, x, u)))
-    }
 
-    /// Exact Hessians of the scalar z . f(x, u): (fxx (nx, nx), fxu (nx, nu), fuu (nu, nu)).
-    fn second_order<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-        u: &Bound<'py, PyAny>,
-        z: &Bound<'py, PyAny>,
-    ) -> PyResult<Triple<'py>> {
-        guard(|| with_vi!(&self.inner, |v| second_order(py, v, x, u, z)))
-    }
 
-    /// Simulates the inputs U (N, nu) from x0 (nx,): returns the states (N+1, nx).
-    /// N is at most 10_000_000. Ctrl-C stops it (KeyboardInterrupt).
-    #[allow(non_snake_case)]
-    fn rollout<'py>(
-        &self,
-        py: Python<'py>,
-        x0: &Bound<'py, PyAny>,
-        U: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        guard(|| with_vi!(&self.inner, |v| rollout(py, v, x0, U)))
-    }
 
     /// The DEL residual [F_d, h(q_next)] (nd + nc,) of the step from x (nx,) with input u
     /// (nu,), at a candidate dynamic configuration q_next (nd,) and multipliers (nc,).
@@ -532,22 +570,37 @@ impl PyMidpointVI {
             self.inner.max_iterations()
         ))
     }
+});
+
+impl PyMidpointVI {
+    /// The constructor's arguments, for `__reduce__`.
+    fn reduce_args<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let args = (
+            self.system.clone_ref(py),
+            self.inner.dt(),
+            self.inner.tolerance(),
+            self.inner.max_iterations(),
+        );
+        args.into_pyobject(py)
+    }
 }
 
 /// `(nx, nu, nq)` of a model (the user's sizes).
-fn dims<S: Model<NX, NU>, const NX: usize, const NU: usize>(vi: &S) -> (usize, usize, usize) {
+pub(crate) fn dims<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+    vi: &S,
+) -> (usize, usize, usize) {
     let (nx, nu) = vi.embedding().dims::<NX, NU>();
     (nx, nu, vi.nq())
 }
 
-fn state_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn state_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'_>,
     vi: &S,
 ) -> PyResult<Py<PyTuple>> {
     names(py, &vi.state_names())
 }
 
-fn input_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
+pub(crate) fn input_names<S: Model<NX, NU>, const NX: usize, const NU: usize>(
     py: Python<'_>,
     vi: &S,
 ) -> PyResult<Py<PyTuple>> {

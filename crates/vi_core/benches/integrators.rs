@@ -1,6 +1,8 @@
 //! Criterion benches of the explicit integrators (RK4, Euler; 1 and 2 substeps) next to the
 //! midpoint VI, in one run, at the same swinging crane state as `vi.rs` (10 Hz): `step`,
-//! `linearize` and `second_order`.
+//! `linearize` and `second_order`; for the spatial crane RK4 (1 substep, derivatives by
+//! num-dual through the stages) next to the spatial VI, at the planar state swung out of
+//! the plane.
 #![allow(missing_docs)]
 
 use std::hint::black_box;
@@ -8,7 +10,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{SMatrix, SVector};
 use vi_core::integrators::{ExplicitEuler, Rk4};
-use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
+use vi_core::{CraneVI, DiscreteSystem, PlanarCrane, SpatialCrane, SpatialCraneVI};
 
 const DT: f64 = 0.1;
 
@@ -43,12 +45,12 @@ fn swinging() -> (
     (x_vi, x_min, u, z_vi, z_min)
 }
 
-fn bench_system<S: DiscreteSystem<NX, 2>, const NX: usize>(
+fn bench_system<S: DiscreteSystem<NX, NU>, const NX: usize, const NU: usize>(
     c: &mut Criterion,
     name: &str,
     s: &S,
     x: &SVector<f64, NX>,
-    u: &SVector<f64, 2>,
+    u: &SVector<f64, NU>,
     z: &SVector<f64, NX>,
 ) {
     let mut data = S::StageData::default();
@@ -59,7 +61,7 @@ fn bench_system<S: DiscreteSystem<NX, 2>, const NX: usize>(
     });
     c.bench_function(&format!("{name}/linearize"), |b| {
         let mut a = SMatrix::<f64, NX, NX>::zeros();
-        let mut bm = SMatrix::<f64, NX, 2>::zeros();
+        let mut bm = SMatrix::<f64, NX, NU>::zeros();
         b.iter(|| {
             s.linearize(
                 black_box(x),
@@ -74,8 +76,8 @@ fn bench_system<S: DiscreteSystem<NX, 2>, const NX: usize>(
     });
     c.bench_function(&format!("{name}/second_order"), |b| {
         let mut fxx = SMatrix::<f64, NX, NX>::zeros();
-        let mut fxu = SMatrix::<f64, NX, 2>::zeros();
-        let mut fuu = SMatrix::<f64, 2, 2>::zeros();
+        let mut fxu = SMatrix::<f64, NX, NU>::zeros();
+        let mut fuu = SMatrix::<f64, NU, NU>::zeros();
         b.iter(|| {
             s.second_order(
                 black_box(x),
@@ -103,6 +105,17 @@ fn bench(c: &mut Criterion) {
         let eu = ExplicitEuler::new(crane, DT, n).unwrap();
         bench_system(c, &format!("euler_sub{n}"), &eu, &x_min, &u, &z_min);
     }
+    // The spatial crane: the string swung by a = 0.35, b = -0.2 rad, moving in both.
+    let sc = SpatialCrane::SEED;
+    let rk = Rk4::new(sc, DT, 1).unwrap();
+    let x_s = SVector::<f64, 10>::from([0.35, -0.2, 0.3, 0.4, 0.1, -0.1, 0.9, 0.2, 0.1, -0.1]);
+    let u_s = SVector::<f64, 3>::new(0.12, -0.09, 0.89);
+    let z_s = SVector::<f64, 10>::from_fn(|i, _| 0.3 - 0.1 * i as f64);
+    let vi_s = SpatialCraneVI::new(sc, DT).unwrap();
+    let y = vi_core::integrators::OutputMap::output(&rk, &x_s);
+    let z_vis = SVector::<f64, 12>::from_fn(|i, _| 0.3 - 0.07 * i as f64);
+    bench_system(c, "spatial_vi", &vi_s, &y, &u_s, &z_vis);
+    bench_system(c, "spatial_rk4_sub1", &rk, &x_s, &u_s, &z_s);
 }
 
 criterion_group!(benches, bench);
