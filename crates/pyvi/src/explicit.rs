@@ -109,7 +109,7 @@ macro_rules! explicit_model {
             }
             fn state_domain_message(&self, x: &SVector<f64, $nx>) -> String {
                 let r = 2 * $nd + $nu - 1;
-                if $nd == 2 && !(x[1].abs() < std::f64::consts::FRAC_PI_2) {
+                if $nd == 2 && (x[1].is_nan() || x[1].abs() >= std::f64::consts::FRAC_PI_2) {
                     format!(
                         "string angle b = x[1] must satisfy |b| < pi/2 (the chart's domain), got {}",
                         x[1]
@@ -336,7 +336,7 @@ fn state_from_output<
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let y = vector::<NY>("y", y)?;
     let r = S::OUTPUT_R;
-    if !(y[r] > 0.0) {
+    if y[r].is_nan() || y[r] <= 0.0 {
         return Err(value_error(
             "y",
             format!("string length r = y[{r}] must be > 0, got {}", y[r]),
