@@ -215,6 +215,7 @@ fn one_step_matches_the_cartesian_integration() {
         let e = cart_err(&rk.output(&xn), reference_period(&rk, &x, &u));
         worst_err = worst(worst_err, e);
     }
+    eprintln!("one-step error vs the Cartesian integration: {worst_err:e}");
     assert!(worst_err < 2e-7, "{worst_err}");
 }
 
@@ -236,10 +237,12 @@ fn schemes_converge_at_their_orders() {
     };
     for n in [8, 16, 32] {
         let ratio = rk_err(n) / rk_err(2 * n);
+        eprintln!("RK4 error ratio {n} -> {}: {ratio:.2}", 2 * n);
         assert!((13.0..19.0).contains(&ratio), "RK4 {n}: {ratio}");
     }
     for n in [256, 512] {
         let ratio = eu_err(n) / eu_err(2 * n);
+        eprintln!("Euler error ratio {n} -> {}: {ratio:.3}", 2 * n);
         assert!((1.8..2.2).contains(&ratio), "Euler {n}: {ratio}");
     }
 }
