@@ -195,15 +195,21 @@ class MidpointVI(_Integrator):
     ) -> NDArray[np.float64]: ...
 
 class _ExplicitIntegrator(_Integrator):
-    """The members of RK4 and ExplicitEuler (the PlanarCrane in minimal coordinates)."""
+    """The members of RK4 and ExplicitEuler (a crane in minimal coordinates)."""
 
-    def __new__(cls, system: PlanarCrane, dt: float, substeps: int = 1) -> Self: ...
+    def __new__(
+        cls, system: PlanarCrane | SpatialCrane, dt: float, substeps: int = 1
+    ) -> Self: ...
     @property
-    def system(self) -> PlanarCrane: ...
+    def system(self) -> PlanarCrane | SpatialCrane: ...
     @property
     def substeps(self) -> int: ...
     @property
     def ny(self) -> int: ...
+    @property
+    def nd(self) -> int: ...
+    @property
+    def configuration_indices(self) -> tuple[int, ...]: ...
     @property
     def output_names(self) -> tuple[str, ...]: ...
     def output(self, x: ArrayLike) -> NDArray[np.float64]: ...
@@ -212,13 +218,14 @@ class _ExplicitIntegrator(_Integrator):
 
 @final
 class RK4(_ExplicitIntegrator):
-    """The classical RK4 integrator of the PlanarCrane in minimal coordinates
-    x = [theta, omega, xr, r, vxr, vr] (nx = 6); its cost is on output(x) (8,), the
-    MidpointVI's state layout. Immutable: safe to share between threads."""
+    """The classical RK4 integrator of a crane in minimal coordinates: PlanarCrane
+    x = [theta, omega, xr, r, vxr, vr] (nx = 6), SpatialCrane
+    x = [a, b, wa, wb, xr, yr, r, vxr, vyr, vr] (nx = 10); its cost is on output(x) (ny,),
+    the MidpointVI's state layout. Immutable: safe to share between threads."""
 
 @final
 class ExplicitEuler(_ExplicitIntegrator):
-    """The forward Euler integrator of the PlanarCrane in minimal coordinates (as RK4).
+    """The forward Euler integrator of a crane in minimal coordinates (as RK4).
     Immutable: safe to share between threads."""
 
 def tv_lqr(
