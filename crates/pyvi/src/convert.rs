@@ -24,6 +24,7 @@ use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyType};
 
 use crate::errors::value_error;
+use vi_core::cost::{Definiteness, WeightDefect, weight_defect};
 
 /// The most stages (rows) an array argument may have: 10 million (a rollout of that many
 /// steps returns 640 MB of states). Longer arrays are refused before anything is copied.
@@ -437,49 +438,41 @@ pub fn matrices_out<'py, const R: usize, const C: usize>(
     Array3::from_shape_fn((ms.len(), rows, cols), |(t, i, j)| ms[t][(i, j)]).into_pyarray(py)
 }
 
-/// Checks that `m` is symmetric to 1e-12 relative to its largest entry.
-fn check_symmetric(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
-    let scale = m.amax().max(f64::MIN_POSITIVE);
-    let asym = (m - m.transpose()).amax();
-    if asym > 1e-12 * scale {
-        return Err(value_error(
-            name,
-            format!("must be symmetric, got max |M - M^T| = {asym:e}"),
-        ));
-    }
-    Ok(())
+/// The smallest eigenvalue of a symmetric matrix (for the error message only).
+fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    (0.5 * (m + m.transpose())).symmetric_eigenvalues().min()
 }
 
-/// The smallest eigenvalue of a symmetric matrix (validation only, so a dynamic matrix).
-fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
-    m.clone().symmetric_eigenvalues().min()
+/// The core's weight check ([`vi_core::cost::weight_defect`]) as a `ValueError` naming `name`.
+fn check_weight(name: &str, m: &DMatrix<f64>, kind: Definiteness) -> PyResult<()> {
+    let message = match weight_defect(m, kind) {
+        None => return Ok(()),
+        Some(WeightDefect::NonFinite) => "must be finite".to_owned(),
+        Some(WeightDefect::Asymmetric(asym)) => {
+            format!("must be symmetric, got max |M - M^T| = {asym:e}")
+        }
+        Some(WeightDefect::NotDefinite) => {
+            let what = match kind {
+                Definiteness::Semidefinite => "positive semidefinite",
+                Definiteness::Definite => "positive definite",
+            };
+            format!(
+                "must be {what}, got smallest eigenvalue {:e}",
+                min_eigenvalue(m)
+            )
+        }
+    };
+    Err(value_error(name, message))
 }
 
 /// Checks that the square matrix `m` (argument `name`) is symmetric positive semidefinite.
 pub fn check_semidefinite(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
-    check_symmetric(name, m)?;
-    let min_eig = min_eigenvalue(m);
-    let scale = m.amax().max(f64::MIN_POSITIVE);
-    if min_eig < -1e-12 * scale {
-        return Err(value_error(
-            name,
-            format!("must be positive semidefinite, got smallest eigenvalue {min_eig:e}"),
-        ));
-    }
-    Ok(())
+    check_weight(name, m, Definiteness::Semidefinite)
 }
 
 /// Checks that the square matrix `m` (argument `name`) is symmetric positive definite.
 pub fn check_definite(name: &str, m: &DMatrix<f64>) -> PyResult<()> {
-    check_symmetric(name, m)?;
-    let min_eig = min_eigenvalue(m);
-    if min_eig <= 0.0 || m.clone().cholesky().is_none() {
-        return Err(value_error(
-            name,
-            format!("must be positive definite, got smallest eigenvalue {min_eig:e}"),
-        ));
-    }
-    Ok(())
+    check_weight(name, m, Definiteness::Definite)
 }
 
 /// Whether every entry is finite.

@@ -14,7 +14,8 @@
 
 mod output;
 
-use nalgebra::{Cholesky, SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Cholesky, DefaultAllocator, Dim, OMatrix, SMatrix, SVector};
 
 use crate::error::InputError;
 
@@ -134,45 +135,83 @@ pub trait Objective<const NX: usize, const NU: usize>: Sync {
 /// Relative tolerance of the symmetry check on the weights.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
 
-/// Checks that `m` is finite and symmetric to [`SYMMETRY_TOLERANCE`] relative.
-pub(crate) fn check_symmetric<const N: usize>(
-    name: &'static str,
-    m: &SMatrix<f64, N, N>,
-) -> Result<(), InputError> {
+/// What a weight matrix must be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Definiteness {
+    /// Positive semidefinite (to round-off): state weights.
+    Semidefinite,
+    /// Positive definite: input weights.
+    Definite,
+}
+
+/// Why a matrix is not a weight of the required [`Definiteness`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WeightDefect {
+    /// An entry is NaN or infinite.
+    NonFinite,
+    /// Not symmetric to [`SYMMETRY_TOLERANCE`] relative: the largest `|M - Mᵀ|`.
+    Asymmetric(f64),
+    /// Symmetric, but not positive (semi)definite.
+    NotDefinite,
+}
+
+/// The one check of a weight matrix, for any size: the core's fixed-size weights and the
+/// bindings' user arrays (`DMatrix`) both come here. `None` if `m` is finite, symmetric to
+/// [`SYMMETRY_TOLERANCE`] relative to its largest entry, and `½(M + Mᵀ) + s·I` has a
+/// Cholesky factor with a positive diagonal, where `s = 1e-12·max|M|` for
+/// [`Definiteness::Semidefinite`] (round-off may leave a PSD matrix's zero eigenvalue
+/// slightly negative) and `s = 0` for [`Definiteness::Definite`].
+pub fn weight_defect<D: Dim>(m: &OMatrix<f64, D, D>, kind: Definiteness) -> Option<WeightDefect>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     if !m.iter().all(|v| v.is_finite()) {
-        return Err(InputError::NonFinite(name));
+        return Some(WeightDefect::NonFinite);
     }
     let asym = (m - m.transpose()).amax();
     if asym > SYMMETRY_TOLERANCE * m.amax() {
-        return Err(InputError::Invalid {
+        return Some(WeightDefect::Asymmetric(asym));
+    }
+    let shift = match kind {
+        Definiteness::Semidefinite => 1e-12 * m.amax().max(f64::MIN_POSITIVE),
+        Definiteness::Definite => 0.0,
+    };
+    let (rows, cols) = m.shape_generic();
+    let ms = (m + m.transpose()) * 0.5 + OMatrix::<f64, D, D>::identity_generic(rows, cols) * shift;
+    let n = m.nrows();
+    let ok = Cholesky::new(ms).is_some_and(|c| (0..n).all(|i| c.l_dirty()[(i, i)] > 0.0));
+    (!ok).then_some(WeightDefect::NotDefinite)
+}
+
+/// [`weight_defect`] as the core's [`InputError`] naming `name`.
+fn check_weight<const N: usize>(
+    name: &'static str,
+    m: &SMatrix<f64, N, N>,
+    kind: Definiteness,
+) -> Result<(), InputError> {
+    let (expected, got) = match kind {
+        Definiteness::Semidefinite => (
+            "a positive semidefinite matrix",
+            "a matrix with a negative eigenvalue",
+        ),
+        Definiteness::Definite => (
+            "a positive definite matrix",
+            "a matrix that is not positive definite",
+        ),
+    };
+    match weight_defect(m, kind) {
+        None => Ok(()),
+        Some(WeightDefect::NonFinite) => Err(InputError::NonFinite(name)),
+        Some(WeightDefect::Asymmetric(asym)) => Err(InputError::Invalid {
             name,
             expected: "a symmetric matrix (to 1e-12 relative)",
             got: format!("max |M - M'| = {asym:e}"),
-        });
-    }
-    Ok(())
-}
-
-/// Checks that `m` is symmetric and that `½(M + Mᵀ) + shift·I` has a Cholesky factor (with a
-/// positive diagonal); else [`InputError::Invalid`] with `expected` and `got`.
-fn check_cholesky<const N: usize>(
-    name: &'static str,
-    m: &SMatrix<f64, N, N>,
-    shift: f64,
-    expected: &'static str,
-    got: &'static str,
-) -> Result<(), InputError> {
-    check_symmetric(name, m)?;
-    let ms = 0.5 * (m + m.transpose()) + SMatrix::<f64, N, N>::identity() * shift;
-    let ok = Cholesky::new(ms).is_some_and(|c| (0..N).all(|i| c.l_dirty()[(i, i)] > 0.0));
-    if ok {
-        Ok(())
-    } else {
-        Err(InputError::Invalid {
+        }),
+        Some(WeightDefect::NotDefinite) => Err(InputError::Invalid {
             name,
             expected,
             got: got.into(),
-        })
+        }),
     }
 }
 
@@ -181,13 +220,7 @@ pub(crate) fn check_psd<const N: usize>(
     name: &'static str,
     m: &SMatrix<f64, N, N>,
 ) -> Result<(), InputError> {
-    check_cholesky(
-        name,
-        m,
-        1e-12 * m.amax().max(f64::MIN_POSITIVE),
-        "a positive semidefinite matrix",
-        "a matrix with a negative eigenvalue",
-    )
+    check_weight(name, m, Definiteness::Semidefinite)
 }
 
 /// Checks that `m` is symmetric positive definite.
@@ -195,13 +228,7 @@ pub(crate) fn check_pd<const N: usize>(
     name: &'static str,
     m: &SMatrix<f64, N, N>,
 ) -> Result<(), InputError> {
-    check_cholesky(
-        name,
-        m,
-        0.0,
-        "a positive definite matrix",
-        "a matrix that is not positive definite",
-    )
+    check_weight(name, m, Definiteness::Definite)
 }
 
 pub(crate) fn check_len(name: &'static str, expected: usize, got: usize) -> Result<(), InputError> {
