@@ -40,7 +40,8 @@ mod spatial;
 
 use std::marker::PhantomData;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, SMatrix, SVector, U1};
+use num_dual::{Dual2SVec64, DualSVec64};
 
 use crate::mechanics::InvalidParameter;
 
@@ -221,4 +222,37 @@ impl OutputMap<8, 8> for crate::CraneVI {
     ) -> SMatrix<f64, 8, 8> {
         SMatrix::zeros()
     }
+}
+
+/// The Jacobian `(NY, NX)` at `x` of a map `f` written generic over dual numbers (an
+/// output map), by forward-mode dual numbers: exact, on the stack.
+pub(crate) fn dual_jacobian<const NX: usize, const NY: usize>(
+    x: &SVector<f64, NX>,
+    f: impl Fn([DualSVec64<NX>; NX]) -> [DualSVec64<NX>; NY],
+) -> SMatrix<f64, NY, NX> {
+    let y = f(std::array::from_fn(|i| {
+        DualSVec64::from_re(x[i]).derivative(i)
+    }));
+    let mut jac = SMatrix::<f64, NY, NX>::zeros();
+    for (i, yi) in y.into_iter().enumerate() {
+        jac.set_row(i, &yi.eps.unwrap_generic(Const::<NX>, U1).transpose());
+    }
+    jac
+}
+
+/// The Hessian `(NX, NX)` of `w · f` at `x` for a map `f` written generic over dual numbers,
+/// by second-order dual numbers: exact, on the stack.
+pub(crate) fn dual_hessian_contracted<const NX: usize, const NY: usize>(
+    x: &SVector<f64, NX>,
+    w: &SVector<f64, NY>,
+    f: impl Fn([Dual2SVec64<NX>; NX]) -> [Dual2SVec64<NX>; NY],
+) -> SMatrix<f64, NX, NX> {
+    let y = f(std::array::from_fn(|i| {
+        Dual2SVec64::from_re(x[i]).derivative(i)
+    }));
+    let mut s = Dual2SVec64::<NX>::from_re(0.0);
+    for (yi, wi) in y.into_iter().zip(w.iter()) {
+        s += yi * *wi;
+    }
+    s.v2.unwrap_generic(Const::<NX>, Const::<NX>)
 }

@@ -12,7 +12,9 @@
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::{Dual2SVec64, DualNum, DualSVec64};
 
-use super::{ExplicitRk, ExplicitScheme, MAX_STAGES, OutputMap};
+use super::{
+    ExplicitRk, ExplicitScheme, MAX_STAGES, OutputMap, dual_hessian_contracted, dual_jacobian,
+};
 use crate::error::StepError;
 use crate::mechanics::{Mechanics, PlanarCrane};
 use crate::system::DiscreteSystem;
@@ -643,14 +645,7 @@ impl<S: ExplicitScheme> OutputMap<6, 8> for ExplicitRk<S, PlanarCrane> {
     }
 
     fn output_jacobian(&self, x: &SVector<f64, 6>) -> SMatrix<f64, 8, 6> {
-        let xd: [DualSVec64<6>; 6] =
-            std::array::from_fn(|i| DualSVec64::from_re(x[i]).derivative(i));
-        let y = planar_output(&self.crane, xd);
-        let mut jac = SMatrix::<f64, 8, 6>::zeros();
-        for (i, yi) in y.into_iter().enumerate() {
-            jac.set_row(i, &yi.eps.unwrap_generic(Const::<6>, U1).transpose());
-        }
-        jac
+        dual_jacobian(x, |xd| planar_output(&self.crane, xd))
     }
 
     fn output_hessian_contracted(
@@ -658,13 +653,6 @@ impl<S: ExplicitScheme> OutputMap<6, 8> for ExplicitRk<S, PlanarCrane> {
         x: &SVector<f64, 6>,
         w: &SVector<f64, 8>,
     ) -> SMatrix<f64, 6, 6> {
-        let xd: [Dual2SVec64<6>; 6] =
-            std::array::from_fn(|i| Dual2SVec64::from_re(x[i]).derivative(i));
-        let y = planar_output(&self.crane, xd);
-        let mut s = Dual2SVec64::<6>::from_re(0.0);
-        for (yi, wi) in y.into_iter().zip(w.iter()) {
-            s += yi * *wi;
-        }
-        s.v2.unwrap_generic(Const::<6>, Const::<6>)
+        dual_hessian_contracted(x, w, |xd| planar_output(&self.crane, xd))
     }
 }

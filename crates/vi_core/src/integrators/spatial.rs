@@ -49,7 +49,9 @@
 use nalgebra::{Const, SMatrix, SVector, U1};
 use num_dual::{Dual2SVec64, DualNum, DualSVec64};
 
-use super::{ExplicitRk, ExplicitScheme, MAX_STAGES, OutputMap};
+use super::{
+    ExplicitRk, ExplicitScheme, MAX_STAGES, OutputMap, dual_hessian_contracted, dual_jacobian,
+};
 use crate::error::StepError;
 use crate::mechanics::SpatialCrane;
 use crate::system::DiscreteSystem;
@@ -400,14 +402,7 @@ impl<S: ExplicitScheme> OutputMap<10, 12> for ExplicitRk<S, SpatialCrane> {
     }
 
     fn output_jacobian(&self, x: &SVector<f64, 10>) -> SMatrix<f64, 12, 10> {
-        let xd: [DualSVec64<10>; 10] =
-            std::array::from_fn(|i| DualSVec64::from_re(x[i]).derivative(i));
-        let y = spatial_output(&self.crane, xd);
-        let mut jac = SMatrix::<f64, 12, 10>::zeros();
-        for (i, yi) in y.into_iter().enumerate() {
-            jac.set_row(i, &yi.eps.unwrap_generic(Const::<10>, U1).transpose());
-        }
-        jac
+        dual_jacobian(x, |xd| spatial_output(&self.crane, xd))
     }
 
     fn output_hessian_contracted(
@@ -415,13 +410,6 @@ impl<S: ExplicitScheme> OutputMap<10, 12> for ExplicitRk<S, SpatialCrane> {
         x: &SVector<f64, 10>,
         w: &SVector<f64, 12>,
     ) -> SMatrix<f64, 10, 10> {
-        let xd: [Dual2SVec64<10>; 10] =
-            std::array::from_fn(|i| Dual2SVec64::from_re(x[i]).derivative(i));
-        let y = spatial_output(&self.crane, xd);
-        let mut s = Dual2SVec64::<10>::from_re(0.0);
-        for (yi, wi) in y.into_iter().zip(w.iter()) {
-            s += yi * *wi;
-        }
-        s.v2.unwrap_generic(Const::<10>, Const::<10>)
+        dual_hessian_contracted(x, w, |xd| spatial_output(&self.crane, xd))
     }
 }
