@@ -381,8 +381,9 @@ fn controller_state_from<const NX: usize, const NU: usize>(
 /// the state limits whenever the start allows (`last_solution.max_violation`). Pickled with
 /// the controller.
 ///
-/// `threads` (keyword, 1 to 64, default 1): worker threads for the per-stage work of each
-/// solve; any count gives bit-identical inputs, and horizons below 200 stages run on the
+/// `threads` (keyword, 1 to 64, default 1): threads of each solve (the calling thread and
+/// threads - 1 workers, which keep their cores busy while a solve runs and park between
+/// periods); any count gives bit-identical inputs, and horizons below 200 stages run on the
 /// calling thread. `resolve_stages` (keyword, default False): re-solve every stage before
 /// linearizing it, as the reference implementation does (see `optimize`). Both are pickled
 /// with the controller and readable as properties.

@@ -91,10 +91,12 @@ fn solve<S: Model<NX, NU>, const NX: usize, const NU: usize>(
 ///     armijo_alpha, armijo_beta, armijo_max_steps: the Armijo line search (1 to 1000 steps).
 ///     limits: a `Limits` (input limits hard on every returned U, state limits held
 ///         whenever the start allows; `Solution.max_violation` reports the worst), or None.
-///     threads: worker threads for the per-stage work of the solve (linearizations,
-///         second-order terms, and the newton direction's backward passes pipelined over
-///         two threads), 1 to 64. Any count gives bit-identical results; horizons below
-///         200 stages run on the calling thread whatever `threads` is.
+///     threads: threads of the solve, 1 to 64: the calling thread and threads - 1 workers
+///         that share the per-stage work (linearizations, second-order terms, and the
+///         newton direction's backward passes pipelined over two threads). The workers
+///         keep their cores busy while the solve runs. Any count gives bit-identical
+///         results; horizons below 200 stages run on the calling thread whatever
+///         `threads` is.
 ///     resolve_stages: re-solve every stage's step from its known next state before
 ///         linearizing it, as the reference implementation (trep) does: the results then
 ///         match trep's to round-off. Off by default: the roots then differ from the

@@ -1,18 +1,8 @@
 //! A solve and controller steps on worker threads allocate nothing: every thread's
 //! allocations are counted (this binary holds one test, so nothing else runs meanwhile).
-//!
-//! Rayon allocates after its pool exists in two places, both outside the optimizer's code:
-//! each worker's first use registers its thread with the work-stealing queues' memory
-//! reclamation (once per thread: the first solve of a new optimizer or controller), and
-//! the pool's injector queue takes a new block once every 63 hand-offs (a solve hands off
-//! twice per newton direction and once per other direction), whose retired blocks are
-//! freed through epoch-based reclamation on whichever thread happens to collect them. The
-//! first is removed by one uncounted solve that warms the threads up; the second depends on
-//! the threads' timing (a retired block and the reclamation's bag of it: a few allocations
-//! now and then), so the test allows rayon [`RAYON_ALLOWANCE`] allocations per counted
-//! call: a small constant, where any per-stage allocation would make hundreds (300 stages,
-//! several directions per solve). The single-thread solve is checked to allocate nothing
-//! at all (`pronto_alloc`).
+//! The workers and their board are made with the optimizer; a solve's session, its passes
+//! and their claims are atomics, a mutex and a condition variable (`parallel.rs`). The
+//! single-thread solve is checked the same way in `pronto_alloc`.
 mod common;
 
 use std::f64::consts::PI;
@@ -32,9 +22,6 @@ type X = SVector<f64, 8>;
 type U = SVector<f64, 2>;
 
 const DT: f64 = 0.05;
-
-/// Allocations rayon's queues may make in one counted call (see the module comment).
-const RAYON_ALLOWANCE: usize = 8;
 
 fn x_ref(i: usize) -> X {
     let th = 2.0 * PI * i as f64 * DT / 9.0;
@@ -65,18 +52,13 @@ fn threaded_solves_and_controller_steps_allocate_nothing() {
         ..Settings::default()
     };
     let mut p = Pronto::new(vi, c, s.clone()).unwrap();
-    p.solve(&xr[1], InitialGuess::Inputs(&ur[..n]), Budget::Unlimited)
-        .unwrap();
     let (info, allocs) = count_all_threads(|| {
         p.solve(&xr[0], InitialGuess::Inputs(&ur[..n]), Budget::Unlimited)
             .unwrap()
     });
     assert_eq!(info.status, SolveStatus::Converged);
     assert!(info.directions >= 3);
-    assert!(
-        allocs <= RAYON_ALLOWANCE,
-        "threaded solve allocated {allocs} times"
-    );
+    assert_eq!(allocs, 0, "threaded solve allocated {allocs} times");
     let (info, allocs) = count_all_threads(|| {
         p.solve(
             &xr[0],
@@ -86,10 +68,7 @@ fn threaded_solves_and_controller_steps_allocate_nothing() {
         .unwrap()
     });
     assert_eq!(info.status, SolveStatus::Converged);
-    assert!(
-        allocs <= RAYON_ALLOWANCE,
-        "threaded warm solve allocated {allocs} times"
-    );
+    assert_eq!(allocs, 0, "threaded warm solve allocated {allocs} times");
 
     let cfg = RhcConfig {
         horizon: n,
@@ -110,16 +89,12 @@ fn threaded_solves_and_controller_steps_allocate_nothing() {
             ctrl.step(&x, &xr[k + 1..k + 2 + n], &ur[k + 1..k + 1 + n], Some(&u))
                 .unwrap()
         });
-        if k > 0 {
-            // The first step warms the controller's worker threads up.
-            total += allocs;
-        }
+        total += allocs;
         x = vi.step(&x, &u, &mut Default::default()).unwrap();
         u = un;
     }
-    assert!(
-        total <= RAYON_ALLOWANCE * (steps - 1),
-        "threaded controller steps allocated {total} times in {} steps",
-        steps - 1
+    assert_eq!(
+        total, 0,
+        "threaded controller steps allocated {total} times in {steps} steps"
     );
 }

@@ -12,7 +12,7 @@ use super::workspace::Workspace;
 use crate::cost::{CostHessian, Objective};
 use crate::limits::Barrier;
 use crate::lqr::{LqProblem, lq_forward, multiversion, solve_tv_lq, tv_lqr_gains};
-use crate::parallel::StagePool;
+use crate::parallel::Stages;
 use crate::system::{DiscreteSystem, StepGuess};
 
 multiversion! {
@@ -23,7 +23,7 @@ multiversion! {
         system: &S,
         cost: &L,
         s: &Settings<NX, NU>,
-        pool: &StagePool,
+        st: Stages<'_>,
         ws: &mut Workspace<S::StageData, NX, NU>,
         requested: Method,
         barrier: Option<&Barrier<'_, NX, NU>>,
@@ -37,8 +37,7 @@ multiversion! {
         // limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
         let resolve = s.resolve_stages;
         let (x, u) = (&ws.x, &ws.u);
-        let lin = pool.run(n, |st| {
-            st.for_each(
+        let lin = st.for_each(
                 (
                     &mut ws.data[..],
                     &mut ws.a[..],
@@ -63,8 +62,7 @@ multiversion! {
                         ru,
                     )
                 },
-            )
-        });
+            );
         // No derivatives at a root (singular DEL Jacobian): no direction.
         if lin.is_err() {
             return Err(f64::NAN);
@@ -86,23 +84,28 @@ multiversion! {
             // 3. Quadratic model.
             match method {
                 Method::Steepest => {
-                    ws.qxx.iter_mut().for_each(|m| *m = SMatrix::identity());
-                    ws.sxu.iter_mut().for_each(|m| *m = SMatrix::zeros());
-                    ws.ruu.iter_mut().for_each(|m| *m = SMatrix::identity());
+                    let model = (&mut ws.qxx[..n], &mut ws.sxu[..], &mut ws.ruu[..]);
+                    let _ = st.for_each(model, |_, (qxx, sxu, ruu)| {
+                        *qxx = SMatrix::identity();
+                        *sxu = SMatrix::zeros();
+                        *ruu = SMatrix::identity();
+                        Ok::<(), ()>(())
+                    });
+                    ws.qxx[n] = SMatrix::identity();
                 }
                 // The cost's own Hessians (Gauss–Newton for a cost on an output).
                 Method::Quasi => {
-                    for k in 0..n {
-                        let (lxx, lxu, luu) =
-                            cost.stage_hessian(k, &ws.x[k], &ws.u[k], CostHessian::GaussNewton);
-                        ws.qxx[k] = lxx;
-                        ws.sxu[k] = lxu;
-                        ws.ruu[k] = luu;
-                    }
+                    let (x, u) = (&ws.x, &ws.u);
+                    let model = (&mut ws.qxx[..n], &mut ws.sxu[..], &mut ws.ruu[..]);
+                    let _ = st.for_each(model, |k, (qxx, sxu, ruu)| {
+                        (*qxx, *sxu, *ruu) =
+                            cost.stage_hessian(k, &x[k], &u[k], CostHessian::GaussNewton);
+                        Ok::<(), ()>(())
+                    });
                     ws.qxx[n] = cost.terminal_hessian(&ws.x[n], CostHessian::GaussNewton);
                 }
                 Method::Newton => {
-                    let f = pool.run(n, |st| newton_backward(system, cost, s, st, ws, barrier));
+                    let f = newton_backward(system, cost, s, st, ws, barrier);
                     if !f.gains {
                         *has_gains = false;
                         return Err(f64::NAN);
@@ -158,7 +161,7 @@ multiversion! {
                         let (pq, pr) = (&s.projection_q, &s.projection_r);
                         let gains = move || tv_lqr_gains(a, b, pq, pr, pq, kproj).is_ok();
                         let lq = move || model_ok && solve_tv_lq(&prob, klq, clq).is_ok();
-                        let (g, l) = pool.run(n, |st| st.join(gains, lq));
+                        let (g, l) = st.join(gains, lq);
                         if !g {
                             *has_gains = false;
                             return Err(f64::NAN);

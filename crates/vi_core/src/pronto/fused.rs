@@ -10,12 +10,13 @@
 //! sequential, but each needs only what the previous piece has already produced, so the
 //! horizon is cut into fixed chunks of [`PIPELINE_CHUNK`] stages and run as a three-stage
 //! pipeline: while the gains recursion works on chunk `j`, the model is built on chunk
-//! `j + 1` and the LQ recursion works on chunk `j + 2`. Per step of the pipeline the first
-//! thread runs the gains chunk and the lower [`MODEL_SPLIT`] stages of the model chunk,
-//! the second thread the rest of the model chunk and the LQ chunk (the two recursions cost
-//! about the same, the model is split between them to balance the threads). With one
-//! thread the same pieces run in the same order one after the other: every stage is
-//! computed by the same code from the same inputs, so any thread count gives the same bits.
+//! `j + 1` and the LQ recursion works on chunk `j + 2`. Each step of the pipeline has two
+//! pieces ([`Stages::steps`]): the gains chunk with the lower [`MODEL_SPLIT`] stages of the
+//! model chunk, and the rest of the model chunk with the LQ chunk (the two recursions cost
+//! about the same, the model is split between them to balance the pieces); two threads
+//! run a step's pieces at the same time. With one thread the same pieces run in the same
+//! order one after the other: every stage is computed by the same code from the same
+//! inputs, so any thread count gives the same bits.
 //!
 //! Failures follow the serial passes: a projection-gain failure ends the pass (no
 //! direction); a model or LQ failure stops the model and the LQ recursion only (the gains
@@ -28,7 +29,10 @@ use super::workspace::Workspace;
 use crate::cost::{CostHessian, Objective};
 use crate::limits::Barrier;
 use crate::lqr::{lq_step, multiversion, riccati_step};
-use crate::parallel::Stages;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+use crate::parallel::{SharedSlice, Stages};
 use crate::system::DiscreteSystem;
 
 /// Stages per pipeline chunk (fixed: independent of the thread count).
@@ -56,7 +60,7 @@ pub(super) fn newton_backward<S, L, const NX: usize, const NU: usize>(
     system: &S,
     cost: &L,
     s: &Settings<NX, NU>,
-    st: Stages,
+    st: Stages<'_>,
     ws: &mut Workspace<S::StageData, NX, NU>,
     barrier: Option<&Barrier<'_, NX, NU>>,
 ) -> Fused
@@ -94,81 +98,109 @@ where
         }
     }
     let (pq, pr) = (&s.projection_q, &s.projection_r);
-    let mut pg = *pq;
-    let mut pl = qxx[n];
-    let mut bv = qx[n];
-    let (mut gains, mut model, mut lq) = (true, true, true);
+    // The two recursions' states, each used by one piece of a step at a time.
+    let gains_state = Mutex::new(*pq);
+    let lq_state = Mutex::new((qxx[n], qx[n]));
+    // The first step at which each piece of work failed (`usize::MAX`: none). A step only
+    // acts on the failures of earlier steps, so its two pieces agree whatever their timing.
+    let (gains_failed, model_failed, lq_failed) = (
+        AtomicUsize::new(usize::MAX),
+        AtomicUsize::new(usize::MAX),
+        AtomicUsize::new(usize::MAX),
+    );
+    let ok_before = |failed: &AtomicUsize, t: usize| failed.load(Ordering::Relaxed) >= t;
+    let (z, kproj, qxx, sxu, ruu, klq, clq) = (
+        SharedSlice::new(z),
+        SharedSlice::new(kproj),
+        SharedSlice::new(qxx),
+        SharedSlice::new(sxu),
+        SharedSlice::new(ruu),
+        SharedSlice::new(klq),
+        SharedSlice::new(clq),
+    );
+    let lo = |j: usize| (j * c).min(n);
     // Step t: gains on chunk m − 1 − t, model on chunk m − t, LQ on chunk m + 1 − t
-    // (chunk j: stages j·c .. min((j + 1)·c, n)).
-    for t in 0..m + 2 {
-        let alive = model && lq;
-        let lo = |j: usize| (j * c).min(n);
-        let g_chunk = (t < m).then(|| m - 1 - t);
-        let m_chunk = (alive && (1..=m).contains(&t)).then(|| m - t);
-        let q_chunk = (alive && (2..=m + 1).contains(&t)).then(|| m + 1 - t);
-        // The adjoint below `zs` is the gains recursion's, from `zs` on it is read-only.
+    // (chunk j: stages j·c .. min((j + 1)·c, n)). Piece 0 runs the gains chunk and the lower
+    // MODEL_SPLIT stages of the model chunk, piece 1 the rest of the model chunk and the LQ
+    // chunk. Within a step the adjoint below `zs` is written by the gains (piece 0) and
+    // from `zs` on only read; the model is written on [mlo, mhi) (split at `mmid`) and read
+    // from `ms = mhi` on by the LQ recursion (piece 1).
+    st.steps(m + 2, 2, |t, piece| {
+        if !ok_before(&gains_failed, t) {
+            return;
+        }
+        let alive = ok_before(&model_failed, t) && ok_before(&lq_failed, t);
         let zs = if t <= m { lo(m - t) } else { 0 };
-        let (zl, zu) = z.split_at_mut(zs);
-        let zu: &[SVector<f64, NX>] = zu;
-        // The model below `ms` is being built, from `ms` on the LQ recursion reads it.
         let ms = if t >= 1 { lo(m + 1 - t) } else { n };
-        // The model chunk [mlo, mhi) is split at `mmid` between the two threads.
+        let m_chunk = (alive && (1..=m).contains(&t)).then(|| m - t);
         let (mlo, mhi) = m_chunk.map_or((ms, ms), |j| (lo(j), lo(j + 1)));
         let mmid = (mlo + MODEL_SPLIT).min(mhi);
-        let (qxx_l, qxx_u) = qxx.split_at_mut(ms);
-        let (sxu_l, sxu_u) = sxu.split_at_mut(ms);
-        let (ruu_l, ruu_u) = ruu.split_at_mut(ms);
-        let (qxx_a, qxx_b) = qxx_l[mlo..mhi].split_at_mut(mmid - mlo);
-        let (sxu_a, sxu_b) = sxu_l[mlo..mhi].split_at_mut(mmid - mlo);
-        let (ruu_a, ruu_b) = ruu_l[mlo..mhi].split_at_mut(mmid - mlo);
-        let (qxx_u, sxu_u, ruu_u): (&[_], &[_], &[_]) = (qxx_u, sxu_u, ruu_u);
-        let kproj = &mut kproj[..];
-        let (klq, clq) = (&mut klq[..], &mut clq[..]);
-        let (pg, pl, bv) = (&mut pg, &mut pl, &mut bv);
-        let first = move || -> (bool, bool) {
-            let g = match g_chunk {
-                Some(j) => gains_chunk(a, b, pq, pr, pg, qx, ru, kproj, zl, zu, lo(j), zs),
-                None => true,
-            };
-            let mo = model_chunk(
-                system, cost, barrier, x, u, data, zu, zs, mlo, qxx_a, sxu_a, ruu_a,
-            );
-            (g, mo)
-        };
-        let second = move || -> (bool, bool) {
-            let mo = model_chunk(
-                system, cost, barrier, x, u, data, zu, zs, mmid, qxx_b, sxu_b, ruu_b,
-            );
-            let l = match q_chunk {
-                Some(j) => lq_chunk(
-                    a,
-                    b,
-                    qxx_u,
-                    sxu_u,
-                    ruu_u,
-                    ms,
-                    qx,
-                    ru,
-                    klq,
-                    clq,
-                    lo(j),
-                    lo(j + 1),
-                    pl,
-                    bv,
-                ),
-                None => true,
-            };
-            (mo, l)
-        };
-        let ((g, mo_a), (mo_b, l)) = st.join(first, second);
-        model &= mo_a && mo_b;
-        lq &= l;
-        if !g {
-            gains = false;
-            break;
+        // SAFETY (every access below): the ranges follow the split described above, so
+        // within the step the two pieces write disjoint entries and read none that the
+        // other writes; `Stages::steps` orders the steps.
+        let zu = unsafe { z.slice(zs..n + 1) };
+        let (mfrom, mto) = if piece == 0 { (mlo, mmid) } else { (mmid, mhi) };
+        let built = model_chunk(
+            system,
+            cost,
+            barrier,
+            x,
+            u,
+            data,
+            zu,
+            zs,
+            mfrom,
+            unsafe { qxx.slice_mut(mfrom..mto) },
+            unsafe { sxu.slice_mut(mfrom..mto) },
+            unsafe { ruu.slice_mut(mfrom..mto) },
+        );
+        if !built {
+            model_failed.fetch_min(t, Ordering::Relaxed);
         }
+        if piece == 0 {
+            if t < m {
+                let j = m - 1 - t;
+                let mut pg = lock(&gains_state);
+                let zl = unsafe { z.slice_mut(0..zs) };
+                let kproj = unsafe { kproj.slice_mut(0..n) };
+                if !gains_chunk(a, b, pq, pr, &mut pg, qx, ru, kproj, zl, zu, lo(j), zs) {
+                    gains_failed.fetch_min(t, Ordering::Relaxed);
+                }
+            }
+        } else if alive && (2..=m + 1).contains(&t) {
+            let j = m + 1 - t;
+            let mut state = lock(&lq_state);
+            let (pl, bv) = &mut *state;
+            let solved = lq_chunk(
+                a,
+                b,
+                unsafe { qxx.slice(ms..n + 1) },
+                unsafe { sxu.slice(ms..n) },
+                unsafe { ruu.slice(ms..n) },
+                ms,
+                qx,
+                ru,
+                unsafe { klq.slice_mut(0..n) },
+                unsafe { clq.slice_mut(0..n) },
+                lo(j),
+                lo(j + 1),
+                pl,
+                bv,
+            );
+            if !solved {
+                lq_failed.fetch_min(t, Ordering::Relaxed);
+            }
+        }
+    });
+    Fused {
+        gains: gains_failed.into_inner() == usize::MAX,
+        model: model_failed.into_inner() == usize::MAX,
+        lq: lq_failed.into_inner() == usize::MAX,
     }
-    Fused { gains, model, lq }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 multiversion! {

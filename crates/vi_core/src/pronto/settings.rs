@@ -107,10 +107,12 @@ pub struct Settings<const NX: usize, const NU: usize> {
     /// costs one extra step per stage and direction, about 7 % of an iteration); the
     /// reference tests turn it on.
     pub resolve_stages: bool,
-    /// Worker threads of the per-stage work of a solve (re-solves, linearizations,
-    /// second-order terms; [`crate::parallel`]). Any count gives bit-identical results;
-    /// horizons below [`crate::parallel::PARALLEL_MIN_STAGES`] stay on the calling thread.
-    /// Default `1`. Must be in `1..=`[`crate::parallel::MAX_THREADS`].
+    /// Threads of a solve ([`crate::parallel`]): the calling thread and `threads − 1`
+    /// workers that share the per-stage work (re-solves, linearizations, second-order
+    /// terms, the newton direction's pipelined backward passes). The workers keep their
+    /// cores busy (spinning) while a solve runs and park between solves. Any count gives
+    /// bit-identical results; horizons below [`crate::parallel::PARALLEL_MIN_STAGES`] stay
+    /// on the calling thread. Default `1`. Must be in `1..=`[`crate::parallel::MAX_THREADS`].
     pub threads: usize,
 }
 

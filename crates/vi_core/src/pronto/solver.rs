@@ -15,7 +15,7 @@ use super::workspace::{Workspace, reserve_history};
 use crate::cost::{Objective, TrackingCost, check_finite, check_len};
 use crate::error::InputError;
 use crate::limits::{Barrier, BarrierSchedule, Limits};
-use crate::parallel::StagePool;
+use crate::parallel::{StagePool, Stages};
 use crate::system::{DiscreteSystem, rollout};
 
 /// Fraction to the boundary of a step under limits (see [`Barrier::max_step`]).
@@ -444,6 +444,20 @@ where
         init: InitialGuess<'_, NX, NU>,
         budget: Budget,
     ) -> Result<SolveInfo, ProntoError> {
+        // The workers (if any) stay awake for the whole solve.
+        let pool = self.pool.clone();
+        pool.session(self.cost.horizon(), |st| {
+            self.solve_on(st, x0, init, budget)
+        })
+    }
+
+    fn solve_on(
+        &mut self,
+        st: Stages<'_>,
+        x0: &SVector<f64, NX>,
+        init: InitialGuess<'_, NX, NU>,
+        budget: Budget,
+    ) -> Result<SolveInfo, ProntoError> {
         let t_start = self.clock.now();
         self.history.clear();
         self.info = None;
@@ -528,7 +542,7 @@ where
                 &self.system,
                 &self.cost,
                 s,
-                &self.pool,
+                st,
                 &mut self.ws,
                 requested,
                 bar(mu, states).as_ref(),
