@@ -57,6 +57,9 @@ pub const PARALLEL_MIN_STAGES: usize = 200;
 /// Stages per chunk of parallel work (fixed, independent of the thread count).
 pub const CHUNK_STAGES: usize = 32;
 
+/// The most lanes of a [`Stages::steps`] pipeline.
+pub const MAX_LANES: usize = 4;
+
 /// Spins of a waiting thread between two yields of its core: a waited-for piece is running
 /// and usually ends within microseconds; yielding only matters when the cores are shared
 /// with other work.
@@ -253,34 +256,38 @@ impl Stages<'_> {
         into_inner(lowest).map_or(Ok(()), Err)
     }
 
-    /// Runs `f(t, p)` for the `steps × pieces` pieces of a pipeline: the pieces of one step
-    /// may run at the same time (they must touch disjoint data), and every piece of step
-    /// `t` starts after all pieces of step `t − 1` have ended (and sees their writes). With
-    /// one thread the pieces run in order; in parallel the threads claim them in that order
-    /// and a thread that claims a piece of the next step spins until the step is complete
-    /// (the pieces it waits for are running).
+    /// Runs `f(t, p)` for the `steps × pieces` pieces of a pipeline of lanes
+    /// `p = 0..pieces` (at most [`MAX_LANES`]): piece `p` of step `t` starts after pieces
+    /// `0..=p` of step `t − 1` have ended (and sees their writes), so each lane is a
+    /// sequence and a lane may run ahead of the lanes after it. Pieces that this order
+    /// does not separate may run at the same time and must touch disjoint data. With one
+    /// thread the pieces run in the order `(0, 0), (0, 1), …, (1, 0), …`; in parallel the
+    /// threads claim them in that order and a thread spins until its piece may start (the
+    /// pieces it waits for are running).
     pub fn steps<F>(self, steps: usize, pieces: usize, f: F)
     where
         F: Fn(usize, usize) + Sync,
     {
+        assert!((1..=MAX_LANES).contains(&pieces), "1 to {MAX_LANES} lanes");
         let total = steps * pieces;
         let Some(team) = self.team else {
             (0..total).for_each(|i| f(i / pieces, i % pieces));
             return;
         };
         let next = AtomicUsize::new(0);
-        let done = AtomicUsize::new(0);
+        // Steps each lane has completed.
+        let done: [AtomicUsize; MAX_LANES] = Default::default();
         team.pass(&|| {
             loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 if i >= total {
                     break;
                 }
-                let t = i / pieces;
-                spin_until(|| done.load(Ordering::Acquire) >= t * pieces);
+                let (t, p) = (i / pieces, i % pieces);
+                spin_until(|| done[..=p].iter().all(|d| d.load(Ordering::Acquire) >= t));
                 // Counted as done also when it panics, so no thread waits for it forever.
-                let _done = Done(&done);
-                f(t, i % pieces);
+                let _done = Done(&done[p]);
+                f(t, p);
             }
         });
     }
@@ -447,7 +454,7 @@ impl Team {
     }
 }
 
-/// Counts a pipeline piece as done when dropped.
+/// Counts a pipeline lane's step as done when dropped.
 struct Done<'a>(&'a AtomicUsize);
 
 impl Drop for Done<'_> {
@@ -656,8 +663,8 @@ mod tests {
         }
     }
 
-    /// A pipeline whose every piece reads all pieces of the previous step: with any thread
-    /// count the values are the serial ones (each step saw the previous one complete).
+    /// A pipeline whose piece `p` reads pieces `0..=p` of the previous step: with any thread
+    /// count the values are the serial ones (each piece saw those pieces complete).
     fn pipeline(threads: usize, steps: usize, pieces: usize) -> Vec<u64> {
         let pool = StagePool::new(threads).unwrap();
         let mut out = vec![0u64; steps * pieces];
@@ -667,8 +674,8 @@ mod tests {
                 let prev = if t == 0 {
                     1
                 } else {
-                    // SAFETY: step t − 1 is complete and nobody writes it in step t.
-                    let row = unsafe { shared.slice((t - 1) * pieces..t * pieces) };
+                    // SAFETY: those pieces have ended and nothing writes them any more.
+                    let row = unsafe { shared.slice((t - 1) * pieces..(t - 1) * pieces + p + 1) };
                     row.iter()
                         .fold(0u64, |h, &v| h.rotate_left(5) ^ v.wrapping_mul(31))
                 };
@@ -681,11 +688,11 @@ mod tests {
     }
 
     #[test]
-    fn pipeline_steps_see_the_previous_step_complete() {
+    fn pipeline_lanes_see_their_predecessors_complete() {
         let serial = pipeline(1, 400, 2);
         for threads in [2, 3, 4] {
             assert_eq!(pipeline(threads, 400, 2), serial, "{threads} threads");
-            assert_eq!(pipeline(threads, 50, 5), pipeline(1, 50, 5));
+            assert_eq!(pipeline(threads, 50, MAX_LANES), pipeline(1, 50, MAX_LANES));
         }
     }
 

@@ -120,24 +120,30 @@ where
     );
     let lo = |j: usize| (j * c).min(n);
     // Step t: gains on chunk m − 1 − t, model on chunk m − t, LQ on chunk m + 1 − t
-    // (chunk j: stages j·c .. min((j + 1)·c, n)). Piece 0 runs the gains chunk and the lower
-    // MODEL_SPLIT stages of the model chunk, piece 1 the rest of the model chunk and the LQ
-    // chunk. Within a step the adjoint below `zs` is written by the gains (piece 0) and
-    // from `zs` on only read; the model is written on [mlo, mhi) (split at `mmid`) and read
-    // from `ms = mhi` on by the LQ recursion (piece 1).
+    // (chunk j: stages j·c .. min((j + 1)·c, n)). Piece 0 (lane 0) runs the gains chunk and
+    // the lower MODEL_SPLIT stages of the model chunk, piece 1 (lane 1) the rest of the
+    // model chunk and the LQ chunk. Lane 0 of step t needs only lane 0 of step t − 1 (the
+    // gains recursion and its adjoint), lane 1 needs both lanes of step t − 1 (the adjoint
+    // of its model stages, the model of its LQ chunk), so lane 0 may run ahead of lane 1
+    // (`Stages::steps`). Lane 0 at step t writes the adjoint on chunk m − 1 − t (below
+    // `zs`) and the model on the lower part of chunk m − t, and reads the adjoint from `zs`
+    // on; lane 1 at step t' <= t writes the model on the upper part of chunk m − t' and
+    // the LQ chunk m + 1 − t', and reads the adjoint from lo(m − t') >= zs and the model
+    // from lo(m + 1 − t') on: no entry is written by one and touched by the other.
+    // A step acts only on failures of earlier steps that its lane waited for, so the
+    // pieces agree whatever their timing: both lanes stop after a failed gain; the LQ
+    // recursion stops after a failed model stage or LQ step (the model is still built on
+    // every chunk then, which only costs time on that failure path).
     st.steps(m + 2, 2, |t, piece| {
         if !ok_before(&gains_failed, t) {
             return;
         }
-        let alive = ok_before(&model_failed, t) && ok_before(&lq_failed, t);
         let zs = if t <= m { lo(m - t) } else { 0 };
         let ms = if t >= 1 { lo(m + 1 - t) } else { n };
-        let m_chunk = (alive && (1..=m).contains(&t)).then(|| m - t);
+        let m_chunk = (1..=m).contains(&t).then(|| m - t);
         let (mlo, mhi) = m_chunk.map_or((ms, ms), |j| (lo(j), lo(j + 1)));
         let mmid = (mlo + MODEL_SPLIT).min(mhi);
-        // SAFETY (every access below): the ranges follow the split described above, so
-        // within the step the two pieces write disjoint entries and read none that the
-        // other writes; `Stages::steps` orders the steps.
+        // SAFETY (every access below): the ranges follow the split described above.
         let zu = unsafe { z.slice(zs..n + 1) };
         let (mfrom, mto) = if piece == 0 { (mlo, mmid) } else { (mmid, mhi) };
         let built = model_chunk(
@@ -167,7 +173,10 @@ where
                     gains_failed.fetch_min(t, Ordering::Relaxed);
                 }
             }
-        } else if alive && (2..=m + 1).contains(&t) {
+        } else if ok_before(&model_failed, t)
+            && ok_before(&lq_failed, t)
+            && (2..=m + 1).contains(&t)
+        {
             let j = m + 1 - t;
             let mut state = lock(&lq_state);
             let (pl, bv) = &mut *state;
