@@ -138,6 +138,46 @@ impl Iter<'_> {
     }
 }
 
+/// A solve's second newton iteration: a two-iteration solve from `u1` minus a one-iteration
+/// one. Unlike the first iteration (whose start is a plain rollout), it starts at an
+/// accepted trial, which worker threads linearized behind its projection.
+struct Next<'a> {
+    one: Pronto<CraneVI, 8, 2>,
+    two: Pronto<CraneVI, 8, 2>,
+    u1: &'a [U],
+}
+
+impl Next<'_> {
+    fn new(n: usize, threads: usize, u1: &[U]) -> Next<'_> {
+        let mut two = optimizer(n, Method::Newton, false, threads);
+        let s = Settings {
+            max_iterations: 2,
+            ..two.settings().clone()
+        };
+        two.set_settings(s).unwrap();
+        Next {
+            one: optimizer(n, Method::Newton, false, threads),
+            two,
+            u1,
+        }
+    }
+    fn time(&mut self, reps: usize) -> f64 {
+        let solve = |p: &mut Pronto<CraneVI, 8, 2>| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                let info = p
+                    .solve(&x_ref(0), InitialGuess::Inputs(self.u1), Budget::Unlimited)
+                    .unwrap();
+                assert_eq!(info.directions, p.settings().max_iterations);
+                black_box(info);
+            }
+            t.elapsed().as_secs_f64()
+        };
+        let two = solve(&mut self.two);
+        (two - solve(&mut self.one)) / reps as f64
+    }
+}
+
 /// The floor iteration's inputs: the iterate `u1` rolled out (the optimizer's roots).
 struct Floor {
     vi: CraneVI,
@@ -282,11 +322,21 @@ fn scaling() {
         horizons = vec![10, 30, 100, 200, 300, 1000, 2000, 3000, 10000];
     }
     println!(
-        "one newton iteration, 30 Hz; medians over rounds alternating threads = 1 / 2; ratio in the same round"
+        "newton iterations, 30 Hz; medians over rounds alternating threads = 1 / 2; ratios in the same round"
     );
     println!(
-        "{:>6} {:>14} {:>12} {:>14} {:>10}",
-        "N", "threads=1", "per stage", "threads=2", "2 / 1"
+        "first: the solve's first iteration (from a rollout); next: its second (from an accepted trial)"
+    );
+    println!(
+        "{:>6} {:>14} {:>12} {:>14} {:>10} {:>14} {:>14} {:>10}",
+        "N",
+        "first, 1 thr",
+        "per stage",
+        "first, 2 thr",
+        "2 / 1",
+        "next, 1 thr",
+        "next, 2 thr",
+        "2 / 1"
     );
     for n in horizons {
         let u1 = first_iterate(n);
@@ -303,23 +353,33 @@ fn scaling() {
         two.full();
         assert_eq!(one.p.x(), two.p.x());
         assert_eq!(one.p.u(), two.p.u());
+        let (mut next1, mut next2) = (Next::new(n, 1, &u1), Next::new(n, 2, &u1));
         let reps = (20_000 / n).max(2);
         let rounds = if n >= 3000 { 21 } else { 41 };
         let (mut t1, mut t2, mut r) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut s1, mut s2, mut rs) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..rounds {
             let a = one.time(reps);
             let b = two.time(reps);
             t1.push(a);
             t2.push(b);
             r.push(b / a);
+            let a = next1.time(reps);
+            let b = next2.time(reps);
+            s1.push(a);
+            s2.push(b);
+            rs.push(b / a);
         }
         let (a, b) = (median(t1), median(t2));
         println!(
-            "{n:>6} {:>11.1} µs {:>9.3} µs {:>11.1} µs {:>10.3}",
+            "{n:>6} {:>11.1} µs {:>9.3} µs {:>11.1} µs {:>10.3} {:>11.1} µs {:>11.1} µs {:>10.3}",
             a * 1e6,
             a * 1e6 / n as f64,
             b * 1e6,
-            median(r)
+            median(r),
+            median(s1) * 1e6,
+            median(s2) * 1e6,
+            median(rs)
         );
     }
 }

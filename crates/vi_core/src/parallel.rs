@@ -256,6 +256,67 @@ impl Stages<'_> {
         into_inner(lowest).map_or(Ok(()), Err)
     }
 
+    /// Runs `lead`, a loop along the horizon that [`Progress::publish`]es how far it got, on
+    /// the calling thread and, in parallel, `follow(k)` for every stage `k < n` as soon as
+    /// `lead` has published it: the workers take chunks of [`CHUNK_STAGES`] stages behind
+    /// `lead`, and the calling thread takes those left when `lead` returns. Returns `lead`'s
+    /// result and whether `follow` ran on every stage and returned `true` (with serial loops
+    /// nothing follows: always `false`; when `lead` stops early, `false`).
+    pub fn lead<R>(
+        self,
+        n: usize,
+        lead: impl FnOnce(&Progress) -> R,
+        follow: impl Fn(usize) -> bool + Sync,
+    ) -> (R, bool) {
+        let progress = Progress::default();
+        let Some(team) = self.team else {
+            return (lead(&progress), false);
+        };
+        let next = AtomicUsize::new(0);
+        let followed = AtomicUsize::new(0);
+        let all_ok = AtomicBool::new(true);
+        let work = || {
+            loop {
+                let lo = next
+                    .fetch_add(1, Ordering::Relaxed)
+                    .saturating_mul(CHUNK_STAGES);
+                if lo >= n {
+                    break;
+                }
+                let hi = (lo + CHUNK_STAGES).min(n);
+                spin_until(|| progress.reached(hi) || progress.ended.load(Ordering::Acquire));
+                if !progress.reached(hi) {
+                    // `lead` stopped before this chunk.
+                    all_ok.store(false, Ordering::Relaxed);
+                    break;
+                }
+                for k in lo..hi {
+                    if !follow(k) {
+                        all_ok.store(false, Ordering::Relaxed);
+                    }
+                }
+                followed.fetch_add(hi - lo, Ordering::Relaxed);
+            }
+        };
+        let mut out = None;
+        team.pass_split(
+            || {
+                {
+                    // Ended also when `lead` panics, so that no worker waits for it forever.
+                    let _ended = Ended(&progress.ended);
+                    out = Some(lead(&progress));
+                }
+                work();
+            },
+            &work,
+        );
+        let complete = all_ok.into_inner() && followed.into_inner() == n;
+        match out {
+            Some(r) => (r, complete),
+            None => unreachable!("the calling thread runs `lead`"),
+        }
+    }
+
     /// Runs `f(t, p)` for the `steps × pieces` pieces of a pipeline of lanes
     /// `p = 0..pieces` (at most [`MAX_LANES`]): piece `p` of step `t` starts after pieces
     /// `0..=p` of step `t − 1` have ended (and sees their writes), so each lane is a
@@ -372,12 +433,18 @@ impl Team {
     /// Runs `work` on the calling thread and on every worker that joins while it runs;
     /// returns when no thread is inside it any more.
     fn pass(&self, work: &(dyn Fn() + Sync)) {
+        self.pass_split(work, work);
+    }
+
+    /// Runs `own` on the calling thread and `work` on every worker that joins while `own`
+    /// runs; returns when no thread is inside either any more.
+    fn pass_split(&self, own: impl FnOnce(), work: &(dyn Fn() + Sync)) {
         if self
             .taken
             .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
             .is_err()
         {
-            work();
+            own();
             return;
         }
         // SAFETY: only the lifetime is erased; the pointer is used only while the pass is
@@ -401,7 +468,7 @@ impl Team {
         }
         {
             let _close = Close(self);
-            work();
+            own();
         }
         if self.panicked.swap(false, Ordering::SeqCst) {
             resume_unwind(Box::new("a worker thread panicked in a parallel loop"));
@@ -451,6 +518,34 @@ impl Team {
             drop(status);
             std::thread::yield_now();
         }
+    }
+}
+
+/// How far the leading loop of [`Stages::lead`] has got.
+#[derive(Default)]
+pub struct Progress {
+    done: AtomicUsize,
+    ended: AtomicBool,
+}
+
+impl Progress {
+    /// Stages `0..k` are complete: their outputs do not change for the rest of the loop.
+    #[inline]
+    pub fn publish(&self, k: usize) {
+        self.done.store(k, Ordering::Release);
+    }
+
+    fn reached(&self, k: usize) -> bool {
+        self.done.load(Ordering::Acquire) >= k
+    }
+}
+
+/// Marks the leading loop as ended when dropped.
+struct Ended<'a>(&'a AtomicBool);
+
+impl Drop for Ended<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
     }
 }
 

@@ -64,11 +64,14 @@ fn settings(threads: usize, resolve: bool) -> Settings<8, 2> {
     }
 }
 
-/// Everything a solve returns, for exact comparison (the solve time aside).
+/// Everything a solve returns, for exact comparison (the solve time aside), with the last
+/// direction's linearizations (with worker threads, most directions take theirs from the
+/// workers, who linearized the accepted trial behind its projection).
 fn outcome(p: &Pronto<CraneVI, 8, 2>) -> (Vec<X>, Vec<U>, Vec<SMatrix<f64, 2, 8>>, String) {
     let mut info = *p.info().unwrap();
     info.solve_time = Default::default();
-    let hist = format!("{info:?} {:?}", p.history());
+    let d = p.last_direction();
+    let hist = format!("{info:?} {:?} {:?} {:?}", p.history(), d.a, d.b);
     (p.x().to_vec(), p.u().to_vec(), p.gains().to_vec(), hist)
 }
 

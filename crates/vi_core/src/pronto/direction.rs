@@ -34,10 +34,19 @@ multiversion! {
         // threads. With `resolve_stages`, like the reference, each step is re-solved from the
         // known next state first (for an implicit step this moves the root only within the
         // solver tolerance; if the re-solve fails, the rollout's own root is kept). With
-        // limits the stage cost is `l + μB` (the barrier's terms add to the cost's).
+        // limits the stage cost is `l + μB` (the barrier's terms add to the cost's). When the
+        // workers linearized the iterate behind its projection (or an earlier direction at
+        // this iterate did), only the linear terms are left.
         let resolve = s.resolve_stages;
+        let linearized = !resolve && ws.take_spare_linearization();
         let (x, u) = (&ws.x, &ws.u);
-        let lin = st.for_each(
+        let lin = if linearized {
+            st.for_each((&mut ws.qx[..n], &mut ws.ru[..]), |k, (qx, ru)| {
+                gradient_stage(cost, barrier, k, &x[k], &u[k], qx, ru);
+                Ok::<(), StepError>(())
+            })
+        } else {
+            st.for_each(
                 (
                     &mut ws.data[..],
                     &mut ws.a[..],
@@ -62,11 +71,14 @@ multiversion! {
                         ru,
                     )
                 },
-            );
+            )
+        };
         // No derivatives at a root (singular DEL Jacobian): no direction.
         if lin.is_err() {
+            ws.linearized = false;
             return Err(f64::NAN);
         }
+        ws.linearized = true;
         ws.qx[n] = cost.terminal_gradient(&ws.x[n]);
         if let Some(b) = barrier {
             ws.qx[n] += b.terminal_derivatives(&ws.x[n]).0;
@@ -223,12 +235,26 @@ multiversion! {
                 *data = fresh;
             }
         }
-        (*qx, *ru) = cost.stage_gradient(k, x, u);
-        if let Some(bar) = barrier {
-            let d = bar.stage_derivatives(k, x, u);
-            *qx += d.lx;
-            *ru += d.lu;
-        }
+        gradient_stage(cost, barrier, k, x, u, qx, ru);
         system.linearize(x, u, data, a, b)
+    }
+}
+
+/// The linear terms of stage `k`: the cost's gradient and, with limits, the barrier's.
+#[inline(always)]
+fn gradient_stage<L: Objective<NX, NU>, const NX: usize, const NU: usize>(
+    cost: &L,
+    barrier: Option<&Barrier<'_, NX, NU>>,
+    k: usize,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+    qx: &mut SVector<f64, NX>,
+    ru: &mut SVector<f64, NU>,
+) {
+    (*qx, *ru) = cost.stage_gradient(k, x, u);
+    if let Some(bar) = barrier {
+        let d = bar.stage_derivatives(k, x, u);
+        *qx += d.lx;
+        *ru += d.lu;
     }
 }

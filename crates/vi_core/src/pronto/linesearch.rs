@@ -7,11 +7,12 @@ use std::time::{Duration, Instant};
 use nalgebra::SVector;
 
 use super::budget::{Clock, UnitStats};
-use super::projection::project;
+use super::projection::project_linearized;
 use super::settings::Settings;
 use super::workspace::Workspace;
 use crate::cost::Objective;
 use crate::limits::Barrier;
+use crate::parallel::Stages;
 use crate::system::DiscreteSystem;
 
 /// How one line search ended.
@@ -38,9 +39,11 @@ pub(super) fn stop_before(deadline: Option<Instant>, now: Instant, pred: Duratio
 /// of the merit. A trial outside the limits (barrier `+∞`) is rejected like a failed
 /// rollout, so every accepted iterate is strictly feasible. Each trial's duration
 /// is recorded in `trial_stats`; before any was measured it is predicted as `roll` (one
-/// initial projection).
+/// initial projection). With worker threads they linearize each trial behind its
+/// projection (not with `resolve_stages`, whose direction re-solves the stages first).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn armijo<S, C, L, const NX: usize, const NU: usize>(
+    st: Stages<'_>,
     system: &S,
     tracking: &L,
     s: &Settings<NX, NU>,
@@ -71,7 +74,9 @@ where
             break;
         }
         let lam = s.armijo_beta.powf(i as f64);
-        let res = project(
+        let lin = (!s.resolve_stages).then_some((&mut ws.at[..], &mut ws.bt[..]));
+        let (res, linearized) = project_linearized(
+            st,
             system,
             tracking,
             x0,
@@ -83,7 +88,9 @@ where
             &mut ws.xt,
             &mut ws.ut,
             &mut ws.datat,
+            lin,
         );
+        ws.trial_linearized = linearized;
         trial_stats.push(clock.now().saturating_duration_since(now));
         trials += 1;
         if let Ok((jt, bt)) = res

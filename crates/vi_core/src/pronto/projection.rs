@@ -1,5 +1,9 @@
 //! The projection operator (MODEL_SPEC §6, Algorithm 2's `P`): a curve `(x̄, ū)` is mapped
 //! to a trajectory of the system by the LQR feedback `u = ū − K(x − x̄)`.
+//!
+//! The projection is a sequential loop along the horizon; with worker threads they
+//! linearize the new trajectory behind it ([`Stages::lead`]), so that the next direction
+//! finds its linearizations done when the trial is accepted.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -7,11 +11,112 @@ use crate::cost::Objective;
 use crate::error::StepError;
 use crate::limits::Barrier;
 use crate::lqr::multiversion;
-use crate::system::{DiscreteSystem, rollout_stage};
+use crate::parallel::{CHUNK_STAGES, Progress, SharedSlice, Stages};
+use crate::system::{DiscreteSystem, StepGuess};
+
+/// A projection's tracking cost and barrier, or the failing stage and why.
+pub(super) type Projected = Result<(f64, f64), (usize, StepError)>;
+
+/// Room for a trajectory's linearizations `(A_k, B_k)`.
+pub(super) type Linearizations<'a, const NX: usize, const NU: usize> = (
+    &'a mut [SMatrix<f64, NX, NX>],
+    &'a mut [SMatrix<f64, NX, NU>],
+);
 
 /// `(dX, dU, λ)` of an Armijo trial, or `None` to project `(x̄, ū)` itself.
-type TrialStep<'a, const NX: usize, const NU: usize> =
+pub(super) type TrialStep<'a, const NX: usize, const NU: usize> =
     Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
+
+/// The trajectory a projection writes (`N + 1` states, `N` inputs and stage data), shared
+/// with the threads that follow it: the projection writes stage `k` before it publishes
+/// `k + 1` and never touches a published stage again, and the followers read only
+/// published stages.
+pub(super) struct Trajectory<'a, D, const NX: usize, const NU: usize> {
+    x: SharedSlice<'a, SVector<f64, NX>>,
+    u: SharedSlice<'a, SVector<f64, NU>>,
+    data: SharedSlice<'a, D>,
+}
+
+impl<'a, D, const NX: usize, const NU: usize> Trajectory<'a, D, NX, NU> {
+    pub(super) fn new(
+        x: &'a mut [SVector<f64, NX>],
+        u: &'a mut [SVector<f64, NU>],
+        data: &'a mut [D],
+    ) -> Self {
+        Self {
+            x: SharedSlice::new(x),
+            u: SharedSlice::new(u),
+            data: SharedSlice::new(data),
+        }
+    }
+}
+
+/// Projects like [`project`] into `(xo, uo, data)` and, with parallel stages and room for
+/// them (`lin`), linearizes the result behind the projection into `lin`; returns the
+/// projection's result and whether `lin` holds the linearization at every stage (the same
+/// bits as the direction's own linearization: the same function of the same inputs).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn project_linearized<S, L, const NX: usize, const NU: usize>(
+    st: Stages<'_>,
+    system: &S,
+    cost: &L,
+    x0: &SVector<f64, NX>,
+    xb: &[SVector<f64, NX>],
+    ub: &[SVector<f64, NU>],
+    k: &[SMatrix<f64, NU, NX>],
+    dir: TrialStep<'_, NX, NU>,
+    barrier: Option<&Barrier<'_, NX, NU>>,
+    xo: &mut [SVector<f64, NX>],
+    uo: &mut [SVector<f64, NU>],
+    data: &mut [S::StageData],
+    lin: Option<Linearizations<'_, NX, NU>>,
+) -> (Projected, bool)
+where
+    S: DiscreteSystem<NX, NU>,
+    L: Objective<NX, NU>,
+{
+    let n = ub.len();
+    let out = Trajectory::new(xo, uo, data);
+    let lin = lin.filter(|(a, b)| st.is_parallel() && a.len() == n && b.len() == n);
+    let Some((a, b)) = lin else {
+        let res = project(system, cost, x0, xb, ub, k, dir, barrier, &out, None);
+        return (res, false);
+    };
+    let (a, b) = (SharedSlice::new(a), SharedSlice::new(b));
+    let (res, linearized) = st.lead(
+        n,
+        |progress| {
+            project(
+                system,
+                cost,
+                x0,
+                xb,
+                ub,
+                k,
+                dir,
+                barrier,
+                &out,
+                Some(progress),
+            )
+        },
+        |i| {
+            // SAFETY: stage `i` is published (complete, not written any more); each stage
+            // of `a`, `b` is written by the one thread that follows it.
+            let (x, u, d) = unsafe {
+                (
+                    &out.x.slice(i..i + 1)[0],
+                    &out.u.slice(i..i + 1)[0],
+                    &out.data.slice(i..i + 1)[0],
+                )
+            };
+            let (ai, bi) =
+                unsafe { (&mut a.slice_mut(i..i + 1)[0], &mut b.slice_mut(i..i + 1)[0]) };
+            system.linearize(x, u, d, ai, bi).is_ok()
+        },
+    );
+    let linearized = linearized && res.is_ok();
+    (res, linearized)
+}
 
 multiversion! {
     /// Projection of `(x̄ + λdx, ū + λdu)` (or of `(x̄, ū)` without a direction) under the
@@ -36,47 +141,64 @@ multiversion! {
         k: &[SMatrix<f64, NU, NX>],
         dir: TrialStep<'_, NX, NU>,
         barrier: Option<&Barrier<'_, NX, NU>>,
-        xo: &mut [SVector<f64, NX>],
-        uo: &mut [SVector<f64, NU>],
-        data: &mut [S::StageData],
-    ) -> Result<(f64, f64), (usize, StepError)> {
+        out: &Trajectory<'_, S::StageData, NX, NU>,
+        progress: Option<&Progress>,
+    ) -> Projected {
         let n = ub.len();
-        xo[0] = *x0;
+        // SAFETY (every access to `out`): this loop is its only writer; it writes stage `i`
+        // (`u_i`, `data_i`, `x_{i+1}`) before publishing `i + 1` and then only reads it.
+        unsafe { out.x.slice_mut(0..1)[0] = *x0 };
         let mut j = 0.0;
         let mut bsum = 0.0;
         for i in 0..n {
+            let xi = unsafe { out.x.slice(i..i + 1)[0] };
             let (bx, bu) = match dir {
                 Some((dx, du, lam)) => (xb[i] + dx[i] * lam, ub[i] + du[i] * lam),
                 None => (xb[i], ub[i]),
             };
-            let mut u = bu - k[i] * (xo[i] - bx);
+            let mut u = bu - k[i] * (xi - bx);
             if !u.iter().all(|v| v.is_finite()) {
                 return Err((i, StepError::NonFinite("input")));
             }
             if let Some(b) = barrier {
-                u = b.limits.saturate(&xo[i], &u);
+                u = b.limits.saturate(&xi, &u);
             }
             // A trial that leaves the domain is infeasible: the line search shrinks the step.
             if !system.input_in_domain(&u) {
                 return Err((i, StepError::OutOfDomain("input")));
             }
-            let (guess, stage) = rollout_stage(data, i);
+            // The previous stage's root is the guess (as in `rollout_stage`).
+            let guess = match i {
+                0 => StepGuess::Cold,
+                _ => StepGuess::Continue(unsafe { &out.data.slice(i - 1..i)[0] }),
+            };
+            let stage = unsafe { &mut out.data.slice_mut(i..i + 1)[0] };
             let xn = system
-                .step_guessed(&xo[i], &u, guess, stage)
+                .step_guessed(&xi, &u, guess, stage)
                 .map_err(|e| (i, e))?;
             if !xn.iter().all(|v| v.is_finite()) {
                 return Err((i, StepError::NonFinite("state")));
             }
-            j += cost.stage(i, &xo[i], &u);
+            j += cost.stage(i, &xi, &u);
             if let Some(b) = barrier {
-                bsum += b.stage(i, &xo[i], &u);
+                bsum += b.stage(i, &xi, &u);
             }
-            uo[i] = u;
-            xo[i + 1] = xn;
+            unsafe {
+                out.u.slice_mut(i..i + 1)[0] = u;
+                out.x.slice_mut(i + 1..i + 2)[0] = xn;
+            }
+            // Published a chunk at a time: a store per stage would move the counter's cache
+            // line between the cores at every stage.
+            if let Some(p) = progress
+                && ((i + 1).is_multiple_of(CHUNK_STAGES) || i + 1 == n)
+            {
+                p.publish(i + 1);
+            }
         }
+        let xn = unsafe { out.x.slice(n..n + 1)[0] };
         if let Some(b) = barrier {
-            bsum += b.terminal(&xo[n]);
+            bsum += b.terminal(&xn);
         }
-        Ok((j + cost.terminal(&xo[n]), bsum))
+        Ok((j + cost.terminal(&xn), bsum))
     }
 }

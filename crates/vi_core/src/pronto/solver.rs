@@ -6,7 +6,7 @@ use nalgebra::{SMatrix, SVector};
 use super::budget::{Budget, Clock, StdClock, UnitStats};
 use super::direction::direction;
 use super::linesearch::{Armijo, armijo, stop_before};
-use super::projection::project;
+use super::projection::project_linearized;
 use super::result::{
     DirectionView, HistoryEntry, InitialGuess, ProntoError, SolveInfo, SolveStatus,
 };
@@ -86,7 +86,7 @@ where
     ) -> Result<Self, InputError> {
         settings.validate()?;
         let n = cost.horizon();
-        let ws = Workspace::new(n)?;
+        let ws = Workspace::new(n, settings.threads > 1)?;
         let mut history = Vec::new();
         reserve_history(&mut history, settings.max_iterations)?;
         let pool = StagePool::new(settings.threads)?;
@@ -144,6 +144,7 @@ where
         let need = self.history_need(settings.max_iterations);
         reserve_history(&mut self.history, need)?;
         if settings.threads != self.pool.threads() {
+            self.ws.set_trial_lin(settings.threads > 1)?;
             self.pool = StagePool::new(settings.threads)?;
         }
         self.settings = settings;
@@ -343,18 +344,24 @@ where
     /// start is a strictly input-feasible trajectory).
     fn initial_iterate(
         &mut self,
+        st: Stages<'_>,
         x0: &SVector<f64, NX>,
         init: InitialGuess<'_, NX, NU>,
         barrier: Option<&Barrier<'_, NX, NU>>,
     ) -> Result<(f64, f64), ProntoError> {
         let n = self.horizon();
         let ws = &mut self.ws;
+        // The workers linearize a projected start behind its projection (the direction
+        // re-solves the stages first with `resolve_stages`: nothing to gain then).
+        let lin = !self.settings.resolve_stages;
+        ws.trial_linearized = false;
         let res = match init {
             InitialGuess::Inputs(u) if barrier.is_some() => {
                 // The open-loop guess, saturated: a projection with zero gains.
                 ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
                 ws.ut.copy_from_slice(u);
-                project(
+                project_linearized(
+                    st,
                     &self.system,
                     &self.cost,
                     x0,
@@ -366,7 +373,9 @@ where
                     &mut ws.xt,
                     &mut ws.u,
                     &mut ws.datat,
+                    None,
                 )
+                .0
                 .inspect(|_| ws.ut.copy_from_slice(&ws.u))
             }
             InitialGuess::Inputs(u) => {
@@ -376,7 +385,8 @@ where
             }
             InitialGuess::Project { x, u, k } => {
                 ws.kproj.copy_from_slice(k);
-                project(
+                let (res, linearized) = project_linearized(
+                    st,
                     &self.system,
                     &self.cost,
                     x0,
@@ -388,7 +398,10 @@ where
                     &mut ws.xt,
                     &mut ws.ut,
                     &mut ws.datat,
-                )
+                    lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
+                );
+                ws.trial_linearized = linearized;
+                res
             }
             InitialGuess::Previous { shift } => {
                 if !self.has_gains {
@@ -406,7 +419,8 @@ where
                     let last = ws.kproj[n - 1];
                     ws.kproj[n - s..].iter_mut().for_each(|v| *v = last);
                 }
-                project(
+                let (res, linearized) = project_linearized(
+                    st,
                     &self.system,
                     &self.cost,
                     x0,
@@ -418,7 +432,10 @@ where
                     &mut ws.xt,
                     &mut ws.ut,
                     &mut ws.datat,
-                )
+                    lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
+                );
+                ws.trial_linearized = linearized;
+                res
             }
         };
         match res {
@@ -459,6 +476,8 @@ where
         budget: Budget,
     ) -> Result<SolveInfo, ProntoError> {
         let t_start = self.clock.now();
+        // (The system may have changed since the last solve.)
+        self.ws.forget_linearizations();
         self.history.clear();
         self.info = None;
         let warm_barrier = self.warm_barrier.take();
@@ -478,7 +497,7 @@ where
                 states,
             })
         };
-        let init_res = self.initial_iterate(x0, init, bar(mu, states).as_ref());
+        let init_res = self.initial_iterate(st, x0, init, bar(mu, states).as_ref());
         let (j0, mut bval) = match init_res {
             Ok(jb) => jb,
             Err(e) => {
@@ -594,6 +613,7 @@ where
                 timed_out,
                 trials,
             } = armijo(
+                st,
                 &self.system,
                 &self.cost,
                 s,
@@ -697,6 +717,7 @@ where
         self.history.extend_from_slice(history);
         self.ws.x.copy_from_slice(x);
         self.ws.u.copy_from_slice(u);
+        self.ws.forget_linearizations();
         self.ws.kproj.copy_from_slice(k);
         self.has_solution = has_solution;
         self.has_gains = has_gains;

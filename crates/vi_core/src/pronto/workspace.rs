@@ -31,6 +31,16 @@ pub(super) struct Workspace<D, const NX: usize, const NU: usize> {
     pub(super) du: Vec<SVector<f64, NU>>,
     /// The adjoint of the newton model, `z_k` (`N + 1`).
     pub(super) z: Vec<SVector<f64, NX>>,
+    /// The trial's linearizations, computed behind its projection by the worker threads
+    /// (empty with one thread).
+    pub(super) at: Vec<SMatrix<f64, NX, NX>>,
+    pub(super) bt: Vec<SMatrix<f64, NX, NU>>,
+    /// `at`, `bt` hold the linearization of the trial at every stage.
+    pub(super) trial_linearized: bool,
+    /// `at`, `bt` hold the linearization of the iterate (of its accepted trial).
+    pub(super) spare_linearized: bool,
+    /// `a`, `b` hold the linearization of the iterate at every stage (its data's roots).
+    pub(super) linearized: bool,
 }
 
 impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> {
@@ -44,11 +54,17 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
         + 2 * size_of::<SMatrix<f64, NU, NX>>()
         + size_of::<SMatrix<f64, NU, NU>>();
 
-    /// The workspace of horizon `n`, allocated fallibly: [`InputError::TooLarge`] above the
-    /// byte budget (before anything is allocated), [`InputError::OutOfMemory`] when the
-    /// allocator refuses.
-    pub(super) fn new(n: usize) -> Result<Self, InputError> {
-        let limit = MAX_WORKSPACE_BYTES / Self::STAGE_BYTES.max(1);
+    /// Bytes per stage of the trial's linearizations (with worker threads).
+    const TRIAL_LIN_BYTES: usize =
+        size_of::<SMatrix<f64, NX, NX>>() + size_of::<SMatrix<f64, NX, NU>>();
+
+    /// The workspace of horizon `n` (with room for the trial's linearizations when
+    /// `trial_lin`), allocated fallibly: [`InputError::TooLarge`] above the byte budget
+    /// (before anything is allocated), [`InputError::OutOfMemory`] when the allocator
+    /// refuses.
+    pub(super) fn new(n: usize, trial_lin: bool) -> Result<Self, InputError> {
+        let per_stage = Self::STAGE_BYTES + if trial_lin { Self::TRIAL_LIN_BYTES } else { 0 };
+        let limit = MAX_WORKSPACE_BYTES / per_stage.max(1);
         if n > limit {
             return Err(InputError::TooLarge {
                 name: "horizon",
@@ -77,14 +93,69 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
             dx: try_vec(h, n + 1, SVector::zeros())?,
             du: try_vec(h, n, SVector::zeros())?,
             z: try_vec(h, n + 1, SVector::zeros())?,
+            at: try_vec(h, if trial_lin { n } else { 0 }, SMatrix::zeros())?,
+            bt: try_vec(h, if trial_lin { n } else { 0 }, SMatrix::zeros())?,
+            trial_linearized: false,
+            spare_linearized: false,
+            linearized: false,
         })
     }
 
-    /// Makes the trial buffers the current iterate.
+    /// Makes or frees the room for the trial's linearizations (outside a solve).
+    pub(super) fn set_trial_lin(&mut self, trial_lin: bool) -> Result<(), InputError> {
+        let n = self.u.len();
+        if trial_lin == (self.at.len() == n && n > 0) {
+            return Ok(());
+        }
+        if trial_lin {
+            let limit = MAX_WORKSPACE_BYTES / (Self::STAGE_BYTES + Self::TRIAL_LIN_BYTES);
+            if n > limit {
+                return Err(InputError::TooLarge {
+                    name: "horizon",
+                    limit,
+                    got: n,
+                });
+            }
+            self.at = try_vec("horizon", n, SMatrix::zeros())?;
+            self.bt = try_vec("horizon", n, SMatrix::zeros())?;
+        } else {
+            self.at = Vec::new();
+            self.bt = Vec::new();
+        }
+        self.trial_linearized = false;
+        self.spare_linearized = false;
+        Ok(())
+    }
+
+    /// Makes the trial buffers the current iterate (its linearization stays in `at`, `bt`
+    /// when the workers computed it behind the projection: `a`, `b` keep the last
+    /// direction's until the next direction takes it, [`Workspace::take_spare_linearization`]).
     pub(super) fn accept_trial(&mut self) {
         std::mem::swap(&mut self.x, &mut self.xt);
         std::mem::swap(&mut self.u, &mut self.ut);
         std::mem::swap(&mut self.data, &mut self.datat);
+        self.spare_linearized = self.trial_linearized;
+        self.trial_linearized = false;
+        self.linearized = false;
+    }
+
+    /// Whether `a`, `b` hold the iterate's linearization, moving it there from `at`, `bt`
+    /// if the workers computed it.
+    pub(super) fn take_spare_linearization(&mut self) -> bool {
+        if self.spare_linearized {
+            std::mem::swap(&mut self.a, &mut self.at);
+            std::mem::swap(&mut self.b, &mut self.bt);
+            self.spare_linearized = false;
+            self.linearized = true;
+        }
+        self.linearized
+    }
+
+    /// Forgets every stored linearization (the iterate or the system changed).
+    pub(super) fn forget_linearizations(&mut self) {
+        self.trial_linearized = false;
+        self.spare_linearized = false;
+        self.linearized = false;
     }
 }
 
