@@ -17,8 +17,8 @@
 //! * [`cost`]: the quadratic tracking cost.
 //! * [`limits`]: input, rate and state limits and their log barriers.
 //! * [`pronto`]: the projection-based trajectory optimizer with a hard wall-clock budget.
-//! * [`parallel`]: the optimizer's worker threads for per-stage work (bit-identical for
-//!   any thread count).
+//! * [`parallel`]: the optimizer's worker threads for per-stage work, a team that stays
+//!   awake while a solve runs (bit-identical for any thread count).
 //! * [`rhc`]: the receding-horizon controller (Algorithm 1).
 //!
 //! The scalar is fixed to `f64`; dimensions are const generics, so the hot loop works on

@@ -638,6 +638,11 @@ impl<'a, T> SharedSlice<'a, T> {
         }
     }
 
+    /// Number of entries.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
     /// Entries `r` for writing.
     ///
     /// # Safety

@@ -4,6 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::StepError;
+use crate::parallel::{CHUNK_STAGES, Progress, SharedSlice};
 
 /// A discrete-time system `x_{k+1} = f(x_k, u_k)` with exact first and second derivatives.
 ///
@@ -121,16 +122,94 @@ impl<const NX: usize, D> Clone for StepGuess<'_, NX, D> {
 }
 impl<const NX: usize, D> Copy for StepGuess<'_, NX, D> {}
 
-/// Stage `k` of a rollout: the guess that continues from stage `k − 1` (cold at `k = 0`)
-/// and stage `k`'s data to fill.
-#[inline]
-pub(crate) fn rollout_stage<const NX: usize, D>(
-    data: &mut [D],
-    k: usize,
-) -> (StepGuess<'_, NX, D>, &mut D) {
-    let (done, rest) = data.split_at_mut(k);
-    let guess = done.last().map_or(StepGuess::Cold, StepGuess::Continue);
-    (guess, &mut rest[0])
+/// A trajectory being written by a sequential loop along the horizon (a rollout or a
+/// projection: `N + 1` states, `N` inputs, stage data), shared with the threads that follow
+/// it ([`crate::parallel::Stages::lead`]): the loop writes stage `k` (`u_k`, `data_k`,
+/// `x_{k+1}`) before it publishes `k + 1` and never writes a published stage again, and the
+/// followers read only published stages.
+pub(crate) struct Trajectory<'a, D, const NX: usize, const NU: usize> {
+    pub(crate) x: SharedSlice<'a, SVector<f64, NX>>,
+    pub(crate) u: SharedSlice<'a, SVector<f64, NU>>,
+    pub(crate) data: SharedSlice<'a, D>,
+}
+
+impl<'a, D, const NX: usize, const NU: usize> Trajectory<'a, D, NX, NU> {
+    pub(crate) fn new(
+        x: &'a mut [SVector<f64, NX>],
+        u: &'a mut [SVector<f64, NU>],
+        data: &'a mut [D],
+    ) -> Self {
+        Self {
+            x: SharedSlice::new(x),
+            u: SharedSlice::new(u),
+            data: SharedSlice::new(data),
+        }
+    }
+
+    /// Number of stages `N`.
+    pub(crate) fn stages(&self) -> usize {
+        self.u.len()
+    }
+
+    /// `(x_k, u_k, data_k)` of a stage the loop has published.
+    pub(crate) fn published(&self, k: usize) -> (&SVector<f64, NX>, &SVector<f64, NU>, &D) {
+        // SAFETY: the caller follows the loop: stage `k` is published, so nothing writes it.
+        unsafe {
+            (
+                &self.x.slice(k..k + 1)[0],
+                &self.u.slice(k..k + 1)[0],
+                &self.data.slice(k..k + 1)[0],
+            )
+        }
+    }
+}
+
+/// [`rollout`] into shared states and stage data, publishing its progress a chunk at a
+/// time when `progress` is given (see [`Trajectory`]).
+pub(crate) fn rollout_into<S, const NX: usize, const NU: usize>(
+    system: &S,
+    x0: &SVector<f64, NX>,
+    us: &[SVector<f64, NU>],
+    xs: &SharedSlice<'_, SVector<f64, NX>>,
+    data: &SharedSlice<'_, S::StageData>,
+    progress: Option<&Progress>,
+) -> Result<(), (usize, StepError)>
+where
+    S: DiscreteSystem<NX, NU> + ?Sized,
+{
+    let n = us.len();
+    assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
+    if !system.state_in_domain(x0) {
+        return Err((0, StepError::OutOfDomain("state")));
+    }
+    // SAFETY (every access to `xs`, `data`): this loop is their only writer, and it writes
+    // stage `k` (`data_k`, `x_{k+1}`) before publishing `k + 1`.
+    unsafe { xs.slice_mut(0..1)[0] = *x0 };
+    for (k, uk) in us.iter().enumerate() {
+        if !system.input_in_domain(uk) {
+            return Err((k, StepError::OutOfDomain("input")));
+        }
+        let xk = unsafe { xs.slice(k..k + 1)[0] };
+        // The previous stage's root is the guess.
+        let guess = match k {
+            0 => StepGuess::Cold,
+            _ => StepGuess::Continue(unsafe { &data.slice(k - 1..k)[0] }),
+        };
+        let stage = unsafe { &mut data.slice_mut(k..k + 1)[0] };
+        let xn = system
+            .step_guessed(&xk, uk, guess, stage)
+            .map_err(|e| (k, e))?;
+        if !xn.iter().all(|v| v.is_finite()) {
+            return Err((k, StepError::NonFinite("state")));
+        }
+        unsafe { xs.slice_mut(k + 1..k + 2)[0] = xn };
+        if let Some(p) = progress
+            && ((k + 1).is_multiple_of(CHUNK_STAGES) || k + 1 == n)
+        {
+            p.publish(k + 1);
+        }
+    }
+    Ok(())
 }
 
 /// Rolls out `us` from `x0` with [`StepGuess::Continue`] from the second step on:
@@ -153,24 +232,12 @@ pub fn rollout<S, const NX: usize, const NU: usize>(
 where
     S: DiscreteSystem<NX, NU> + ?Sized,
 {
-    let n = us.len();
-    assert!(xs.len() == n + 1 && data.len() == n, "rollout: lengths");
-    if !system.state_in_domain(x0) {
-        return Err((0, StepError::OutOfDomain("state")));
-    }
-    xs[0] = *x0;
-    for k in 0..n {
-        if !system.input_in_domain(&us[k]) {
-            return Err((k, StepError::OutOfDomain("input")));
-        }
-        let (guess, stage) = rollout_stage(data, k);
-        let xn = system
-            .step_guessed(&xs[k], &us[k], guess, stage)
-            .map_err(|e| (k, e))?;
-        if !xn.iter().all(|v| v.is_finite()) {
-            return Err((k, StepError::NonFinite("state")));
-        }
-        xs[k + 1] = xn;
-    }
-    Ok(())
+    rollout_into(
+        system,
+        x0,
+        us,
+        &SharedSlice::new(xs),
+        &SharedSlice::new(data),
+        None,
+    )
 }

@@ -22,7 +22,7 @@
 //! # Where each step lives
 //! | Step of Algorithm 2 | File |
 //! |---|---|
-//! | projection `P(x̄, ū)` (initial iterate and every trial) | `projection.rs` |
+//! | projection `P(x̄, ū)` (initial iterate and every trial; with worker threads, linearized behind it) | `projection.rs` |
 //! | descent direction: linearization, quadratic model, LQ subproblem, fallback | `direction.rs` |
 //! | the newton direction's backward passes, fused and pipelined over two threads | `fused.rs` |
 //! | Armijo line search through the projection | `linesearch.rs` |

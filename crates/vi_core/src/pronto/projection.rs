@@ -12,7 +12,7 @@ use crate::error::StepError;
 use crate::limits::Barrier;
 use crate::lqr::multiversion;
 use crate::parallel::{CHUNK_STAGES, Progress, SharedSlice, Stages};
-use crate::system::{DiscreteSystem, StepGuess};
+use crate::system::{DiscreteSystem, StepGuess, Trajectory, rollout_into};
 
 /// A projection's tracking cost and barrier, or the failing stage and why.
 pub(super) type Projected = Result<(f64, f64), (usize, StepError)>;
@@ -26,30 +26,6 @@ pub(super) type Linearizations<'a, const NX: usize, const NU: usize> = (
 /// `(dX, dU, λ)` of an Armijo trial, or `None` to project `(x̄, ū)` itself.
 pub(super) type TrialStep<'a, const NX: usize, const NU: usize> =
     Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
-
-/// The trajectory a projection writes (`N + 1` states, `N` inputs and stage data), shared
-/// with the threads that follow it: the projection writes stage `k` before it publishes
-/// `k + 1` and never touches a published stage again, and the followers read only
-/// published stages.
-pub(super) struct Trajectory<'a, D, const NX: usize, const NU: usize> {
-    x: SharedSlice<'a, SVector<f64, NX>>,
-    u: SharedSlice<'a, SVector<f64, NU>>,
-    data: SharedSlice<'a, D>,
-}
-
-impl<'a, D, const NX: usize, const NU: usize> Trajectory<'a, D, NX, NU> {
-    pub(super) fn new(
-        x: &'a mut [SVector<f64, NX>],
-        u: &'a mut [SVector<f64, NU>],
-        data: &'a mut [D],
-    ) -> Self {
-        Self {
-            x: SharedSlice::new(x),
-            u: SharedSlice::new(u),
-            data: SharedSlice::new(data),
-        }
-    }
-}
 
 /// Projects like [`project`] into `(xo, uo, data)` and, with parallel stages and room for
 /// them (`lin`), linearizes the result behind the projection into `lin`; returns the
@@ -75,40 +51,58 @@ where
     S: DiscreteSystem<NX, NU>,
     L: Objective<NX, NU>,
 {
-    let n = ub.len();
     let out = Trajectory::new(xo, uo, data);
+    linearized_behind(st, system, &out, lin, |progress| {
+        project(system, cost, x0, xb, ub, k, dir, barrier, &out, progress)
+    })
+}
+
+/// Rolls `us` out from `x0` into `(xs, data)` like [`crate::system::rollout`], linearizing
+/// behind it as [`project_linearized`] does.
+pub(super) fn rollout_linearized<S, const NX: usize, const NU: usize>(
+    st: Stages<'_>,
+    system: &S,
+    x0: &SVector<f64, NX>,
+    us: &mut [SVector<f64, NU>],
+    xs: &mut [SVector<f64, NX>],
+    data: &mut [S::StageData],
+    lin: Option<Linearizations<'_, NX, NU>>,
+) -> (Result<(), (usize, StepError)>, bool)
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    let out = Trajectory::new(xs, us, data);
+    // SAFETY: the rollout only reads the inputs.
+    let us = unsafe { out.u.slice(0..out.stages()) };
+    linearized_behind(st, system, &out, lin, |progress| {
+        rollout_into(system, x0, us, &out.x, &out.data, progress)
+    })
+}
+
+/// Runs `lead` (a loop that fills `out` and publishes its progress) and linearizes `out`
+/// behind it into `lin` when the stages are parallel and `lin` has room for every stage.
+fn linearized_behind<S, T, const NX: usize, const NU: usize>(
+    st: Stages<'_>,
+    system: &S,
+    out: &Trajectory<'_, S::StageData, NX, NU>,
+    lin: Option<Linearizations<'_, NX, NU>>,
+    lead: impl FnOnce(Option<&Progress>) -> Result<T, (usize, StepError)>,
+) -> (Result<T, (usize, StepError)>, bool)
+where
+    S: DiscreteSystem<NX, NU>,
+{
+    let n = out.stages();
     let lin = lin.filter(|(a, b)| st.is_parallel() && a.len() == n && b.len() == n);
     let Some((a, b)) = lin else {
-        let res = project(system, cost, x0, xb, ub, k, dir, barrier, &out, None);
-        return (res, false);
+        return (lead(None), false);
     };
     let (a, b) = (SharedSlice::new(a), SharedSlice::new(b));
     let (res, linearized) = st.lead(
         n,
-        |progress| {
-            project(
-                system,
-                cost,
-                x0,
-                xb,
-                ub,
-                k,
-                dir,
-                barrier,
-                &out,
-                Some(progress),
-            )
-        },
+        |progress| lead(Some(progress)),
         |i| {
-            // SAFETY: stage `i` is published (complete, not written any more); each stage
-            // of `a`, `b` is written by the one thread that follows it.
-            let (x, u, d) = unsafe {
-                (
-                    &out.x.slice(i..i + 1)[0],
-                    &out.u.slice(i..i + 1)[0],
-                    &out.data.slice(i..i + 1)[0],
-                )
-            };
+            let (x, u, d) = out.published(i);
+            // SAFETY: each stage of `a`, `b` is written by the one thread that follows it.
             let (ai, bi) =
                 unsafe { (&mut a.slice_mut(i..i + 1)[0], &mut b.slice_mut(i..i + 1)[0]) };
             system.linearize(x, u, d, ai, bi).is_ok()
@@ -167,7 +161,7 @@ multiversion! {
             if !system.input_in_domain(&u) {
                 return Err((i, StepError::OutOfDomain("input")));
             }
-            // The previous stage's root is the guess (as in `rollout_stage`).
+            // The previous stage's root is the guess.
             let guess = match i {
                 0 => StepGuess::Cold,
                 _ => StepGuess::Continue(unsafe { &out.data.slice(i - 1..i)[0] }),

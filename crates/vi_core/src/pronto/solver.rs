@@ -6,7 +6,7 @@ use nalgebra::{SMatrix, SVector};
 use super::budget::{Budget, Clock, StdClock, UnitStats};
 use super::direction::direction;
 use super::linesearch::{Armijo, armijo, stop_before};
-use super::projection::project_linearized;
+use super::projection::{project_linearized, rollout_linearized};
 use super::result::{
     DirectionView, HistoryEntry, InitialGuess, ProntoError, SolveInfo, SolveStatus,
 };
@@ -16,7 +16,7 @@ use crate::cost::{Objective, TrackingCost, check_finite, check_len};
 use crate::error::InputError;
 use crate::limits::{Barrier, BarrierSchedule, Limits};
 use crate::parallel::{StagePool, Stages};
-use crate::system::{DiscreteSystem, rollout};
+use crate::system::DiscreteSystem;
 
 /// Fraction to the boundary of a step under limits (see [`Barrier::max_step`]).
 const TAU: f64 = 0.995;
@@ -380,8 +380,17 @@ where
             }
             InitialGuess::Inputs(u) => {
                 ws.ut.copy_from_slice(u);
-                rollout(&self.system, x0, &ws.ut, &mut ws.xt, &mut ws.datat)
-                    .map(|()| (self.cost.value(&ws.xt, &ws.ut), 0.0))
+                let (res, linearized) = rollout_linearized(
+                    st,
+                    &self.system,
+                    x0,
+                    &mut ws.ut,
+                    &mut ws.xt,
+                    &mut ws.datat,
+                    lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
+                );
+                ws.trial_linearized = linearized;
+                res.map(|()| (self.cost.value(&ws.xt, &ws.ut), 0.0))
             }
             InitialGuess::Project { x, u, k } => {
                 ws.kproj.copy_from_slice(k);
