@@ -17,31 +17,62 @@ use vi_core::{CraneVI, DiscreteSystem, PlanarCrane};
 type V8 = SVector<f64, 8>;
 type V2 = SVector<f64, 2>;
 
-#[test]
-fn every_returned_input_satisfies_the_limits() {
+/// The 30 Hz window of `tests/data/window_opt.json` (`w30_N60`, the rail to −0.48 m): its
+/// weights, references and start, and the seed crane at its rate.
+struct Case {
+    q: SMatrix<f64, 8, 8>,
+    r: SMatrix<f64, 2, 2>,
+    xr: Vec<V8>,
+    ur: Vec<V2>,
+    x0: V8,
+    vi: CraneVI,
+}
+
+fn case() -> Case {
     let d = load("window_opt.json");
-    let q = SMatrix::<f64, 8, 8>::from_diagonal(&vecn::<8>(&d["Q_diag"]));
-    let r = SMatrix::<f64, 2, 2>::from_diagonal(&vecn::<2>(&d["R_diag"]));
     let c = d["cases"]
         .as_array()
         .unwrap()
         .iter()
         .find(|c| c["name"] == "w30_N60")
         .unwrap();
-    let xr: Vec<V8> = vecs(&c["Xref"]);
-    let ur: Vec<V2> = vecs(&c["Uref"]);
-    let vi = CraneVI::new(PlanarCrane::SEED, c["dt"].as_f64().unwrap()).unwrap();
-    let n = 20;
-    let limits = Limits::new(
-        Some(V2::new(-0.3, 0.95)),
-        Some(V2::new(0.3, 1.05)),
+    Case {
+        q: SMatrix::from_diagonal(&vecn::<8>(&d["Q_diag"])),
+        r: SMatrix::from_diagonal(&vecn::<2>(&d["R_diag"])),
+        xr: vecs(&c["Xref"]),
+        ur: vecs(&c["Uref"]),
+        x0: vecn(&c["X0"]),
+        vi: CraneVI::new(PlanarCrane::SEED, c["dt"].as_f64().unwrap()).unwrap(),
+    }
+}
+
+/// The rail in ±`rail` m, the string in [0.95, `string_max`] m, rates 1.0 m/s (rail) and
+/// 0.5 m/s (string).
+fn rail_string_rate(vi: &CraneVI, rail: f64, string_max: f64) -> Limits<8, 2> {
+    Limits::new(
+        Some(V2::new(-rail, 0.95)),
+        Some(V2::new(rail, string_max)),
         Some(V2::new(1.0, 0.5)),
         None,
         None,
     )
     .unwrap()
-    .with_kinematics(KinematicMap::of_midpoint(&vi))
-    .unwrap();
+    .with_kinematics(KinematicMap::of_midpoint(vi))
+    .unwrap()
+}
+
+#[test]
+fn every_returned_input_satisfies_the_limits() {
+    let Case {
+        q,
+        r,
+        xr,
+        ur,
+        x0,
+        vi,
+    } = case();
+    let n = 20;
+    let limits = rail_string_rate(&vi, 0.3, 1.05);
     for warm in [true, false] {
         let cfg = RhcConfig {
             horizon: n,
@@ -52,7 +83,7 @@ fn every_returned_input_satisfies_the_limits() {
         };
         let mut ctrl = RecedingHorizonController::new(vi, q, r, q, cfg).unwrap();
         ctrl.set_limits(Some(limits)).unwrap();
-        let mut x: V8 = vecn(&c["X0"]);
+        let mut x = x0;
         let mut u = ur[0];
         let mut d = Default::default();
         let mut rail_min = f64::INFINITY;
@@ -84,29 +115,16 @@ fn every_returned_input_satisfies_the_limits() {
 /// with every input inside its limits.
 #[test]
 fn the_warm_barrier_reaches_the_optimum_of_the_full_continuation() {
-    let d = load("window_opt.json");
-    let q = SMatrix::<f64, 8, 8>::from_diagonal(&vecn::<8>(&d["Q_diag"]));
-    let r = SMatrix::<f64, 2, 2>::from_diagonal(&vecn::<2>(&d["R_diag"]));
-    let c = d["cases"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|c| c["name"] == "w30_N60")
-        .unwrap();
-    let xr: Vec<V8> = vecs(&c["Xref"]);
-    let ur: Vec<V2> = vecs(&c["Uref"]);
-    let vi = CraneVI::new(PlanarCrane::SEED, c["dt"].as_f64().unwrap()).unwrap();
+    let Case {
+        q,
+        r,
+        xr,
+        ur,
+        x0,
+        vi,
+    } = case();
     let n = 20;
-    let limits = Limits::new(
-        Some(V2::new(-0.2, 0.95)),
-        Some(V2::new(0.2, 1.02)),
-        Some(V2::new(1.0, 0.5)),
-        None,
-        None,
-    )
-    .unwrap()
-    .with_kinematics(KinematicMap::of_midpoint(&vi))
-    .unwrap();
+    let limits = rail_string_rate(&vi, 0.2, 1.02);
     let settings = Settings {
         tolerance: 1e-10,
         max_iterations: 500,
@@ -124,7 +142,7 @@ fn the_warm_barrier_reaches_the_optimum_of_the_full_continuation() {
     let mut cold = Pronto::new(vi, TrackingCost::new(q, r, q, n).unwrap(), settings).unwrap();
     cold.set_limits(Some(limits)).unwrap();
     let full = BarrierSchedule::default();
-    let mut x: V8 = vecn(&c["X0"]);
+    let mut x = x0;
     let mut u = ur[0];
     let mut sd = Default::default();
     let (mut worst_cost, mut worst_u) = (0.0f64, 0.0f64);
@@ -182,18 +200,14 @@ fn the_warm_barrier_reaches_the_optimum_of_the_full_continuation() {
 /// original would (its next step is the same, bit for bit).
 #[test]
 fn a_restored_controller_keeps_the_warm_barrier() {
-    let d = load("window_opt.json");
-    let q = SMatrix::<f64, 8, 8>::from_diagonal(&vecn::<8>(&d["Q_diag"]));
-    let r = SMatrix::<f64, 2, 2>::from_diagonal(&vecn::<2>(&d["R_diag"]));
-    let c = d["cases"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|c| c["name"] == "w30_N60")
-        .unwrap();
-    let xr: Vec<V8> = vecs(&c["Xref"]);
-    let ur: Vec<V2> = vecs(&c["Uref"]);
-    let vi = CraneVI::new(PlanarCrane::SEED, c["dt"].as_f64().unwrap()).unwrap();
+    let Case {
+        q,
+        r,
+        xr,
+        ur,
+        x0,
+        vi,
+    } = case();
     let n = 20;
     let limits = Limits::new(
         Some(V2::new(-0.3, 0.95)),
@@ -211,7 +225,7 @@ fn a_restored_controller_keeps_the_warm_barrier() {
     };
     let mut a = RecedingHorizonController::new(vi, q, r, q, cfg.clone()).unwrap();
     a.set_limits(Some(limits)).unwrap();
-    let mut x: V8 = vecn(&c["X0"]);
+    let mut x = x0;
     let mut u = ur[0];
     let mut sd = Default::default();
     for k in 0..25 {

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use nalgebra::SVector;
 
 use super::budget::{Clock, UnitStats};
-use super::projection::project_linearized;
+use super::projection::{Curve, project_linearized};
 use super::settings::Settings;
 use super::workspace::Workspace;
 use crate::cost::Objective;
@@ -79,11 +79,13 @@ where
             st,
             system,
             tracking,
-            x0,
-            &ws.x,
-            &ws.u,
-            &ws.kproj,
-            Some((&ws.dx, &ws.du, lam)),
+            Curve {
+                x0,
+                xb: &ws.x,
+                ub: &ws.u,
+                k: &ws.kproj,
+                dir: Some((&ws.dx, &ws.du, lam)),
+            },
             barrier,
             &mut ws.xt,
             &mut ws.ut,

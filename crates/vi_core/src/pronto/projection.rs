@@ -27,6 +27,17 @@ pub(super) type Linearizations<'a, const NX: usize, const NU: usize> = (
 pub(super) type TrialStep<'a, const NX: usize, const NU: usize> =
     Option<(&'a [SVector<f64, NX>], &'a [SVector<f64, NU>], f64)>;
 
+/// What a projection maps to a trajectory: the curve `(x̄ + λdx, ū + λdu)` (or `(x̄, ū)`)
+/// from `x0` under the feedback gains `k`.
+#[derive(Clone, Copy)]
+pub(super) struct Curve<'a, const NX: usize, const NU: usize> {
+    pub x0: &'a SVector<f64, NX>,
+    pub xb: &'a [SVector<f64, NX>],
+    pub ub: &'a [SVector<f64, NU>],
+    pub k: &'a [SMatrix<f64, NU, NX>],
+    pub dir: TrialStep<'a, NX, NU>,
+}
+
 /// Projects like [`project`] into `(xo, uo, data)` and, with parallel stages and room for
 /// them (`lin`), linearizes the result behind the projection into `lin`; returns the
 /// projection's result and whether `lin` holds the linearization at every stage (the same
@@ -36,11 +47,7 @@ pub(super) fn project_linearized<S, L, const NX: usize, const NU: usize>(
     st: Stages<'_>,
     system: &S,
     cost: &L,
-    x0: &SVector<f64, NX>,
-    xb: &[SVector<f64, NX>],
-    ub: &[SVector<f64, NU>],
-    k: &[SMatrix<f64, NU, NX>],
-    dir: TrialStep<'_, NX, NU>,
+    curve: Curve<'_, NX, NU>,
     barrier: Option<&Barrier<'_, NX, NU>>,
     xo: &mut [SVector<f64, NX>],
     uo: &mut [SVector<f64, NU>],
@@ -53,7 +60,7 @@ where
 {
     let out = Trajectory::new(xo, uo, data);
     linearized_behind(st, system, &out, lin, |progress| {
-        project(system, cost, x0, xb, ub, k, dir, barrier, &out, progress)
+        project(system, cost, curve, barrier, &out, progress)
     })
 }
 
@@ -129,15 +136,12 @@ multiversion! {
     pub(super) fn project / project_fast<const NX: usize, const NU: usize; S: DiscreteSystem<NX, NU>, L: Objective<NX, NU>>(
         system: &S,
         cost: &L,
-        x0: &SVector<f64, NX>,
-        xb: &[SVector<f64, NX>],
-        ub: &[SVector<f64, NU>],
-        k: &[SMatrix<f64, NU, NX>],
-        dir: TrialStep<'_, NX, NU>,
+        curve: Curve<'_, NX, NU>,
         barrier: Option<&Barrier<'_, NX, NU>>,
         out: &Trajectory<'_, S::StageData, NX, NU>,
         progress: Option<&Progress>,
     ) -> Projected {
+        let Curve { x0, xb, ub, k, dir } = curve;
         let n = ub.len();
         // SAFETY (every access to `out`): this loop is its only writer; it writes stage `i`
         // (`u_i`, `data_i`, `x_{i+1}`) before publishing `i + 1` and then only reads it.

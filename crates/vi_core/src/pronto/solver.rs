@@ -6,7 +6,7 @@ use nalgebra::{SMatrix, SVector};
 use super::budget::{Budget, Clock, StdClock, UnitStats};
 use super::direction::direction;
 use super::linesearch::{Armijo, armijo, stop_before};
-use super::projection::{project_linearized, rollout_linearized};
+use super::projection::{Curve, project_linearized, rollout_linearized};
 use super::result::{
     DirectionView, HistoryEntry, InitialGuess, ProntoError, SolveInfo, SolveStatus,
 };
@@ -364,11 +364,13 @@ where
                     st,
                     &self.system,
                     &self.cost,
-                    x0,
-                    &ws.x,
-                    &ws.ut,
-                    &ws.kproj,
-                    None,
+                    Curve {
+                        x0,
+                        xb: &ws.x,
+                        ub: &ws.ut,
+                        k: &ws.kproj,
+                        dir: None,
+                    },
                     barrier,
                     &mut ws.xt,
                     &mut ws.u,
@@ -398,11 +400,13 @@ where
                     st,
                     &self.system,
                     &self.cost,
-                    x0,
-                    x,
-                    u,
-                    &ws.kproj,
-                    None,
+                    Curve {
+                        x0,
+                        xb: x,
+                        ub: u,
+                        k: &ws.kproj,
+                        dir: None,
+                    },
                     barrier,
                     &mut ws.xt,
                     &mut ws.ut,
@@ -432,11 +436,13 @@ where
                     st,
                     &self.system,
                     &self.cost,
-                    x0,
-                    &ws.x,
-                    &ws.u,
-                    &ws.kproj,
-                    None,
+                    Curve {
+                        x0,
+                        xb: &ws.x,
+                        ub: &ws.u,
+                        k: &ws.kproj,
+                        dir: None,
+                    },
                     barrier,
                     &mut ws.xt,
                     &mut ws.ut,
