@@ -11,14 +11,17 @@
 //! # Hand-offs that never wait for a wake-up
 //! Each parallel loop is a *pass*: a closure that any number of threads may run at once,
 //! each claiming the next chunk (or pipeline piece) until none is left. The calling thread
-//! publishes the pass on the pool's [`Team`] board and runs it itself; the workers, which
+//! publishes the pass on the pool's `Team` board and runs it itself; the workers, which
 //! spin on the board for as long as the session is open, join within a microsecond, and a
 //! worker that is late only means the calling thread claims more. Nothing in a session
 //! sleeps: measured on this project's 2-core virtual machine (`benches/README.md`), a
 //! sleeping worker took 20–50 µs to wake (rayon's own hand-off, `join` and `install`, parks
 //! idle workers after a few microseconds), and a core that had been idle then ran the
 //! work at about half speed for the next ~0.8 ms, so that the second thread gained nothing
-//! at 2000 stages. Between sessions the workers park.
+//! at 2000 stages. Rayon has no setting for how long an idle worker keeps looking for work
+//! before it parks (one was proposed as `RAYON_ROUNDS_UNTIL_SLEEPY` in rayon-rs/rayon#684
+//! and declined), so rayon hosts the threads and the board does the hand-offs. Between
+//! sessions the workers park.
 //!
 //! # Bit-identical for any thread count
 //! Every stage's result is a function of that stage's inputs only and is computed by the

@@ -244,7 +244,7 @@ impl Embedding {
         })
     }
 
-    /// Writes the user array `user` into `padded` at `index` (padded[index[i]] = user[i]),
+    /// Writes the user array `user` into `padded` at `index` (`padded[index[i]] = user[i]`),
     /// setting every other padded slot to zero. `index` is [`Embedding::states`],
     /// [`Embedding::inputs`] or [`Embedding::configs`].
     ///
@@ -258,7 +258,7 @@ impl Embedding {
         }
     }
 
-    /// Reads the user array back from `padded` (user[i] = padded[index[i]]).
+    /// Reads the user array back from `padded` (`user[i] = padded[index[i]]`).
     ///
     /// # Panics
     /// If the lengths disagree with `index` (a programming error).
