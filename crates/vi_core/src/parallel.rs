@@ -259,7 +259,8 @@ impl Stages<'_> {
         into_inner(lowest).map_or(Ok(()), Err)
     }
 
-    /// Runs `lead`, a loop along the horizon that [`Progress::publish`]es how far it got, on
+    /// Runs `lead`, a loop along the horizon that reports how far it got
+    /// ([`Progress::stage_done`]), on
     /// the calling thread and, in parallel, `follow(k)` for every stage `k < n` as soon as
     /// `lead` has published it: the workers take chunks of [`CHUNK_STAGES`] stages behind
     /// `lead`, and the calling thread takes those left when `lead` returns. Returns `lead`'s
@@ -532,10 +533,15 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// Stages `0..k` are complete: their outputs do not change for the rest of the loop.
+    /// Stage `k − 1` of `n` is complete (and every stage before it): their outputs do not
+    /// change for the rest of the loop. Published a chunk of [`CHUNK_STAGES`] at a time (and
+    /// at the last stage): a store per stage would move the counter's cache line between
+    /// the cores at every stage.
     #[inline]
-    pub fn publish(&self, k: usize) {
-        self.done.store(k, Ordering::Release);
+    pub fn stage_done(&self, k: usize, n: usize) {
+        if k.is_multiple_of(CHUNK_STAGES) || k == n {
+            self.done.store(k, Ordering::Release);
+        }
     }
 
     fn reached(&self, k: usize) -> bool {
@@ -573,7 +579,8 @@ fn spin_until(mut done: impl FnMut() -> bool) {
     }
 }
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+/// Locks `m`, also after a panic poisoned it (the data are only plain recursion states).
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::StepError;
-use crate::parallel::{CHUNK_STAGES, Progress, SharedSlice};
+use crate::parallel::{Progress, SharedSlice};
 
 /// A discrete-time system `x_{k+1} = f(x_k, u_k)` with exact first and second derivatives.
 ///
@@ -164,6 +164,27 @@ impl<'a, D, const NX: usize, const NU: usize> Trajectory<'a, D, NX, NU> {
     }
 }
 
+/// Stage `k` of a sequential loop over shared stage data: the guess that continues from
+/// stage `k − 1`'s root (cold at `k = 0`) and stage `k`'s data to fill.
+///
+/// # Safety
+/// The calling loop is the only one writing `data` at `k` and reading it at `k − 1` for
+/// writing (see [`Trajectory`]).
+#[allow(clippy::mut_from_ref)] // a `SharedSlice` hands out disjoint entries mutably
+pub(crate) unsafe fn continued_stage<'s, const NX: usize, D>(
+    data: &'s SharedSlice<'_, D>,
+    k: usize,
+) -> (StepGuess<'s, NX, D>, &'s mut D) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        let guess = match k {
+            0 => StepGuess::Cold,
+            _ => StepGuess::Continue(&data.slice(k - 1..k)[0]),
+        };
+        (guess, &mut data.slice_mut(k..k + 1)[0])
+    }
+}
+
 /// [`rollout`] into shared states and stage data, publishing its progress a chunk at a
 /// time when `progress` is given (see [`Trajectory`]).
 pub(crate) fn rollout_into<S, const NX: usize, const NU: usize>(
@@ -190,12 +211,7 @@ where
             return Err((k, StepError::OutOfDomain("input")));
         }
         let xk = unsafe { xs.slice(k..k + 1)[0] };
-        // The previous stage's root is the guess.
-        let guess = match k {
-            0 => StepGuess::Cold,
-            _ => StepGuess::Continue(unsafe { &data.slice(k - 1..k)[0] }),
-        };
-        let stage = unsafe { &mut data.slice_mut(k..k + 1)[0] };
+        let (guess, stage) = unsafe { continued_stage(data, k) };
         let xn = system
             .step_guessed(&xk, uk, guess, stage)
             .map_err(|e| (k, e))?;
@@ -203,10 +219,8 @@ where
             return Err((k, StepError::NonFinite("state")));
         }
         unsafe { xs.slice_mut(k + 1..k + 2)[0] = xn };
-        if let Some(p) = progress
-            && ((k + 1).is_multiple_of(CHUNK_STAGES) || k + 1 == n)
-        {
-            p.publish(k + 1);
+        if let Some(p) = progress {
+            p.stage_done(k + 1, n);
         }
     }
     Ok(())

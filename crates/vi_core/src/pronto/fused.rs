@@ -29,10 +29,10 @@ use super::workspace::Workspace;
 use crate::cost::{CostHessian, Objective};
 use crate::limits::Barrier;
 use crate::lqr::{lq_step, multiversion, riccati_step};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Mutex, MutexGuard, PoisonError};
 
-use crate::parallel::{SharedSlice, Stages};
+use crate::parallel::{SharedSlice, Stages, lock};
 use crate::system::DiscreteSystem;
 
 /// Stages per pipeline chunk (fixed: independent of the thread count).
@@ -206,10 +206,6 @@ where
         model: model_failed.into_inner() == usize::MAX,
         lq: lq_failed.into_inner() == usize::MAX,
     }
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 multiversion! {

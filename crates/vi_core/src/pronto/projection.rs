@@ -11,8 +11,8 @@ use crate::cost::Objective;
 use crate::error::StepError;
 use crate::limits::Barrier;
 use crate::lqr::multiversion;
-use crate::parallel::{CHUNK_STAGES, Progress, SharedSlice, Stages};
-use crate::system::{DiscreteSystem, StepGuess, Trajectory, rollout_into};
+use crate::parallel::{Progress, SharedSlice, Stages};
+use crate::system::{DiscreteSystem, Trajectory, continued_stage, rollout_into};
 
 /// A projection's tracking cost and barrier, or the failing stage and why.
 pub(super) type Projected = Result<(f64, f64), (usize, StepError)>;
@@ -165,12 +165,7 @@ multiversion! {
             if !system.input_in_domain(&u) {
                 return Err((i, StepError::OutOfDomain("input")));
             }
-            // The previous stage's root is the guess.
-            let guess = match i {
-                0 => StepGuess::Cold,
-                _ => StepGuess::Continue(unsafe { &out.data.slice(i - 1..i)[0] }),
-            };
-            let stage = unsafe { &mut out.data.slice_mut(i..i + 1)[0] };
+            let (guess, stage) = unsafe { continued_stage(&out.data, i) };
             let xn = system
                 .step_guessed(&xi, &u, guess, stage)
                 .map_err(|e| (i, e))?;
@@ -185,12 +180,8 @@ multiversion! {
                 out.u.slice_mut(i..i + 1)[0] = u;
                 out.x.slice_mut(i + 1..i + 2)[0] = xn;
             }
-            // Published a chunk at a time: a store per stage would move the counter's cache
-            // line between the cores at every stage.
-            if let Some(p) = progress
-                && ((i + 1).is_multiple_of(CHUNK_STAGES) || i + 1 == n)
-            {
-                p.publish(i + 1);
+            if let Some(p) = progress {
+                p.stage_done(i + 1, n);
             }
         }
         let xn = unsafe { out.x.slice(n..n + 1)[0] };

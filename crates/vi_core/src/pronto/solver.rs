@@ -354,13 +354,12 @@ where
         // The workers linearize a projected start behind its projection (the direction
         // re-solves the stages first with `resolve_stages`: nothing to gain then).
         let lin = !self.settings.resolve_stages;
-        ws.trial_linearized = false;
-        let res = match init {
+        let (res, linearized) = match init {
             InitialGuess::Inputs(u) if barrier.is_some() => {
                 // The open-loop guess, saturated: a projection with zero gains.
                 ws.kproj.iter_mut().for_each(|k| *k = SMatrix::zeros());
                 ws.ut.copy_from_slice(u);
-                project_linearized(
+                let (res, _) = project_linearized(
                     st,
                     &self.system,
                     &self.cost,
@@ -376,9 +375,8 @@ where
                     &mut ws.u,
                     &mut ws.datat,
                     None,
-                )
-                .0
-                .inspect(|_| ws.ut.copy_from_slice(&ws.u))
+                );
+                (res.inspect(|_| ws.ut.copy_from_slice(&ws.u)), false)
             }
             InitialGuess::Inputs(u) => {
                 ws.ut.copy_from_slice(u);
@@ -391,12 +389,14 @@ where
                     &mut ws.datat,
                     lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
                 );
-                ws.trial_linearized = linearized;
-                res.map(|()| (self.cost.value(&ws.xt, &ws.ut), 0.0))
+                (
+                    res.map(|()| (self.cost.value(&ws.xt, &ws.ut), 0.0)),
+                    linearized,
+                )
             }
             InitialGuess::Project { x, u, k } => {
                 ws.kproj.copy_from_slice(k);
-                let (res, linearized) = project_linearized(
+                project_linearized(
                     st,
                     &self.system,
                     &self.cost,
@@ -412,9 +412,7 @@ where
                     &mut ws.ut,
                     &mut ws.datat,
                     lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
-                );
-                ws.trial_linearized = linearized;
-                res
+                )
             }
             InitialGuess::Previous { shift } => {
                 if !self.has_gains {
@@ -432,7 +430,7 @@ where
                     let last = ws.kproj[n - 1];
                     ws.kproj[n - s..].iter_mut().for_each(|v| *v = last);
                 }
-                let (res, linearized) = project_linearized(
+                project_linearized(
                     st,
                     &self.system,
                     &self.cost,
@@ -448,11 +446,10 @@ where
                     &mut ws.ut,
                     &mut ws.datat,
                     lin.then_some((&mut ws.at[..], &mut ws.bt[..])),
-                );
-                ws.trial_linearized = linearized;
-                res
+                )
             }
         };
+        ws.trial_linearized = linearized;
         match res {
             Ok(jb) => {
                 ws.accept_trial();

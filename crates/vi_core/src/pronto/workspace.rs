@@ -63,15 +63,7 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
     /// (before anything is allocated), [`InputError::OutOfMemory`] when the allocator
     /// refuses.
     pub(super) fn new(n: usize, trial_lin: bool) -> Result<Self, InputError> {
-        let per_stage = Self::STAGE_BYTES + if trial_lin { Self::TRIAL_LIN_BYTES } else { 0 };
-        let limit = MAX_WORKSPACE_BYTES / per_stage.max(1);
-        if n > limit {
-            return Err(InputError::TooLarge {
-                name: "horizon",
-                limit,
-                got: n,
-            });
-        }
+        Self::check_size(n, trial_lin)?;
         let h = "horizon";
         Ok(Self {
             x: try_vec(h, n + 1, SVector::zeros())?,
@@ -101,6 +93,20 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
         })
     }
 
+    /// [`InputError::TooLarge`] when a workspace of horizon `n` exceeds the byte budget.
+    fn check_size(n: usize, trial_lin: bool) -> Result<(), InputError> {
+        let per_stage = Self::STAGE_BYTES + if trial_lin { Self::TRIAL_LIN_BYTES } else { 0 };
+        let limit = MAX_WORKSPACE_BYTES / per_stage.max(1);
+        if n > limit {
+            return Err(InputError::TooLarge {
+                name: "horizon",
+                limit,
+                got: n,
+            });
+        }
+        Ok(())
+    }
+
     /// Makes or frees the room for the trial's linearizations (outside a solve).
     pub(super) fn set_trial_lin(&mut self, trial_lin: bool) -> Result<(), InputError> {
         let n = self.u.len();
@@ -108,14 +114,7 @@ impl<D: Clone + Default, const NX: usize, const NU: usize> Workspace<D, NX, NU> 
             return Ok(());
         }
         if trial_lin {
-            let limit = MAX_WORKSPACE_BYTES / (Self::STAGE_BYTES + Self::TRIAL_LIN_BYTES);
-            if n > limit {
-                return Err(InputError::TooLarge {
-                    name: "horizon",
-                    limit,
-                    got: n,
-                });
-            }
+            Self::check_size(n, true)?;
             self.at = try_vec("horizon", n, SMatrix::zeros())?;
             self.bt = try_vec("horizon", n, SMatrix::zeros())?;
         } else {
