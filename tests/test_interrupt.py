@@ -47,13 +47,14 @@ PRELUDE = textwrap.dedent(
         os.kill(os.getpid(), signal.SIGINT)
 
     def run(call):
-        threading.Timer(0.3, fire).start()
         start = time.perf_counter()
+        threading.Timer(0.3, fire).start()
         try:
             call()
         except KeyboardInterrupt:
             end = time.perf_counter()
-            print(json.dumps({"latency": end - sent[0], "ran": end - start}))
+            print(json.dumps({"latency": end - sent[0], "signal_at": sent[0] - start,
+                              "ran": end - start}))
         else:
             print(json.dumps({"finished": time.perf_counter() - start}))
     """
@@ -114,7 +115,9 @@ def test_sigint_interrupts_a_long_call(case: str) -> None:
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert "latency" in result, f"the call finished without noticing SIGINT: {result}"
-    # The call was still running when the signal came (0.3 s in) and stopped soon after.
-    assert result["ran"] >= 0.3
+    # The signal came while the call ran (it was raised inside the call, not after it
+    # returned: a finished call prints "finished"), and the call stopped soon after.
+    # Orders of events, not the timer's 0.3 s: a timer may fire a hair early on its clock.
+    assert 0.0 < result["signal_at"] <= result["ran"], result
     assert result["latency"] < 1.0, result
     print(case, result)

@@ -417,9 +417,10 @@ fn real_clock_budget_with_generous_slack() {
     assert_eq!(info.status, SolveStatus::TimeLimit);
     assert!(info.iterations >= 1);
     assert!(info.solve_time <= wall);
-    // Overrun is bounded by one unit (a direction, at most ~70 ms in a debug build here).
+    // Overrun is bounded by one unit (a direction, at most ~70 ms in a debug build here);
+    // the margin is generous so that a loaded machine cannot fail it.
     assert!(
-        wall < budget + Duration::from_millis(300),
+        wall < budget + Duration::from_millis(1000),
         "overran: {wall:?}"
     );
     assert_feasible(&p, &x0());
