@@ -21,13 +21,11 @@
 //! trait takes `NQ`, `ND`, `NK`, `NC` (and `NF`, default 0) separately; implementations and users check
 //! `NQ == ND + NK` with a compile-time assertion (see [`Mechanics::DIMENSIONS_OK`]).
 
+pub mod crane;
 pub mod frames;
-pub mod planar_crane;
-pub mod spatial_crane;
 
+pub use crane::{CraneParameters, PlanarCrane, SpatialCrane};
 pub use frames::{FrameSystem, FramesMechanics, InvalidModel};
-pub use planar_crane::{CraneParameters, PlanarCrane};
-pub use spatial_crane::SpatialCrane;
 
 use nalgebra::{SMatrix, SVector};
 
