@@ -115,3 +115,59 @@ def test_bad_resolve_stages_is_named(crane) -> None:  # type: ignore[no-untyped-
     X, U = window(10)
     with pytest.raises(TypeError, match="resolve_stages"):
         craneopt.optimize(vi, X[0], X, U, Q_SEED, R_SEED, resolve_stages=1)  # type: ignore[arg-type]
+
+
+
+def _spatial_vi() -> tuple[object, np.ndarray, np.ndarray]:
+    """The spatial crane's VI; the robot and the mass moved 5 cm in x (on the string)."""
+    vi = craneopt.MidpointVI(craneopt.SpatialCrane(), dt=DT)
+    x0 = np.zeros(12)
+    x0[5] = 1.0
+    start = x0.copy()
+    start[[0, 3]] += 0.05
+    return vi, start, np.array([0.0, 0.0, 1.0])
+
+
+def _planar_rk4() -> tuple[object, np.ndarray, np.ndarray]:
+    """The planar crane's RK4 (minimal coordinates); the string 0.05 rad off the vertical."""
+    rk = craneopt.RK4(craneopt.PlanarCrane(), dt=DT, substeps=2)
+    return rk, np.array([0.05, 0.0, 0.0, 1.0, 0.0, 0.0]), np.array([0.0, 1.0])
+
+
+def _frames_cart_pendulum() -> tuple[object, np.ndarray, np.ndarray]:
+    """A frames system: a pendulum on a kinematic cart with a joint torque input."""
+    from craneopt import frames as tf
+
+    system = tf.System()
+    system.import_frames([
+        tf.tx("xc", name="cart", kinematic=True), [
+            tf.rz("th", name="joint"), [tf.ty(-0.5, name="bob", mass=0.3)]]])
+    tf.Gravity(system, (0, -9.81, 0))
+    tf.Damping(system, 0.02)
+    tf.ConfigForce(system, "th", "torque")
+    # x = [th, xc, p_th, v_xc], u = [torque, xc]; the pendulum 0.05 rad off the vertical.
+    return craneopt.MidpointVI(system, dt=DT), np.array([0.05, 0, 0, 0]), np.zeros(2)
+
+
+@pytest.mark.parametrize("make", [_spatial_vi, _planar_rk4, _frames_cart_pendulum],
+                         ids=["spatial-vi", "planar-rk4", "frames"])
+def test_other_systems_are_bit_identical_for_any_thread_count(make) -> None:  # type: ignore[no-untyped-def]
+    """The same property on every kind of model: the team runs the same per-stage calls of
+    whatever system it is given (the stage data differ in size and layout)."""
+    model, start, u_rest = make()
+    n = 320  # above the threshold (200 stages)
+    t = DT * (np.arange(n) + 1)
+    U = u_rest + 0.1 * np.sin(np.outer(t, 0.5 + 0.3 * np.arange(len(u_rest))))
+    X = model.rollout(start, U)
+    if isinstance(model, craneopt.RK4):
+        X = np.array([model.output(x) for x in X])  # the cost is on the crane's output
+    Q, R = np.eye(X.shape[1]), 0.1 * np.eye(len(u_rest))
+    # The reference is the rollout from `start` of U shifted: the solve has work to do.
+    U_ref = U + 0.02
+    sols = [craneopt.optimize(model, start, X, U_ref, Q, R, tolerance=1e-9, threads=k)
+            for k in (1, 2, 3)]
+    assert sols[0].status == craneopt.Status.CONVERGED
+    assert sols[0].iterations >= 2
+    for other in sols[1:]:
+        for a, b in zip(solution_arrays(sols[0]), solution_arrays(other), strict=True):
+            assert np.array_equal(a, b)
