@@ -1,5 +1,7 @@
 //! A solve and controller steps on worker threads allocate nothing: every thread's
-//! allocations are counted (this binary holds one test, so nothing else runs meanwhile).
+//! allocations are counted. The binary has no test harness (`harness = false` in
+//! Cargo.toml): its only threads are `main` and the pool's workers, so nothing else runs
+//! meanwhile.
 //! The workers and their board are made with the optimizer; a solve's session, its passes
 //! and their claims are atomics, a mutex and a condition variable (`parallel.rs`). The
 //! single-thread solve is checked the same way in `pronto_alloc`.
@@ -34,7 +36,11 @@ fn u_ref(i: usize) -> U {
     U::new(x[2], x[3])
 }
 
-#[test]
+fn main() {
+    threaded_solves_and_controller_steps_allocate_nothing();
+    println!("pronto_threads_alloc: threaded solves and controller steps allocate nothing: ok");
+}
+
 fn threaded_solves_and_controller_steps_allocate_nothing() {
     let n = 3 * PARALLEL_MIN_STAGES / 2;
     let vi = CraneVI::new(PlanarCrane::SEED, DT).unwrap();
