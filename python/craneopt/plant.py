@@ -37,9 +37,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import vector as _vector
 from ._optional import require
-from .systems import known_layout, layout
+from .systems import Layout, known_layout, layout
 
-__all__ = ["ContinuousCrane", "ContinuousSpatialCrane", "continuous_plant", "crane_parameters"]
+__all__ = [
+    "ContinuousCrane",
+    "ContinuousFramesPlant",
+    "ContinuousSpatialCrane",
+    "continuous_plant",
+    "crane_parameters",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -75,7 +81,7 @@ class _ContinuousPlant:
     """What the continuous plants share: the parameters, the integrator settings and the
     rollout over periods (each plant has its ``LAYOUT``, ``reset``, ``state``, ``advance``)."""
 
-    LAYOUT = PLANAR
+    LAYOUT: Layout = PLANAR
     mass: float
     gravity: float
     damping: float
@@ -83,6 +89,9 @@ class _ContinuousPlant:
 
     def _setup(self, crane: Any, dt: float, rtol: float, atol: float, method: str) -> None:
         self.mass, self.gravity, self.damping, self.robot_height = crane_parameters(crane)
+        self._setup_solver(dt, rtol, atol, method)
+
+    def _setup_solver(self, dt: float, rtol: float, atol: float, method: str) -> None:
         self._solve_ivp: Any = require("scipy.integrate", "sim", "the continuous plant").solve_ivp
         dtf = float(dt)
         if not (math.isfinite(dtf) and dtf > 0.0):
@@ -382,10 +391,139 @@ class ContinuousSpatialCrane(_ContinuousPlant):
         return self.state()
 
 
-def continuous_plant(crane: Any, dt: float, x0: ArrayLike | None = None,
-                     **kwargs: Any) -> ContinuousCrane | ContinuousSpatialCrane:
-    """The continuous plant of ``crane`` (:class:`ContinuousCrane` for the planar crane,
-    :class:`ContinuousSpatialCrane` for the spatial one); ``ValueError`` naming any other."""
+def _frames_core(system: Any) -> Any:
+    """The compiled ``FramesSystem`` of a frames system, or None for anything else."""
+    from ._core import FramesSystem
+
+    if isinstance(system, FramesSystem):
+        return system
+    get = getattr(system, "__craneopt_system__", None)
+    core = get() if callable(get) else None
+    return core if isinstance(core, FramesSystem) else None
+
+
+class ContinuousFramesPlant(_ContinuousPlant):
+    """The continuous dynamics of a frames system (:mod:`craneopt.frames`) integrated with
+    ``solve_ivp``: the same Lagrangian, damping, force inputs and distance constraints that
+    its :class:`craneopt.MidpointVI` discretizes.
+
+    Over a period the kinematic configurations move linearly from their values to the
+    input's (constant velocity ``v_k``), the force inputs are held, and the dynamic ones
+    follow the constrained Euler-Lagrange equations (``FramesSystem.continuous_accelerations``:
+    ``M_dd q̈_d = ∂L/∂q_d − (∂²L/∂q̇_d∂q) q̇ + F + F_u + J_dᵀ λ`` with ``J q̈ + q̇ᵀ∂²h q̇ = 0``).
+    At a period end ``v_k`` jumps and the prescribed motion's impulse changes the dynamic
+    momenta by a constraint impulse only (``FramesSystem.velocity_jump``, the rule of the
+    crane plants: the velocity across a string is continuous). Each period ends with the
+    configuration and the velocity put back on the constraints (``project_configuration``,
+    a correction of the integration's drift, ~1e-12).
+
+    Parameters
+    ----------
+    system
+        A ``craneopt.frames.System`` or a ``craneopt._core.FramesSystem``.
+    dt
+        Control period [s] (> 0).
+    x0
+        Initial discrete-view state ``(nx,)`` = ``[q (nq), p (nd), v_k (nk)]`` (the VI's
+        layout: momenta ``∂L/∂q̇_d``, kinematic velocities of the period just ended;
+        default: all zero). See :meth:`reset`.
+    rtol, atol, method
+        ``solve_ivp`` settings (defaults 1e-11, 1e-12, ``"DOP853"``).
+    alpha
+        Baumgarte rate [1/s] (>= 0, default 0: the exact equations, drift corrected at
+        period ends).
+    """
+
+    def __init__(
+        self,
+        system: Any,
+        dt: float,
+        x0: ArrayLike | None = None,
+        *,
+        rtol: float = 1e-11,
+        atol: float = 1e-12,
+        method: str = "DOP853",
+        alpha: float = 0.0,
+    ) -> None:
+        core = _frames_core(system)
+        if core is None:
+            raise TypeError(
+                f"system: ContinuousFramesPlant needs a frames system, got {type(system).__name__}"
+            )
+        self.system = core
+        self.LAYOUT = layout(system)
+        self._setup_solver(dt, rtol, atol, method)
+        a = float(alpha)
+        if not (math.isfinite(a) and a >= 0.0):
+            raise ValueError(f"alpha must be >= 0 and finite, got {alpha!r}")
+        self.alpha: float = a
+        lay = self.LAYOUT
+        self.t: float = 0.0
+        self.q: FloatArray = np.zeros(lay.nq)
+        self.v: FloatArray = np.zeros(lay.nq)
+        self.reset(np.zeros(lay.nx) if x0 is None else x0)
+
+    def reset(self, x0: ArrayLike, t0: float = 0.0) -> None:
+        """Set the plant from a discrete-view state ``x0 (nx,)`` at time ``t0`` [s]: the
+        configuration is moved onto the constraints along the dynamic configurations, the
+        dynamic velocities are those of the momenta ``x0[p]``, projected onto the velocity
+        constraints."""
+        lay = self.LAYOUT
+        x = _vector("x0", x0, lay.nx)
+        q, _ = self.system.project_configuration(x[: lay.nq])
+        vk = np.array(x[lay.velocities])
+        v = np.concatenate([self.system.velocity_of_momentum(q, x[lay.momenta], vk), vk])
+        v[: lay.nd] = self.system.velocity_jump(q, v, vk)
+        self.q, self.v, self.t = np.asarray(q), v, float(t0)
+
+    def state(self) -> FloatArray:
+        """The discrete-view state ``(nx,)`` at the current time."""
+        lay = self.LAYOUT
+        return np.concatenate([self.q, self.system.momentum(self.q, self.v), self.v[lay.nd:]])
+
+    def energy(self) -> float:
+        """Mechanical energy ``T + V`` [J] at the current time."""
+        return float(self.system.energy(self.q, self.v))
+
+    def advance(self, u: ArrayLike, dt: float | None = None) -> FloatArray:
+        """Integrate one period: force inputs ``u[:nf]`` held, kinematic configurations
+        moving linearly to ``u[nf:]``. Returns the discrete-view state ``(nx,)``."""
+        lay = self.LAYOUT
+        uu = _vector("u", u, lay.nu)
+        h = self.dt if dt is None else float(dt)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        nd, nf = lay.nd, lay.nf
+        uf, qk_end = uu[:nf], uu[nf:]
+        qk0 = self.q[nd:].copy()
+        vk = (qk_end - qk0) / h
+        sysm, alpha, t0 = self.system, self.alpha, self.t
+        vd0 = sysm.velocity_jump(self.q, self.v, vk)
+
+        def rhs(t: float, y: FloatArray) -> FloatArray:
+            q = np.concatenate([y[:nd], qk0 + vk * (t - t0)])
+            v = np.concatenate([y[nd:], vk])
+            return np.concatenate([y[nd:], sysm.continuous_accelerations(q, v, uf, alpha)])
+
+        sol = self._solve_ivp(rhs, (t0, t0 + h), np.concatenate([self.q[:nd], vd0]),
+                              method=self.method, rtol=self.rtol, atol=self.atol)
+        if not sol.success:  # pragma: no cover - a smooth ODE away from singularities
+            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
+        q, _ = sysm.project_configuration(np.concatenate([sol.y[:nd, -1], qk_end]))
+        v = np.concatenate([sol.y[nd:, -1], vk])
+        v[:nd] = sysm.velocity_jump(q, v, vk)  # back on the velocity constraints
+        self.q, self.v, self.t = np.asarray(q), v, t0 + h
+        return self.state()
+
+
+def continuous_plant(
+    crane: Any, dt: float, x0: ArrayLike | None = None, **kwargs: Any
+) -> ContinuousCrane | ContinuousSpatialCrane | ContinuousFramesPlant:
+    """The continuous plant of a system: :class:`ContinuousCrane` for the planar crane,
+    :class:`ContinuousSpatialCrane` for the spatial one, :class:`ContinuousFramesPlant` for
+    a frames system; ``ValueError`` naming any other."""
+    if _frames_core(crane) is not None:
+        return ContinuousFramesPlant(crane, dt, x0, **kwargs)
     lay = layout(crane, default=PLANAR)
     if lay.state_names == SPATIAL.state_names:
         return ContinuousSpatialCrane(crane, dt, x0, **kwargs)

@@ -45,7 +45,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._explicit import MinimalStateController, controller_model
 from .estimation import ExtendedKalmanFilter, process_noise
-from .plant import ContinuousCrane, ContinuousSpatialCrane, continuous_plant, crane_parameters
+from .plant import (
+    ContinuousCrane,
+    ContinuousFramesPlant,
+    ContinuousSpatialCrane,
+    _frames_core,
+    continuous_plant,
+    crane_parameters,
+)
 from .reference import Reference
 from .systems import Layout, default_weights, known_layout, layout, status_name
 
@@ -542,13 +549,14 @@ def _mass_scale(system: Any) -> float:
     return 1.0
 
 
-def _check_plant(plant: str, lay: Layout) -> None:
-    """The continuous plant exists for the planar and the spatial crane (``ValueError``
-    naming any other system)."""
-    if plant == "continuous" and lay.system_name not in ("PlanarCrane", "SpatialCrane"):
+def _check_plant(plant: str, crane: Any, lay: Layout) -> None:
+    """The continuous plant exists for the planar and the spatial crane and for frames
+    systems (``ValueError`` naming any other system)."""
+    if (plant == "continuous" and lay.system_name not in ("PlanarCrane", "SpatialCrane")
+            and _frames_core(crane) is None):
         raise ValueError(
-            f"plant='continuous' is implemented for PlanarCrane and SpatialCrane, not for "
-            f"{lay.system_name}; use plant='vi'"
+            f"plant='continuous' is implemented for PlanarCrane, SpatialCrane and frames "
+            f"systems, not for {lay.system_name}; use plant='vi'"
         )
 
 
@@ -733,7 +741,7 @@ def run_closed_loop(
     if not (estimator is None or estimator == "ekf" or isinstance(estimator, ExtendedKalmanFilter)):
         raise ValueError(f"estimator must be None, 'ekf' or an ExtendedKalmanFilter, got {estimator!r}")
     lay = _layout(crane)
-    _check_plant(plant, lay)
+    _check_plant(plant, crane, lay)
     pcrane = _check_plant_crane(plant_crane, crane, lay)
     _check_limits(limits, lay)
     u_off = np.zeros(lay.nu) if input_offset is None else lay.vector(
@@ -797,7 +805,7 @@ def run_closed_loop(
                          "start on its own string), not for a frames system")
     x0_seen = np.array(X[0])
     x0_seen[cfg] -= q_off
-    cplant: ContinuousCrane | ContinuousSpatialCrane | None = None
+    cplant: ContinuousCrane | ContinuousSpatialCrane | ContinuousFramesPlant | None = None
     if plant == "continuous":
         cplant = continuous_plant(pcrane, dt, X[0])
     # the VI plant of a mismatched crane is its own integrator; the controller keeps ``vi``
@@ -1014,7 +1022,8 @@ def simulate_rhc(
         Optimizer stop on |DJ · direction| < tolerance (a real number > 0).
     plant
         ``"vi"``: the midpoint VI at dt (the reference's ideal plant); ``"continuous"``: the
-        continuous crane (:func:`craneopt.plant.continuous_plant`: the planar or the spatial one).
+        continuous system (:func:`craneopt.plant.continuous_plant`: the planar or the spatial
+        crane, or a frames system's constrained Euler-Lagrange equations).
     budget_s
         None (no time limit: solve to ``tolerance`` or ``max_iterations``), ``"realtime"``
         (one control period, dt: Algorithm 2's exit rule) or a float [s] > 0.
@@ -1118,7 +1127,7 @@ def simulate_rhc(
         raise TypeError(f"warm_start must be a bool, got {type(warm_start).__name__}")
     _check_reference(ref, crane)
     lay = _layout(crane)
-    _check_plant(plant, lay)
+    _check_plant(plant, crane, lay)
     n_sub = _int_at_least("substeps", substeps, 1)
     core = _core()
     dt = 1.0 / freq_f

@@ -13,11 +13,12 @@ use std::sync::Arc;
 
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use vi_core::KinematicMap;
+use vi_core::mechanics::Mechanics;
 use vi_core::mechanics::frames::{
     ConfigSpec, DistanceLength, DistanceSpec, ForceSpec, FrameKind, FrameSpec, FrameSystem,
     FrameValue, FramesMechanics, FramesSpec, FramesVILarge, FramesVIMedium, FramesVISmall,
@@ -28,7 +29,7 @@ use vi_core::rhc::RecedingHorizonController;
 use crate::controller::AnyRhc;
 use crate::convert::with_array;
 use crate::embed::{Embedding, Slots};
-use crate::errors::{guard, value_error};
+use crate::errors::{CraneoptError, guard, value_error};
 use crate::integrators::AnyVI;
 use crate::interrupt::Watched;
 use crate::systems::{Model, names};
@@ -439,6 +440,28 @@ impl PyFramesSystem {
         })
     }
 
+    /// Reads a finite vector of `n` values.
+    fn finite(&self, name: &str, x: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
+        let v: Vec<f64> = with_array(name, x, &[Some(n)], |v| Ok(v.iter().copied().collect()))?;
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(value_error(
+                name,
+                format!("must be finite, got {} at index {i}", v[i]),
+            )),
+            None => Ok(v),
+        }
+    }
+
+    /// One continuous-dynamics evaluation in the system's size class.
+    fn continuous(&self, q: &[f64], call: ContinuousCall<'_>) -> PyResult<(Vec<f64>, f64)> {
+        let sys = &self.inner;
+        match self.class {
+            SizeClass::Small => continuous_in::<6, 3, 3, 1, 1>(sys, q, call),
+            SizeClass::Medium => continuous_in::<10, 6, 4, 2, 2>(sys, q, call),
+            SizeClass::Large => continuous_in::<15, 11, 4, 3, 4>(sys, q, call),
+        }
+    }
+
     /// Reads `q` (nq,) for the accessors.
     fn configuration(&self, name: &str, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         let n = self.inner.nq();
@@ -578,6 +601,120 @@ impl PyFramesSystem {
         })
     }
 
+    /// The continuous dynamics' accelerations of the dynamic configurations, shape (nd,)
+    /// (m/s^2 or rad/s^2), at the configuration q (nq,), the velocity v (nq,) and the force
+    /// inputs u_force (nf,) held over the period; the kinematic configurations move at
+    /// constant velocity (their accelerations are 0). `alpha` (1/s, >= 0) adds Baumgarte
+    /// stabilization of the constraints' drift (0: the exact equations). Raises
+    /// CraneoptError where the mass matrix or the constraints are singular.
+    #[pyo3(signature = (q, v, u_force, alpha = 0.0))]
+    fn continuous_accelerations<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+        u_force: &Bound<'py, PyAny>,
+        alpha: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            if !(alpha.is_finite() && alpha >= 0.0) {
+                return Err(value_error(
+                    "alpha",
+                    format!("must be >= 0 and finite, got {alpha}"),
+                ));
+            }
+            let q = self.finite("q", q, self.inner.nq())?;
+            let v = self.finite("v", v, self.inner.nq())?;
+            let uf = self.finite("u_force", u_force, self.inner.nf())?;
+            let call = ContinuousCall::Accelerations {
+                v: &v,
+                uf: &uf,
+                alpha,
+            };
+            Ok(self.continuous(&q, call)?.0.into_pyarray(py))
+        })
+    }
+
+    /// The dynamic velocities, shape (nd,), just after the kinematic velocities change to
+    /// v_kinematic (nk,) at q (nq,), from the velocity v (nq,) before: the dynamic momenta
+    /// change by a constraint impulse only and the result satisfies the velocity
+    /// constraints (v_kinematic equal to v's kinematic part: the projection of v onto
+    /// them). What a period end does to the continuous plant.
+    fn velocity_jump<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+        v_kinematic: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let q = self.finite("q", q, self.inner.nq())?;
+            let v = self.finite("v", v, self.inner.nq())?;
+            let vk = self.finite("v_kinematic", v_kinematic, self.inner.nk())?;
+            let call = ContinuousCall::VelocityJump { v: &v, vk: &vk };
+            Ok(self.continuous(&q, call)?.0.into_pyarray(py))
+        })
+    }
+
+    /// The dynamic velocities, shape (nd,), of the momenta p (nd,) = dL/d(qdot_d) at q (nq,)
+    /// with kinematic velocities v_kinematic (nk,): the inverse of the state's momentum.
+    fn velocity_of_momentum<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        p: &Bound<'py, PyAny>,
+        v_kinematic: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let q = self.finite("q", q, self.inner.nq())?;
+            let p = self.finite("p", p, self.inner.nd())?;
+            let vk = self.finite("v_kinematic", v_kinematic, self.inner.nk())?;
+            let call = ContinuousCall::VelocityOfMomentum { p: &p, vk: &vk };
+            Ok(self.continuous(&q, call)?.0.into_pyarray(py))
+        })
+    }
+
+    /// The momenta dL/d(qdot_d), shape (nd,), at q (nq,) and v (nq,).
+    fn momentum<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let q = self.finite("q", q, self.inner.nq())?;
+            let v = self.finite("v", v, self.inner.nq())?;
+            Ok(self
+                .continuous(&q, ContinuousCall::Momentum { v: &v })?
+                .0
+                .into_pyarray(py))
+        })
+    }
+
+    /// q (nq,) moved onto the constraints along the dynamic configurations (least-norm
+    /// Gauss-Newton steps in the kinetic metric, at most 50) until max |h| <= tol (m^2):
+    /// returns (q, max |h|).
+    #[pyo3(signature = (q, tol = 1e-12))]
+    fn project_configuration<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        tol: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+        let max_steps = 50;
+        guard(|| {
+            if !(tol.is_finite() && tol > 0.0) {
+                return Err(value_error(
+                    "tol",
+                    format!("must be > 0 and finite, got {tol}"),
+                ));
+            }
+            let q = self.finite("q", q, self.inner.nq())?;
+            let (out, res) = self.continuous(&q, ContinuousCall::Project { tol, max_steps })?;
+            Ok((out.into_pyarray(py), res))
+        })
+    }
+
     fn __repr__(&self) -> String {
         let s = &self.inner;
         format!(
@@ -588,6 +725,86 @@ impl PyFramesSystem {
             s.frame_names().len()
         )
     }
+}
+
+// ------------------------------------------------------------- continuous dynamics
+
+/// What [`PyFramesSystem::continuous`] evaluates (user-sized arrays; `q` apart).
+enum ContinuousCall<'a> {
+    Accelerations {
+        v: &'a [f64],
+        uf: &'a [f64],
+        alpha: f64,
+    },
+    VelocityJump {
+        v: &'a [f64],
+        vk: &'a [f64],
+    },
+    VelocityOfMomentum {
+        p: &'a [f64],
+        vk: &'a [f64],
+    },
+    Momentum {
+        v: &'a [f64],
+    },
+    Project {
+        tol: f64,
+        max_steps: usize,
+    },
+}
+
+/// `call` at `q` in padded sizes: the user's dynamic and kinematic configurations lead
+/// their padded blocks (as in the class's integrator), the padding rests at 0. Returns the
+/// user-sized result and, for a projection, the final constraint residual.
+fn continuous_in<
+    const NQ: usize,
+    const ND: usize,
+    const NK: usize,
+    const NC: usize,
+    const NF: usize,
+>(
+    sys: &Arc<FrameSystem>,
+    q: &[f64],
+    call: ContinuousCall<'_>,
+) -> PyResult<(Vec<f64>, f64)> {
+    use vi_core::mechanics::continuous as cd;
+    let m = FramesMechanics::<NQ, ND, NK, NC, NF>::new(sys.clone()).map_err(invalid_model)?;
+    let nd = sys.nd();
+    let configs = |user: &[f64]| {
+        let mut p = SVector::<f64, NQ>::zeros();
+        for (i, &x) in user.iter().enumerate() {
+            p[if i < nd { i } else { ND + i - nd }] = x;
+        }
+        p
+    };
+    fn lead<const N: usize>(user: &[f64]) -> SVector<f64, N> {
+        let mut p = SVector::<f64, N>::zeros();
+        p.as_mut_slice()[..user.len()].copy_from_slice(user);
+        p
+    }
+    let singular = |e: cd::SingularDynamics| CraneoptError::new_err(e.to_string());
+    let qp = configs(q);
+    let dynamic = match call {
+        ContinuousCall::Accelerations { v, uf, alpha } => {
+            cd::accelerations(&m, &qp, &configs(v), &lead::<NF>(uf), alpha).map_err(singular)?
+        }
+        ContinuousCall::VelocityJump { v, vk } => {
+            cd::velocity_jump(&m, &qp, &configs(v), &lead::<NK>(vk)).map_err(singular)?
+        }
+        ContinuousCall::VelocityOfMomentum { p, vk } => {
+            cd::velocity_of_momentum(&m, &qp, &lead::<ND>(p), &lead::<NK>(vk)).map_err(singular)?
+        }
+        ContinuousCall::Momentum { v } => {
+            let p = m.lagrangian_gradient(&qp, &configs(v)).v;
+            SVector::<f64, ND>::from_fn(|i, _| p[i])
+        }
+        ContinuousCall::Project { tol, max_steps } => {
+            let (p, res) = cd::project_configuration(&m, &qp, tol, max_steps).map_err(singular)?;
+            let user = (0..q.len()).map(|i| p[if i < nd { i } else { ND + i - nd }]);
+            return Ok((user.collect(), res));
+        }
+    };
+    Ok((dynamic.as_slice()[..nd].to_vec(), 0.0))
 }
 
 // ------------------------------------------------------------------------ Model

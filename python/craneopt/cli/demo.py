@@ -383,16 +383,15 @@ def _cmd_demo_file(args: argparse.Namespace) -> int:
     """``craneopt demo --system FILE.py``: the closed loop of a user-defined system.
 
     The plant is the controller's own model, the ``MidpointVI`` of the file's system at
-    ``dt = 1/freq`` (``--noise``/``--estimator`` add measurement noise and the EKF); writes
+    ``dt = 1/freq`` (``--plant vi``), or its continuous dynamics (``--plant continuous``,
+    :class:`craneopt.plant.ContinuousFramesPlant`); ``--noise``/``--estimator`` add
+    measurement noise and the EKF. Writes
     the tracking figure, the frame tree at a few instants, its animation and
     ``demo_summary.json``."""
     from .. import plotting
     from ..sweep import resolve_budget
 
     require("matplotlib", "plot", "craneopt demo")
-    if args.plant != "vi":
-        raise CliError("--plant continuous exists for the built-in cranes; a system file runs "
-                       "on its own VI (--plant vi)")
     if _limits(args) is not None:
         raise CliError("--rail/--string/--max-speed are the planar crane's limits; a system "
                        "file defines its own 'limits'")
@@ -408,12 +407,14 @@ def _cmd_demo_file(args: argparse.Namespace) -> int:
     n = int(spec["horizon_steps"]) if args.horizon is None else max(1, round(args.horizon * freq))
     budget = resolve_budget(args.budget, freq)
     t_start = time.perf_counter()
+    plant = ("its continuous dynamics" if args.plant == "continuous"
+             else f"its MidpointVI at dt = {1 / freq:.4g} s")
     _say(args, f"craneopt demo --system {spec['path']}: {system!r}\n  {freq:g} Hz, N = {n} "
-               f"({n / freq:.3g} s), t_final {t_final:g} s, plant: its MidpointVI at dt = "
-               f"{1 / freq:.4g} s, tolerance {args.tolerance:g}")
+               f"({n / freq:.3g} s), t_final {t_final:g} s, plant: {plant}, tolerance "
+               f"{args.tolerance:g}")
     try:
         run = simulate_rhc(system, ref, freq=freq, horizon_steps=n, tolerance=args.tolerance,
-                           plant="vi", budget_s=budget, t_final=t_final, Q=spec["Q"],
+                           plant=args.plant, budget_s=budget, t_final=t_final, Q=spec["Q"],
                            R=spec["R"], noise_std=args.noise, estimator=_estimator(args),
                            limits=spec["limits"])
     except (TypeError, ValueError) as e:
@@ -434,7 +435,7 @@ def _cmd_demo_file(args: argparse.Namespace) -> int:
                               max_frames=40 if quick else 120)
         written.append(anim.saved_path)  # type: ignore[attr-defined]
     summary = {
-        "command": "demo", "system": str(spec["path"]), "quick": quick, "plant": "vi",
+        "command": "demo", "system": str(spec["path"]), "quick": quick, "plant": args.plant,
         "freq": freq, "horizon_steps": n, "t_final": t_final, "tolerance": args.tolerance,
         "budget": args.budget, "noise_std": args.noise, "estimator": args.estimator,
         "state_names": list(run.state_names), "input_names": list(run.input_names),

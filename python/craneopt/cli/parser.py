@@ -44,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--quick", action="store_true",
                    help="short runs and a tiny sweep (a few seconds)")
     d.add_argument("--plant", default="vi", choices=("vi", "continuous"),
-                   help="simulated plant: the VI itself or the continuous crane (default: vi)")
+                   help="simulated plant: the VI itself or the continuous system (the crane's, or a "
+                        "--system file's equations of motion; default: vi)")
     d.add_argument("--freqs", type=_positive_float, nargs="+", default=[10.0, 30.0],
                    metavar="HZ", help="control frequencies (default: 10 30)")
     d.add_argument("--horizon", type=_positive_float, default=None, metavar="S",

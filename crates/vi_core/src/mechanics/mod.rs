@@ -21,6 +21,7 @@
 //! trait takes `NQ`, `ND`, `NK`, `NC` (and `NF`, default 0) separately; implementations and users check
 //! `NQ == ND + NK` with a compile-time assertion (see [`Mechanics::DIMENSIONS_OK`]).
 
+pub mod continuous;
 pub mod crane;
 pub mod frames;
 
