@@ -767,7 +767,7 @@ fn continuous_in<
     q: &[f64],
     call: ContinuousCall<'_>,
 ) -> PyResult<(Vec<f64>, f64)> {
-    use vi_core::mechanics::continuous as cd;
+    use vi_core::mechanics::continuous::{ContinuousDynamics, SingularDynamics};
     let m = FramesMechanics::<NQ, ND, NK, NC, NF>::new(sys.clone()).map_err(invalid_model)?;
     let nd = sys.nd();
     let configs = |user: &[f64]| {
@@ -782,24 +782,26 @@ fn continuous_in<
         p.as_mut_slice()[..user.len()].copy_from_slice(user);
         p
     }
-    let singular = |e: cd::SingularDynamics| CraneoptError::new_err(e.to_string());
+    let singular = |e: SingularDynamics| CraneoptError::new_err(e.to_string());
     let qp = configs(q);
     let dynamic = match call {
-        ContinuousCall::Accelerations { v, uf, alpha } => {
-            cd::accelerations(&m, &qp, &configs(v), &lead::<NF>(uf), alpha).map_err(singular)?
-        }
-        ContinuousCall::VelocityJump { v, vk } => {
-            cd::velocity_jump(&m, &qp, &configs(v), &lead::<NK>(vk)).map_err(singular)?
-        }
-        ContinuousCall::VelocityOfMomentum { p, vk } => {
-            cd::velocity_of_momentum(&m, &qp, &lead::<ND>(p), &lead::<NK>(vk)).map_err(singular)?
-        }
+        ContinuousCall::Accelerations { v, uf, alpha } => m
+            .accelerations(&qp, &configs(v), &lead::<NF>(uf), alpha)
+            .map_err(singular)?,
+        ContinuousCall::VelocityJump { v, vk } => m
+            .velocity_jump(&qp, &configs(v), &lead::<NK>(vk))
+            .map_err(singular)?,
+        ContinuousCall::VelocityOfMomentum { p, vk } => m
+            .velocity_of_momentum(&qp, &lead::<ND>(p), &lead::<NK>(vk))
+            .map_err(singular)?,
         ContinuousCall::Momentum { v } => {
             let p = m.lagrangian_gradient(&qp, &configs(v)).v;
             SVector::<f64, ND>::from_fn(|i, _| p[i])
         }
         ContinuousCall::Project { tol, max_steps } => {
-            let (p, res) = cd::project_configuration(&m, &qp, tol, max_steps).map_err(singular)?;
+            let (p, res) = m
+                .project_configuration(&qp, tol, max_steps)
+                .map_err(singular)?;
             let user = (0..q.len()).map(|i| p[if i < nd { i } else { ND + i - nd }]);
             return Ok((user.collect(), res));
         }

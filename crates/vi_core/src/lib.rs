@@ -4,8 +4,10 @@
 //! control for mechanical systems built on discrete mechanics.
 //!
 //! * [`mechanics`]: continuous mechanical systems (Lagrangian, forcing, holonomic
-//!   constraints) split into dynamic and kinematic configurations: the planar crane and the
-//!   spatial (3-D) crane, and user-defined frames systems ([`mechanics::frames`]).
+//!   constraints) split into dynamic and kinematic configurations: the planar and the
+//!   spatial (3-D) crane (one model, [`mechanics::crane`]), user-defined frames systems
+//!   ([`mechanics::frames`]), and the continuous equations of motion of any of them for a
+//!   true-plant simulation ([`mechanics::continuous`]).
 //! * [`vi`]: the midpoint variational integrator, a causal one-step map
 //!   `(q_k, p_k) -> (q_{k+1}, p_{k+1})` solved by Newton's method, with exact first- and
 //!   second-order linearizations (implicit-function theorem at the converged root).

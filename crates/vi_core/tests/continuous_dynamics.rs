@@ -7,9 +7,7 @@ mod common;
 
 use nalgebra::{SVector, Vector2, Vector4};
 use proptest::prelude::*;
-use vi_core::mechanics::continuous::{
-    accelerations, project_configuration, velocity_jump, velocity_of_momentum,
-};
+use vi_core::mechanics::continuous::ContinuousDynamics;
 use vi_core::mechanics::{Mechanics, PlanarCrane, SpatialCrane};
 
 const M: f64 = 0.1244;
@@ -39,7 +37,7 @@ proptest! {
         vxr in -1.0f64..1.0, vr in -0.5f64..0.5,
     ) {
         let (q, v) = phase(th, om, xr, r, vxr, vr);
-        let a = accelerations(&crane(), &q, &v, &SVector::<f64, 0>::zeros(), 0.0).unwrap();
+        let a = crane().accelerations(&q, &v, &SVector::<f64, 0>::zeros(), 0.0).unwrap();
         // θ̈ of the hand derivation (r̈ = ẍr = 0), then the mass's Cartesian acceleration.
         let (s, c) = th.sin_cos();
         let thdd = -(2.0 * vr * om + G * s + (C / M) * (vxr * c + r * om)) / r;
@@ -55,7 +53,7 @@ proptest! {
         vxr in -1.0f64..1.0, vr in -0.5f64..0.5, vxr_new in -1.0f64..1.0, vr_new in -0.5f64..0.5,
     ) {
         let (q, v) = phase(th, om, 0.2, r, vxr, vr);
-        let vd = velocity_jump(&crane(), &q, &v, &Vector2::new(vxr_new, vr_new)).unwrap();
+        let vd = crane().velocity_jump(&q, &v, &Vector2::new(vxr_new, vr_new)).unwrap();
         // The mass velocity's component across the string is continuous (no impulse there),
         // the radial one follows the string: the state of the same θ, θ̇' with the new
         // kinematic velocities, θ̇' from the continuity (plant.py's knot rule).
@@ -78,7 +76,7 @@ proptest! {
     ) {
         let (q, v) = phase(th, om, 0.0, r, vxr, vr);
         let p = crane().lagrangian_gradient(&q, &v).v.fixed_rows::<2>(0).into_owned();
-        let vd = velocity_of_momentum(&crane(), &q, &p, &Vector2::new(vxr, vr)).unwrap();
+        let vd = crane().velocity_of_momentum(&q, &p, &Vector2::new(vxr, vr)).unwrap();
         prop_assert!((vd[0] - v[0]).abs() < 1e-14 && (vd[1] - v[1]).abs() < 1e-14);
     }
 }
@@ -91,8 +89,8 @@ fn baumgarte_terms_pull_towards_the_constraint() {
     let (mut q, v) = phase(0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
     q[3] = 1.01; // h = 1 - 1.01^2 < 0: the mass must move away from the robot (down)
     let none = SVector::<f64, 0>::zeros();
-    let exact = accelerations(&crane(), &q, &v, &none, 0.0).unwrap();
-    let pulled = accelerations(&crane(), &q, &v, &none, 10.0).unwrap();
+    let exact = crane().accelerations(&q, &v, &none, 0.0).unwrap();
+    let pulled = crane().accelerations(&q, &v, &none, 10.0).unwrap();
     assert!(
         (exact[1] - 0.0).abs() < 1e-12,
         "free fall is held by the string: {exact}"
@@ -113,7 +111,7 @@ fn projection_reaches_the_constraint_in_the_spatial_crane() {
     let q = SVector::<f64, 6>::from_column_slice(&[0.4, -0.1, 0.0, 0.1, -0.2, 1.0]);
     let off = crane.constraint(&q)[0].abs();
     assert!(off > 1e-2);
-    let (p, res) = project_configuration(&crane, &q, 1e-13, 20).unwrap();
+    let (p, res) = crane.project_configuration(&q, 1e-13, 20).unwrap();
     assert!(res <= 1e-13, "{res}");
     assert_eq!(
         &p.as_slice()[3..],
