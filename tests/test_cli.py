@@ -66,6 +66,39 @@ def test_sweep_small(tmp_path: Path) -> None:
     assert (out / "fig2_sweep.pdf").read_bytes()[:4] == b"%PDF"
 
 
+def test_sweep_of_other_systems(tmp_path: Path) -> None:
+    """``--system spatial`` and ``--system FILE.py``; the file's reference pickles as its
+    path, so process workers rebuild it and give the serial rows."""
+    import pickle
+
+    from craneopt.cli.demo import load_system_file
+    from craneopt.cli.sweep import FileReference
+
+    example = Path(__file__).parents[1] / "examples" / "frames" / "cart_double_pendulum.py"
+    rows = {}
+    for name, extra in (("spatial", ["--system", "spatial"]),
+                        ("file", ["--system", str(example), "--plant", "continuous"]),
+                        ("file2", ["--system", str(example), "--plant", "continuous",
+                                   "--workers", "2"])):
+        out = tmp_path / name
+        assert cli.main(["sweep", "--freqs", "20", "--horizons", "0.25", "0.5", "--t-final",
+                         "1.0", "--out", str(out), "-q", "--dpi", "50", *extra]) == 0
+        data = json.loads((out / "sweep.json").read_text())
+        rows[name] = data["rows"]
+        assert data["meta"]["system"] == extra[1]
+        assert [r["horizon_steps"] for r in rows[name]] == [5, 10]
+    assert all(r["n_converged"] == r["n_steps"] for r in rows["spatial"] + rows["file"])
+    assert [r["J_norm"] for r in rows["file2"]] == [r["J_norm"] for r in rows["file"]]
+    ref = load_system_file(example)["reference"]
+    back = pickle.loads(pickle.dumps(FileReference(example, ref)))
+    t = np.linspace(0.0, 1.0, 6)
+    for a, b in zip(back.window(t), ref.window(t), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for bad, what in ((["--protocol", "paper"], "protocol"), (["--rail", "-1", "1"], "rail")):
+        assert cli.main(["sweep", "--system", str(example), "--out", str(tmp_path / "x"),
+                         "-q", *bad]) == 2, what
+
+
 def test_sweep_bad_budget(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as e:
         cli.main(["sweep", "--budget", "soon"])

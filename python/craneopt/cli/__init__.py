@@ -11,6 +11,7 @@ it can be called from Python and tests. Examples::
     craneopt sweep --freqs 10 30 --horizons 0.2 0.5 1 2 --budget realtime --out out/sweep
     craneopt sweep --compare-reference tests/data/rhc_runs.json   # overlay the trep runs
     craneopt sweep --plant continuous --workers 2                 # on 2 local processes
+    craneopt sweep --system examples/frames/cart_double_pendulum.py --freqs 20 --workers 2
     craneopt montecarlo --runs 200 --workers 2 --out out/mc       # robustness to mismatch
     craneopt montecarlo --quick --local-cluster 2                 # on a dask LocalCluster
     craneopt study integrators --workers 2 --out out/integrators  # VI vs RK4 vs Euler

@@ -110,8 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the library's defaults, or the paper's protocol (p = v = 0 targets, "
                         "reference first inputs, cold starts), which reproduces the reference "
                         "runs (default: default)")
+    s.add_argument("--system", default="planar", type=_system_arg, metavar="SYSTEM",
+                   help="planar: the paper's superellipse (both protocols); spatial: the 3-D "
+                        "crane on its Lissajous curve; FILE.py: a system file's system, "
+                        "reference, Q, R and limits (default: planar)")
     add_executor_args(s)
-    add_limit_options(s)
+    add_limit_options(s, spatial=True)
     s.set_defaults(func=_cmd_sweep)
 
     m = sub.add_parser("montecarlo", help="robustness: closed loops with model mismatch, noise "
