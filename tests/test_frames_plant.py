@@ -230,3 +230,29 @@ def test_the_demo_of_a_system_file_runs_on_its_continuous_plant(tmp_path) -> Non
     summary = json.loads((out / "demo_summary.json").read_text())
     assert summary["plant"] == "continuous" and summary["error"] is None
     assert summary["fallbacks"] == 0
+
+
+@pytest.mark.parametrize("plant", ["vi", "continuous"])
+def test_actuator_offsets_of_a_frames_system(plant: str) -> None:
+    """``input_offset`` on a frames system: the plant's kinematic configurations are the
+    commanded ones plus the offset, and its dynamic ones start moved onto its constraints
+    (least-norm in the kinetic metric: for the crane's point mass, along the line from the
+    offset robot through the mass, to the offset string length)."""
+    s = planar_crane(height=1.0)
+    off = np.array([0.01, 0.02])
+    ref = tf.TrajectoryReference(s, craneopt.Superellipse().configuration)
+    run = craneopt.simulate_rhc(s, ref, freq=10.0, horizon_steps=10, t_final=2.0,  # type: ignore[arg-type]
+                                plant=plant, input_offset=off)
+    assert run.error is None
+    q_ref = ref.window(np.array([0.0, 0.1]))[0][0, :4]
+    robot = np.array([q_ref[2] + off[0], 1.0])
+    d = q_ref[:2] - robot
+    np.testing.assert_allclose(run.X[0, :2], robot + d * (q_ref[3] + off[1]) / np.linalg.norm(d),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(run.X[0, 2:4], q_ref[2:4] + off, rtol=0, atol=1e-15)
+    # Driven by the commanded inputs plus the offset (the VI plant: one step reproduces it).
+    if plant == "vi":
+        vi = craneopt.MidpointVI(s, dt=0.1)
+        np.testing.assert_allclose(vi.step(run.X[1], run.U[1] + off), run.X[2], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="input_offset"):
+        craneopt.simulate_rhc(s, ref, t_final=1.0, input_offset=[0.0, 0.0, 1.0])

@@ -607,6 +607,22 @@ def _plant_start(x0: FloatArray, lay: Layout, h_model: float, h_plant: float,
     return x
 
 
+def _plant_configuration(system: Any, q: FloatArray) -> FloatArray:
+    """``q (nq,)`` of a frames system moved onto its constraints along the dynamic
+    configurations (``ValueError`` naming ``input_offset`` if it cannot be)."""
+    core = _frames_core(system)
+    if core is None or core.nc == 0:
+        return q
+    try:
+        q_on, residual = core.project_configuration(q)
+    except _core().CraneoptError as e:
+        raise ValueError(f"input_offset: the plant's start cannot meet its constraints: {e}") from e
+    if not residual <= 1e-10:
+        raise ValueError(f"input_offset: the plant's start cannot meet its constraints "
+                         f"(residual {residual:.3g})")
+    return np.asarray(q_on)
+
+
 def _reference_rows(ref: Reference, lay: Layout, dt: float) -> FloatArray:
     """The reference's rows at 0, dt, 2 dt; ``ValueError`` if they do not fit the system."""
     Xr, Ur = ref.window(np.arange(3) * dt)
@@ -794,15 +810,17 @@ def run_closed_loop(
     # a mismatched plant (robot height, actuator offsets) starts on its own string; the
     # controller measures its kinematic configurations less the offsets
     q_off = np.zeros(nq)
-    q_off[lay.kinematic] = u_off
+    q_off[lay.kinematic] = u_off[lay.nf:]  # a force input's offset is a force bias
     offset = bool(np.any(u_off != 0.0))
     if lay.hangs_on_string:  # a built-in crane (a frames system has none)
         h_m, h_p = crane_parameters(crane)[3], crane_parameters(pcrane)[3]
         if offset or h_p != h_m:
             X[0] = _plant_start(X[0], lay, h_m, h_p, u_off)
     elif offset:
-        raise ValueError("input_offset: supported for the built-in cranes only (the plant's "
-                         "start on its own string), not for a frames system")
+        # A frames system: its offset kinematic configurations, the dynamic ones moved onto
+        # the plant's constraints (the plant's start is consistent, for both plants).
+        X[0, cfg] += q_off
+        X[0, cfg] = _plant_configuration(pcrane, X[0, cfg])
     x0_seen = np.array(X[0])
     x0_seen[cfg] -= q_off
     cplant: ContinuousCrane | ContinuousSpatialCrane | ContinuousFramesPlant | None = None
@@ -1075,7 +1093,10 @@ def simulate_rhc(
         ``(nu,)`` [m] actuator calibration errors (default: none): the plant's kinematic
         configurations are the commanded inputs plus ``input_offset`` (for a crane the robot
         position and the string length, e.g. ``[0, 0.02]``: a string 2 cm longer than the
-        controller believes), and the controller measures them less the offset (encoders).
+        controller believes), and the controller measures them less the offset (encoders);
+        a force input's entry is a force bias [N]. The plant starts on its own constraints
+        (a crane's mass on its string; a frames system's dynamic configurations moved onto
+        its constraints).
         ``X`` and the metrics are the plant's; ``U`` the commanded inputs (inside
         ``limits``).
     limits
