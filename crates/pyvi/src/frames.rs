@@ -20,9 +20,9 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use vi_core::KinematicMap;
 use vi_core::mechanics::Mechanics;
 use vi_core::mechanics::frames::{
-    ConfigSpec, DistanceLength, DistanceSpec, ForceSpec, FrameKind, FrameSpec, FrameSystem,
-    FrameValue, FramesMechanics, FramesSpec, FramesVILarge, FramesVIMedium, FramesVISmall,
-    InvalidModel, SizeClass,
+    ConfigSpec, DistanceLength, DistanceSpec, Embedding as CoreEmbedding, ForceSpec, FrameKind,
+    FrameSpec, FrameSystem, FrameValue, FramesMechanics, FramesSpec, FramesVILarge, FramesVIMedium,
+    FramesVISmall, InvalidModel, SizeClass,
 };
 use vi_core::rhc::RecedingHorizonController;
 
@@ -33,6 +33,11 @@ use crate::errors::{CraneoptError, guard, value_error};
 use crate::integrators::AnyVI;
 use crate::interrupt::Watched;
 use crate::systems::{Model, names};
+
+/// Reads `x` as `n` finite values (`ValueError` naming `name` otherwise).
+fn values(name: &str, x: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
+    with_array(name, x, &[Some(n)], |v| Ok(v.iter().copied().collect()))
+}
 
 /// A rejected frames system as `ValueError` (the message names the frame/configuration).
 pub fn invalid_model(e: InvalidModel) -> PyErr {
@@ -440,18 +445,6 @@ impl PyFramesSystem {
         })
     }
 
-    /// Reads a finite vector of `n` values.
-    fn finite(&self, name: &str, x: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
-        let v: Vec<f64> = with_array(name, x, &[Some(n)], |v| Ok(v.iter().copied().collect()))?;
-        match v.iter().position(|x| !x.is_finite()) {
-            Some(i) => Err(value_error(
-                name,
-                format!("must be finite, got {} at index {i}", v[i]),
-            )),
-            None => Ok(v),
-        }
-    }
-
     /// One continuous-dynamics evaluation in the system's size class.
     fn continuous(&self, q: &[f64], call: ContinuousCall<'_>) -> PyResult<(Vec<f64>, f64)> {
         let sys = &self.inner;
@@ -464,8 +457,7 @@ impl PyFramesSystem {
 
     /// Reads `q` (nq,) for the accessors.
     fn configuration(&self, name: &str, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-        let n = self.inner.nq();
-        with_array(name, q, &[Some(n)], |v| Ok(v.iter().copied().collect()))
+        values(name, q, self.inner.nq())
     }
 }
 
@@ -623,9 +615,9 @@ impl PyFramesSystem {
                     format!("must be >= 0 and finite, got {alpha}"),
                 ));
             }
-            let q = self.finite("q", q, self.inner.nq())?;
-            let v = self.finite("v", v, self.inner.nq())?;
-            let uf = self.finite("u_force", u_force, self.inner.nf())?;
+            let q = self.configuration("q", q)?;
+            let v = self.configuration("v", v)?;
+            let uf = values("u_force", u_force, self.inner.nf())?;
             let call = ContinuousCall::Accelerations {
                 v: &v,
                 uf: &uf,
@@ -648,9 +640,9 @@ impl PyFramesSystem {
         v_kinematic: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
-            let q = self.finite("q", q, self.inner.nq())?;
-            let v = self.finite("v", v, self.inner.nq())?;
-            let vk = self.finite("v_kinematic", v_kinematic, self.inner.nk())?;
+            let q = self.configuration("q", q)?;
+            let v = self.configuration("v", v)?;
+            let vk = values("v_kinematic", v_kinematic, self.inner.nk())?;
             let call = ContinuousCall::VelocityJump { v: &v, vk: &vk };
             Ok(self.continuous(&q, call)?.0.into_pyarray(py))
         })
@@ -666,9 +658,9 @@ impl PyFramesSystem {
         v_kinematic: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
-            let q = self.finite("q", q, self.inner.nq())?;
-            let p = self.finite("p", p, self.inner.nd())?;
-            let vk = self.finite("v_kinematic", v_kinematic, self.inner.nk())?;
+            let q = self.configuration("q", q)?;
+            let p = values("p", p, self.inner.nd())?;
+            let vk = values("v_kinematic", v_kinematic, self.inner.nk())?;
             let call = ContinuousCall::VelocityOfMomentum { p: &p, vk: &vk };
             Ok(self.continuous(&q, call)?.0.into_pyarray(py))
         })
@@ -682,8 +674,8 @@ impl PyFramesSystem {
         v: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
-            let q = self.finite("q", q, self.inner.nq())?;
-            let v = self.finite("v", v, self.inner.nq())?;
+            let q = self.configuration("q", q)?;
+            let v = self.configuration("v", v)?;
             Ok(self
                 .continuous(&q, ContinuousCall::Momentum { v: &v })?
                 .0
@@ -709,7 +701,7 @@ impl PyFramesSystem {
                     format!("must be > 0 and finite, got {tol}"),
                 ));
             }
-            let q = self.finite("q", q, self.inner.nq())?;
+            let q = self.configuration("q", q)?;
             let (out, res) = self.continuous(&q, ContinuousCall::Project { tol, max_steps })?;
             Ok((out.into_pyarray(py), res))
         })
@@ -770,11 +762,10 @@ fn continuous_in<
     use vi_core::mechanics::continuous::{ContinuousDynamics, SingularDynamics};
     let m = FramesMechanics::<NQ, ND, NK, NC, NF>::new(sys.clone()).map_err(invalid_model)?;
     let nd = sys.nd();
+    let slots = &m.embedding().configs;
     let configs = |user: &[f64]| {
         let mut p = SVector::<f64, NQ>::zeros();
-        for (i, &x) in user.iter().enumerate() {
-            p[if i < nd { i } else { ND + i - nd }] = x;
-        }
+        CoreEmbedding::scatter(slots, user, p.as_mut_slice());
         p
     };
     fn lead<const N: usize>(user: &[f64]) -> SVector<f64, N> {
@@ -802,8 +793,9 @@ fn continuous_in<
             let (p, res) = m
                 .project_configuration(&qp, tol, max_steps)
                 .map_err(singular)?;
-            let user = (0..q.len()).map(|i| p[if i < nd { i } else { ND + i - nd }]);
-            return Ok((user.collect(), res));
+            let mut user = vec![0.0; q.len()];
+            CoreEmbedding::gather(slots, p.as_slice(), &mut user);
+            return Ok((user, res));
         }
     };
     Ok((dynamic.as_slice()[..nd].to_vec(), 0.0))
