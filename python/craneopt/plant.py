@@ -104,6 +104,22 @@ class _ContinuousPlant:
         self.atol: float = float(atol)
         self.method: str = method
 
+    def _period(self, dt: float | None) -> float:
+        """The period [s] an :meth:`advance` integrates: the plant's, or ``dt`` (> 0)."""
+        h = self.dt if dt is None else float(dt)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        return h
+
+    def _integrate(self, rhs: Any, t0: float, h: float, y0: ArrayLike) -> FloatArray:
+        """``y(t0 + h)`` of ``y' = rhs(t, y)`` from ``y(t0) = y0`` with the plant's
+        ``solve_ivp`` settings (``RuntimeError`` if the integration fails)."""
+        sol = self._solve_ivp(rhs, (t0, t0 + h), y0, method=self.method, rtol=self.rtol,
+                              atol=self.atol)
+        if not sol.success:  # pragma: no cover - a smooth ODE away from singularities
+            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
+        return np.asarray(sol.y[:, -1])
+
     def reset(self, x0: ArrayLike, t0: float = 0.0) -> None:
         raise NotImplementedError
 
@@ -249,9 +265,7 @@ class ContinuousCrane(_ContinuousPlant):
         uu = _vector("u", u, PLANAR.nu)
         if uu[1] <= 0.0:
             raise ValueError(f"u[1] (string length) must be > 0, got {uu[1]!r}")
-        h = self.dt if dt is None else float(dt)
-        if not (math.isfinite(h) and h > 0.0):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        h = self._period(dt)
         vxr_new = (float(uu[0]) - self.xr) / h
         vr_new = (float(uu[1]) - self.r) / h
         c = math.cos(self.theta)
@@ -259,18 +273,8 @@ class ContinuousCrane(_ContinuousPlant):
         omega0 = (w - vxr_new * c) / self.r
         t0 = self.t
         rhs = self._rhs_factory(self.xr, self.r, vxr_new, vr_new, t0)
-        sol = self._solve_ivp(
-            rhs,
-            (t0, t0 + h),
-            [self.theta, omega0],
-            method=self.method,
-            rtol=self.rtol,
-            atol=self.atol,
-        )
-        if not sol.success:  # pragma: no cover - DOP853 on a smooth ODE
-            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
-        self.theta = float(sol.y[0, -1])
-        self.omega = float(sol.y[1, -1])
+        theta, omega = self._integrate(rhs, t0, h, [self.theta, omega0])
+        self.theta, self.omega = float(theta), float(omega)
         self.xr = float(uu[0])
         self.r = float(uu[1])
         self.vxr = vxr_new
@@ -363,9 +367,7 @@ class ContinuousSpatialCrane(_ContinuousPlant):
         uu = _vector("u", u, SPATIAL.nu)
         if uu[-1] <= 0.0:
             raise ValueError(f"u[{SPATIAL.nu - 1}] (string length) must be > 0, got {uu[-1]!r}")
-        h = self.dt if dt is None else float(dt)
-        if not (math.isfinite(h) and h > 0.0):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        h = self._period(dt)
         v_k = (uu - self.q_k) / h
         vp = np.array([v_k[0], v_k[1], 0.0])
         vr = float(v_k[-1])
@@ -379,14 +381,11 @@ class ContinuousSpatialCrane(_ContinuousPlant):
             return np.concatenate([dd, -g * ez - cm * v + lam * d])
 
         v0 = self._radial(self.v, v_k)
-        sol = self._solve_ivp(rhs, (self.t, self.t + h), np.concatenate([self.d, v0]),
-                              method=self.method, rtol=self.rtol, atol=self.atol)
-        if not sol.success:  # pragma: no cover - DOP853 on a smooth ODE
-            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
+        y = self._integrate(rhs, self.t, h, np.concatenate([self.d, v0]))
         self.q_k, self.v_k = np.array(uu, dtype=np.float64), v_k
-        d = sol.y[:3, -1]
+        d = y[:3]
         self.d = d * (self.q_k[-1] / float(np.linalg.norm(d)))  # back on the constraint
-        self.v = np.array(sol.y[3:, -1])
+        self.v = np.array(y[3:])
         self.t += h
         return self.state()
 
@@ -490,9 +489,7 @@ class ContinuousFramesPlant(_ContinuousPlant):
         moving linearly to ``u[nf:]``. Returns the discrete-view state ``(nx,)``."""
         lay = self.LAYOUT
         uu = _vector("u", u, lay.nu)
-        h = self.dt if dt is None else float(dt)
-        if not (math.isfinite(h) and h > 0.0):
-            raise ValueError(f"dt must be > 0 and finite, got {dt!r}")
+        h = self._period(dt)
         nd, nf = lay.nd, lay.nf
         uf, qk_end = uu[:nf], uu[nf:]
         qk0 = self.q[nd:].copy()
@@ -505,12 +502,9 @@ class ContinuousFramesPlant(_ContinuousPlant):
             v = np.concatenate([y[nd:], vk])
             return np.concatenate([y[nd:], sysm.continuous_accelerations(q, v, uf, alpha)])
 
-        sol = self._solve_ivp(rhs, (t0, t0 + h), np.concatenate([self.q[:nd], vd0]),
-                              method=self.method, rtol=self.rtol, atol=self.atol)
-        if not sol.success:  # pragma: no cover - a smooth ODE away from singularities
-            raise RuntimeError(f"continuous plant integration failed: {sol.message}")
-        q, _ = sysm.project_configuration(np.concatenate([sol.y[:nd, -1], qk_end]))
-        v = np.concatenate([sol.y[nd:, -1], vk])
+        y = self._integrate(rhs, t0, h, np.concatenate([self.q[:nd], vd0]))
+        q, _ = sysm.project_configuration(np.concatenate([y[:nd], qk_end]))
+        v = np.concatenate([y[nd:], vk])
         v[:nd] = sysm.velocity_jump(q, v, vk)  # back on the velocity constraints
         self.q, self.v, self.t = np.asarray(q), v, t0 + h
         return self.state()
