@@ -42,6 +42,24 @@ def load(name: str) -> Any:
         return json.load(f)
 
 
+def frames_planar_crane(mass: float = 0.1244, gravity: float = 9.81, damping: float = 0.05,
+                        height: float = 1.0) -> Any:
+    """The planar crane of issue 12 in trep's frame syntax (a ``craneopt.frames.System``):
+    the same system as ``PlanarCrane(mass, gravity, damping, height)``."""
+    from craneopt import frames as tf
+
+    s = tf.System()
+    s.import_frames([
+        tf.tx("xm", name="x-mass"), [
+            tf.ty("ym", name="y-mass", mass=mass)],
+        tf.ty(height, name="robot_plane"), [
+            tf.tx("xr", name="x-robot", kinematic=True)]])
+    tf.Gravity(s, (0, -gravity, 0))
+    tf.Damping(s, damping)
+    tf.Distance(s, "y-mass", "x-robot", "r")
+    return s
+
+
 @pytest.fixture
 def crane():  # type: ignore[no-untyped-def]
     import craneopt

@@ -10,23 +10,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import frames_planar_crane as planar_crane
 from craneopt import frames as tf
 from hypothesis import given
 from hypothesis import strategies as st
-
-
-def planar_crane(mass: float = 0.1244, damping: float = 0.05) -> tf.System:
-    """The planar crane of issue 12 in trep's syntax."""
-    s = tf.System()
-    s.import_frames([
-        tf.tx("xm", name="x-mass"), [
-            tf.ty("ym", name="y-mass", mass=mass)],
-        tf.ty(1.0, name="robot_plane"), [
-            tf.tx("xr", name="x-robot", kinematic=True)]])
-    tf.Gravity(s, (0, -9.81, 0))
-    tf.Damping(s, damping)
-    tf.Distance(s, "y-mass", "x-robot", "r")
-    return s
 
 
 def cart_pendulum() -> tf.System:

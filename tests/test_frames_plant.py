@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import json
 import math
+import runpy
+from pathlib import Path
 
 import craneopt
 import numpy as np
 import pytest
+from conftest import frames_planar_crane
 from craneopt import frames as tf
 from craneopt.plant import (
     ContinuousCrane,
@@ -24,30 +27,7 @@ from craneopt.plant import (
 
 pytest.importorskip("scipy")
 
-
-def planar_crane(damping: float = 0.05, height: float = 1.1) -> tf.System:
-    s = tf.System()
-    s.import_frames([
-        tf.tx("xm", name="x-mass"), [tf.ty("ym", name="y-mass", mass=0.1244)],
-        tf.ty(height, name="robot_plane"), [tf.tx("xr", name="x-robot", kinematic=True)]])
-    tf.Gravity(s, (0, -9.81, 0))
-    if damping:
-        tf.Damping(s, damping)
-    tf.Distance(s, "y-mass", "x-robot", "r")
-    return s
-
-
-def spatial_crane(damping: float = 0.05) -> tf.System:
-    s = tf.System()
-    s.import_frames([
-        tf.tx("xm", name="x-mass"), [tf.ty("ym", name="y-mass"), [
-            tf.tz("zm", name="mass", mass=0.1244)]],
-        tf.tz(1.0, name="robot_plane"), [tf.tx("xr", name="x-robot", kinematic=True), [
-            tf.ty("yr", name="robot", kinematic=True)]]])
-    tf.Gravity(s, (0, 0, -9.81))
-    tf.Damping(s, damping)
-    tf.Distance(s, "mass", "robot", "r")
-    return s
+EXAMPLES = Path(__file__).parents[1] / "examples" / "frames"
 
 
 def cart_double_pendulum(damping: float = 0.0) -> tf.System:
@@ -84,7 +64,7 @@ def test_the_planar_crane_is_the_hand_derived_plant() -> None:
                    0.1244 * 0.2 * math.cos(th), 0.1244 * 0.2 * math.sin(th), 0.0, 0.0])
     crane = craneopt.PlanarCrane(robot_height=1.1)
     Xc = ContinuousCrane(crane, dt).rollout(x0, U)
-    plant = continuous_plant(planar_crane(), dt)
+    plant = continuous_plant(frames_planar_crane(height=1.1), dt)
     assert isinstance(plant, ContinuousFramesPlant)
     Xf = plant.rollout(x0, U)
     np.testing.assert_allclose(Xf, Xc, rtol=0, atol=2e-11)  # measured 3e-13
@@ -98,7 +78,8 @@ def test_the_spatial_crane_is_the_hand_derived_plant() -> None:
     x0[[0, 2, 5]] = [0.3, 1.0 - math.sqrt(1.0 - 0.09), 1.0]
     x0[7] = 0.1244 * 0.1  # moving in y, across the string
     Xc = ContinuousSpatialCrane(craneopt.SpatialCrane(), dt).rollout(x0, U)
-    Xf = ContinuousFramesPlant(spatial_crane(), dt).rollout(x0, U)
+    spatial = runpy.run_path(str(EXAMPLES / "spatial_crane.py"))["system"]  # SpatialCrane()'s
+    Xf = ContinuousFramesPlant(spatial, dt).rollout(x0, U)
     np.testing.assert_allclose(Xf, Xc, rtol=0, atol=1e-11)  # measured 1.4e-13
 
 
@@ -122,7 +103,8 @@ def test_a_force_on_a_free_mass_moves_it_in_closed_form(damping: float) -> None:
     np.testing.assert_allclose(X[:, 1], m * v, rtol=1e-9, atol=1e-12)  # the momentum
 
 
-@pytest.mark.parametrize("make", [lambda: planar_crane(damping=0.0), cart_double_pendulum],
+@pytest.mark.parametrize("make", [lambda: frames_planar_crane(damping=0.0, height=1.1),
+                                  cart_double_pendulum],
                          ids=["crane", "double-pendulum"])
 def test_the_vi_converges_to_the_plant_at_second_order(make) -> None:  # type: ignore[no-untyped-def]
     system = make()
@@ -153,27 +135,27 @@ def test_energy_is_conserved_without_damping_and_motion_of_the_inputs() -> None:
         plant.advance(np.zeros(1))
         energies.append(plant.energy())
     assert max(abs(e - e0) for e in energies) < 1e-8 * abs(e0), (e0, energies[-1])
-    crane = ContinuousFramesPlant(planar_crane(damping=0.0), 0.1,
+    crane = ContinuousFramesPlant(frames_planar_crane(damping=0.0, height=1.1), 0.1,
                                   np.array([0.5, 1.1 - math.sqrt(0.75), 0, 1, 0, 0, 0, 0]))
     e0 = crane.energy()
     for _ in range(30):
         crane.advance(np.array([0.0, 1.0]))
     assert abs(crane.energy() - e0) < 1e-9, (e0, crane.energy())
     # The string holds: the configuration is on the constraint at the period ends.
-    assert abs(planar_crane().__craneopt_system__().constraints(crane.q)[0]) < 1e-12
+    assert abs(frames_planar_crane(height=1.1).__craneopt_system__().constraints(crane.q)[0]) < 1e-12
 
 
 def test_baumgarte_stabilization_changes_nothing_on_the_constraint() -> None:
     dt, n = 0.1, 20
     U = crane_inputs(dt * (np.arange(n) + 1))
     x0 = np.array([0.0, 0.1, 0.0, 1.0, 0, 0, 0, 0])
-    exact = ContinuousFramesPlant(planar_crane(), dt).rollout(x0, U)
-    stabilized = ContinuousFramesPlant(planar_crane(), dt, alpha=20.0).rollout(x0, U)
+    exact = ContinuousFramesPlant(frames_planar_crane(height=1.1), dt).rollout(x0, U)
+    stabilized = ContinuousFramesPlant(frames_planar_crane(height=1.1), dt, alpha=20.0).rollout(x0, U)
     np.testing.assert_allclose(stabilized, exact, rtol=0, atol=1e-11)  # measured 2.5e-13
 
 
 def test_closed_loop_on_the_continuous_plant_of_a_frames_system() -> None:
-    s = planar_crane(height=1.0)
+    s = frames_planar_crane()
     ref = tf.TrajectoryReference(s, craneopt.Superellipse().configuration)
     kw = dict(freq=10.0, horizon_steps=10, t_final=3.0)
     cont = craneopt.simulate_rhc(s, ref, plant="continuous", **kw)  # type: ignore[arg-type]
@@ -189,14 +171,14 @@ def test_closed_loop_on_the_continuous_plant_of_a_frames_system() -> None:
 
 
 def test_bad_arguments_are_named() -> None:
-    core = planar_crane().__craneopt_system__()
+    core = frames_planar_crane(height=1.1).__craneopt_system__()
     with pytest.raises(TypeError, match="system"):
         ContinuousFramesPlant(craneopt.PlanarCrane(), 0.1)
     with pytest.raises(ValueError, match="alpha"):
-        ContinuousFramesPlant(planar_crane(), 0.1, alpha=-1.0)
+        ContinuousFramesPlant(frames_planar_crane(height=1.1), 0.1, alpha=-1.0)
     with pytest.raises(ValueError, match="dt"):
-        ContinuousFramesPlant(planar_crane(), 0.0)
-    plant = ContinuousFramesPlant(planar_crane(), 0.1, np.array([0, 0.1, 0, 1, 0, 0, 0, 0]))
+        ContinuousFramesPlant(frames_planar_crane(height=1.1), 0.0)
+    plant = ContinuousFramesPlant(frames_planar_crane(height=1.1), 0.1, np.array([0, 0.1, 0, 1, 0, 0, 0, 0]))
     with pytest.raises(ValueError, match="u"):
         plant.advance(np.zeros(3))
     q, v = np.array([0.0, 0.1, 0.0, 1.0]), np.zeros(4)
@@ -219,11 +201,9 @@ def test_bad_arguments_are_named() -> None:
 
 def test_the_demo_of_a_system_file_runs_on_its_continuous_plant(tmp_path) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("matplotlib")
-    from pathlib import Path
-
     from craneopt.cli import main
 
-    example = Path(__file__).parents[1] / "examples" / "frames" / "cart_double_pendulum.py"
+    example = EXAMPLES / "cart_double_pendulum.py"
     out = tmp_path / "demo"
     assert main(["demo", "--system", str(example), "--plant", "continuous", "--quick",
                  "--no-animation", "--out", str(out), "--quiet"]) == 0
@@ -238,7 +218,7 @@ def test_actuator_offsets_of_a_frames_system(plant: str) -> None:
     commanded ones plus the offset, and its dynamic ones start moved onto its constraints
     (least-norm in the kinetic metric: for the crane's point mass, along the line from the
     offset robot through the mass, to the offset string length)."""
-    s = planar_crane(height=1.0)
+    s = frames_planar_crane()
     off = np.array([0.01, 0.02])
     ref = tf.TrajectoryReference(s, craneopt.Superellipse().configuration)
     run = craneopt.simulate_rhc(s, ref, freq=10.0, horizon_steps=10, t_final=2.0,  # type: ignore[arg-type]

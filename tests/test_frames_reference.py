@@ -21,6 +21,7 @@ from typing import Any
 import craneopt
 import numpy as np
 import pytest
+from conftest import frames_planar_crane
 from craneopt import frames as tf
 
 DATA = Path(__file__).parent / "data" / "frames"
@@ -43,20 +44,6 @@ def cart_pendulum() -> tf.System:
     tf.potentials.Gravity(s, (0, -9.81, 0))
     tf.forces.Damping(s, 0.05)
     tf.forces.ConfigForce(s, "xc", "u_xc")
-    return s
-
-
-def frames_planar_crane(mass: float = 0.1244, gravity: float = 9.81, damping: float = 0.05,
-                        height: float = 1.0) -> tf.System:
-    s = tf.System()
-    s.import_frames([
-        tf.tx("xm", name="x-mass"), [
-            tf.ty("ym", name="y-mass", mass=mass)],
-        tf.ty(height, name="robot_plane"), [
-            tf.tx("xr", name="x-robot", kinematic=True)]])
-    tf.Gravity(s, (0, -gravity, 0))
-    tf.Damping(s, damping)
-    tf.Distance(s, "y-mass", "x-robot", "r")
     return s
 
 
